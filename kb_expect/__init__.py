@@ -1,0 +1,45 @@
+"""kb-expect: knowledge-based expectations that let a robot notice an unusual situation.
+
+An *expectation* is explicit knowledge of how the world normally is; validating it gives a
+*normality* in [0, 1] or unknown. Expectations are grouped in categories (a Composite of any
+depth) and kept in a dynamic pool; validating the pool gives an immutable normality tree
+whose leaves say which expectation failed and which knowledge source raised it.
+
+The core imports no physics library: numpy, networkx and PyYAML are its only dependencies.
+"""
+
+from __future__ import annotations
+
+from .category import ExpectationCategory
+from .combiners import Max, Mean, Min, Product, Threshold, WeightedMean, combiner_from_name
+from .display import check_report, node_to_dict, render_dot, render_text
+from .errors import (DistributionError, DuplicateIdError, InputError, KbExpectError,
+                     MissingExtraError, NotFoundError, SourceError, TreeError,
+                     UnknownSourceError)
+from .expectation import Expectation, Measurement, Unknown
+from .hooks import Always, OnChange, OnEvent, Periodic
+from .logical import LogicalExpectation
+from .pool import ExpectationPool
+from .probabilistic import Mode, ProbabilisticExpectation
+from .registry import SourceRegistry
+from .source import KnowledgeSource, Reads
+from .status import Status, Validation
+from .temporal import ExponentialDecay, LinearDecay, StepDecay, TemporalExpectation
+from .tree import NormalityNode, Violation, diagnose
+from .views import by_source, by_subject
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    "Expectation", "Measurement", "Unknown", "Status", "Validation",
+    "LogicalExpectation", "TemporalExpectation", "ProbabilisticExpectation", "Mode",
+    "LinearDecay", "ExponentialDecay", "StepDecay",
+    "ExpectationCategory", "ExpectationPool", "NormalityNode", "Violation", "diagnose",
+    "Mean", "WeightedMean", "Min", "Max", "Product", "Threshold", "combiner_from_name",
+    "Always", "Periodic", "OnChange", "OnEvent",
+    "KnowledgeSource", "Reads", "SourceRegistry",
+    "render_text", "render_dot", "node_to_dict", "check_report", "by_source", "by_subject",
+    "KbExpectError", "InputError", "DistributionError", "TreeError", "DuplicateIdError",
+    "NotFoundError", "SourceError", "MissingExtraError", "UnknownSourceError",
+]

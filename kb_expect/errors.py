@@ -1,0 +1,115 @@
+"""One rooted exception hierarchy for kb-expect.
+
+Every error the project raises on purpose derives from :class:`KbExpectError`, so a caller
+can catch the project's errors without catching programming mistakes. Each class says when
+it is raised; each message says what was expected and what came instead.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "KbExpectError",
+    "InputError",
+    "DistributionError",
+    "TreeError",
+    "DuplicateIdError",
+    "NotFoundError",
+    "SourceError",
+    "MissingExtraError",
+    "UnknownSourceError",
+]
+
+
+class KbExpectError(Exception):
+    """Root of every error raised on purpose by kb-expect."""
+
+
+class InputError(KbExpectError, ValueError):
+    """Raised when user input (a file, an event, an API argument) is invalid.
+
+    The command line turns it into exit status 2 and one line
+    ``error: <file>[:<line>]: <what is wrong>``.
+
+    Parameters
+    ----------
+    message:
+        What was wrong, naming the field and what was expected.
+    file:
+        The file the input came from, if any.
+    line:
+        The 1-based line number within ``file``, if known.
+    field:
+        The dotted path of the offending field (``entities[2].pose.orientation``), if known.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | None = None,
+        line: int | None = None,
+        field: str | None = None,
+    ) -> None:
+        self.message = message
+        self.file = file
+        self.line = line
+        self.field = field
+        super().__init__(self.render())
+
+    def render(self) -> str:
+        """The one-line form used by the command line (without the ``error:`` prefix)."""
+        where = ""
+        if self.file is not None:
+            where = self.file if self.line is None else f"{self.file}:{self.line}"
+            where += ": "
+        what = f"{self.field}: {self.message}" if self.field else self.message
+        return where + what
+
+    def located(self, file: str | None = None, line: int | None = None) -> "InputError":
+        """A copy of this error with the file and line filled in (keeps what is already set)."""
+        return type(self)(
+            self.message,
+            file=self.file if self.file is not None else file,
+            line=self.line if self.line is not None else line,
+            field=self.field,
+        )
+
+
+class DistributionError(InputError):
+    """Raised when a probability distribution is negative, non-finite, empty, or does not
+    sum to 1 within :attr:`kb_expect.tolerances.Tolerances.distribution_sum`."""
+
+
+class TreeError(KbExpectError):
+    """Raised when a category tree or pool operation cannot be carried out."""
+
+
+class DuplicateIdError(TreeError, InputError):
+    """Raised when an expectation id or category name would occur twice where it must be
+    unique. The tree is left unchanged."""
+
+    def __init__(self, message: str, **kwargs: object) -> None:
+        InputError.__init__(self, message, **kwargs)  # type: ignore[arg-type]
+
+
+class NotFoundError(TreeError, KeyError):
+    """Raised when an id or path names nothing in the tree or pool."""
+
+    def __str__(self) -> str:  # KeyError quotes its argument; we want the plain message
+        return str(self.args[0]) if self.args else ""
+
+
+class SourceError(KbExpectError):
+    """Raised when a knowledge source cannot be found, loaded or run."""
+
+
+class MissingExtraError(SourceError, ImportError):
+    """Raised when an optional dependency is missing; the message names the extra to install
+    (``pip install 'kb-expect[physics]'``)."""
+
+
+class UnknownSourceError(SourceError, InputError):
+    """Raised when a knowledge source name is not registered (``--source nosuch``)."""
+
+    def __init__(self, message: str, **kwargs: object) -> None:
+        InputError.__init__(self, message, **kwargs)  # type: ignore[arg-type]

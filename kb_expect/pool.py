@@ -1,0 +1,332 @@
+"""The expectation pool: the dynamic set of expectations, validated incrementally.
+
+Expectations are keyed by their stable id and placed in a category tree. They are added,
+adapted (replaced by a new version with the same id) and removed as the situation changes;
+*groups* come and go together, optionally bound to the context (a person enters: the human
+group is added; they leave: it is removed).
+
+Each expectation's hooks (:mod:`kb_expect.hooks`) say when it is validated: at every
+validation, periodically, when something it reads changes, or on an event. The pool keeps
+indexes from read keys and event names to expectations, so a validation touches only the
+expectations that are due, and recomputes only the categories above a leaf whose value
+changed; everything else is shared with the previous snapshot.
+
+Examples
+--------
+>>> from kb_expect import LogicalExpectation
+>>> pool = ExpectationPool()
+>>> _ = pool.add(LogicalExpectation("demo:door_closed", "the door is closed", holds=True),
+...              category="house")
+>>> pool.validate(None, t=0.0).normality
+1.0
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .category import ExpectationCategory, Path, as_path
+from .combiners import Combiner
+from .errors import DuplicateIdError, InputError, NotFoundError
+from .expectation import Expectation, SceneView
+from .hooks import Always, OnChange, OnEvent, Periodic
+from .status import Validation
+from .tree import NormalityNode, category_node, leaf_node
+
+__all__ = ["ExpectationPool", "Group"]
+
+ContextCondition = Callable[[Mapping[str, Any]], bool]
+
+
+@dataclass
+class Group:
+    """Expectations that are added and removed together.
+
+    ``when``, if given, binds the group to the context: it is in the pool exactly while
+    ``when(context)`` is true (see :meth:`ExpectationPool.update_context`).
+    """
+
+    name: str
+    members: list[tuple[Expectation, tuple[str, ...]]]
+    when: ContextCondition | None = None
+    active: bool = False
+    ids: list[str] = field(default_factory=list)
+
+
+class ExpectationPool:
+    """A dynamic pool of expectations in a category tree.
+
+    Parameters
+    ----------
+    root:
+        The root category; default a new category called ``situation``.
+    """
+
+    def __init__(self, root: ExpectationCategory | None = None) -> None:
+        self.root = root if root is not None else ExpectationCategory("situation")
+        if self.root.parent is not None:
+            raise InputError("the pool's root must be a root category", field="root")
+        self._leaves: dict[str, NormalityNode] = {}
+        self._last_time: dict[str, float] = {}
+        self._pending: set[str] = set()       # never validated since added or adapted
+        self._always: set[str] = set()
+        self._on_change: set[str] = set()
+        self._by_read: dict[str, set[str]] = {}
+        self._by_event: dict[str, set[str]] = {}
+        self._periodic: list[tuple[float, str]] = []  # heap of (next due time, id)
+        self._next_due: dict[str, float] = {}
+        self._custom: set[str] = set()        # expectations with hooks of their own kind
+        self._groups: dict[str, Group] = {}
+        self._context: dict[str, Any] = {}
+        self.snapshot: NormalityNode | None = None
+        """The tree of the latest validation."""
+        for e in self.root.expectations():
+            self._index(e)
+        self.root.subscribe(self._on_tree_change)
+
+    # -- reading -----------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.root._index)
+
+    def __contains__(self, id: str) -> bool:
+        return id in self.root._index
+
+    def __iter__(self) -> Iterator[Expectation]:
+        return self.root.expectations()
+
+    def get(self, id: str) -> Expectation:
+        """The expectation with this id; raises NotFoundError."""
+        try:
+            return self.root.parent_of(id)._children[id]  # type: ignore[return-value]
+        except NotFoundError:
+            raise NotFoundError(f"no expectation {id!r} in the pool") from None
+
+    def validation(self, id: str) -> Validation:
+        """The latest validation of expectation ``id`` (never-validated if not yet)."""
+        node = self._leaves.get(id)
+        return node.validation if node is not None and node.validation else \
+            Validation.never(self.get(id).source)
+
+    @property
+    def groups(self) -> dict[str, bool]:
+        """Each group's name and whether it is in the pool now."""
+        return {name: g.active for name, g in self._groups.items()}
+
+    # -- changing ----------------------------------------------------------------------------
+    def category(self, path: Path, combiner: Combiner | None = None) -> ExpectationCategory:
+        """The category at ``path`` below the root, created (with ``combiner``, default mean)
+        where missing. A ``combiner`` given for an existing category replaces its combiner."""
+        node = self.root
+        names = as_path(path)
+        for i, name in enumerate(names):
+            child = node._children.get(name)
+            if child is None:
+                last = i == len(names) - 1
+                child = node.add(ExpectationCategory(name, combiner=combiner if last else None))
+            elif not isinstance(child, ExpectationCategory):
+                raise InputError(f"{name!r} is an expectation, not a category", field="category")
+            node = child
+        if combiner is not None and node.combiner is not combiner:
+            node.combiner = combiner
+            node.mark_dirty()
+        return node
+
+    def add(self, expectation: Expectation, category: Path = ()) -> Expectation:
+        """Add an expectation into the category at ``category`` (created if missing).
+
+        Raises :class:`~kb_expect.errors.DuplicateIdError` if the id is taken.
+        """
+        if not isinstance(expectation, Expectation):
+            raise InputError(f"must be an Expectation, got {expectation!r}", field="expectation")
+        if expectation.id in self:
+            raise DuplicateIdError(f"expectation id {expectation.id!r} is already in the pool")
+        self.category(category).add(expectation)
+        return expectation
+
+    def adapt(self, expectation: Expectation) -> Expectation:
+        """Replace the expectation with the same id by this new version, in the same place;
+        it is validated afresh at the next validation. Returns the old version."""
+        old = self.get(expectation.id)
+        self.root.parent_of(expectation.id).replace(expectation.id, expectation)
+        return old
+
+    def remove(self, id: str) -> Expectation:
+        """Remove expectation ``id`` and return it; raises NotFoundError."""
+        self.get(id)
+        return self.root.remove(id)  # type: ignore[return-value]
+
+    def add_group(self, name: str, members: Iterable[Expectation | tuple[Expectation, Path]],
+                  *, category: Path = (), when: ContextCondition | None = None) -> Group:
+        """Register a group of expectations that come and go together.
+
+        ``members`` are expectations (placed in ``category``) or ``(expectation, path)``
+        pairs. Without ``when`` the group is added now; with it, the group is in the pool
+        while ``when(context)`` is true. Checks every id before adding any.
+        """
+        if name in self._groups:
+            raise DuplicateIdError(f"group {name!r} already exists")
+        base = as_path(category)
+        placed = [(m[0], as_path(m[1])) if isinstance(m, tuple) else (m, base) for m in members]
+        ids = [e.id for e, _ in placed]
+        if len(set(ids)) != len(ids):
+            raise DuplicateIdError(f"group {name!r} has an id twice")
+        group = Group(name, placed, when)
+        if when is None or when(self._context):
+            self._activate(group)
+        self._groups[name] = group
+        return group
+
+    def remove_group(self, name: str) -> None:
+        """Remove a group's expectations from the pool and forget the group."""
+        group = self._groups.pop(name, None)
+        if group is None:
+            raise NotFoundError(f"no group {name!r}")
+        self._deactivate(group)
+
+    def update_context(self, context: Mapping[str, Any]) -> None:
+        """Set the context; context-bound groups are added or removed to match it."""
+        self._context = dict(context)
+        for group in self._groups.values():
+            if group.when is None:
+                continue
+            wanted = bool(group.when(self._context))
+            if wanted and not group.active:
+                self._activate(group)
+            elif not wanted and group.active:
+                self._deactivate(group)
+
+    # -- validation --------------------------------------------------------------------------
+    def due(self, t: float, changed: Iterable[str] | None = None,
+            events: Iterable[str] = ()) -> set[str]:
+        """The ids of the expectations due for validation at ``t``."""
+        due = set(self._pending) | self._always
+        if changed is None:
+            due |= self._on_change
+        else:
+            for key in changed:
+                due |= self._by_read.get(key, set())
+        for name in events:
+            due |= self._by_event.get(name, set())
+        heap = self._periodic
+        while heap and heap[0][0] <= t:
+            when, id = heapq.heappop(heap)
+            if self._next_due.get(id) == when:
+                due.add(id)
+        if self._custom:
+            events_set = frozenset(events)
+            for id in self._custom:
+                e = self.get(id)
+                last = self._last_time.get(id, math.nan)
+                if any(h.due(last_time=last, t=t, changed=changed, events=events_set,
+                             reads=e.reads) for h in e.hooks):
+                    due.add(id)
+        return due
+
+    def validate(self, scene: SceneView, t: float, *, changed: Iterable[str] | None = None,
+                 events: Iterable[str] = ()) -> NormalityNode:
+        """Validate the expectations that are due and return the new snapshot tree.
+
+        ``changed`` lists the read keys that changed since the last validation (``None``:
+        unknown, so every :class:`~kb_expect.hooks.OnChange` expectation is due); ``events``
+        names the events that occurred. Only categories above a leaf whose result changed are
+        recomputed.
+        """
+        if not math.isfinite(t):
+            raise InputError(f"must be a finite time, got {t!r}", field="t")
+        changed_set = None if changed is None else frozenset(changed)
+        for id in sorted(self.due(t, changed_set, tuple(events))):
+            parent = self.root._index.get(id)
+            if parent is None:
+                continue
+            e: Expectation = parent._children[id]  # type: ignore[assignment]
+            v = e.validate(scene, t)
+            self._last_time[id] = t
+            self._pending.discard(id)
+            periods = [h.period for h in e.hooks if isinstance(h, Periodic)]
+            if periods:
+                self._next_due[id] = t + min(periods)
+                heapq.heappush(self._periodic, (t + min(periods), id))
+            old = self._leaves.get(id)
+            if old is None or old.validation is None or old.normality != v.normality or \
+                    old.validation.status is not v.status or \
+                    old.validation.evidence != v.evidence:
+                self._leaves[id] = leaf_node(e, v)
+                parent.mark_dirty()
+        self.snapshot = self._build(self.root)
+        return self.snapshot
+
+    # -- internals ---------------------------------------------------------------------------
+    def _build(self, cat: ExpectationCategory) -> NormalityNode:
+        if cat._snapshot is not None:
+            return cat._snapshot
+        children = []
+        for child in cat._children.values():
+            if isinstance(child, Expectation):
+                node = self._leaves.get(child.id)
+                if node is None:
+                    node = leaf_node(child, Validation.never(child.source))
+                    self._leaves[child.id] = node
+                children.append(node)
+            else:
+                children.append(self._build(child))
+        cat._snapshot = category_node(cat.name, cat.combiner, children)
+        return cat._snapshot
+
+    def _activate(self, group: Group) -> None:
+        for e, _ in group.members:
+            if e.id in self:
+                raise DuplicateIdError(f"group {group.name!r}: expectation id {e.id!r} is "
+                                       "already in the pool")
+        for e, path in group.members:
+            self.category(path).add(e)
+        group.ids = [e.id for e, _ in group.members]
+        group.active = True
+
+    def _deactivate(self, group: Group) -> None:
+        for id in group.ids:
+            if id in self:
+                self.root.remove(id)
+        group.ids = []
+        group.active = False
+
+    def _index(self, e: Expectation) -> None:
+        self._pending.add(e.id)
+        for hook in e.hooks:
+            if isinstance(hook, Always):
+                self._always.add(e.id)
+            elif isinstance(hook, OnChange):
+                self._on_change.add(e.id)
+                for key in e.reads:
+                    self._by_read.setdefault(key, set()).add(e.id)
+            elif isinstance(hook, OnEvent):
+                for name in hook.names:
+                    self._by_event.setdefault(name, set()).add(e.id)
+            elif isinstance(hook, Periodic):
+                pass  # scheduled after its first validation
+            else:
+                self._custom.add(e.id)  # a hook of the user's own: asked at every validation
+
+    def _unindex(self, e: Expectation) -> None:
+        self._pending.discard(e.id)
+        self._always.discard(e.id)
+        self._on_change.discard(e.id)
+        self._custom.discard(e.id)
+        self._next_due.pop(e.id, None)
+        for key in e.reads:
+            self._by_read.get(key, set()).discard(e.id)
+        for hook in e.hooks:
+            if isinstance(hook, OnEvent):
+                for name in hook.names:
+                    self._by_event.get(name, set()).discard(e.id)
+        self._leaves.pop(e.id, None)
+        self._last_time.pop(e.id, None)
+
+    def _on_tree_change(self, added: list[Expectation], removed: list[Expectation]) -> None:
+        for e in removed:
+            self._unindex(e)
+        for e in added:
+            self._index(e)

@@ -1,0 +1,110 @@
+"""Knowledge sources: the plug-in point that turns a scene into expectations.
+
+A knowledge source has a registered name, declares what it reads, and generates
+expectations from a read-only scene. It never writes the scene and knows nothing of the
+normality tree. Sources are found through the entry-point group ``kb_expect.sources``
+(see :mod:`kb_expect.registry`); the built-in ones register the same way.
+
+A source's module must import without its heavy dependencies: it lists them in
+``requires`` and imports them inside its methods, so the registry can say "not available:
+install kb-expect[physics]" instead of failing.
+
+Examples
+--------
+>>> from kb_expect import LogicalExpectation
+>>> class Lights(KnowledgeSource):
+...     name = "lights"
+...     reads = Reads(context=frozenset({"phase"}))
+...     def generate(self, scene):
+...         yield LogicalExpectation("lights:off", "the lights are off at night", holds=True)
+>>> [e.id for e in Lights().generate(None)]
+['lights:off']
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from abc import ABC, abstractmethod
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .errors import MissingExtraError
+from .expectation import Expectation, SceneView
+
+__all__ = ["KnowledgeSource", "Reads", "require"]
+
+
+@dataclass(frozen=True, slots=True)
+class Reads:
+    """What a source reads from the scene, so the monitor regenerates its expectations only
+    when one of these changed.
+
+    Attributes
+    ----------
+    entity_types:
+        Ontology classes of the entities it reads (``"*"`` for every entity).
+    relations:
+        Derived relations it reads (``supported_by``, ``in_region``, ``near``).
+    agents:
+        Whether it reads people and robots.
+    context:
+        Context keys it reads (``phase``).
+    """
+
+    entity_types: frozenset[str] = frozenset()
+    relations: frozenset[str] = frozenset()
+    agents: bool = False
+    context: frozenset[str] = frozenset()
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-ready form."""
+        return {"entity_types": sorted(self.entity_types), "relations": sorted(self.relations),
+                "agents": self.agents, "context": sorted(self.context)}
+
+
+class KnowledgeSource(ABC):
+    """Base class of knowledge sources.
+
+    Class attributes
+    ----------------
+    name:
+        The registered name; every expectation id it raises begins with ``name:``.
+    reads:
+        What it reads (:class:`Reads`).
+    requires:
+        ``(module, extra)`` pairs it needs at run time, e.g. ``(("fcl", "physics"),)``.
+    description:
+        One line for ``kb-expect sources``.
+    """
+
+    name: ClassVar[str]
+    reads: ClassVar[Reads] = Reads()
+    requires: ClassVar[tuple[tuple[str, str], ...]] = ()
+    description: ClassVar[str] = ""
+
+    @abstractmethod
+    def generate(self, scene: SceneView) -> Iterable[Expectation]:
+        """The expectations this source holds about ``scene``, unvalidated."""
+
+    @classmethod
+    def unavailable_reason(cls) -> str | None:
+        """Why this source cannot run here (a missing dependency), or ``None``."""
+        for module, extra in cls.requires:
+            if importlib.util.find_spec(module) is None:
+                return f"needs the Python module {module!r}: pip install 'kb-expect[{extra}]'"
+        return None
+
+
+def require(module: str, extra: str) -> object:
+    """Import an optional dependency, or raise :class:`MissingExtraError` naming the extra.
+
+    >>> require("math", "core").__name__
+    'math'
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingExtraError(f"{module} is not installed ({exc}); "
+                                f"pip install 'kb-expect[{extra}]'") from None

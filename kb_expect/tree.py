@@ -1,0 +1,226 @@
+"""The normality tree: an immutable snapshot of one validation.
+
+Validating a category tree gives a tree of :class:`NormalityNode`. Every node knows its
+normality (or ``None`` for unknown), its combiner, the sources beneath it, the keys of its
+unknown children and the critical alarms beneath it; a leaf also carries its expectation's
+description and validation. Snapshots share unchanged subtrees, so an incremental update
+costs only the path from the changed leaf to the root. Nothing here modifies a node.
+
+:func:`diagnose` ranks the violated leaves by how much each lowers the root.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+from .combiners import Combiner
+from .expectation import Expectation
+from .status import Status, Validation
+
+__all__ = ["NormalityNode", "Violation", "combine", "leaf_node", "category_node",
+           "iter_violations", "diagnose"]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class NormalityNode:
+    """One node of a validated tree.
+
+    Attributes
+    ----------
+    name:
+        The node's name (a category's name, or an expectation's short name).
+    kind:
+        ``"category"`` or ``"expectation"``.
+    key:
+        What identifies it among its siblings: the expectation id, or the category name.
+    normality:
+        In [0, 1], or ``None`` when unknown.
+    sources:
+        Sorted registered names of the sources of the expectations beneath (or of the leaf).
+    children:
+        Child nodes (categories only), in the order they were added.
+    combiner:
+        The category's combiner (``None`` for a leaf).
+    unknown:
+        Keys of the children left out of the combination because they are unknown.
+    alarms:
+        Critical leaves beneath (or this leaf) whose normality is below their threshold.
+    expectation, validation:
+        The leaf's expectation and its validation (``None`` for a category).
+    """
+
+    name: str
+    kind: str
+    key: str
+    normality: float | None
+    sources: tuple[str, ...]
+    children: tuple["NormalityNode", ...] = ()
+    combiner: Combiner | None = None
+    unknown: tuple[str, ...] = ()
+    alarms: tuple["NormalityNode", ...] = ()
+    expectation: Expectation | None = None
+    validation: Validation | None = None
+
+    @property
+    def is_leaf(self) -> bool:
+        """True for an expectation node."""
+        return self.kind == "expectation"
+
+    @property
+    def status(self) -> Status:
+        """A leaf's validation status; for a category VALID when known, else INVALID."""
+        if self.validation is not None:
+            return self.validation.status
+        return Status.VALID if self.normality is not None else Status.INVALID
+
+    @property
+    def evidence(self) -> str:
+        """A leaf's evidence text; for a category a one-line summary."""
+        if self.validation is not None:
+            return self.validation.evidence
+        return f"{len(self.children)} children, {len(self.unknown)} unknown"
+
+    def violations(self) -> list["Violation"]:
+        """The violated leaves beneath, worst first (see :func:`diagnose`)."""
+        return diagnose(self)
+
+    def find(self, key: str) -> "NormalityNode | None":
+        """The node beneath (or this one) with this key, depth first; ``None`` if absent."""
+        if self.key == key:
+            return self
+        for child in self.children:
+            hit = child.find(key)
+            if hit is not None:
+                return hit
+        return None
+
+    def walk(self, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], "NormalityNode"]]:
+        """Every node beneath, with its path of names from this node, depth first."""
+        here = path + (self.name,)
+        yield here, self
+        for child in self.children:
+            yield from child.walk(here)
+
+
+class Violation(NamedTuple):
+    """A violated leaf, where it is, and how much it lowers the root."""
+
+    node: NormalityNode
+    path: tuple[str, ...]
+    lowering: float
+    """Root normality if this leaf were fully met, minus the root's actual normality."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The SPEC §4 ``violations`` entry."""
+        e = self.node.expectation
+        assert e is not None and self.node.validation is not None
+        return {"id": e.id, "source": e.source, "subjects": list(e.subjects),
+                "statement": e.statement, "normality": self.node.normality,
+                "evidence": self.node.validation.evidence, "path": list(self.path)}
+
+
+def combine(combiner: Combiner, items: Sequence[tuple[str, float | None]],
+            alarm_values: Sequence[float] = ()) -> float | None:
+    """A category's normality: its combiner over the known items, capped by the alarms.
+
+    Unknown items (``None``) are left out; with no known item the result is unknown, unless
+    an alarm gives it a value.
+    """
+    known = [(k, v) for k, v in items if v is not None]
+    value = combiner(known) if known else None
+    if alarm_values:
+        floor = min(alarm_values)
+        value = floor if value is None else min(value, floor)
+    return value
+
+
+def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode:
+    """The snapshot node of a validated expectation."""
+    node = NormalityNode(expectation.name, "expectation", expectation.id, validation.normality,
+                         (expectation.source,), expectation=expectation, validation=validation)
+    if expectation.is_critical_alarm(validation.normality):
+        object.__setattr__(node, "alarms", (node,))
+    return node
+
+
+def category_node(name: str, combiner: Combiner,
+                  children: Sequence[NormalityNode]) -> NormalityNode:
+    """The snapshot node of a category from its children's nodes."""
+    sources: set[str] = set()
+    alarms: list[NormalityNode] = []
+    for c in children:
+        sources.update(c.sources)
+        alarms.extend(c.alarms)
+    value = combine(combiner, [(c.key, c.normality) for c in children],
+                    [a.normality for a in alarms])  # type: ignore[misc]
+    return NormalityNode(name, "category", name, value, tuple(sorted(sources)), tuple(children),
+                         combiner, tuple(c.key for c in children if c.normality is None),
+                         tuple(alarms))
+
+
+def iter_violations(node: NormalityNode, path: tuple[str, ...] = ()
+                    ) -> Iterator[tuple[tuple[str, ...], NormalityNode]]:
+    """Every violated leaf beneath ``node`` (normality known and below 1), with its path."""
+    here = path + (node.name,)
+    if node.is_leaf:
+        if node.normality is not None and node.normality < 1.0:
+            yield here, node
+        return
+    for child in node.children:
+        yield from iter_violations(child, here)
+
+
+def _lifted_root(chain: Sequence[NormalityNode], leaf: NormalityNode) -> float | None:
+    """The root's normality if ``leaf`` (the last node of ``chain``) were fully met."""
+    value: float | None = 1.0
+    child = leaf
+    for parent in reversed(chain[:-1]):
+        assert parent.combiner is not None
+        items = [(c.key, value if c is child else c.normality) for c in parent.children]
+        alarms = [a.normality for a in parent.alarms if a is not leaf]
+        value = combine(parent.combiner, items, alarms)  # type: ignore[arg-type]
+        child = parent
+    return value
+
+
+def diagnose(root: NormalityNode) -> list[Violation]:
+    """The violated leaves under ``root``, ranked by how much each lowers it.
+
+    For each violated leaf the root is recomputed as if that leaf were fully met (only the
+    path from the leaf up is recombined); the difference is its ``lowering``. Ties are
+    broken by lower normality, then by id, so the order is deterministic.
+    """
+    out: list[Violation] = []
+
+    def visit(node: NormalityNode, chain: list[NormalityNode], path: tuple[str, ...]) -> None:
+        chain.append(node)
+        here = path + (node.name,)
+        if node.is_leaf:
+            if node.normality is not None and node.normality < 1.0:
+                lifted = _lifted_root(chain, node)
+                base = root.normality
+                lowering = 0.0 if lifted is None or base is None else max(0.0, lifted - base)
+                out.append(Violation(node, here, lowering))
+        else:
+            for child in node.children:
+                visit(child, chain, here)
+        chain.pop()
+
+    visit(root, [], ())
+    out.sort(key=lambda v: (-round(v.lowering, 12), v.node.normality, v.node.key))
+    return out
+
+
+def is_close_tree(a: NormalityNode, b: NormalityNode, tol: float = 1e-12) -> bool:
+    """True when two snapshots have the same shape, keys, statuses and normalities."""
+    if (a.key, a.kind, a.status, len(a.children)) != (b.key, b.kind, b.status, len(b.children)):
+        return False
+    if (a.normality is None) != (b.normality is None):
+        return False
+    if a.normality is not None and not math.isclose(a.normality, b.normality or 0.0,  # type: ignore[arg-type]
+                                                    abs_tol=tol):
+        return False
+    return all(is_close_tree(x, y, tol) for x, y in zip(a.children, b.children))
