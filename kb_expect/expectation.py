@@ -145,6 +145,10 @@ class Expectation(ABC):
             result = self.measure(scene, t)
         except Exception as exc:  # a failing expectation must not take the monitor down
             return Validation(None, Status.FAILED, f"{type(exc).__name__}: {exc}", t, self.source)
+        if type(result) is Measurement:  # the fast path: a plain float in [0, 1]
+            value = result.normality
+            if type(value) is float and 0.0 <= value <= 1.0:
+                return Validation(value, Status.VALID, result.evidence, t, self.source)
         if isinstance(result, Unknown):
             status = result.status if result.status is not Status.VALID else Status.FAILED
             return Validation(None, status, result.reason, t, self.source)

@@ -15,6 +15,10 @@ Proposition = Callable[[SceneView, float], "bool | tuple[bool, str] | None"]
 ``None`` when it cannot be decided yet."""
 
 
+_HOLDS = Measurement(1.0, "holds")
+_DOES_NOT_HOLD = Measurement(0.0, "does not hold")
+
+
 class LogicalExpectation(Expectation):
     """A proposition: normality 1 if it holds, 0 if not.
 
@@ -45,6 +49,10 @@ class LogicalExpectation(Expectation):
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         value = self.holds(scene, t) if callable(self.holds) else self.holds
+        if value is True:
+            return _HOLDS
+        if value is False:
+            return _DOES_NOT_HOLD
         if value is None:
             return Unknown("the proposition cannot be decided yet")
         evidence = None
