@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -49,6 +50,61 @@ def cmd_sources(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sources(args: argparse.Namespace) -> list[Any]:
+    """Instances of the sources named with ``--source`` (default: every available one)."""
+    registry = SourceRegistry()
+    names = args.source or registry.available()
+    return [registry.create(n) for n in dict.fromkeys(names)]
+
+
+def _scene(args: argparse.Namespace) -> Any:
+    from .world import load_world
+
+    return load_world(args.world, mesh_roots=[Path(p) for p in args.mesh_root or ()])
+
+
+def cmd_expectations(args: argparse.Namespace) -> int:
+    """Print the expectations the sources generate for the world, unvalidated."""
+    from .monitor import Monitor
+
+    scene = _scene(args)
+    monitor = Monitor(scene, _sources(args))
+    expectations = sorted(monitor.expectations(), key=lambda e: e.id)
+    if _wants_json(args):
+        print(dumps({"world": scene.name, "expectations": [e.describe() for e in expectations]}))
+    else:
+        for e in expectations:
+            print(f"{e.id}  [{e.type}]  {e.statement}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Generate, validate, and print the normality tree and the violations."""
+    from .display import check_report, format_normality, render_text
+    from .monitor import Monitor
+
+    scene = _scene(args)
+    snap = Monitor(scene, _sources(args)).validate()
+    if _wants_json(args):
+        print(dumps(check_report(scene.name, snap.t, snap.tree)))
+    else:
+        print(f"{scene.name} at t = {snap.t:g} s: normality {format_normality(snap.normality)}")
+        print(render_text(snap.tree))
+        if snap.violations:
+            print("\nviolations, worst first:")
+            for v in snap.violations:
+                print(f"  {format_normality(v.node.normality)}  {v.node.key}  "
+                      f"({v.node.evidence})")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Feed the events through the monitor; print one JSON line a validation."""
+    from .replay import replay
+
+    return replay(args, json_lines=_wants_json(args) or args.format is None)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kb-expect``."""
     parser = argparse.ArgumentParser(
@@ -59,6 +115,28 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sources", help=cmd_sources.__doc__)
     _add_format(p)
     p.set_defaults(func=cmd_sources)
+    for name, func, extra in (("expectations", cmd_expectations, None),
+                              ("check", cmd_check, None), ("replay", cmd_replay, "replay")):
+        p = sub.add_parser(name, help=func.__doc__)
+        _add_format(p)
+        p.add_argument("world", help="the world file (YAML or JSON)")
+        if extra == "replay":
+            p.add_argument("events", help="the event stream (JSON Lines)")
+            p.add_argument("--out", help="also write normality.csv, normality.png and "
+                                         "tree_final.json into this folder")
+            p.add_argument("--period", type=float, default=0.0,
+                           help="validate when this many seconds of stream time have passed "
+                                "since the last validation (0: after every line; a line with "
+                                "only t always validates)")
+            p.add_argument("--db", help="the history database (default: DIR/history.sqlite "
+                                        "with --out, else in memory)")
+            p.add_argument("--resume", action="store_true",
+                           help="continue the latest run of this world in the database")
+        p.add_argument("--source", action="append", metavar="NAME",
+                       help="use this source (repeatable; default: every available one)")
+        p.add_argument("--mesh-root", action="append", metavar="DIR",
+                       help="another folder mesh files may come from")
+        p.set_defaults(func=func)
     for register in _EXTRA_COMMANDS:
         register(sub)
     return parser

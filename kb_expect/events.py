@@ -1,0 +1,219 @@
+"""The event stream (SPEC §3): JSON Lines of perception frames, checked, then applied.
+
+Each line is parsed and checked completely against the scene *before* anything is applied,
+so a rejected line changes nothing. Within a line, changes apply in this order: ``add``,
+``remove``, ``pose``, ``agents``, ``state``, ``context``, ``seen``. An entity given a pose
+counts as seen. A line with only ``t`` changes nothing and asks for validation.
+
+Examples
+--------
+>>> from kb_expect.scene import SceneGraph
+>>> scene = SceneGraph()
+>>> ev = parse_event('{"t": 1.5, "context": {"phase": "night"}}', scene)
+>>> apply_event(scene, ev); scene.context["phase"], scene.time
+('night', 1.5)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from .errors import InputError
+from .scene import FLOOR_ID, Agent, Entity, SceneGraph
+from .transforms import Array, Pose, check_quaternion, check_vector
+from .world import parse_agent, parse_entity
+
+__all__ = ["Event", "parse_event", "apply_event", "read_events"]
+
+_KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One checked line of the event stream."""
+
+    t: float
+    poses: tuple[tuple[str, Pose], ...] = ()
+    agents: tuple[tuple[str, Array, Array | None], ...] = ()
+    state: tuple[tuple[str, dict[str, Any]], ...] = ()
+    context: dict[str, Any] = field(default_factory=dict)
+    add: tuple[Entity | Agent, ...] = ()
+    remove: tuple[str, ...] = ()
+    seen: tuple[str, ...] = ()
+
+    @property
+    def only_time(self) -> bool:
+        """True for a line with only ``t``: a request for validation."""
+        return not (self.poses or self.agents or self.state or self.context or self.add
+                    or self.remove or self.seen)
+
+
+def _reject_constant(name: str) -> Any:
+    raise InputError(f"{name} is not a number JSON allows")
+
+
+def _dict(value: Any, field: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InputError(f"must be an object, got {type(value).__name__}", field=field)
+    return value
+
+
+def _ids(value: Any, field: str) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise InputError(f"must be a list of ids, got {value!r}", field=field)
+    return value
+
+
+def _finite_facts(facts: dict[str, Any], field: str) -> dict[str, Any]:
+    def walk(v: Any, f: str) -> None:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"must be finite, got {v!r}", field=f)
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, f"{f}.{k}")
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, f"{f}[{i}]")
+    walk(facts, field)
+    return facts
+
+
+def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) -> Event:
+    """Parse and check one line against ``scene`` (nothing is applied).
+
+    Raises :class:`~kb_expect.errors.InputError` naming the field: invalid JSON, NaN or
+    infinite numbers, unknown keys, a decreasing ``t``, an unknown id, a bad pose.
+    """
+    try:
+        raw = json.loads(line, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
+    obj = _dict(raw, "event")
+    extra = set(obj) - _KEYS
+    if extra:
+        raise InputError(f"unknown key {sorted(extra)[0]!r}; expected {sorted(_KEYS)}",
+                         field=sorted(extra)[0])
+    if "t" not in obj:
+        raise InputError("is missing", field="t")
+    t = obj["t"]
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+        raise InputError(f"must be a finite number of seconds, got {t!r}", field="t")
+    t = float(t)
+    floor_t = scene.time if last_t is None else max(scene.time, last_t)
+    if t < floor_t:
+        raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
+
+    check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
+    base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())
+    added: list[Entity | Agent] = []
+    for i, item in enumerate(obj.get("add") or []):
+        f = f"add[{i}]"
+        spec = _dict(item, f)
+        ty = spec.get("type")
+        is_agent = isinstance(ty, str) and scene.ontology is not None and \
+            scene.ontology.known(ty) and scene.is_a(ty, "Agent")
+        node: Entity | Agent = parse_agent(spec, f, check_type, t) if is_agent else \
+            parse_entity(spec, f, check_type, base, allowed, t, scene.has_floor)
+        if node.id in scene or any(a.id == node.id for a in added):
+            raise InputError(f"duplicate id {node.id!r}", field=f"{f}.id")
+        added.append(node)
+    if "add" in obj and not isinstance(obj["add"], list):
+        raise InputError("must be a list of entities", field="add")
+    removed = _ids(obj.get("remove", []), "remove")
+    new_ids = {a.id for a in added}
+    for i, id in enumerate(removed):
+        if id not in scene and id not in new_ids:
+            raise InputError(f"unknown id {id!r}", field=f"remove[{i}]")
+        if id == FLOOR_ID or (id in scene and scene.kind(id) == "region"):
+            raise InputError(f"{id!r} cannot be removed", field=f"remove[{i}]")
+
+    gone = set(removed)
+
+    def entity_id(id: str, f: str) -> str:
+        if id in gone:
+            raise InputError(f"{id!r} is removed in the same line", field=f)
+        if id in new_ids:
+            if not any(isinstance(a, Entity) and a.id == id for a in added):
+                raise InputError(f"{id!r} is not an entity", field=f)
+            return id
+        if id not in scene:
+            raise InputError(f"unknown entity {id!r}", field=f)
+        if scene.kind(id) != "entity" or id == FLOOR_ID:
+            raise InputError(f"{id!r} is a {scene.kind(id)}, not a movable entity", field=f)
+        return id
+
+    poses = tuple((entity_id(id, f"pose.{id}"), Pose.parse(p, f"pose.{id}"))
+                  for id, p in _dict(obj.get("pose", {}), "pose").items())
+    agents = []
+    for id, spec in _dict(obj.get("agents", {}), "agents").items():
+        f = f"agents.{id}"
+        if id in gone or (id not in scene and id not in new_ids) or (
+                id in scene and scene.kind(id) != "agent"):
+            raise InputError(f"unknown agent {id!r}", field=f)
+        spec = _dict(spec, f)
+        pose = spec.get("pose")
+        if set(spec) - {"position", "orientation", "pose"}:
+            raise InputError("expected position (and orientation) or pose", field=f)
+        if pose is not None:
+            p = Pose.parse(pose, f"{f}.pose")
+            agents.append((id, p.position, p.orientation))
+        else:
+            ori = check_quaternion(spec["orientation"], f"{f}.orientation") \
+                if "orientation" in spec else None
+            agents.append((id, check_vector(spec.get("position"), f"{f}.position"), ori))
+    state = tuple((entity_id(id, f"state.{id}"), _finite_facts(_dict(s, f"state.{id}"),
+                                                                f"state.{id}"))
+                  for id, s in _dict(obj.get("state", {}), "state").items())
+    context = _finite_facts(_dict(obj.get("context", {}), "context"), "context")
+    seen = _ids(obj.get("seen", []), "seen")
+    for i, id in enumerate(seen):
+        if id in gone or (id not in scene and id not in new_ids):
+            raise InputError(f"unknown id {id!r}", field=f"seen[{i}]")
+    return Event(t, poses, tuple(agents), state, context, tuple(added), tuple(removed),
+                 tuple(seen))
+
+
+def apply_event(scene: SceneGraph, event: Event) -> None:
+    """Apply a checked event to the scene (see the module docstring for the order)."""
+    scene.set_time(event.t)
+    for node in event.add:
+        (scene.add_agent if isinstance(node, Agent) else scene.add_entity)(node)  # type: ignore[operator]
+    for id in event.remove:
+        scene.remove(id)
+    for id, pose in event.poses:
+        scene.set_pose(id, pose, event.t)
+    for id, position, orientation in event.agents:
+        scene.set_agent(id, position, event.t, orientation)
+    for id, facts in event.state:
+        scene.set_state(id, facts)
+    if event.context:
+        scene.set_context(event.context)
+    for id in event.seen:
+        scene.see(id, event.t)
+
+
+def read_events(stream: TextIO, scene: SceneGraph, *, file: str | Path | None = None,
+                apply: bool = True) -> Iterator[Event]:
+    """Parse (and, by default, apply) each non-blank line of ``stream`` in turn.
+
+    Errors carry the file and the line number. The line that fails changes nothing.
+    """
+    last: float | None = None
+    for number, line in enumerate(stream, 1):
+        if not line.strip():
+            continue
+        try:
+            event = parse_event(line, scene, last_t=last)
+        except InputError as exc:
+            raise exc.located(file=str(file) if file is not None else None, line=number) from None
+        last = event.t
+        if apply:
+            apply_event(scene, event)
+        yield event
+
+

@@ -1,0 +1,216 @@
+"""The monitor: events in, expectations (re)generated, validated, snapshots out.
+
+The monitor owns a scene graph and an expectation pool. It feeds events into the scene,
+asks each knowledge source to regenerate its expectations only when something the source
+reads changed (``structure``, or a context key it names in :class:`~kb_expect.source.Reads`),
+validates the pool with the set of keys that changed (so only the affected expectations are
+revalidated), turns the trees into alerts, and records every snapshot in the history.
+
+A source that raises, hangs (longer than ``timeout`` seconds) or returns nonsense does not
+take the monitor down: its expectations are replaced by one placeholder,
+``<source>:source``, that is unknown (status ``failed``) with the reason, and the other
+sources go on. A hung source's thread is abandoned (Python threads cannot be killed) and the
+source is not called again in this run.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .alerts import Alert, AlertRule, AlertTracker
+from .category import ExpectationCategory
+from .events import Event, apply_event
+from .expectation import Expectation, Measurement, SceneView, Unknown
+from .pool import ExpectationPool
+from .scene import SceneGraph
+from .source import KnowledgeSource
+from .status import Status
+from .tree import NormalityNode, Violation, diagnose
+
+__all__ = ["Monitor", "Snapshot", "SourceFailure"]
+
+
+class SourceFailure(Expectation):
+    """Stands for a source's expectations when the source failed: always unknown."""
+
+    type = "source"
+    __slots__ = ("reason",)
+
+    def __init__(self, source: str, reason: str) -> None:
+        super().__init__(f"{source}:source", f"the {source} source generates its expectations",
+                         hooks=())
+        self.reason = reason
+
+    def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
+        return Unknown(self.reason, Status.FAILED)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """One validation: the time, the tree, its ranked violations and the alert changes."""
+
+    t: float
+    tree: NormalityNode
+    violations: list[Violation]
+    alerts: list[Alert] = field(default_factory=list)
+
+    @property
+    def normality(self) -> float | None:
+        """The root's normality."""
+        return self.tree.normality
+
+    def to_line(self) -> dict[str, Any]:
+        """The SPEC §4 ``replay`` JSON line (``alerts`` added when there are any)."""
+        d: dict[str, Any] = {"t": self.t, "normality": self.normality,
+                             "violations": [v.node.key for v in self.violations]}
+        if self.alerts:
+            d["alerts"] = [a.to_dict() for a in self.alerts]
+        return d
+
+
+class Monitor:
+    """Watches a scene with a set of knowledge sources.
+
+    Parameters
+    ----------
+    scene:
+        The scene graph (from :func:`kb_expect.world.load_world`).
+    sources:
+        Instances of knowledge sources.
+    alerts:
+        Threshold rules; critical expectations always alarm.
+    history:
+        A :class:`kb_expect.history.HistoryStore` (or anything with ``record(t, normality,
+        violations)``) that every snapshot is written to.
+    timeout:
+        Seconds a source's ``generate`` may take before it counts as hung.
+    """
+
+    def __init__(self, scene: SceneGraph, sources: Sequence[KnowledgeSource], *,
+                 alerts: Iterable[AlertRule] = (), history: Any = None,
+                 timeout: float = 10.0) -> None:
+        self.scene = scene
+        self.view = scene.view()
+        self.sources = list(sources)
+        names = [s.name for s in self.sources]
+        if len(set(names)) != len(names):
+            raise ValueError(f"a source is given twice: {names}")
+        self.pool = ExpectationPool(ExpectationCategory("situation"))
+        self.history = history
+        self.timeout = timeout
+        self.tracker = AlertTracker(tuple(alerts))
+        self._generated: dict[str, int] = {}
+        self._owned: dict[str, dict[str, tuple[str, ...]]] = {s.name: {} for s in self.sources}
+        self._dead: set[str] = set()
+        self._validated_rev = -1
+        self.snapshot: Snapshot | None = None
+        self.last_record: Any = None
+        """What the history returned for the latest snapshot (its sequence number)."""
+
+    # -- generation --------------------------------------------------------------------------
+    def _needs(self, source: KnowledgeSource, changes: set[str]) -> bool:
+        if "structure" in changes:
+            return True
+        return any(k.startswith("context:") and k[8:] in source.reads.context for k in changes)
+
+    def _run(self, source: KnowledgeSource) -> list[Expectation] | str:
+        """The source's expectations, or why they could not be had."""
+        result: list[Any] = []
+        error: list[str] = []
+
+        def work() -> None:
+            try:
+                result.extend(source.generate(self.view))
+            except Exception as exc:  # a failing source must not take the monitor down
+                error.append(f"generate raised {type(exc).__name__}: {exc}")
+
+        worker = threading.Thread(target=work, name=f"kb-expect:{source.name}", daemon=True)
+        worker.start()
+        worker.join(self.timeout)
+        if worker.is_alive():
+            self._dead.add(source.name)
+            return f"generate did not finish within {self.timeout:g} s"
+        if error:
+            return error[0]
+        seen: set[str] = set()
+        for e in result:
+            if not isinstance(e, Expectation):
+                return f"generate returned {type(e).__name__}, not an Expectation"
+            if e.source != source.name:
+                return f"expectation {e.id!r} does not belong to source {source.name!r}"
+            if e.id in seen:
+                return f"generate returned the id {e.id!r} twice"
+            seen.add(e.id)
+        return result
+
+    def regenerate(self, *, force: bool = False) -> None:
+        """Regenerate the expectations of every source whose inputs changed."""
+        for source in self.sources:
+            rev = self._generated.get(source.name)
+            if source.name in self._dead:
+                continue
+            if not force and rev is not None and not self._needs(
+                    source, self.scene.changes_since(rev)):
+                continue
+            self._generated[source.name] = self.scene.revision
+            got = self._run(source)
+            if isinstance(got, str):
+                self._replace(source, [SourceFailure(source.name, got)])
+            else:
+                self._replace(source, got)
+
+    def _replace(self, source: KnowledgeSource, new: list[Expectation]) -> None:
+        owned = self._owned[source.name]
+        category_of = getattr(source, "category_of", None)
+        wanted = {e.id: e for e in new}
+        for id in [i for i in owned if i not in wanted]:
+            self.pool.remove(id)
+            del owned[id]
+        for e in new:
+            path = tuple(category_of(e)) if category_of else (source.name,)
+            if e.id in owned:
+                old = self.pool.get(e.id)
+                if owned[e.id] != path:
+                    self.pool.remove(e.id)
+                    self.pool.add(e, path)
+                elif _signature(old) != _signature(e):
+                    self.pool.adapt(e)
+            else:
+                self.pool.add(e, path)
+            owned[e.id] = path
+
+    # -- running -----------------------------------------------------------------------------
+    def feed(self, event: Event) -> None:
+        """Apply a checked event to the scene."""
+        apply_event(self.scene, event)
+
+    def validate(self, t: float | None = None, events: Iterable[str] = ()) -> Snapshot:
+        """Regenerate what is needed, validate, record, and return the snapshot."""
+        if t is not None and t > self.scene.time:
+            self.scene.set_time(t)
+        t = self.scene.time
+        self.regenerate(force=self.snapshot is None)
+        changed = None if self._validated_rev < 0 else \
+            self.scene.changes_since(self._validated_rev)
+        self._validated_rev = self.scene.revision
+        tree = self.pool.validate(self.view, t, changed=changed, events=events)
+        violations = diagnose(tree)
+        snap = Snapshot(t, tree, violations, self.tracker.update(t, tree))
+        if self.history is not None:
+            self.last_record = self.history.record(t, tree.normality,
+                                                   [v.to_dict() for v in violations])
+        self.snapshot = snap
+        return snap
+
+    def expectations(self) -> list[Expectation]:
+        """Every expectation now in the pool, generated fresh if none was yet."""
+        if self.snapshot is None and not self._generated:
+            self.regenerate(force=True)
+        return list(self.pool)
+
+
+def _signature(e: Expectation) -> tuple[Any, ...]:
+    return (type(e), e.statement, e.subjects, e.critical, e.reads)

@@ -1,0 +1,46 @@
+"""Expectations about observed things: a logical expectation that goes *stale*.
+
+Under partial observability an entity that has not been seen for a while keeps its last
+pose, but a judgement about it is no longer trustworthy. :class:`ObservedFact` is a logical
+expectation that reports :attr:`~kb_expect.status.Status.STALE` (unknown) when any of its
+subjects was last seen more than ``max_age`` seconds ago. The scene must offer ``age(id)``
+(see :class:`kb_expect.scene.SceneView`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .expectation import Measurement, SceneView, Unknown
+from .logical import LogicalExpectation
+from .status import Status
+
+__all__ = ["ObservedFact"]
+
+
+class ObservedFact(LogicalExpectation):
+    """A :class:`~kb_expect.logical.LogicalExpectation` that is stale when a subject is old.
+
+    Parameters
+    ----------
+    max_age:
+        Seconds since a subject was last seen beyond which the fact is unknown (stale);
+        ``None`` never goes stale.
+    """
+
+    __slots__ = ("max_age",)
+
+    def __init__(self, id: str, statement: str, *, max_age: float | None = None,
+                 **kwargs: Any) -> None:
+        super().__init__(id, statement, **kwargs)
+        self.max_age = max_age
+
+    def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
+        if self.max_age is not None:
+            for s in self.subjects:
+                if s in scene and scene.kind(s) != "region":
+                    age = scene.age(s)
+                    if age > self.max_age:
+                        return Unknown(f"{s} was last seen {age:.3g} s ago (more than "
+                                       f"{self.max_age:g} s)", Status.STALE)
+        return super().measure(scene, t)

@@ -1,0 +1,121 @@
+"""``kb-expect replay``: an event stream through the monitor, into the history and out.
+
+Validation happens after every line (``--period 0``), or whenever ``--period`` seconds of
+stream time have passed since the last one; a line with only ``t`` always validates, and
+the stream's end validates once more if anything came after the last validation. Each
+validation is a JSON line on stdout, printed only after its snapshot is committed to the
+history database, so every printed line is also stored (see :mod:`kb_expect.history`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from .display import dumps, format_normality
+from .errors import InputError
+from .events import read_events
+from .history import HistoryStore
+from .monitor import Monitor, Snapshot
+from .progress import Progress
+
+__all__ = ["replay"]
+
+
+def _count_lines(path: Path) -> int | None:
+    try:
+        with path.open("rb") as f:
+            return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
+    except OSError:
+        return None
+
+
+def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
+    """Run the replay described by the parsed command-line ``args``; return the status."""
+    from .cli import _scene, _sources
+
+    if not (args.period >= 0 and args.period == args.period and args.period != float("inf")):
+        raise InputError(f"must be a finite number >= 0, got {args.period!r}", field="--period")
+    events_path = Path(args.events)
+    if not events_path.is_file():
+        raise InputError("no such file", file=str(events_path))
+    scene = _scene(args)
+    sources = _sources(args)
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    db = args.db or (str(out / "history.sqlite") if out is not None else ":memory:")
+
+    pending: list[tuple[int, str]] = []
+
+    def emit(seqs: list[int]) -> None:
+        done = set(seqs)
+        keep = []
+        for seq, line in pending:
+            if seq in done:
+                sys.stdout.write(line + "\n")
+            else:
+                keep.append((seq, line))
+        pending[:] = keep
+        sys.stdout.flush()
+
+    store = HistoryStore(db, commit_every=64, on_commit=emit)
+    try:
+        run = store.start_run(scene.name, resume=args.resume,
+                              meta={"world": str(args.world), "events": str(events_path)})
+        skip_until = store.last_time(run) if args.resume else None
+        monitor = Monitor(scene, sources, history=store)
+        last_validated: float | None = None
+        dirty = False
+
+        def validate() -> Snapshot:
+            snap = monitor.validate()
+            seq = monitor.last_record
+            line = dumps(snap.to_line()) if json_lines else (
+                f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
+                f"violations={len(snap.violations)}")
+            pending.append((seq, line))
+            return snap
+
+        snap = None
+        total = _count_lines(events_path)
+        with events_path.open(encoding="utf-8") as stream, \
+                Progress(total, label="replay") as progress:
+            for event in read_events(stream, scene, file=events_path, apply=False):
+                progress.update()
+                monitor.feed(event)
+                if skip_until is not None and event.t <= skip_until:
+                    continue  # already in the history: this run resumes after it
+                dirty = True
+                due = event.only_time or args.period == 0 or last_validated is None or \
+                    event.t - last_validated >= args.period
+                if due:
+                    snap = validate()
+                    last_validated, dirty = event.t, False
+            if dirty or snap is None and skip_until is None:
+                snap = validate()
+        store.flush()
+        if out is not None:
+            _write_outputs(out, store, run, scene.name, monitor)
+    finally:
+        store.close()
+    return 0
+
+
+def _write_outputs(out: Path, store: HistoryStore, run: int, world: str,
+                   monitor: Monitor) -> None:
+    from .display import check_report
+    from .plots import plot_normality, write_normality_csv
+
+    snapshots = store.snapshots(run)
+    write_normality_csv(out / "normality.csv", snapshots)
+    plot_normality(out / "normality.png", snapshots, store.intervals(run),
+                   title=f"{world}: normality over time")
+    final = monitor.snapshot
+    if final is not None:
+        (out / "tree_final.json").write_text(
+            json.dumps(check_report(world, final.t, final.tree), indent=2, allow_nan=False)
+            + "\n", encoding="utf-8")

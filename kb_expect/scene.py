@@ -1,0 +1,507 @@
+"""The shared scene graph: regions, entities and agents, with derived relations.
+
+The graph (networkx underneath) holds one node per region, entity and agent, with its
+type, pose, shape, mass, state, and when it was last seen. Derived relations (``in_region``,
+``near``, ``on``) are computed lazily, cached against the graph's revision, and handed out
+read-only. Every change bumps the revision and is logged by *key*:
+
+============== ==============================================
+key            what changed
+============== ==============================================
+``pose:ID``    an entity's pose
+``state:ID``   an entity's state facts
+``agent:ID``   an agent's position
+``context:K``  the context key K
+``structure``  something was added or removed
+``seen:ID``    an entity was observed again (no pose change)
+============== ==============================================
+
+so a source regenerates, and an expectation revalidates, only when what it reads changed
+(:meth:`SceneGraph.changes_since`). Knowledge sources get a :class:`SceneView`, which has
+the reading methods only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from .errors import InputError, NotFoundError
+from .shapes import Shape, aabb
+from .transforms import Array, Pose, yaw_quaternion
+
+__all__ = ["Region", "Entity", "Agent", "SceneGraph", "SceneView", "SceneTolerances",
+           "FLOOR_ID"]
+
+FLOOR_ID = "floor"
+
+
+@dataclass(frozen=True, slots=True)
+class SceneTolerances:
+    """Thresholds of the scene's own derived data (documented here, used everywhere).
+
+    Attributes
+    ----------
+    moved_distance, moved_angle:
+        A pose change beyond 2 cm or 5° counts as a movement.
+    near_distance:
+        An agent within 1.0 m (horizontal distance from its ground point to the body's
+        bounds) is *near* a body.
+    on_gap:
+        A body is *on* another when its lowest point is within 2 cm of the other's top and
+        their footprints overlap.
+    floor_gap:
+        A body whose lowest point is within 2 cm of z = 0 rests on the floor.
+    """
+
+    moved_distance: float = 0.02
+    moved_angle: float = math.radians(5.0)
+    near_distance: float = 1.0
+    on_gap: float = 0.02
+    floor_gap: float = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class Region:
+    """A non-physical volume (a room, a storage space): a box with an optional yaw."""
+
+    id: str
+    type: str
+    center: Array
+    size: Array
+    yaw: float = 0.0
+
+    def contains(self, point: Array) -> bool:
+        """True when ``point`` lies inside the box (boundary included)."""
+        d = np.asarray(point, dtype=float) - self.center
+        if self.yaw:
+            c, s = math.cos(-self.yaw), math.sin(-self.yaw)
+            d = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
+        return bool(np.all(np.abs(d) <= self.size / 2.0 + 1e-12))
+
+    @property
+    def volume(self) -> float:
+        """The box's volume in m³."""
+        return float(np.prod(self.size))
+
+    def pose(self) -> Pose:
+        """The box centre with its yaw."""
+        return Pose(self.center, yaw_quaternion(self.yaw))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Entity:
+    """A physical body.
+
+    ``reference`` is its pose as the world file gives it (the map); ``anchor`` its pose when
+    it last moved with a person near (or the reference); ``last_seen`` the time of its last
+    observation.
+    """
+
+    id: str
+    type: str
+    pose: Pose
+    shape: Shape | None
+    mass: float
+    friction: float | None = None
+    state: Mapping[str, Any] = field(default_factory=dict)
+    last_seen: float = 0.0
+    reference: Pose | None = None
+    anchor: Pose | None = None
+    moved_unattended_at: float | None = None
+
+    @property
+    def fixed(self) -> bool:
+        """True for mass 0: fixed to the world, needing no support."""
+        return self.mass == 0
+
+    def bounds(self) -> tuple[Array, Array]:
+        """World axis-aligned bounds; a shapeless body is a point."""
+        if self.shape is None:
+            return self.pose.position, self.pose.position
+        return aabb(self.shape, self.pose)
+
+
+@dataclass(frozen=True, slots=True)
+class Agent:
+    """A person or a robot; ``position`` is its ground point."""
+
+    id: str
+    type: str
+    position: Array
+    orientation: Array | None = None
+    last_seen: float = 0.0
+
+
+class SceneGraph:
+    """The scene: a networkx graph of regions, entities and agents, revisioned.
+
+    Build it with :func:`kb_expect.world.load_world`, or add nodes directly. Every mutating
+    method validates before it changes anything.
+    """
+
+    def __init__(self, name: str = "world", *, time: float = 0.0,
+                 context: Mapping[str, Any] | None = None, ontology: Any = None,
+                 tolerances: SceneTolerances | None = None, floor: bool = True) -> None:
+        self.name = name
+        self.graph: nx.DiGraph = nx.DiGraph()
+        self.time = float(time)
+        self.context: dict[str, Any] = dict(context or {})
+        self.ontology = ontology
+        self.tolerances = tolerances or SceneTolerances()
+        self.revision = 0
+        self._last_change: dict[str, int] = {}
+        self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
+        self.has_floor = floor
+        self.meta: dict[str, Any] = {}
+        """Where the world came from (file, mesh folders, type check), for the event reader."""
+        if floor:
+            self.graph.add_node(FLOOR_ID, kind="entity", data=Entity(
+                FLOOR_ID, "Floor", Pose(np.zeros(3)), None, 0.0, reference=Pose(np.zeros(3))))
+
+    # -- change log --------------------------------------------------------------------------
+    def _touch(self, *keys: str) -> None:
+        self.revision += 1
+        for k in keys:
+            self._last_change[k] = self.revision
+
+    def changes_since(self, revision: int) -> set[str]:
+        """The keys that changed after ``revision``."""
+        if revision >= self.revision:
+            return set()
+        return {k for k, r in self._last_change.items() if r > revision}
+
+    # -- adding and removing -----------------------------------------------------------------
+    def _check_new_id(self, id: str, field: str) -> None:
+        if not isinstance(id, str) or not id:
+            raise InputError(f"must be a non-empty string, got {id!r}", field=field)
+        if id in self.graph:
+            raise InputError(f"duplicate id {id!r}", field=field)
+
+    def add_region(self, region: Region) -> None:
+        """Add a region; ids are unique across regions, entities and agents."""
+        self._check_new_id(region.id, "regions.id")
+        self.graph.add_node(region.id, kind="region", data=region)
+        self._touch("structure", f"region:{region.id}")
+
+    def add_entity(self, entity: Entity) -> None:
+        """Add an entity (its reference and anchor default to its pose)."""
+        self._check_new_id(entity.id, "entities.id")
+        if entity.reference is None or entity.anchor is None:
+            entity = replace(entity, reference=entity.reference or entity.pose,
+                             anchor=entity.anchor or entity.pose)
+        self.graph.add_node(entity.id, kind="entity", data=entity)
+        self._touch("structure", f"pose:{entity.id}", f"state:{entity.id}")
+
+    def add_agent(self, agent: Agent) -> None:
+        """Add an agent."""
+        self._check_new_id(agent.id, "agents.id")
+        self.graph.add_node(agent.id, kind="agent", data=agent)
+        self._touch("structure", f"agent:{agent.id}")
+
+    def remove(self, id: str) -> None:
+        """Remove an entity or agent (not the floor, not a region)."""
+        kind = self.kind(id)
+        if kind == "region" or id == FLOOR_ID:
+            raise InputError(f"{id!r} cannot be removed", field="remove")
+        self.graph.remove_node(id)
+        self._touch("structure", f"removed:{id}")
+
+    # -- reading -----------------------------------------------------------------------------
+    def kind(self, id: str) -> str:
+        """``region``, ``entity`` or ``agent``; NotFoundError for an unknown id."""
+        try:
+            return str(self.graph.nodes[id]["kind"])
+        except KeyError:
+            raise NotFoundError(f"no region, entity or agent {id!r} in the scene") from None
+
+    def __contains__(self, id: object) -> bool:
+        return id in self.graph
+
+    def node(self, id: str) -> Region | Entity | Agent:
+        """The record of a region, entity or agent."""
+        self.kind(id)
+        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+
+    def entity(self, id: str) -> Entity:
+        """The entity ``id``; NotFoundError if it is not an entity."""
+        if self.kind(id) != "entity":
+            raise NotFoundError(f"{id!r} is not an entity")
+        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+
+    def agent(self, id: str) -> Agent:
+        """The agent ``id``; NotFoundError if it is not an agent."""
+        if self.kind(id) != "agent":
+            raise NotFoundError(f"{id!r} is not an agent")
+        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+
+    def region(self, id: str) -> Region:
+        """The region ``id``; NotFoundError if it is not a region."""
+        if self.kind(id) != "region":
+            raise NotFoundError(f"{id!r} is not a region")
+        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+
+    def _of_kind(self, kind: str) -> Iterator[Any]:
+        for _, d in self.graph.nodes(data=True):
+            if d["kind"] == kind:
+                yield d["data"]
+
+    def entities(self) -> list[Entity]:
+        """Every entity (the floor included), in the order added."""
+        return list(self._of_kind("entity"))
+
+    def regions(self) -> list[Region]:
+        """Every region, in the order added."""
+        return list(self._of_kind("region"))
+
+    def agents(self) -> list[Agent]:
+        """Every agent, in the order added."""
+        return list(self._of_kind("agent"))
+
+    def is_a(self, type: str, cls: str) -> bool:
+        """Whether ontology class ``type`` is ``cls`` or below it (no ontology: equality)."""
+        if self.ontology is None:
+            return type == cls
+        return bool(self.ontology.is_a(type, cls))
+
+    def age(self, id: str) -> float:
+        """Seconds since the entity or agent was last seen."""
+        data = self.node(id)
+        return self.time - getattr(data, "last_seen", self.time)
+
+    # -- changing ----------------------------------------------------------------------------
+    def set_pose(self, id: str, pose: Pose, t: float) -> None:
+        """Observe an entity at ``pose`` at time ``t``.
+
+        A movement (beyond the movement tolerances) with no person near updates nothing but
+        the pose and marks ``moved_unattended_at``; one with a person near moves the anchor.
+        """
+        e = self.entity(id)
+        tol = self.tolerances
+        d, a = e.pose.distance(pose)
+        if d <= tol.moved_distance and a <= tol.moved_angle:
+            # within the noise of perception: keep the pose, note the sighting
+            self.graph.nodes[id]["data"] = replace(e, pose=pose, last_seen=t)
+            self._touch(f"seen:{id}", f"pose:{id}") if (d or a) else self._touch(f"seen:{id}")
+            return
+        attended = self.people_near(id, pose=pose) or self.people_near(id)
+        self.graph.nodes[id]["data"] = replace(
+            e, pose=pose, last_seen=t,
+            anchor=pose if attended else e.anchor,
+            moved_unattended_at=e.moved_unattended_at if attended else t)
+        self._touch(f"pose:{id}")
+
+    def see(self, id: str, t: float) -> None:
+        """Note that an entity or agent was in view at ``t``."""
+        data = self.node(id)
+        if isinstance(data, (Entity, Agent)):
+            self.graph.nodes[id]["data"] = replace(data, last_seen=t)  # type: ignore[arg-type]
+            self._touch(f"seen:{id}")
+
+    def set_state(self, id: str, facts: Mapping[str, Any]) -> None:
+        """Merge facts into an entity's state."""
+        e = self.entity(id)
+        self.graph.nodes[id]["data"] = replace(e, state={**e.state, **facts})
+        self._touch(f"state:{id}")
+
+    def set_agent(self, id: str, position: Array, t: float,
+                  orientation: Array | None = None) -> None:
+        """Observe an agent at ``position``."""
+        a = self.agent(id)
+        self.graph.nodes[id]["data"] = replace(a, position=position, last_seen=t,
+                                               orientation=orientation
+                                               if orientation is not None else a.orientation)
+        self._touch(f"agent:{id}")
+
+    def set_context(self, facts: Mapping[str, Any]) -> None:
+        """Merge facts into the context."""
+        self.context.update(facts)
+        self._touch(*(f"context:{k}" for k in facts))
+
+    def set_time(self, t: float) -> None:
+        """Advance the scene's clock (time never runs back)."""
+        if t < self.time:
+            raise InputError(f"time must not decrease: {t:g} after {self.time:g}", field="t")
+        self.time = float(t)
+
+    # -- derived relations (cached against the revision) --------------------------------------
+    def _cached(self, name: str, arg: str, compute: Any) -> Any:
+        hit = self._cache.get((name, arg))
+        if hit is not None and hit[0] == self.revision:
+            return hit[1]
+        value = compute()
+        self._cache[(name, arg)] = (self.revision, value)
+        return value
+
+    def regions_of(self, id: str) -> tuple[str, ...]:
+        """The regions containing the centre of entity or agent ``id``, smallest first."""
+        def compute() -> tuple[str, ...]:
+            data = self.node(id)
+            point = data.pose.position if isinstance(data, Entity) else data.position
+            hits = [r for r in self.regions() if r.contains(point)]
+            return tuple(r.id for r in sorted(hits, key=lambda r: (r.volume, r.id)))
+        return self._cached("regions_of", id, compute)  # type: ignore[no-any-return]
+
+    def regions_at(self, point: Array) -> tuple[str, ...]:
+        """The regions containing ``point``, smallest first (not cached)."""
+        hits = [r for r in self.regions() if r.contains(point)]
+        return tuple(r.id for r in sorted(hits, key=lambda r: (r.volume, r.id)))
+
+    def people_near(self, id: str, pose: Pose | None = None,
+                    radius: float | None = None) -> tuple[str, ...]:
+        """Agents whose type is a Person within ``radius`` (default ``near_distance``) of
+        the body's bounds, measured horizontally."""
+        e = self.entity(id)
+        if pose is not None:
+            e = replace(e, pose=pose)
+        lo, hi = e.bounds()
+        r = self.tolerances.near_distance if radius is None else radius
+        out = []
+        for a in self.agents():
+            if not self.is_a(a.type, "Person"):
+                continue
+            p = a.position
+            dx = max(lo[0] - p[0], 0.0, p[0] - hi[0])
+            dy = max(lo[1] - p[1], 0.0, p[1] - hi[1])
+            if math.hypot(dx, dy) <= r:
+                out.append(a.id)
+        return tuple(out)
+
+    def on(self, id: str) -> tuple[str, ...]:
+        """Geometric placeholder of support: the bodies whose top is within ``on_gap`` of
+        this body's lowest point and whose footprint overlaps its own (the floor when its
+        lowest point is within ``floor_gap`` of z = 0)."""
+        def compute() -> tuple[str, ...]:
+            e = self.entity(id)
+            if e.shape is None:
+                return ()
+            lo, hi = e.bounds()
+            out = []
+            if self.has_floor and abs(lo[2]) <= self.tolerances.floor_gap and id != FLOOR_ID:
+                out.append(FLOOR_ID)
+            for other in self.entities():
+                if other.id in (id, FLOOR_ID) or other.shape is None:
+                    continue
+                olo, ohi = other.bounds()
+                if abs(lo[2] - ohi[2]) <= self.tolerances.on_gap and \
+                        lo[0] < ohi[0] and olo[0] < hi[0] and lo[1] < ohi[1] and olo[1] < hi[1]:
+                    out.append(other.id)
+            return tuple(out)
+        return self._cached("on", id, compute)  # type: ignore[no-any-return]
+
+    def view(self) -> "SceneView":
+        """A read-only view for knowledge sources and expectations."""
+        return SceneView(self)
+
+
+class SceneView:
+    """The reading side of a :class:`SceneGraph`: what sources and expectations may use."""
+
+    __slots__ = ("_scene",)
+
+    def __init__(self, scene: SceneGraph) -> None:
+        self._scene = scene
+
+    @property
+    def name(self) -> str:
+        """The world's name."""
+        return self._scene.name
+
+    @property
+    def time(self) -> float:
+        """The scene's current time."""
+        return self._scene.time
+
+    @property
+    def revision(self) -> int:
+        """The scene's revision."""
+        return self._scene.revision
+
+    @property
+    def context(self) -> Mapping[str, Any]:
+        """The context facts (read-only)."""
+        return _ReadOnly(self._scene.context)
+
+    @property
+    def ontology(self) -> Any:
+        """The ontology of the world's types."""
+        return self._scene.ontology
+
+    @property
+    def tolerances(self) -> SceneTolerances:
+        """The scene's tolerances."""
+        return self._scene.tolerances
+
+    def __contains__(self, id: object) -> bool:
+        return id in self._scene
+
+    def changes_since(self, revision: int) -> set[str]:
+        """See :meth:`SceneGraph.changes_since`."""
+        return self._scene.changes_since(revision)
+
+    def kind(self, id: str) -> str:
+        return self._scene.kind(id)
+
+    def entity(self, id: str) -> Entity:
+        return self._scene.entity(id)
+
+    def agent(self, id: str) -> Agent:
+        return self._scene.agent(id)
+
+    def region(self, id: str) -> Region:
+        return self._scene.region(id)
+
+    def entities(self) -> list[Entity]:
+        return self._scene.entities()
+
+    def regions(self) -> list[Region]:
+        return self._scene.regions()
+
+    def agents(self) -> list[Agent]:
+        return self._scene.agents()
+
+    def is_a(self, type: str, cls: str) -> bool:
+        return self._scene.is_a(type, cls)
+
+    def age(self, id: str) -> float:
+        return self._scene.age(id)
+
+    def regions_of(self, id: str) -> tuple[str, ...]:
+        return self._scene.regions_of(id)
+
+    def regions_at(self, point: Array) -> tuple[str, ...]:
+        return self._scene.regions_at(point)
+
+    def people_near(self, id: str, radius: float | None = None) -> tuple[str, ...]:
+        return self._scene.people_near(id, radius=radius)
+
+    def on(self, id: str) -> tuple[str, ...]:
+        return self._scene.on(id)
+
+
+class _ReadOnly(Mapping[str, Any]):
+    __slots__ = ("_d",)
+
+    def __init__(self, d: Mapping[str, Any]) -> None:
+        self._d = d
+
+    def __getitem__(self, k: str) -> Any:
+        return self._d[k]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._d)
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+
+def entity_ids(scene: SceneGraph | SceneView, types: Iterable[str] | None = None) -> list[str]:
+    """Ids of the entities (without the floor), optionally only those of ``types``."""
+    wanted = None if types is None else tuple(types)
+    return [e.id for e in scene.entities() if e.id != FLOOR_ID and (
+        wanted is None or any(scene.is_a(e.type, c) for c in wanted))]

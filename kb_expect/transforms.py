@@ -1,0 +1,158 @@
+"""Poses and rotations: checked at the boundary, then plain numpy.
+
+Names follow pytransform3d: ``cup2world`` is the transform from the cup's frame to the
+world's. Quaternions are ``[qx, qy, qz, qw]`` (ROS and PyBullet order). Check functions
+return the cleaned value, so validation and normalisation happen in one place.
+
+Examples
+--------
+>>> q = check_quaternion([0, 0, 0, 2])
+>>> q.tolist()
+[0.0, 0.0, 0.0, 1.0]
+>>> rotation_angle(quaternion_multiply(quaternion_conjugate(q), q))
+0.0
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import InputError
+from .tolerances import DEFAULT_TOLERANCES
+
+__all__ = ["Pose", "check_vector", "check_quaternion", "quaternion_to_matrix",
+           "quaternion_multiply", "quaternion_conjugate", "rotation_angle", "yaw_quaternion",
+           "IDENTITY_QUATERNION"]
+
+Array = NDArray[np.float64]
+IDENTITY_QUATERNION: Array = np.array([0.0, 0.0, 0.0, 1.0])
+IDENTITY_QUATERNION.flags.writeable = False
+
+
+def _finite_numbers(value: object, n: int, field: str) -> list[float]:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
+        if not math.isfinite(x):
+            raise InputError(f"must be finite, got {x!r}", field=field)
+        out.append(float(x))
+    return out
+
+
+def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
+    """``value`` as a read-only float array of ``n`` finite numbers, or InputError."""
+    arr = np.array(_finite_numbers(value, n, field))
+    arr.flags.writeable = False
+    return arr
+
+
+def check_quaternion(value: object, field: str = "orientation") -> Array:
+    """``value`` as a unit quaternion ``[qx, qy, qz, qw]``; refuses zero or non-finite ones."""
+    q = np.array(_finite_numbers(value, 4, field))
+    norm = float(np.linalg.norm(q))
+    if norm < DEFAULT_TOLERANCES.quaternion_norm_min:
+        raise InputError(f"quaternion {value!r} has norm {norm:g} and cannot be normalised",
+                         field=field)
+    q = q / norm
+    if q[3] < 0:  # one canonical sign, so equal rotations compare equal
+        q = -q
+    q.flags.writeable = False
+    return q
+
+
+def quaternion_to_matrix(q: Array) -> Array:
+    """The 3×3 rotation matrix of a unit quaternion ``[qx, qy, qz, qw]``."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quaternion_multiply(a: Array, b: Array) -> Array:
+    """The Hamilton product ``a ⊗ b`` (apply ``b``, then ``a``)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
+def quaternion_conjugate(q: Array) -> Array:
+    """The inverse rotation of a unit quaternion."""
+    return np.array([-q[0], -q[1], -q[2], q[3]])
+
+
+def rotation_angle(q: Array) -> float:
+    """The angle in radians, in [0, π], of the rotation ``q``."""
+    return float(2.0 * math.acos(min(1.0, abs(float(q[3])))))
+
+
+def yaw_quaternion(yaw: float) -> Array:
+    """The rotation by ``yaw`` radians about z."""
+    return np.array([0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)])
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """A position and an orientation; ``thing2world`` maps the thing's frame to the world."""
+
+    position: Array
+    orientation: Array = field(default_factory=lambda: IDENTITY_QUATERNION)
+
+    @property
+    def rotation(self) -> Array:
+        """The 3×3 rotation matrix."""
+        return quaternion_to_matrix(self.orientation)
+
+    def transform(self, points: Array) -> Array:
+        """Points (n×3) from the local frame into the parent frame."""
+        return points @ self.rotation.T + self.position
+
+    def compose(self, local: "Pose") -> "Pose":
+        """``self ∘ local``: a pose given relative to this one, in this one's parent frame."""
+        return Pose(self.transform(local.position[None, :])[0],
+                    quaternion_multiply(self.orientation, local.orientation))
+
+    def distance(self, other: "Pose") -> tuple[float, float]:
+        """(translation in metres, rotation angle in radians) between two poses."""
+        d = float(np.linalg.norm(self.position - other.position))
+        rel = quaternion_multiply(quaternion_conjugate(self.orientation), other.orientation)
+        return d, rotation_angle(rel)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """SPEC §1 form."""
+        return {"position": [float(x) for x in self.position],
+                "orientation": [float(x) for x in self.orientation]}
+
+    @staticmethod
+    def parse(value: object, field: str = "pose") -> "Pose":
+        """A SPEC §1 pose mapping, checked; ``orientation`` may be left out."""
+        if not isinstance(value, dict):
+            raise InputError(f"must be a mapping with position and orientation, got {value!r}",
+                             field=field)
+        unknown = set(value) - {"position", "orientation"}
+        if unknown:
+            raise InputError(f"unknown field(s) {sorted(unknown)}; expected position, "
+                             "orientation", field=field)
+        if "position" not in value:
+            raise InputError("is missing 'position'", field=field)
+        pos = check_vector(value["position"], f"{field}.position")
+        if "orientation" in value:
+            return Pose(pos, check_quaternion(value["orientation"], f"{field}.orientation"))
+        return Pose(pos)
+
+
+def points_of(values: Sequence[Sequence[float]]) -> Array:
+    """A float array of points (n×3)."""
+    return np.asarray(values, dtype=float).reshape(-1, 3)
