@@ -19,7 +19,9 @@ written in one transaction every ``commit_every`` records, or when :meth:`Histor
    ``-wal`` file with ``write()``; the operating system owns them from then on, whatever
    happens to the process. The next connection that opens the database finds the WAL and
    uses it (no explicit recovery step is needed; the file stays consistent:
-   ``PRAGMA integrity_check`` says ``ok``).
+   ``PRAGMA integrity_check`` says ``ok``). Until then the ``-wal`` and ``-shm`` files lie
+   beside the database; opening it needs write access to its folder, and copying the
+   database alone, without its ``-wal`` file, loses those commits.
 2. **Records after the last commit may be lost.** They live only in this process's memory
    until the next commit; :meth:`HistoryStore.pending` says how many there are.
 3. **A crash of the operating system or a power cut** may, with ``synchronous="NORMAL"``,
@@ -27,8 +29,9 @@ written in one transaction every ``commit_every`` records, or when :meth:`Histor
    database stays consistent), because SQLite does not ``fsync`` the WAL at every commit in
    that mode. Pass ``synchronous="FULL"`` to make each commit durable against power loss
    too, at the cost of one ``fsync`` per commit.
-4. A transaction is all or nothing: a commit holds whole snapshots with all their
-   violations, never a snapshot without its violations.
+4. A transaction is all or nothing: a commit holds a whole batch of snapshots with all
+   their violations, never a snapshot without its violations. A run's row is committed
+   by :meth:`HistoryStore.start_run` itself.
 
 A caller that reports each snapshot (a line of JSON a validation, say) and wants every
 reported snapshot to be in the database should report it only after the commit that holds
@@ -121,7 +124,8 @@ CREATE TABLE IF NOT EXISTS violations (
 ) WITHOUT ROWID;
 """
 
-_INSERT_SNAPSHOT = "INSERT INTO snapshots (run_id, seq, t, normality, violations) VALUES (?,?,?,?,?)"
+_INSERT_SNAPSHOT = ("INSERT INTO snapshots (run_id, seq, t, normality, violations) "
+                    "VALUES (?,?,?,?,?)")
 _INSERT_VIOLATION = ("INSERT INTO violations (run_id, seq, rank, expectation_id, source, "
                      "subjects, statement, normality, evidence, path) "
                      "VALUES (?,?,?,?,?,?,?,?,?,?)")
@@ -182,7 +186,16 @@ class HistoryStore:
     Raises
     ------
     InputError
-        If ``path`` is not an SQLite database, or holds a newer history schema.
+        If ``path`` cannot be opened, is not an SQLite database, holds other tables, or
+        holds a newer history schema.
+
+    Notes
+    -----
+    Every read (:meth:`runs`, :meth:`snapshots`, :meth:`violations`, :meth:`last_time`,
+    :meth:`intervals`) commits what is pending first, so it sees everything recorded, and
+    ``on_commit`` may be called from it. A store belongs to one thread (as its
+    :class:`sqlite3.Connection` does); other processes may read the file while it is
+    written, and see what is committed.
 
     Examples
     --------

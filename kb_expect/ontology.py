@@ -514,11 +514,25 @@ def _describe(exc: Exception) -> tuple[str, int | None]:
         lines = getattr(exc, "lines", None)  # rdflib's notation3.BadSyntax, 0-based
         if isinstance(lines, int):
             line = lines + 1
-        message = " ".join(str(exc).split())
-        message = re.sub(r"^at line \d+ of <[^>]*>:\s*", "", message)
+        why = getattr(exc, "_why", None)  # BadSyntax's reason, without its bytes dump
+        if isinstance(why, str):
+            message = f"Bad syntax ({why}){_near(exc)}"
+        else:
+            message = " ".join(str(exc).split())
+            message = re.sub(r"^at line \d+ of <[^>]*>:\s*", "", message)
     if isinstance(exc, UnicodeDecodeError):
         message = f"not UTF-8 text ({message})"
     return message or type(exc).__name__, line
+
+
+def _near(exc: Exception) -> str:
+    """`` at '<text>'``: where a BadSyntax points, up to the end of that line."""
+    text, at = getattr(exc, "_str", None), getattr(exc, "_i", None)
+    if not isinstance(text, bytes) or not isinstance(at, int):
+        return ""
+    rest = text[at:at + 60].decode("utf-8", "replace").strip()
+    rest = rest.splitlines()[0] if rest else ""
+    return f" at {rest!r}" if rest else " at the end of the file"
 
 
 def _scan(

@@ -75,7 +75,7 @@ class Progress:
         self.count = 0
         self._start = time.monotonic()
         self._next_time = self._start    # the first look at the clock draws
-        self._checked_at = self._start   # when the clock was last read
+        self._checked_at: float | None = None  # when update() last read the clock
         self._stride = 1                 # updates between two looks at the clock
         # The count at which update() next reads the clock; never, when not enabled.
         self._next_check = 0 if self.enabled else sys.maxsize
@@ -106,11 +106,13 @@ class Progress:
             self._next_check = sys.maxsize
             return
         now = time.monotonic()
-        gap, self._checked_at = now - self._checked_at, now
-        if gap > self.interval / 10:
-            self._stride = 1
-        elif gap < self.interval / 100 and self._stride < self.max_stride:
-            self._stride *= 2
+        if self._checked_at is not None:
+            gap = now - self._checked_at
+            if gap > self.interval / 10:
+                self._stride = 1
+            elif gap < self.interval / 100 and self._stride < self.max_stride:
+                self._stride *= 2
+        self._checked_at = now
         self._next_check = self.count + self._stride
         total = self.total
         if total is not None and self.count < total:

@@ -15,6 +15,7 @@ Examples
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -56,7 +57,8 @@ class LinearDecay:
 
 @dataclass(frozen=True, slots=True)
 class ExponentialDecay:
-    """``exp(-ln 2 · (x − 1) / half_life)``: halves every ``half_life``·T past T; never 0."""
+    """``exp(-ln 2 · (x − 1) / half_life)``: halves every ``half_life``·T past T; never 0
+    (where the exponential would underflow, the smallest positive normal float is given)."""
 
     half_life: float = 0.5
     name: str = "exponential"
@@ -65,7 +67,7 @@ class ExponentialDecay:
         _positive(self.half_life, "decay.half_life")
 
     def __call__(self, x: float) -> float:
-        return math.exp(-math.log(2.0) * (x - 1.0) / self.half_life)
+        return max(sys.float_info.min, math.exp(-math.log(2.0) * (x - 1.0) / self.half_life))
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,96 @@
+"""Benchmark of the monitor: replaying many pose events through the geometry source.
+
+Builds a world of ``--entities`` bodies (cups on 10 tables in a kitchen, with one person)
+and a stream of ``--events`` pose events at 100 Hz, each moving one random cup by a few
+millimetres to a few centimetres. It then runs ``kb-expect replay`` in-process (the real
+command: parsing, checking, scene updates, regeneration, incremental validation, the SQLite
+history in a file, the JSON lines) with ``--period`` seconds between validations.
+
+Run: ``python bench/monitor.py [--entities 1000] [--events 100000] [--period 0.1]``; prints
+one JSON line. Target (issue 3): ``events_per_s`` ≥ 20,000 on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from kb_expect.cli import main as cli_main
+
+
+def make_world(folder: Path, entities: int) -> Path:
+    """A kitchen with 10 tables and ``entities - 10`` cups spread over them."""
+    tables = [{"id": f"table_{i}", "type": "Table", "mass": 0,
+               "pose": {"position": [1.0 + 2.0 * (i % 5), 1.0 + 3.0 * (i // 5), 0.725]},
+               "shape": {"box": {"size": [1.6, 1.0, 0.05]}}} for i in range(10)]
+    cups = []
+    for j in range(entities - 10):
+        t = tables[j % 10]["pose"]["position"]  # type: ignore[index]
+        k = j // 10
+        cups.append({"id": f"cup_{j}", "type": "Cup", "mass": 0.2,
+                     "pose": {"position": [t[0] - 0.7 + 0.07 * (k % 20), t[1] - 0.4 + 0.08 * (k // 20 % 10),
+                                           0.8]},
+                     "shape": {"cylinder": {"radius": 0.03, "height": 0.1}}})
+    world = {"format": "kb-expect/world@1", "name": "bench_monitor",
+             "regions": [{"id": "kitchen", "type": "Kitchen",
+                          "box": {"center": [5.0, 3.0, 1.25], "size": [12.0, 8.0, 2.5]}}],
+             "entities": tables + cups,
+             "agents": [{"id": "person_1", "type": "Person", "position": [0.0, 0.0, 0.0]}]}
+    path = folder / "world.json"
+    path.write_text(json.dumps(world))
+    return path
+
+
+def make_events(folder: Path, world: Path, events: int, seed: int) -> Path:
+    """``events`` pose lines at 100 Hz, each nudging one random cup."""
+    rng = np.random.default_rng(seed)
+    cups = [e for e in json.loads(world.read_text())["entities"] if e["type"] == "Cup"]
+    pos = {c["id"]: list(c["pose"]["position"]) for c in cups}
+    ids = list(pos)
+    path = folder / "events.jsonl"
+    with path.open("w") as f:
+        for n in range(events):
+            cid = ids[int(rng.integers(len(ids)))]
+            p = pos[cid]
+            p[0] += float(rng.normal(0, 0.01))
+            p[1] += float(rng.normal(0, 0.01))
+            f.write(json.dumps({"t": round(n * 0.01, 2),
+                                "pose": {cid: {"position": [round(p[0], 4), round(p[1], 4),
+                                                            p[2]]}}, "seen": [cid]}) + "\n")
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--entities", type=int, default=1000)
+    parser.add_argument("--events", type=int, default=100_000)
+    parser.add_argument("--period", type=float, default=0.1)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        world = make_world(folder, args.entities)
+        events = make_events(folder, world, args.events, args.seed)
+        out = folder / "stdout.jsonl"
+        t0 = time.perf_counter()
+        with out.open("w") as f, contextlib.redirect_stdout(f):
+            status = cli_main(["replay", str(world), str(events), "--format", "json",
+                               "--period", str(args.period), "--db", str(folder / "h.sqlite"),
+                               "--source", "geometry"])
+        wall = time.perf_counter() - t0
+        lines = out.read_text().splitlines()
+        last = json.loads(lines[-1]) if lines else {}
+    print(json.dumps({"bench": "monitor", "entities": args.entities, "events": args.events,
+                      "period_s": args.period, "validations": len(lines), "status": status,
+                      "wall_s": round(wall, 3), "events_per_s": round(args.events / wall),
+                      "final_normality": last.get("normality")}))
+
+
+if __name__ == "__main__":
+    main()

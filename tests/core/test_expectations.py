@@ -1,0 +1,494 @@
+"""Expectation types: logical, user-defined, temporal and probabilistic, and ids."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from kb_expect import (
+    DistributionError,
+    Expectation,
+    ExponentialDecay,
+    InputError,
+    LinearDecay,
+    LogicalExpectation,
+    Measurement,
+    Mode,
+    ProbabilisticExpectation,
+    Status,
+    StepDecay,
+    TemporalExpectation,
+    Unknown,
+)
+from kb_expect.tolerances import DEFAULT_TOLERANCES
+
+from .helpers import logical
+
+# ---------------------------------------------------------------------------------------------
+# LogicalExpectation
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("holds, expected", [(True, 1.0), (False, 0.0)])
+def test_logical_constant(holds: bool, expected: float) -> None:
+    v = logical("paper:c", holds).validate(None, 2.5)
+    assert v.status is Status.VALID
+    assert v.normality == expected
+    assert v.time == 2.5
+    assert v.source == "paper"
+
+
+def test_logical_predicate_reads_the_scene_at_validation_time() -> None:
+    scene = {"cup_on_table": True}
+    e = logical("paper:cup_on_table", lambda s, t: s["cup_on_table"])
+    assert e.validate(scene, 0.0).normality == 1.0
+    scene["cup_on_table"] = False
+    v = e.validate(scene, 1.0)
+    assert v.normality == 0.0
+    assert v.status is Status.VALID
+    assert v.evidence == "does not hold"
+
+
+def test_logical_predicate_receives_scene_and_time() -> None:
+    seen = []
+    e = logical("paper:x", lambda s, t: seen.append((s, t)) or True)
+    e.validate("SCENE", 7.0)
+    assert seen == [("SCENE", 7.0)]
+
+
+@pytest.mark.parametrize("value, expected", [(True, 1.0), (False, 0.0)])
+def test_logical_tuple_gives_evidence(value: bool, expected: float) -> None:
+    e = logical("paper:x", lambda s, t: (value, "measured by hand"))
+    v = e.validate(None, 0.0)
+    assert v.normality == expected
+    assert v.evidence == "measured by hand"
+
+
+def test_logical_none_is_unready() -> None:
+    v = logical("paper:x", lambda s, t: None).validate(None, 0.0)
+    assert v.status is Status.UNREADY
+    assert v.normality is None
+    assert not v.known and not v.violated
+
+
+def test_logical_predicate_raising_is_failed_and_never_raises() -> None:
+    def boom(scene: object, t: float) -> bool:
+        raise RuntimeError("sensor exploded")
+
+    v = logical("paper:x", boom).validate(None, 0.0)
+    assert v.status is Status.FAILED
+    assert v.normality is None
+    assert "sensor exploded" in v.evidence
+    assert "RuntimeError" in v.evidence
+
+
+@pytest.mark.parametrize("bad", [1, 0.0, "yes", [True]])
+def test_logical_non_bool_result_is_failed(bad: object) -> None:
+    v = logical("paper:x", lambda s, t: bad).validate(None, 0.0)
+    assert v.status is Status.FAILED
+    assert v.normality is None
+
+
+def test_logical_holds_must_be_bool_or_callable() -> None:
+    with pytest.raises(InputError, match="holds"):
+        LogicalExpectation("paper:x", "s", holds=1)  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------------------------
+# A user-defined expectation type
+# ---------------------------------------------------------------------------------------------
+
+
+class Returns(Expectation):
+    """A user type implementing only ``measure``: returns whatever it was given."""
+
+    type = "returns"
+
+    def __init__(self, result: object, **kwargs: object) -> None:
+        super().__init__("user:returns", "returns a fixed result", **kwargs)  # type: ignore[arg-type]
+        self.result = result
+
+    def measure(self, scene: object, t: float) -> Measurement | Unknown:
+        return self.result  # type: ignore[return-value]
+
+
+def test_user_type_implementing_only_measure() -> None:
+    class Dry(Expectation):
+        type = "dryness"
+
+        def measure(self, scene: dict, t: float) -> Measurement:
+            return Measurement(0.0 if scene["wet"] else 1.0, f"wet={scene['wet']}")
+
+    e = Dry("house:dry(floor)", "the floor is dry", subjects=["floor"])
+    assert e.validate({"wet": False}, 1.0) == (1.0, Status.VALID, "wet=False", 1.0, "house")
+    assert e.validate({"wet": True}, 2.0).normality == 0.0
+    assert e.describe() == {"id": "house:dry(floor)", "type": "dryness", "source": "house",
+                            "subjects": ["floor"], "statement": "the floor is dry"}
+
+
+def test_user_type_fractional_measurement() -> None:
+    v = Returns(Measurement(0.3, "a third-ish")).validate(None, 0.0)
+    assert v.status is Status.VALID and v.normality == 0.3
+
+
+def test_user_type_int_measurement_becomes_float() -> None:
+    v = Returns(Measurement(1, "int one")).validate(None, 0.0)
+    assert v.normality == 1.0 and isinstance(v.normality, float)
+
+
+@pytest.mark.parametrize("value", [1.7, -0.2, math.nan, math.inf, -math.inf, "0.5", True,
+                                   False, None])
+def test_user_type_nonsense_measurement_is_failed(value: object) -> None:
+    v = Returns(Measurement(value, "nonsense")).validate(None, 0.0)  # type: ignore[arg-type]
+    assert v.status is Status.FAILED
+    assert v.normality is None
+
+
+@pytest.mark.parametrize("value", [1.7, math.nan, "0.5", True, 0.5, None, (0.5, "x")])
+def test_user_type_returning_a_bare_value_is_failed(value: object) -> None:
+    # measure() must return a Measurement or an Unknown; a bare number (even a good one) or
+    # a plain tuple is nonsense
+    v = Returns(value).validate(None, 0.0)
+    assert v.status is Status.FAILED
+    assert v.normality is None
+
+
+def test_user_type_rounding_overshoot_is_clipped() -> None:
+    eps = DEFAULT_TOLERANCES.normality_eps
+    assert Returns(Measurement(1.0 + eps / 2, "")).validate(None, 0.0).normality == 1.0
+    assert Returns(Measurement(-eps / 2, "")).validate(None, 0.0).normality == 0.0
+
+
+@pytest.mark.parametrize("status", [Status.STALE, Status.UNREADY, Status.FAILED])
+def test_user_type_unknown_keeps_its_status(status: Status) -> None:
+    v = Returns(Unknown("camera frame is 3 s old", status)).validate(None, 4.0)
+    assert v.status is status
+    assert v.normality is None
+    assert v.evidence == "camera frame is 3 s old"
+
+
+def test_user_type_unknown_claiming_valid_is_failed() -> None:
+    v = Returns(Unknown("says valid", Status.VALID)).validate(None, 0.0)
+    assert v.status is Status.FAILED and v.normality is None
+
+
+def test_user_type_measure_raising_is_failed() -> None:
+    class Broken(Expectation):
+        def measure(self, scene: object, t: float) -> Measurement:
+            return Measurement(scene["missing"], "")  # type: ignore[index]
+
+    v = Broken("user:broken", "broken").validate({}, 0.0)
+    assert v.status is Status.FAILED
+    assert "KeyError" in v.evidence and "missing" in v.evidence
+
+
+def test_user_type_is_ready_false_is_unready() -> None:
+    class NotYet(Expectation):
+        def is_ready(self, scene: object, t: float) -> bool:
+            return t >= 5.0
+
+        def measure(self, scene: object, t: float) -> Measurement:
+            return Measurement(1.0, "ok")
+
+    e = NotYet("user:later", "later")
+    assert e.validate(None, 1.0).status is Status.UNREADY
+    assert e.validate(None, 5.0).normality == 1.0
+
+
+def test_expectation_without_measure_cannot_be_instantiated() -> None:
+    class NoMeasure(Expectation):
+        pass
+
+    with pytest.raises(TypeError):
+        NoMeasure("user:x", "x")  # type: ignore[abstract]
+
+
+# ---------------------------------------------------------------------------------------------
+# ids, sources and other constructor arguments
+# ---------------------------------------------------------------------------------------------
+
+
+def test_source_defaults_to_the_id_prefix_and_name_to_the_rest() -> None:
+    e = logical("naive_physics:supported(cup_1)")
+    assert e.source == "naive_physics"
+    assert e.name == "supported(cup_1)"
+    assert e.validate(None, 0.0).source == "naive_physics"
+
+
+def test_explicit_matching_source_and_name() -> None:
+    e = logical("geometry:inside(cup,box)", source="geometry", name="cup in box")
+    assert e.source == "geometry" and e.name == "cup in box"
+
+
+def test_mismatched_source_is_refused() -> None:
+    with pytest.raises(InputError, match="must begin with its source") as info:
+        logical("geometry:x", source="naive_physics")
+    assert info.value.field == "id"
+
+
+@pytest.mark.parametrize("bad", ["no_colon", ":x", "src:", "src: x", "1src:x", "sr c:x", "",
+                                 "src:x y", 42, None])
+def test_malformed_id_is_refused(bad: object) -> None:
+    with pytest.raises(InputError):
+        logical(bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("good", ["a:b", "naive_physics:supported(cup_1)", "my-src.v2:x:y",
+                                  "_s:on(a,b)"])
+def test_wellformed_ids_are_accepted(good: str) -> None:
+    assert logical(good).id == good
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, -0.1, 1.5, math.nan, "0.5"])
+def test_critical_must_be_a_threshold_in_0_1(bad: object) -> None:
+    with pytest.raises(InputError, match="critical"):
+        logical("a:b", critical=bad)
+
+
+@pytest.mark.parametrize("bad", ["", None, 3])
+def test_statement_must_be_a_non_empty_string(bad: object) -> None:
+    with pytest.raises(InputError, match="statement"):
+        LogicalExpectation("a:b", bad, holds=True)  # type: ignore[arg-type]
+
+
+def test_input_error_is_a_value_error_and_renders_field() -> None:
+    with pytest.raises(ValueError) as info:
+        logical("bad")
+    assert str(info.value).startswith("id: ")
+
+
+def test_is_critical_alarm() -> None:
+    e = logical("a:b", critical=0.5)
+    assert e.is_critical_alarm(0.49)
+    assert not e.is_critical_alarm(0.5)
+    assert not e.is_critical_alarm(None)
+    assert not logical("a:c").is_critical_alarm(0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# TemporalExpectation
+# ---------------------------------------------------------------------------------------------
+
+
+def cupboard(**kwargs: object) -> TemporalExpectation:
+    kwargs.setdefault("since", 0.0)
+    return TemporalExpectation("paper:duration(cupboard)",
+                               "the person stays at the cupboard 4 s", duration=4.0,
+                               **kwargs)  # type: ignore[arg-type]
+
+
+def test_paper_cupboard_duration_default_linear_decay() -> None:
+    # T = 4 s: 1 up to T, then linear from 1 at 4 s to 0 at 8 s -> 6 s is halfway
+    e = cupboard()
+    assert [e.validate(None, t).normality for t in (3.0, 4.0, 6.0, 8.0)] == [1.0, 1.0, 0.5, 0.0]
+    assert e.validate(None, 5.0).normality == pytest.approx(0.75)
+    assert e.validate(None, 100.0).normality == 0.0
+    assert e.validate(None, 3.0).status is Status.VALID
+
+
+def test_temporal_since_other_than_zero() -> None:
+    e = cupboard(since=10.0)  # began at 10 s: 16 s is 6 s in
+    assert e.validate(None, 16.0).normality == 0.5
+
+
+def test_temporal_before_it_began_is_unready() -> None:
+    v = cupboard(since=10.0).validate(None, 5.0)
+    assert v.status is Status.UNREADY and v.normality is None
+
+
+def test_linear_decay_slack_half_reaches_zero_at_one_and_a_half_T() -> None:
+    e = cupboard(decay=LinearDecay(slack=0.5))
+    assert e.validate(None, 4.0).normality == 1.0
+    assert e.validate(None, 5.0).normality == pytest.approx(0.5)  # x = 1.25
+    assert e.validate(None, 6.0).normality == 0.0  # x = 1.5
+    assert e.validate(None, 7.0).normality == 0.0
+
+
+def test_exponential_decay_half_life() -> None:
+    e = cupboard(decay=ExponentialDecay(half_life=0.5))
+    assert e.validate(None, 4.0).normality == 1.0
+    assert e.validate(None, 6.0).normality == pytest.approx(0.5, abs=1e-12)  # 1.5 T
+    assert e.validate(None, 8.0).normality == pytest.approx(0.25, abs=1e-12)  # 2 T
+    assert e.validate(None, 12.0).normality == pytest.approx(1 / 16, abs=1e-12)  # 3 T
+
+
+@pytest.mark.parametrize("x", [1.0001, 2.0, 5.0, 20.0, 100.0, 1000.0, 1e6])
+def test_exponential_decay_is_never_zero(x: float) -> None:
+    # documented: "halves every half_life·T past T; never 0" -- a very long overstay is
+    # still not as abnormal as something that cannot happen
+    d = ExponentialDecay(half_life=0.5)
+    assert 0.0 < d(x) < 1.0
+
+
+def test_step_decay_default_staircase() -> None:
+    e = cupboard(decay=StepDecay())
+    expected = {4.0: 1.0,    # T
+                4.4: 0.75,   # 1.1 T
+                5.0: 0.75,   # 1.25 T (bound included)
+                5.6: 0.5,    # 1.4 T
+                6.0: 0.5,    # 1.5 T
+                8.0: 0.25,   # 2 T
+                8.4: 0.0}    # 2.1 T
+    for t, value in expected.items():
+        assert e.validate(None, t).normality == value, t
+
+
+def test_step_decay_custom_steps_and_validation() -> None:
+    d = StepDecay(steps=((2.0, 0.6),), after=0.1)
+    assert d(1.5) == 0.6 and d(2.0) == 0.6 and d(2.01) == 0.1
+    with pytest.raises(InputError):
+        StepDecay(steps=((1.5, 0.5), (1.2, 0.2)))  # decreasing bounds
+    with pytest.raises(InputError):
+        StepDecay(steps=((1.0, 0.5),))  # a bound must exceed 1
+    with pytest.raises(InputError):
+        StepDecay(steps=((1.5, 1.5),))  # a value outside [0, 1]
+
+
+@pytest.mark.parametrize("bad", [0, -1, math.nan, math.inf])
+def test_decay_parameters_must_be_positive(bad: float) -> None:
+    with pytest.raises(InputError):
+        LinearDecay(slack=bad)
+    with pytest.raises(InputError):
+        ExponentialDecay(half_life=bad)
+
+
+def test_since_function_returning_none_is_unready() -> None:
+    state: dict[str, float | None] = {"arrived": None}
+    e = cupboard(since=lambda scene, t: scene["arrived"])
+    v = e.validate(state, 3.0)
+    assert v.status is Status.UNREADY and v.normality is None
+    state["arrived"] = 1.0
+    assert e.validate(state, 7.0).normality == 0.5  # 6 s in of 4 s
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, -1, math.nan, math.inf, True, "4"])
+def test_temporal_invalid_duration(bad: object) -> None:
+    with pytest.raises(InputError, match="duration"):
+        TemporalExpectation("paper:d", "d", duration=bad, since=0.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_temporal_invalid_since(bad: float) -> None:
+    with pytest.raises(InputError, match="since"):
+        TemporalExpectation("paper:d", "d", duration=1.0, since=bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# ProbabilisticExpectation
+# ---------------------------------------------------------------------------------------------
+
+D1 = {"refrigerator": 0.75, "oven": 0.1, "drawer": 0.1, "table": 0.05}
+D2 = {"refrigerator": 0.4, "oven": 0.4, "drawer": 0.15, "table": 0.05}
+
+
+def prob(distribution: object, observed: object = "refrigerator", mode: object = "raw",
+         **kwargs: object) -> ProbabilisticExpectation:
+    return ProbabilisticExpectation("paper:next", "the next location", distribution=distribution,
+                                    observed=observed, mode=mode, **kwargs)  # type: ignore[arg-type]
+
+
+def n(e: ProbabilisticExpectation) -> float | None:
+    return e.validate(None, 0.0).normality
+
+
+@pytest.mark.parametrize("mode, in_d1, in_d2", [
+    ("raw", 0.75, 0.4),      # P(refrigerator)
+    ("pvalue", 1.0, 1.0),    # the most probable outcome (tied in D2) scores 1
+    ("relative", 1.0, 1.0),  # P / max P
+])
+def test_paper_section5_refrigerator(mode: str, in_d1: float, in_d2: float) -> None:
+    assert n(prob(D1, mode=mode)) == pytest.approx(in_d1, abs=1e-12)
+    assert n(prob(D2, mode=mode)) == pytest.approx(in_d2, abs=1e-12)
+
+
+def test_mode_enum_accepted() -> None:
+    assert n(prob(D2, mode=Mode.PVALUE)) == pytest.approx(1.0)
+    assert prob(D2, mode="relative").mode is Mode.RELATIVE
+
+
+def test_pvalue_of_unlikely_outcomes() -> None:
+    # table: only table itself (0.05) is at most as likely
+    assert n(prob(D2, "table", "pvalue")) == pytest.approx(0.05, abs=1e-12)
+    # drawer: drawer 0.15 + table 0.05
+    assert n(prob(D2, "drawer", "pvalue")) == pytest.approx(0.2, abs=1e-12)
+    # in D1 oven and drawer tie at 0.1: both count, plus table -> 0.25
+    assert n(prob(D1, "oven", "pvalue")) == pytest.approx(0.25, abs=1e-12)
+
+
+def test_relative_of_drawer() -> None:
+    assert n(prob(D2, "drawer", "relative")) == pytest.approx(0.15 / 0.4)
+    assert n(prob(D2, "drawer", "relative")) == pytest.approx(0.375, abs=1e-12)
+    assert n(prob(D1, "table", "relative")) == pytest.approx(0.05 / 0.75, abs=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["raw", "pvalue", "relative"])
+def test_unlisted_outcome_scores_zero(mode: str) -> None:
+    e = prob(D2, "bathroom", mode)
+    v = e.validate(None, 0.0)
+    assert v.status is Status.VALID and v.normality == 0.0
+    assert e.probability("bathroom") == 0.0
+    assert e.surprise("bathroom") == math.inf
+
+
+def test_surprise_in_nats() -> None:
+    e = prob(D2)
+    assert e.surprise("refrigerator") == pytest.approx(-math.log(0.4))
+    assert e.surprise("table") == pytest.approx(math.log(20))
+
+
+@pytest.mark.parametrize("bad", [
+    {"a": -0.1, "b": 1.1},
+    {"a": math.nan, "b": 0.5},
+    {"a": math.inf},
+    {"a": 0.5, "b": 0.4},          # sums to 0.9
+    {"a": 0.6, "b": 0.5},          # sums to 1.1
+    {},
+    [("a", 1.0)],
+    "a",
+    None,
+    {"a": True},
+    {"a": "1.0"},
+])
+def test_bad_distributions_are_refused(bad: object) -> None:
+    with pytest.raises(DistributionError) as info:
+        prob(bad, observed="a")
+    assert isinstance(info.value, InputError)
+    assert "distribution" in str(info.value)
+    assert info.value.field == "distribution"
+
+
+def test_distribution_sum_within_tolerance_is_accepted() -> None:
+    assert DEFAULT_TOLERANCES.distribution_sum == 1e-6
+    e = prob({"a": 0.5, "b": 0.5 + 1e-9}, observed="a")
+    assert n(e) == 0.5
+    with pytest.raises(DistributionError):
+        prob({"a": 0.5, "b": 0.5 + 1e-5}, observed="a")
+
+
+def test_distribution_is_copied() -> None:
+    d = dict(D2)
+    e = prob(d)
+    d["refrigerator"] = 0.0
+    assert n(e) == 0.4
+
+
+def test_observe_function() -> None:
+    scene: dict[str, str | None] = {"went_to": None}
+    e = ProbabilisticExpectation("paper:next", "the next location", distribution=D2,
+                                 observe=lambda s, t: s["went_to"], mode="pvalue")
+    v = e.validate(scene, 0.0)
+    assert v.status is Status.UNREADY and v.normality is None
+    scene["went_to"] = "drawer"
+    assert e.validate(scene, 1.0).normality == pytest.approx(0.2)
+
+
+def test_observe_and_observed_together_is_refused() -> None:
+    with pytest.raises(InputError, match="observe"):
+        ProbabilisticExpectation("paper:next", "n", distribution=D2, observed="oven",
+                                 observe=lambda s, t: "oven")
+
+
+def test_unknown_mode_is_refused() -> None:
+    with pytest.raises(InputError, match="mode"):
+        prob(D2, mode="bayesian")

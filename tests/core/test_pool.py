@@ -1,0 +1,468 @@
+"""The expectation pool: changes, groups, hooks and incremental validation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from kb_expect import (
+    Always,
+    DuplicateIdError,
+    Expectation,
+    ExpectationCategory,
+    ExpectationPool,
+    InputError,
+    Max,
+    Measurement,
+    Min,
+    NotFoundError,
+    OnChange,
+    OnEvent,
+    Periodic,
+    Status,
+)
+from kb_expect.display import node_to_dict
+from kb_expect.tree import is_close_tree
+
+from .helpers import Const, Reader, logical
+
+
+class Recorder(Expectation):
+    """Always met; records the times it was measured."""
+
+    type = "recorder"
+
+    def __init__(self, id: str, **kwargs: Any) -> None:
+        super().__init__(id, "records its validations", **kwargs)
+        self.times: list[float] = []
+
+    def measure(self, scene: Any, t: float) -> Measurement:
+        self.times.append(t)
+        return Measurement(1.0, "recorded")
+
+
+# ---------------------------------------------------------------------------------------------
+# add / adapt / remove
+# ---------------------------------------------------------------------------------------------
+
+
+def test_empty_pool() -> None:
+    pool = ExpectationPool()
+    assert len(pool) == 0
+    tree = pool.validate(None, 0.0)
+    assert tree.name == "situation" and tree.normality is None
+    assert pool.snapshot is tree
+
+
+def test_add_creates_categories_and_validates() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:cup", True), category="objects/cups")
+    pool.add(logical("p:table", False), category=("objects",))
+    pool.add(logical("h:there", True), category="human")
+    assert len(pool) == 3 and "p:cup" in pool and "p:nosuch" not in pool
+    assert pool.root.category("objects/cups").path == ("situation", "objects", "cups")
+    assert pool.get("p:table").id == "p:table"
+    assert {e.id for e in pool} == {"p:cup", "p:table", "h:there"}
+    assert pool.validation("p:cup").status is Status.INVALID  # not validated yet
+    tree = pool.validate(None, 1.0)
+    # objects = mean(cups 1, table 0) = 0.5; root = mean(0.5, 1) = 0.75
+    assert tree.find("objects").normality == 0.5  # type: ignore[union-attr]
+    assert tree.normality == 0.75
+    assert pool.validation("p:table").normality == 0.0
+    assert pool.validation("p:table").time == 1.0
+
+
+def test_add_duplicate_id_is_refused() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:cup"), category="objects")
+    with pytest.raises(DuplicateIdError, match="p:cup"):
+        pool.add(logical("p:cup", False), category="elsewhere")
+    assert len(pool) == 1
+    assert pool.root.parent_of("p:cup").name == "objects"
+
+
+def test_add_refuses_non_expectations_and_paths_through_leaves() -> None:
+    pool = ExpectationPool()
+    with pytest.raises(InputError):
+        pool.add("p:cup")  # type: ignore[arg-type]
+    pool.add(logical("p:cup"), category="objects")
+    with pytest.raises(InputError):
+        pool.add(logical("p:x"), category=("objects", "p:cup"))
+
+
+def test_adapt_keeps_the_category_and_revalidates() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:a", True), category="objects")
+    pool.add(Reader("p:cup", "cup", hooks=(OnChange(),), reads=["cup"]), category="objects")
+    pool.add(logical("p:z", True), category="objects")
+    scene = {"cup": 1.0}
+    assert pool.validate(scene, 0.0).normality == 1.0
+    new = Reader("p:cup", "cup_v2", hooks=(OnChange(),), reads=["cup"])
+    old = pool.adapt(new)
+    assert old is not new and old.id == new.id
+    assert pool.get("p:cup") is new
+    cat = pool.root.category("objects")
+    assert [c.id for c in cat.children] == ["p:a", "p:cup", "p:z"]  # type: ignore[union-attr]
+    scene["cup_v2"] = 0.25
+    # nothing listed as changed, yet the new version is validated because it is new
+    tree = pool.validate(scene, 1.0, changed=set())
+    assert new.calls == 1
+    assert tree.find("p:cup").normality == 0.25  # type: ignore[union-attr]
+    assert tree.normality == pytest.approx(0.75)  # mean(1, 0.25, 1)
+
+
+def test_adapt_unknown_is_not_found() -> None:
+    pool = ExpectationPool()
+    with pytest.raises(NotFoundError):
+        pool.adapt(logical("p:nosuch"))
+
+
+def test_remove() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:a", True), category="objects")
+    pool.add(logical("p:b", False), category="objects")
+    assert pool.validate(None, 0.0).normality == 0.5
+    removed = pool.remove("p:b")
+    assert removed.id == "p:b" and "p:b" not in pool and len(pool) == 1
+    tree = pool.validate(None, 1.0)
+    assert tree.normality == 1.0
+    assert tree.find("p:b") is None
+    with pytest.raises(NotFoundError):
+        pool.remove("p:b")
+    with pytest.raises(NotFoundError):
+        pool.get("p:b")
+    with pytest.raises(NotFoundError):
+        pool.validation("p:b")
+
+
+def test_pool_over_an_existing_tree() -> None:
+    root = ExpectationCategory("home", [ExpectationCategory("k", [logical("p:a", False)]),
+                                        logical("p:b", True)])
+    pool = ExpectationPool(root)
+    assert len(pool) == 2
+    assert pool.validate(None, 0.0).normality == 0.5
+    with pytest.raises(InputError):
+        ExpectationPool(root.category("k"))  # not a root
+
+
+def test_category_combiner_change_is_seen() -> None:
+    pool = ExpectationPool()
+    pool.add(Const("x:a", 0.2), category="c")
+    pool.add(Const("x:b", 0.8), category="c")
+    assert pool.validate(None, 0.0).normality == pytest.approx(0.5)
+    pool.category("c", Min())
+    assert pool.validate(None, 1.0).normality == 0.2
+    pool.category("c", Max())
+    assert pool.validate(None, 2.0).normality == 0.8
+
+
+def test_validate_refuses_non_finite_time() -> None:
+    pool = ExpectationPool()
+    with pytest.raises(InputError):
+        pool.validate(None, float("nan"))
+    with pytest.raises(InputError):
+        pool.validate(None, float("inf"))
+
+
+# ---------------------------------------------------------------------------------------------
+# groups
+# ---------------------------------------------------------------------------------------------
+
+
+def test_add_and_remove_group() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:table"), category="objects")
+    pool.add_group("breakfast", [logical("h:cereal"), (logical("h:milk"), "kitchen/fridge")],
+                   category="human")
+    assert pool.groups == {"breakfast": True}
+    assert pool.root.parent_of("h:cereal").path == ("situation", "human")
+    assert pool.root.parent_of("h:milk").path == ("situation", "kitchen", "fridge")
+    assert len(pool) == 3
+    pool.remove_group("breakfast")
+    assert pool.groups == {}
+    assert "h:cereal" not in pool and "h:milk" not in pool and "p:table" in pool
+    with pytest.raises(NotFoundError):
+        pool.remove_group("breakfast")
+
+
+def test_group_name_must_be_unique() -> None:
+    pool = ExpectationPool()
+    pool.add_group("g", [logical("a:1")])
+    with pytest.raises(DuplicateIdError):
+        pool.add_group("g", [logical("a:2")])
+    assert "a:2" not in pool
+
+
+def test_group_bound_to_the_context() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("p:table"), category="objects")
+    pool.add_group("human", [logical("h:at_cupboard", False), logical("h:calm", True)],
+                   category="human", when=lambda ctx: ctx.get("person_present"))
+    assert pool.groups == {"human": False}
+    assert "h:at_cupboard" not in pool
+    assert pool.validate(None, 0.0).normality == 1.0
+
+    pool.update_context({"person_present": True})
+    assert pool.groups == {"human": True}
+    assert "h:at_cupboard" in pool and "h:calm" in pool
+    tree = pool.validate(None, 1.0)
+    assert tree.find("human").normality == 0.5  # type: ignore[union-attr]
+    assert tree.normality == 0.75  # mean(objects 1, human 0.5)
+
+    pool.update_context({"person_present": True})  # no change: still there, once
+    assert len(pool) == 3
+
+    pool.update_context({"person_present": False})
+    assert pool.groups == {"human": False}
+    assert "h:at_cupboard" not in pool and "h:calm" not in pool
+    assert pool.validate(None, 2.0).normality == 1.0
+
+    pool.update_context({"person_present": True})  # and back again
+    assert "h:calm" in pool
+
+
+def test_group_active_at_once_when_the_context_already_holds() -> None:
+    pool = ExpectationPool()
+    pool.update_context({"person_present": True})
+    pool.add_group("human", [logical("h:a")], when=lambda ctx: ctx.get("person_present"))
+    assert pool.groups == {"human": True} and "h:a" in pool
+
+
+def test_group_with_a_clashing_id_is_refused_whole() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("h:there"), category="human")
+    with pytest.raises(DuplicateIdError, match="h:there"):
+        pool.add_group("visit", [logical("h:new1"), logical("h:there"), logical("h:new2")])
+    assert "h:new1" not in pool and "h:new2" not in pool
+    assert len(pool) == 1
+    assert "visit" not in pool.groups
+
+
+def test_group_with_an_id_twice_is_refused() -> None:
+    pool = ExpectationPool()
+    with pytest.raises(DuplicateIdError):
+        pool.add_group("g", [logical("a:1"), logical("a:2"), logical("a:1", False)])
+    assert len(pool) == 0 and pool.groups == {}
+
+
+def test_context_group_that_clashes_adds_none_of_its_members() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("h:there"), category="human")
+    pool.add_group("visit", [logical("v:new"), logical("h:there")],
+                   when=lambda ctx: ctx.get("person_present"))
+    with pytest.raises(DuplicateIdError):
+        pool.update_context({"person_present": True})
+    assert "v:new" not in pool
+    assert pool.groups["visit"] is False
+    assert len(pool) == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# hooks
+# ---------------------------------------------------------------------------------------------
+
+
+def test_on_change_only_when_a_read_key_changed() -> None:
+    scene = {"cup": 1.0, "box": 1.0}
+    cup = Reader("p:cup", "cup", hooks=(OnChange(),), reads=["entity:cup"])
+    pool = ExpectationPool()
+    pool.add(cup)
+    assert pool.validate(scene, 0.0).normality == 1.0
+    assert cup.calls == 1  # first validation: never validated yet
+
+    scene["cup"] = 0.0  # changed, but nobody says so
+    assert pool.validate(scene, 1.0, changed={"entity:box"}).normality == 1.0
+    assert pool.validate(scene, 2.0, changed=set()).normality == 1.0
+    assert cup.calls == 1
+
+    assert pool.validate(scene, 3.0, changed={"entity:box", "entity:cup"}).normality == 0.0
+    assert cup.calls == 2
+
+    scene["cup"] = 0.5
+    assert pool.validate(scene, 4.0).normality == 0.5  # changed=None: unknown, so due
+    assert cup.calls == 3
+
+
+def test_on_change_with_several_reads() -> None:
+    e = Reader("p:pair", "v", hooks=(OnChange(),), reads=["a", "b"])
+    pool = ExpectationPool()
+    pool.add(e)
+    scene = {"v": 1.0}
+    pool.validate(scene, 0.0)
+    pool.validate(scene, 1.0, changed={"b"})
+    pool.validate(scene, 2.0, changed={"a"})
+    pool.validate(scene, 3.0, changed={"c"})
+    assert e.calls == 3
+
+
+def test_periodic_only_every_period() -> None:
+    e = Recorder("p:every2", hooks=(Periodic(2.0),))
+    pool = ExpectationPool()
+    pool.add(e)
+    for t in (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 5.9, 6.0):
+        pool.validate(None, t)
+    assert e.times == [0.0, 2.0, 4.0, 6.0]
+
+
+def test_periodic_counts_from_the_last_validation() -> None:
+    e = Recorder("p:every2", hooks=(Periodic(2.0),))
+    pool = ExpectationPool()
+    pool.add(e)
+    for t in (0.0, 1.0, 2.5, 3.0, 4.4, 4.5, 7.0):
+        pool.validate(None, t)
+    # 0; next due 2 -> validated at 2.5; next due 4.5 -> 4.5; next due 6.5 -> 7.0
+    assert e.times == [0.0, 2.5, 4.5, 7.0]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_periodic_bad_period(bad: float) -> None:
+    with pytest.raises(InputError):
+        Periodic(bad)
+
+
+def test_on_event_only_on_that_event() -> None:
+    e = Recorder("h:greet", hooks=(OnEvent("arrived"),))
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.validate(None, 0.0)  # never validated: due once
+    pool.validate(None, 1.0)
+    pool.validate(None, 2.0, events=["left"])
+    pool.validate(None, 3.0, events=["arrived"])
+    pool.validate(None, 4.0, changed=None)
+    pool.validate(None, 5.0, events=["left", "arrived"])
+    assert e.times == [0.0, 3.0, 5.0]
+
+
+def test_always_every_time() -> None:
+    e = Recorder("p:always", hooks=(Always(),))
+    default = Recorder("p:default")  # Always is the default
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.add(default)
+    for t in (0.0, 0.1, 0.2):
+        pool.validate(None, t, changed=set())
+    assert e.times == default.times == [0.0, 0.1, 0.2]
+
+
+def test_hooks_combine_with_or() -> None:
+    e = Recorder("p:both", hooks=(OnEvent("door"), Periodic(10.0)))
+    pool = ExpectationPool()
+    pool.add(e)
+    for t, events in [(0.0, ()), (1.0, ("door",)), (2.0, ()), (12.0, ())]:
+        pool.validate(None, t, events=events)
+    # 0: new; 1: the event; 2: nothing; 12: ten seconds after 1.0
+    assert e.times == [0.0, 1.0, 12.0]
+
+
+def test_custom_hook() -> None:
+    class AfterTen:
+        def due(self, *, last_time: float, t: float, changed: Any, events: Any,
+                reads: Any) -> bool:
+            return t >= 10.0
+
+    e = Recorder("p:late", hooks=(AfterTen(),))
+    pool = ExpectationPool()
+    pool.add(e)
+    for t in (0.0, 5.0, 10.0, 11.0):
+        pool.validate(None, t)
+    assert e.times == [0.0, 10.0, 11.0]
+
+
+def test_not_due_keeps_the_previous_result() -> None:
+    scene = {"cup": 0.5}
+    e = Reader("p:cup", "cup", hooks=(OnEvent("look"),))
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.validate(scene, 0.0)
+    scene["cup"] = 1.0
+    assert pool.validate(scene, 1.0).normality == 0.5
+    assert pool.validation("p:cup").time == 0.0
+    assert pool.validate(scene, 2.0, events=["look"]).normality == 1.0
+
+
+# ---------------------------------------------------------------------------------------------
+# incremental validation
+# ---------------------------------------------------------------------------------------------
+
+
+def three_level_pool() -> tuple[ExpectationPool, dict[str, float | None]]:
+    scene: dict[str, float | None] = {k: 1.0 for k in ("cup1", "cup2", "plate", "table",
+                                                        "person")}
+    pool = ExpectationPool()
+
+    def reader(key: str) -> Reader:
+        return Reader(f"p:{key}", key, hooks=(OnChange(),), reads=[f"entity:{key}"])
+
+    pool.add(reader("cup1"), category="objects/cups")
+    pool.add(reader("cup2"), category="objects/cups")
+    pool.add(reader("plate"), category="objects/plates")
+    pool.add(reader("table"), category="objects")
+    pool.add(reader("person"), category="human")
+    pool.add(logical("h:constant", True), category="human")  # Always, never changes
+    return pool, scene
+
+
+def test_incremental_shares_unchanged_subtrees() -> None:
+    pool, scene = three_level_pool()
+    first = pool.validate(scene, 0.0)
+    assert first.normality == 1.0
+
+    scene["cup1"] = 0.0
+    second = pool.validate(scene, 1.0, changed={"entity:cup1"})
+    # cups = 0.5; objects = mean(cups 0.5, plates 1, table 1) = 2.5/3; root = (2.5/3 + 1)/2
+    assert second.find("cups").normality == 0.5  # type: ignore[union-attr]
+    assert second.normality == pytest.approx((2.5 / 3 + 1) / 2)
+
+    def node(tree: Any, key: str) -> Any:
+        return tree.find(key)
+
+    # the changed path is new ...
+    for key in ("situation", "objects", "cups", "p:cup1"):
+        assert node(second, key) is not node(first, key), key
+    # ... everything beside it is shared
+    for key in ("plates", "human", "p:cup2", "p:table", "p:plate", "p:person", "h:constant"):
+        assert node(second, key) is node(first, key), key
+
+    # and it equals a full validation of the same tree
+    full = pool.root.validate(scene, 1.0)
+    assert is_close_tree(second, full, tol=0.0)
+    assert node_to_dict(second) == node_to_dict(full)
+
+
+def test_incremental_no_change_returns_the_same_snapshot() -> None:
+    pool, scene = three_level_pool()
+    first = pool.validate(scene, 0.0)
+    assert pool.validate(scene, 1.0, changed=set()) is first
+    # revalidated but with the same result: still shared
+    assert pool.validate(scene, 2.0, changed={"entity:cup1"}) is first
+
+
+def test_incremental_after_structural_changes_equals_full() -> None:
+    pool, scene = three_level_pool()
+    pool.validate(scene, 0.0)
+    pool.add(Const("p:new", 0.25), category="objects/plates")
+    pool.remove("p:person")
+    scene["table"] = None  # unknown now
+    tree = pool.validate(scene, 1.0, changed={"entity:table"})
+    full = pool.root.validate(scene, 1.0)
+    assert is_close_tree(tree, full, tol=0.0)
+    assert node_to_dict(tree) == node_to_dict(full)
+    # plates = mean(1, 0.25); objects = mean(cups 1, plates 0.625) (table unknown);
+    # human = 1 (constant only); root = (0.8125 + 1) / 2
+    assert tree.find("objects").unknown == ("p:table",)  # type: ignore[union-attr]
+    assert tree.normality == pytest.approx((0.8125 + 1) / 2)
+
+
+def test_incremental_after_group_leaves_equals_full() -> None:
+    pool, scene = three_level_pool()
+    pool.add_group("visitor", [Const("v:stranger", 0.0)], category="human",
+                   when=lambda ctx: ctx.get("visitor", False))
+    pool.validate(scene, 0.0)
+    pool.update_context({"visitor": True})
+    with_visitor = pool.validate(scene, 1.0, changed=set())
+    assert with_visitor.find("human").normality == pytest.approx(2 / 3)  # type: ignore
+    pool.update_context({"visitor": False})
+    without = pool.validate(scene, 2.0, changed=set())
+    assert without.find("human").normality == 1.0  # type: ignore[union-attr]
+    assert node_to_dict(without) == node_to_dict(pool.root.validate(scene, 2.0))
