@@ -1,8 +1,9 @@
 """Benchmark of the monitor: replaying many pose events through the geometry source.
 
 Builds a world of ``--entities`` bodies (cups on 10 tables in a kitchen, with one person)
-and a stream of ``--events`` pose events at 100 Hz, each moving one random cup by a few
-millimetres to a few centimetres. It then runs ``kb-expect replay`` in-process (the real
+and a stream of ``--events`` pose events at 100 Hz, each one noisy perception of one
+random cup (3 mm noise; one event in 500 a real 10 cm push with nobody near). It then
+runs ``kb-expect replay`` in-process (the real
 command: parsing, checking, scene updates, regeneration, incremental validation, the SQLite
 history in a file, the JSON lines) with ``--period`` seconds between validations.
 
@@ -34,8 +35,8 @@ def make_world(folder: Path, entities: int) -> Path:
         t = tables[j % 10]["pose"]["position"]  # type: ignore[index]
         k = j // 10
         cups.append({"id": f"cup_{j}", "type": "Cup", "mass": 0.2,
-                     "pose": {"position": [t[0] - 0.7 + 0.07 * (k % 20), t[1] - 0.4 + 0.08 * (k // 20 % 10),
-                                           0.8]},
+                     "pose": {"position": [t[0] - 0.7 + 0.07 * (k % 20),
+                                           t[1] - 0.4 + 0.08 * (k // 20 % 10), 0.8]},
                      "shape": {"cylinder": {"radius": 0.03, "height": 0.1}}})
     world = {"format": "kb-expect/world@1", "name": "bench_monitor",
              "regions": [{"id": "kitchen", "type": "Kitchen",
@@ -48,21 +49,27 @@ def make_world(folder: Path, entities: int) -> Path:
 
 
 def make_events(folder: Path, world: Path, events: int, seed: int) -> Path:
-    """``events`` pose lines at 100 Hz, each nudging one random cup."""
+    """``events`` pose lines at 100 Hz, each one perception of one random cup.
+
+    Perception noise: each observed position is the cup's true position plus Gaussian
+    noise of 3 mm. One event in 500 is a real move: the cup is pushed 10 cm with nobody
+    near, which the geometry source must flag.
+    """
     rng = np.random.default_rng(seed)
     cups = [e for e in json.loads(world.read_text())["entities"] if e["type"] == "Cup"]
-    pos = {c["id"]: list(c["pose"]["position"]) for c in cups}
-    ids = list(pos)
+    true = {c["id"]: list(c["pose"]["position"]) for c in cups}
+    ids = list(true)
     path = folder / "events.jsonl"
     with path.open("w") as f:
         for n in range(events):
             cid = ids[int(rng.integers(len(ids)))]
-            p = pos[cid]
-            p[0] += float(rng.normal(0, 0.01))
-            p[1] += float(rng.normal(0, 0.01))
+            p = true[cid]
+            if n % 500 == 499:
+                p[0] += 0.10
+            x, y = p[0] + float(rng.normal(0, 0.003)), p[1] + float(rng.normal(0, 0.003))
             f.write(json.dumps({"t": round(n * 0.01, 2),
-                                "pose": {cid: {"position": [round(p[0], 4), round(p[1], 4),
-                                                            p[2]]}}, "seen": [cid]}) + "\n")
+                                "pose": {cid: {"position": [round(x, 4), round(y, 4), p[2]]}},
+                                "seen": [cid]}) + "\n")
     return path
 
 

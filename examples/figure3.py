@@ -12,8 +12,14 @@ from __future__ import annotations
 
 import argparse
 
-from kb_expect import (ExpectationCategory, LogicalExpectation, ProbabilisticExpectation,
-                       check_report, render_dot, render_text)
+from kb_expect import (
+    ExpectationCategory,
+    LogicalExpectation,
+    ProbabilisticExpectation,
+    check_report,
+    render_dot,
+    render_text,
+)
 from kb_expect.display import dumps
 
 

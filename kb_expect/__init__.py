@@ -13,9 +13,17 @@ from __future__ import annotations
 from .category import ExpectationCategory
 from .combiners import Max, Mean, Min, Product, Threshold, WeightedMean, combiner_from_name
 from .display import check_report, node_to_dict, render_dot, render_text
-from .errors import (DistributionError, DuplicateIdError, InputError, KbExpectError,
-                     MissingExtraError, NotFoundError, SourceError, TreeError,
-                     UnknownSourceError)
+from .errors import (
+                     DistributionError,
+                     DuplicateIdError,
+                     InputError,
+                     KbExpectError,
+                     MissingExtraError,
+                     NotFoundError,
+                     SourceError,
+                     TreeError,
+                     UnknownSourceError,
+)
 from .expectation import Expectation, Measurement, Unknown
 from .hooks import Always, OnChange, OnEvent, Periodic
 from .logical import LogicalExpectation

@@ -30,7 +30,7 @@ from .tree import NormalityNode, category_node, leaf_node
 __all__ = ["ExpectationCategory", "Node", "Path", "as_path"]
 
 Node = Union[Expectation, "ExpectationCategory"]
-Path = Union[str, Sequence[str]]
+Path = str | Sequence[str]
 """A category path below a root: ``"objects/cups"`` or ``("objects", "cups")``."""
 
 Listener = Callable[[list[Expectation], list[Expectation]], None]
@@ -72,6 +72,11 @@ class ExpectationCategory:
         self._index: dict[str, ExpectationCategory] = {}  # root only: id -> parent category
         self._listeners: list[Listener] = []              # root only
         self._snapshot: NormalityNode | None = None       # cached by the pool; None = dirty
+        self._prev: NormalityNode | None = None           # the pool's last build, kept
+        self._dirty_keys: set[str] = set()                 # children changed since _prev
+        self._reshaped = True                              # children added/removed/moved
+        self._position: dict[str, int] = {}                # child key -> index in _prev
+        self._pooled = False                               # owned by an ExpectationPool
         for child in children:
             self.add(child)
 
@@ -82,7 +87,7 @@ class ExpectationCategory:
         return tuple(self._children.values())
 
     @property
-    def root(self) -> "ExpectationCategory":
+    def root(self) -> ExpectationCategory:
         """The top of the tree this category belongs to."""
         node = self
         while node.parent is not None:
@@ -118,7 +123,7 @@ class ExpectationCategory:
             cat = cat.parent
         return False
 
-    def parent_of(self, id: str) -> "ExpectationCategory":
+    def parent_of(self, id: str) -> ExpectationCategory:
         """The category directly holding expectation ``id``; raises NotFoundError."""
         cat = self.root._index.get(id)
         if cat is None or not self._holds(id):
@@ -142,7 +147,7 @@ class ExpectationCategory:
                     pass
         raise NotFoundError(f"nothing named {key!r} in category {self.name!r}")
 
-    def category(self, path: Path) -> "ExpectationCategory":
+    def category(self, path: Path) -> ExpectationCategory:
         """The sub-category at ``path`` below this one; raises NotFoundError."""
         node = self
         for name in as_path(path):
@@ -213,12 +218,28 @@ class ExpectationCategory:
                     else c.validate(scene, t) for c in self._children.values()]
         return category_node(self.name, self.combiner, children)
 
-    def mark_dirty(self) -> None:
-        """Forget the cached snapshot of this category and its ancestors."""
+    def mark_dirty(self, child_key: str | None = None) -> None:
+        """Forget the cached snapshot of this category and its ancestors.
+
+        ``child_key`` names the child whose value changed; without it the category's shape
+        (or combiner) changed and it is rebuilt whole. Each ancestor learns which of its
+        children lies on the way, so a rebuild revisits only those.
+        """
+        if child_key is None:
+            self._reshaped = True
+        else:
+            self._dirty_keys.add(child_key)
         node: ExpectationCategory | None = self
-        while node is not None and node._snapshot is not None:
+        while node is not None:
+            was_clean = node._snapshot is not None
             node._snapshot = None
-            node = node.parent
+            parent = node.parent
+            if parent is None:
+                break
+            if node.name in parent._dirty_keys and not was_clean:
+                break  # the ancestors above already know this path is dirty
+            parent._dirty_keys.add(node.name)
+            node = parent
 
     # -- internals ---------------------------------------------------------------------------
     def _check_addable(self, node: Node, replacing: Node | None = None) -> None:

@@ -28,7 +28,8 @@ from typing import Protocol
 
 from .errors import InputError
 
-__all__ = ["Combiner", "Mean", "WeightedMean", "Min", "Max", "Product", "Threshold",
+__all__ = ["Combiner", "exact", "exact_mean", "Mean", "WeightedMean", "Min", "Max", "Product",
+           "Threshold",
            "combiner_from_name"]
 
 Items = Sequence[tuple[str, float]]
@@ -49,15 +50,40 @@ def _clip(x: float) -> float:
     return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
 
 
+_SCALE = 1074  # every float in [0, 1] is an integer multiple of 2**-1074
+
+
+def exact(v: float) -> int:
+    """``v`` (a float in [0, 1]) as the exact integer ``v · 2**1074``."""
+    if v == 1.0:
+        return _ONE
+    if v == 0.0:
+        return 0
+    n, d = v.as_integer_ratio()
+    return n << (_SCALE + 1 - d.bit_length())
+
+
+_ONE = 1 << _SCALE
+
+
+def exact_mean(total: int, count: int) -> float:
+    """The correctly rounded mean of values whose :func:`exact` forms sum to ``total``."""
+    return total / (count << _SCALE)
+
+
 @dataclass(frozen=True, slots=True)
 class Mean:
-    """The arithmetic mean (the default, as in the paper). Exactly rounded (``math.fsum``),
-    so the result does not depend on the order of the children."""
+    """The arithmetic mean (the default, as in the paper).
+
+    Computed exactly (integer sum of the values' exact binary forms, one rounding at the
+    end), so the result does not depend on the order of the children, and an incremental
+    update of one child gives bit-for-bit the same value as a full recomputation.
+    """
 
     name: str = "mean"
 
     def __call__(self, items: Items) -> float:
-        return _clip(math.fsum(v for _, v in items) / len(items))
+        return exact_mean(sum(exact(v) for _, v in items), len(items))
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +151,8 @@ class Threshold:
     name: str = "threshold"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.threshold, (int, float)) and 0.0 <= self.threshold <= 1.0):
+        if isinstance(self.threshold, bool) or not (
+                isinstance(self.threshold, (int, float)) and 0.0 <= self.threshold <= 1.0):
             raise InputError(f"must be in [0, 1], got {self.threshold!r}", field="threshold")
 
     def __call__(self, items: Items) -> float:

@@ -65,7 +65,7 @@ class InputError(KbExpectError, ValueError):
         what = f"{self.field}: {self.message}" if self.field else self.message
         return where + what
 
-    def located(self, file: str | None = None, line: int | None = None) -> "InputError":
+    def located(self, file: str | None = None, line: int | None = None) -> InputError:
         """A copy of this error with the file and line filled in (keeps what is already set)."""
         return type(self)(
             self.message,

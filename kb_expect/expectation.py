@@ -110,6 +110,7 @@ class Expectation(ABC):
             raise InputError(f"id {id!r} must begin with its source {source!r} and a colon",
                              field="id")
         if critical is not None and not (isinstance(critical, (int, float))
+                                         and not isinstance(critical, bool)
                                          and 0.0 < float(critical) <= 1.0):
             raise InputError(f"must be a threshold in (0, 1], got {critical!r}", field="critical")
         if not statement or not isinstance(statement, str):

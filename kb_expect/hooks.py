@@ -5,7 +5,8 @@ several hooks is due when any of them says so; one never validated is always due
 
 Examples
 --------
->>> Periodic(2.0).due(last_time=0.0, t=1.0, changed=frozenset(), events=frozenset(), reads=frozenset())
+>>> Periodic(2.0).due(last_time=0.0, t=1.0, changed=frozenset(), events=frozenset(),
+...                   reads=frozenset())
 False
 >>> OnChange().due(last_time=0.0, t=1.0, changed=frozenset({"entity:cup_1"}), events=frozenset(),
 ...                reads=frozenset({"entity:cup_1"}))

@@ -146,14 +146,19 @@ class Monitor:
             seen.add(e.id)
         return result
 
-    def regenerate(self, *, force: bool = False) -> None:
-        """Regenerate the expectations of every source whose inputs changed."""
+    def regenerate(self, *, force: bool = False, changed: set[str] | None = None) -> None:
+        """Regenerate the expectations of every source whose inputs changed.
+
+        ``changed`` is the set of keys changed since the last call (``None``: look it up
+        per source from when it last generated).
+        """
         for source in self.sources:
             rev = self._generated.get(source.name)
             if source.name in self._dead:
                 continue
-            if not force and rev is not None and not self._needs(
-                    source, self.scene.changes_since(rev)):
+            delta = changed if changed is not None or rev is None else \
+                self.scene.changes_since(rev)
+            if not force and rev is not None and not self._needs(source, delta or set()):
                 continue
             self._generated[source.name] = self.scene.revision
             got = self._run(source)
@@ -192,9 +197,9 @@ class Monitor:
         if t is not None and t > self.scene.time:
             self.scene.set_time(t)
         t = self.scene.time
-        self.regenerate(force=self.snapshot is None)
         changed = None if self._validated_rev < 0 else \
             self.scene.changes_since(self._validated_rev)
+        self.regenerate(force=self.snapshot is None, changed=changed)
         self._validated_rev = self.scene.revision
         tree = self.pool.validate(self.view, t, changed=changed, events=events)
         violations = diagnose(tree)

@@ -35,7 +35,7 @@ from .errors import DuplicateIdError, InputError, NotFoundError
 from .expectation import Expectation, SceneView
 from .hooks import Always, OnChange, OnEvent, Periodic
 from .status import Validation
-from .tree import NormalityNode, category_node, leaf_node
+from .tree import NormalityNode, category_node, leaf_node, updated_category
 
 __all__ = ["ExpectationPool", "Group"]
 
@@ -70,6 +70,10 @@ class ExpectationPool:
         self.root = root if root is not None else ExpectationCategory("situation")
         if self.root.parent is not None:
             raise InputError("the pool's root must be a root category", field="root")
+        if getattr(self.root, "_pooled", False):
+            raise InputError("this category tree already belongs to a pool (the pool caches "
+                             "its snapshots on the categories)", field="root")
+        self.root._pooled = True
         self._leaves: dict[str, NormalityNode] = {}
         self._last_time: dict[str, float] = {}
         self._pending: set[str] = set()       # never validated since added or adapted
@@ -132,7 +136,7 @@ class ExpectationPool:
             node = child
         if combiner is not None and node.combiner is not combiner:
             node.combiner = combiner
-            node.mark_dirty()
+            node.mark_dirty()  # reshaped: a new combiner recomputes it whole
         return node
 
     def add(self, expectation: Expectation, category: Path = ()) -> Expectation:
@@ -188,16 +192,27 @@ class ExpectationPool:
         self._deactivate(group)
 
     def update_context(self, context: Mapping[str, Any]) -> None:
-        """Set the context; context-bound groups are added or removed to match it."""
+        """Set the context; context-bound groups are added or removed to match it.
+
+        Groups leaving are removed before groups arriving are added. A group whose ids
+        clash with the pool is not added; the other groups are still updated, and a
+        :class:`~kb_expect.errors.DuplicateIdError` naming every clash is raised at the end.
+        """
         self._context = dict(context)
-        for group in self._groups.values():
-            if group.when is None:
-                continue
-            wanted = bool(group.when(self._context))
-            if wanted and not group.active:
-                self._activate(group)
-            elif not wanted and group.active:
-                self._deactivate(group)
+        wanted = {name: bool(g.when(self._context)) for name, g in self._groups.items()
+                  if g.when is not None}
+        for name, want in wanted.items():
+            if not want and self._groups[name].active:
+                self._deactivate(self._groups[name])
+        clashes = []
+        for name, want in wanted.items():
+            if want and not self._groups[name].active:
+                try:
+                    self._activate(self._groups[name])
+                except DuplicateIdError as exc:
+                    clashes.append(str(exc))
+        if clashes:
+            raise DuplicateIdError("; ".join(clashes))
 
     # -- validation --------------------------------------------------------------------------
     def due(self, t: float, changed: Iterable[str] | None = None,
@@ -237,6 +252,9 @@ class ExpectationPool:
         """
         if not math.isfinite(t):
             raise InputError(f"must be a finite time, got {t!r}", field="t")
+        if isinstance(changed, str) or isinstance(events, str):
+            raise InputError("must be a collection of keys or names, not one string",
+                             field="changed" if isinstance(changed, str) else "events")
         changed_set = None if changed is None else frozenset(changed)
         for id in sorted(self.due(t, changed_set, tuple(events))):
             parent = self.root._index.get(id)
@@ -255,26 +273,42 @@ class ExpectationPool:
                     old.validation.status is not v.status or \
                     old.validation.evidence != v.evidence:
                 self._leaves[id] = leaf_node(e, v)
-                parent.mark_dirty()
+                parent.mark_dirty(id)
         self.snapshot = self._build(self.root)
         return self.snapshot
 
     # -- internals ---------------------------------------------------------------------------
+    def _child_node(self, child: Expectation | ExpectationCategory) -> NormalityNode:
+        if isinstance(child, Expectation):
+            node = self._leaves.get(child.id)
+            if node is None:
+                node = leaf_node(child, Validation.never(child.source))
+                self._leaves[child.id] = node
+            return node
+        return self._build(child)
+
     def _build(self, cat: ExpectationCategory) -> NormalityNode:
         if cat._snapshot is not None:
             return cat._snapshot
-        children = []
-        for child in cat._children.values():
-            if isinstance(child, Expectation):
-                node = self._leaves.get(child.id)
-                if node is None:
-                    node = leaf_node(child, Validation.never(child.source))
-                    self._leaves[child.id] = node
-                children.append(node)
-            else:
-                children.append(self._build(child))
-        cat._snapshot = category_node(cat.name, cat.combiner, children)
-        return cat._snapshot
+        prev = cat._prev
+        if prev is None or cat._reshaped or prev.combiner is not cat.combiner:
+            children = [self._child_node(c) for c in cat._children.values()]
+            node = category_node(cat.name, cat.combiner, children)
+            cat._position = {k: i for i, k in enumerate(cat._children)}
+        else:  # only some children changed value: revisit those alone
+            kids = list(prev.children)
+            changed = []
+            for key in cat._dirty_keys:
+                i = cat._position.get(key)
+                if i is None:
+                    continue
+                kids[i] = self._child_node(cat._children[key])
+                changed.append(i)
+            node = updated_category(prev, kids, changed)
+        cat._dirty_keys.clear()
+        cat._reshaped = False
+        cat._snapshot = cat._prev = node
+        return node
 
     def _activate(self, group: Group) -> None:
         for e, _ in group.members:

@@ -23,6 +23,8 @@ the reading methods only.
 
 from __future__ import annotations
 
+import bisect
+import functools
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
@@ -78,11 +80,15 @@ class Region:
 
     def contains(self, point: Array) -> bool:
         """True when ``point`` lies inside the box (boundary included)."""
-        d = np.asarray(point, dtype=float) - self.center
+        px, py, pz = (float(v) for v in point)
+        cx, cy, cz = self.center.tolist()
+        sx, sy, sz = self.size.tolist()
+        dx, dy, dz = px - cx, py - cy, pz - cz
         if self.yaw:
             c, s = math.cos(-self.yaw), math.sin(-self.yaw)
-            d = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
-        return bool(np.all(np.abs(d) <= self.size / 2.0 + 1e-12))
+            dx, dy = c * dx - s * dy, s * dx + c * dy
+        eps = 1e-12
+        return abs(dx) <= sx / 2 + eps and abs(dy) <= sy / 2 + eps and abs(dz) <= sz / 2 + eps
 
     @property
     def volume(self) -> float:
@@ -121,10 +127,17 @@ class Entity:
         return self.mass == 0
 
     def bounds(self) -> tuple[Array, Array]:
-        """World axis-aligned bounds; a shapeless body is a point."""
-        if self.shape is None:
-            return self.pose.position, self.pose.position
-        return aabb(self.shape, self.pose)
+        """World axis-aligned bounds; a shapeless body is a point (computed once)."""
+        return _bounds(self)
+
+
+@functools.lru_cache(maxsize=16384)
+def _bounds(entity: Entity) -> tuple[Array, Array]:
+    if entity.shape is None:
+        return entity.pose.position, entity.pose.position
+    lo, hi = aabb(entity.shape, entity.pose)
+    lo.flags.writeable = hi.flags.writeable = False
+    return lo, hi
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,6 +169,10 @@ class SceneGraph:
         self.tolerances = tolerances or SceneTolerances()
         self.revision = 0
         self._last_change: dict[str, int] = {}
+        self._log_revs: list[int] = []   # the change log, in revision order
+        self._log_keys: list[str] = []
+        self._log_floor = 0              # revisions at or below this are no longer logged
+        self._kinds: dict[str, dict[str, None]] = {"region": {}, "entity": {}, "agent": {}}
         self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
@@ -163,18 +180,31 @@ class SceneGraph:
         if floor:
             self.graph.add_node(FLOOR_ID, kind="entity", data=Entity(
                 FLOOR_ID, "Floor", Pose(np.zeros(3)), None, 0.0, reference=Pose(np.zeros(3))))
+            self._kinds["entity"][FLOOR_ID] = None
 
     # -- change log --------------------------------------------------------------------------
+    _LOG_LIMIT = 200_000
+
     def _touch(self, *keys: str) -> None:
         self.revision += 1
+        rev = self.revision
         for k in keys:
-            self._last_change[k] = self.revision
+            self._last_change[k] = rev
+            self._log_revs.append(rev)
+            self._log_keys.append(k)
+        if len(self._log_revs) > self._LOG_LIMIT:  # keep the log bounded
+            half = len(self._log_revs) // 2
+            self._log_floor = self._log_revs[half - 1]
+            del self._log_revs[:half], self._log_keys[:half]
 
     def changes_since(self, revision: int) -> set[str]:
-        """The keys that changed after ``revision``."""
+        """The keys that changed after ``revision`` (cost: the number of changes since)."""
         if revision >= self.revision:
             return set()
-        return {k for k, r in self._last_change.items() if r > revision}
+        if revision < self._log_floor:
+            return {k for k, r in self._last_change.items() if r > revision}
+        start = bisect.bisect_right(self._log_revs, revision)
+        return set(self._log_keys[start:])
 
     # -- adding and removing -----------------------------------------------------------------
     def _check_new_id(self, id: str, field: str) -> None:
@@ -187,6 +217,7 @@ class SceneGraph:
         """Add a region; ids are unique across regions, entities and agents."""
         self._check_new_id(region.id, "regions.id")
         self.graph.add_node(region.id, kind="region", data=region)
+        self._kinds["region"][region.id] = None
         self._touch("structure", f"region:{region.id}")
 
     def add_entity(self, entity: Entity) -> None:
@@ -196,12 +227,14 @@ class SceneGraph:
             entity = replace(entity, reference=entity.reference or entity.pose,
                              anchor=entity.anchor or entity.pose)
         self.graph.add_node(entity.id, kind="entity", data=entity)
+        self._kinds["entity"][entity.id] = None
         self._touch("structure", f"pose:{entity.id}", f"state:{entity.id}")
 
     def add_agent(self, agent: Agent) -> None:
         """Add an agent."""
         self._check_new_id(agent.id, "agents.id")
         self.graph.add_node(agent.id, kind="agent", data=agent)
+        self._kinds["agent"][agent.id] = None
         self._touch("structure", f"agent:{agent.id}")
 
     def remove(self, id: str) -> None:
@@ -210,6 +243,7 @@ class SceneGraph:
         if kind == "region" or id == FLOOR_ID:
             raise InputError(f"{id!r} cannot be removed", field="remove")
         self.graph.remove_node(id)
+        del self._kinds[kind][id]
         self._touch("structure", f"removed:{id}")
 
     # -- reading -----------------------------------------------------------------------------
@@ -247,9 +281,9 @@ class SceneGraph:
         return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
 
     def _of_kind(self, kind: str) -> Iterator[Any]:
-        for _, d in self.graph.nodes(data=True):
-            if d["kind"] == kind:
-                yield d["data"]
+        nodes = self.graph.nodes
+        for id in self._kinds[kind]:
+            yield nodes[id]["data"]
 
     def entities(self) -> list[Entity]:
         """Every entity (the floor included), in the order added."""
@@ -394,7 +428,7 @@ class SceneGraph:
             return tuple(out)
         return self._cached("on", id, compute)  # type: ignore[no-any-return]
 
-    def view(self) -> "SceneView":
+    def view(self) -> SceneView:
         """A read-only view for knowledge sources and expectations."""
         return SceneView(self)
 

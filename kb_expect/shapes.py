@@ -9,6 +9,7 @@ is enough for axis-aligned bounds and footprints. Mesh files are read through tr
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -131,9 +132,17 @@ class Compound(Shape):
         return {"parts": [{"shape": s.to_dict(), "pose": p.to_dict()} for s, p in self.parts]}
 
 
+@functools.lru_cache(maxsize=8192)
+def hull_of(shape: Shape) -> Array:
+    """``shape.hull_points()``, computed once per shape and read-only."""
+    pts = np.ascontiguousarray(shape.hull_points(), dtype=float)
+    pts.flags.writeable = False
+    return pts
+
+
 def aabb(shape: Shape, pose: Pose) -> tuple[Array, Array]:
     """The world axis-aligned bounds (lower, upper corners) of ``shape`` at ``pose``."""
-    pts = pose.transform(shape.hull_points())
+    pts = pose.transform(hull_of(shape))
     return pts.min(axis=0), pts.max(axis=0)
 
 

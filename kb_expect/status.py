@@ -72,6 +72,6 @@ class Validation(NamedTuple):
         return self.normality is not None and self.normality < 1.0
 
     @staticmethod
-    def never(source: str) -> "Validation":
+    def never(source: str) -> Validation:
         """The placeholder of an expectation that was never validated."""
         return Validation(None, Status.INVALID, "not validated yet", math.nan, source)

@@ -119,16 +119,20 @@ class Pose:
         """Points (n×3) from the local frame into the parent frame."""
         return points @ self.rotation.T + self.position
 
-    def compose(self, local: "Pose") -> "Pose":
+    def compose(self, local: Pose) -> Pose:
         """``self ∘ local``: a pose given relative to this one, in this one's parent frame."""
         return Pose(self.transform(local.position[None, :])[0],
                     quaternion_multiply(self.orientation, local.orientation))
 
-    def distance(self, other: "Pose") -> tuple[float, float]:
+    def distance(self, other: Pose) -> tuple[float, float]:
         """(translation in metres, rotation angle in radians) between two poses."""
-        d = float(np.linalg.norm(self.position - other.position))
-        rel = quaternion_multiply(quaternion_conjugate(self.orientation), other.orientation)
-        return d, rotation_angle(rel)
+        d = math.dist(self.position.tolist(), other.position.tolist())
+        if self.orientation is other.orientation:
+            return d, 0.0
+        # the angle of q1* ⊗ q2 is 2·acos(|q1 · q2|)
+        dot = abs(sum(a * b for a, b in zip(self.orientation.tolist(),
+                                            other.orientation.tolist())))
+        return d, 2.0 * math.acos(min(1.0, dot))
 
     def to_dict(self) -> dict[str, list[float]]:
         """SPEC §1 form."""
@@ -136,7 +140,7 @@ class Pose:
                 "orientation": [float(x) for x in self.orientation]}
 
     @staticmethod
-    def parse(value: object, field: str = "pose") -> "Pose":
+    def parse(value: object, field: str = "pose") -> Pose:
         """A SPEC §1 pose mapping, checked; ``orientation`` may be left out."""
         if not isinstance(value, dict):
             raise InputError(f"must be a mapping with position and orientation, got {value!r}",

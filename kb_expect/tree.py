@@ -16,11 +16,12 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from .combiners import Combiner
+from .combiners import Combiner, Mean, exact, exact_mean
 from .expectation import Expectation
 from .status import Status, Validation
 
 __all__ = ["NormalityNode", "Violation", "combine", "leaf_node", "category_node",
+           "updated_category",
            "iter_violations", "diagnose"]
 
 
@@ -57,12 +58,19 @@ class NormalityNode:
     key: str
     normality: float | None
     sources: tuple[str, ...]
-    children: tuple["NormalityNode", ...] = ()
+    children: tuple[NormalityNode, ...] = ()
     combiner: Combiner | None = None
     unknown: tuple[str, ...] = ()
-    alarms: tuple["NormalityNode", ...] = ()
+    alarms: tuple[NormalityNode, ...] = ()
     expectation: Expectation | None = None
     validation: Validation | None = None
+    violated: int = 0
+    """How many violated leaves (known, below 1) lie beneath (1 or 0 for a leaf)."""
+    combined: float | None = None
+    """A category's combiner value before the critical cap (equals ``normality`` without
+    alarms)."""
+    acc: tuple[int, int] | None = None
+    """For a mean: the exact integer sum and the count of the known children."""
 
     @property
     def is_leaf(self) -> bool:
@@ -83,11 +91,11 @@ class NormalityNode:
             return self.validation.evidence
         return f"{len(self.children)} children, {len(self.unknown)} unknown"
 
-    def violations(self) -> list["Violation"]:
+    def violations(self) -> list[Violation]:
         """The violated leaves beneath, worst first (see :func:`diagnose`)."""
         return diagnose(self)
 
-    def find(self, key: str) -> "NormalityNode | None":
+    def find(self, key: str) -> NormalityNode | None:
         """The node beneath (or this one) with this key, depth first; ``None`` if absent."""
         if self.key == key:
             return self
@@ -97,7 +105,7 @@ class NormalityNode:
                 return hit
         return None
 
-    def walk(self, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], "NormalityNode"]]:
+    def walk(self, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], NormalityNode]]:
         """Every node beneath, with its path of names from this node, depth first."""
         here = path + (self.name,)
         yield here, self
@@ -139,26 +147,68 @@ def combine(combiner: Combiner, items: Sequence[tuple[str, float | None]],
 
 def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode:
     """The snapshot node of a validated expectation."""
-    node = NormalityNode(expectation.name, "expectation", expectation.id, validation.normality,
-                         (expectation.source,), expectation=expectation, validation=validation)
-    if expectation.is_critical_alarm(validation.normality):
+    v = validation.normality
+    node = NormalityNode(expectation.name, "expectation", expectation.id, v,
+                         (expectation.source,), expectation=expectation, validation=validation,
+                         violated=1 if v is not None and v < 1.0 else 0, combined=v)
+    if expectation.is_critical_alarm(v):
         object.__setattr__(node, "alarms", (node,))
     return node
+
+
+def _cap(value: float | None, alarms: Sequence[NormalityNode]) -> float | None:
+    if not alarms:
+        return value
+    floor = min(a.normality for a in alarms)  # type: ignore[type-var]
+    return floor if value is None else min(value, floor)  # type: ignore[return-value]
 
 
 def category_node(name: str, combiner: Combiner,
                   children: Sequence[NormalityNode]) -> NormalityNode:
     """The snapshot node of a category from its children's nodes."""
-    sources: set[str] = set()
-    alarms: list[NormalityNode] = []
-    for c in children:
-        sources.update(c.sources)
-        alarms.extend(c.alarms)
-    value = combine(combiner, [(c.key, c.normality) for c in children],
-                    [a.normality for a in alarms])  # type: ignore[misc]
-    return NormalityNode(name, "category", name, value, tuple(sorted(sources)), tuple(children),
-                         combiner, tuple(c.key for c in children if c.normality is None),
-                         tuple(alarms))
+    sources = sorted(set().union(*[c.sources for c in children])) if children else []
+    alarms = tuple(a for c in children if c.alarms for a in c.alarms)
+    known = [(c.key, c.normality) for c in children if c.normality is not None]
+    acc = None
+    if type(combiner) is Mean:
+        acc = (sum(exact(v) for _, v in known), len(known))  # type: ignore[arg-type]
+        combined = exact_mean(*acc) if known else None
+    else:
+        combined = combiner(known) if known else None  # type: ignore[arg-type]
+    return NormalityNode(name, "category", name, _cap(combined, alarms), tuple(sources),
+                         tuple(children), combiner,
+                         tuple(c.key for c in children if c.normality is None), alarms,
+                         violated=sum(c.violated for c in children), combined=combined,
+                         acc=acc)
+
+
+def updated_category(prev: NormalityNode, children: list[NormalityNode],
+                     changed: Sequence[int]) -> NormalityNode:
+    """``prev`` with the children at the indices ``changed`` replaced (``children`` is the
+    full new list): only what those children affect is recomputed, and the result equals
+    :func:`category_node` on the new children."""
+    olds = [prev.children[i] for i in changed]
+    news = [children[i] for i in changed]
+    if any(o.sources != n.sources for o, n in zip(olds, news)):
+        return category_node(prev.name, prev.combiner, children)  # type: ignore[arg-type]
+    if any(o.alarms or n.alarms for o, n in zip(olds, news)) or \
+            any((o.normality is None) != (n.normality is None) for o, n in zip(olds, news)):
+        return category_node(prev.name, prev.combiner, children)  # type: ignore[arg-type]
+    violated = prev.violated + sum(n.violated - o.violated for o, n in zip(olds, news))
+    acc = prev.acc
+    if acc is not None:
+        total, count = acc
+        for o, n in zip(olds, news):
+            if o.normality is not None:
+                total += exact(n.normality) - exact(o.normality)  # type: ignore[arg-type]
+        acc = (total, count)
+        combined = exact_mean(total, count) if count else None
+    else:
+        known = [(c.key, c.normality) for c in children if c.normality is not None]
+        combined = prev.combiner(known) if known else None  # type: ignore[misc,arg-type]
+    return NormalityNode(prev.name, "category", prev.key, _cap(combined, prev.alarms),
+                         prev.sources, tuple(children), prev.combiner, prev.unknown,
+                         prev.alarms, violated=violated, combined=combined, acc=acc)
 
 
 def iter_violations(node: NormalityNode, path: tuple[str, ...] = ()
@@ -174,14 +224,24 @@ def iter_violations(node: NormalityNode, path: tuple[str, ...] = ()
 
 
 def _lifted_root(chain: Sequence[NormalityNode], leaf: NormalityNode) -> float | None:
-    """The root's normality if ``leaf`` (the last node of ``chain``) were fully met."""
+    """The root's normality if ``leaf`` (the last node of ``chain``) were fully met.
+
+    A mean is updated from its exact sum in constant time; other combiners recombine.
+    """
     value: float | None = 1.0
     child = leaf
     for parent in reversed(chain[:-1]):
         assert parent.combiner is not None
-        items = [(c.key, value if c is child else c.normality) for c in parent.children]
-        alarms = [a.normality for a in parent.alarms if a is not leaf]
-        value = combine(parent.combiner, items, alarms)  # type: ignore[arg-type]
+        alarms = [a for a in parent.alarms if a is not leaf]
+        if parent.acc is not None and child.normality is not None and value is not None:
+            total, count = parent.acc
+            combined: float | None = exact_mean(total - exact(child.normality) + exact(value),
+                                                count)
+        else:
+            items = [(c.key, value if c is child else c.normality) for c in parent.children
+                     if (value if c is child else c.normality) is not None]
+            combined = parent.combiner(items) if items else None  # type: ignore[arg-type]
+        value = _cap(combined, alarms)
         child = parent
     return value
 
@@ -206,7 +266,8 @@ def diagnose(root: NormalityNode) -> list[Violation]:
                 out.append(Violation(node, here, lowering))
         else:
             for child in node.children:
-                visit(child, chain, here)
+                if child.violated:
+                    visit(child, chain, here)
         chain.pop()
 
     visit(root, [], ())

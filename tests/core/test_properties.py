@@ -272,7 +272,6 @@ def test_root_is_in_unit_interval_or_unknown_and_matches_the_model(spec: Cat) ->
 def test_mean_category_lies_between_its_known_children(spec: Cat) -> None:
     number(spec)
     tree = build(spec).validate(None, 0.0)
-    checked = 0
     for _, node in tree.walk():
         if node.is_leaf or not isinstance(node.combiner, Mean) or node.alarms:
             continue
@@ -281,9 +280,7 @@ def test_mean_category_lies_between_its_known_children(spec: Cat) -> None:
             assert node.normality is None
             continue
         assert node.normality is not None
-        # 1e-12: the mean of n doubles is rounded once more than its parts
-        assert min(known) - 1e-12 <= node.normality <= max(known) + 1e-12
-        checked += 1
+        assert min(known) <= node.normality <= max(known)
 
 
 @given(trees(), st.randoms(use_true_random=False))
