@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from .checks import check_number
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import Array, Pose, check_quaternion, check_vector
@@ -100,10 +101,7 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
                          field=sorted(extra)[0])
     if "t" not in obj:
         raise InputError("is missing", field="t")
-    t = obj["t"]
-    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
-        raise InputError(f"must be a finite number of seconds, got {t!r}", field="t")
-    t = float(t)
+    t = check_number(obj["t"], "t")
     floor_t = scene.time if last_t is None else max(scene.time, last_t)
     if t < floor_t:
         raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
@@ -111,6 +109,8 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
     base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())
     added: list[Entity | Agent] = []
+    if "add" in obj and not isinstance(obj["add"], list):
+        raise InputError("must be a list of entities", field="add")
     for i, item in enumerate(obj.get("add") or []):
         f = f"add[{i}]"
         spec = _dict(item, f)
@@ -125,6 +125,9 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     if "add" in obj and not isinstance(obj["add"], list):
         raise InputError("must be a list of entities", field="add")
     removed = _ids(obj.get("remove", []), "remove")
+    if len(set(removed)) != len(removed):
+        twice = next(r for r in removed if removed.count(r) > 1)
+        raise InputError(f"{twice!r} is listed twice", field="remove")
     new_ids = {a.id for a in added}
     for i, id in enumerate(removed):
         if id not in scene and id not in new_ids:
@@ -153,7 +156,8 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     for id, spec in _dict(obj.get("agents", {}), "agents").items():
         f = f"agents.{id}"
         if id in gone or (id not in scene and id not in new_ids) or (
-                id in scene and scene.kind(id) != "agent"):
+                id in scene and scene.kind(id) != "agent") or (
+                id in new_ids and not any(isinstance(a, Agent) and a.id == id for a in added)):
             raise InputError(f"unknown agent {id!r}", field=f)
         spec = _dict(spec, f)
         pose = spec.get("pose")

@@ -137,6 +137,11 @@ class Expectation(ABC):
         """True when the expectation can be validated now. Default: always."""
         return True
 
+    def revalidate_at(self, scene: SceneView, t: float) -> float | None:
+        """A later time at which the result may change by itself (a fact going stale), so
+        the pool validates again then whatever its hooks say; ``None`` (default): never."""
+        return None
+
     # -- owned by the framework --------------------------------------------------------------
     def validate(self, scene: SceneView, t: float) -> Validation:
         """Validate at time ``t``: never raises, never returns a normality outside [0, 1]."""

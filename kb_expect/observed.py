@@ -9,6 +9,7 @@ subjects was last seen more than ``max_age`` seconds ago. The scene must offer `
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .expectation import Measurement, SceneView, Unknown
@@ -44,3 +45,13 @@ class ObservedFact(LogicalExpectation):
                         return Unknown(f"{s} was last seen {age:.3g} s ago (more than "
                                        f"{self.max_age:g} s)", Status.STALE)
         return super().measure(scene, t)
+
+    def revalidate_at(self, scene: SceneView, t: float) -> float | None:
+        """When the oldest subject will go stale, if it has not yet."""
+        if self.max_age is None:
+            return None
+        times = [math.nextafter(t - scene.age(s) + self.max_age, math.inf)
+                 for s in self.subjects
+                 if s in scene and scene.kind(s) != "region"]
+        future = [x for x in times if x > t]
+        return min(future) if future else None

@@ -264,10 +264,18 @@ class ExpectationPool:
             v = e.validate(scene, t)
             self._last_time[id] = t
             self._pending.discard(id)
-            periods = [h.period for h in e.hooks if isinstance(h, Periodic)]
-            if periods:
-                self._next_due[id] = t + min(periods)
-                heapq.heappush(self._periodic, (t + min(periods), id))
+            dues = [t + h.period for h in e.hooks if isinstance(h, Periodic)]
+            try:
+                when = e.revalidate_at(scene, t)
+            except Exception:  # a failing hint only loses the reminder
+                when = None
+            if when is not None and math.isfinite(when) and when > t:
+                dues.append(when)
+            if dues:
+                self._next_due[id] = min(dues)
+                heapq.heappush(self._periodic, (min(dues), id))
+            else:
+                self._next_due.pop(id, None)
             old = self._leaves.get(id)
             if old is None or old.validation is None or old.normality != v.normality or \
                     old.validation.status is not v.status or \

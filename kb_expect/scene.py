@@ -312,23 +312,26 @@ class SceneGraph:
     def set_pose(self, id: str, pose: Pose, t: float) -> None:
         """Observe an entity at ``pose`` at time ``t``.
 
-        A movement (beyond the movement tolerances) with no person near updates nothing but
-        the pose and marks ``moved_unattended_at``; one with a person near moves the anchor.
+        The entity's *anchor* is where it was last put with a person near (at first, its
+        world-file pose). A pose beyond the movement tolerances from the anchor is a
+        movement: with a person near (at the old or the new pose) the anchor moves along;
+        with nobody near it stays, and ``moved_unattended_at`` records when the object
+        first left it. Small steps add up: an object that creeps away is caught too.
         """
         e = self.entity(id)
         tol = self.tolerances
-        d, a = e.pose.distance(pose)
+        anchor = e.anchor if e.anchor is not None else e.pose
+        d, a = anchor.distance(pose)
         if d <= tol.moved_distance and a <= tol.moved_angle:
-            # within the noise of perception: keep the pose, note the sighting
-            self.graph.nodes[id]["data"] = replace(e, pose=pose, last_seen=t)
-            self._touch(f"seen:{id}", f"pose:{id}") if (d or a) else self._touch(f"seen:{id}")
-            return
-        attended = self.people_near(id, pose=pose) or self.people_near(id)
-        self.graph.nodes[id]["data"] = replace(
-            e, pose=pose, last_seen=t,
-            anchor=pose if attended else e.anchor,
-            moved_unattended_at=e.moved_unattended_at if attended else t)
-        self._touch(f"pose:{id}")
+            data = replace(e, pose=pose, last_seen=t, moved_unattended_at=None)
+        elif self.people_near(id, pose=pose) or self.people_near(id):
+            data = replace(e, pose=pose, last_seen=t, anchor=pose, moved_unattended_at=None)
+        else:
+            data = replace(e, pose=pose, last_seen=t,
+                           moved_unattended_at=e.moved_unattended_at
+                           if e.moved_unattended_at is not None else t)
+        self.graph.nodes[id]["data"] = data
+        self._touch(f"pose:{id}", f"seen:{id}")
 
     def see(self, id: str, t: float) -> None:
         """Note that an entity or agent was in view at ``t``."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import check_number
 from .errors import InputError
 from .source import require
 from .transforms import Array, Pose
@@ -40,10 +41,7 @@ class Shape:
 
 
 def _positive(value: object, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value <= 0:
-        raise InputError(f"must be a positive finite number, got {value!r}", field=field)
-    return float(value)
+    return check_number(value, field, positive=True)
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .checks import check_number
 from .errors import InputError
 from .tolerances import DEFAULT_TOLERANCES
 
@@ -37,14 +38,7 @@ IDENTITY_QUATERNION.flags.writeable = False
 def _finite_numbers(value: object, n: int, field: str) -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
-    out = []
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
-        if not math.isfinite(x):
-            raise InputError(f"must be finite, got {x!r}", field=field)
-        out.append(float(x))
-    return out
+    return [check_number(x, field) for x in value]
 
 
 def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
@@ -57,6 +51,9 @@ def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
 def check_quaternion(value: object, field: str = "orientation") -> Array:
     """``value`` as a unit quaternion ``[qx, qy, qz, qw]``; refuses zero or non-finite ones."""
     q = np.array(_finite_numbers(value, 4, field))
+    big = float(np.max(np.abs(q)))
+    if big > 1.0:  # scale first, so huge components do not overflow the norm
+        q = q / big
     norm = float(np.linalg.norm(q))
     if norm < DEFAULT_TOLERANCES.quaternion_norm_min:
         raise InputError(f"quaternion {value!r} has norm {norm:g} and cannot be normalised",

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .checks import check_number
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from .shapes import Compound, Shape, parse_shape
@@ -57,6 +58,9 @@ def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> _Lines:
     out.lines = {}
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, (str, int, float, bool)) and key is not None:
+            raise InputError(f"a key must be a plain name, got {key!r}",
+                             line=key_node.start_mark.line + 1)
         if key in out:
             raise InputError(f"key {key!r} appears twice", line=key_node.start_mark.line + 1)
         out[key] = loader.construct_object(value_node, deep=True)
@@ -116,11 +120,7 @@ def _check_keys(obj: Mapping[str, Any], allowed: set[str], field: str) -> None:
 
 
 def _number(value: Any, field: str, *, minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"must be a finite number, got {value!r}", field=field)
-    if minimum is not None and value < minimum:
-        raise InputError(f"must be at least {minimum:g}, got {value!r}", field=field)
-    return float(value)
+    return check_number(value, field, minimum=minimum)
 
 
 def _facts(value: Any, field: str) -> dict[str, Any]:

@@ -25,8 +25,8 @@ Rules (each expectation's evidence says what was measured):
     allowed_regions: [ids or types]``, else the phase rule (``phase: night`` → Bedroom or
     Outside). A person in no region is Outside.
 
-Expectations about entities go stale (unknown) when the entity was last seen more than
-``max_age`` (60 s) ago.
+Expectations about entities go stale (unknown) once the entity was last seen more than
+``max_age`` (60 s) ago; they are revalidated at that moment, and again when it is seen.
 """
 
 from __future__ import annotations
@@ -123,8 +123,8 @@ def _fact_maker(source: str, id: str, max_age: float | None) -> Any:
     def make(rule: str, statement: str, holds: Any, *, reads: Iterable[str],
              subjects: Sequence[str] | None = None) -> ObservedFact:
         return ObservedFact(f"{source}:{rule}({id})", statement, max_age=max_age,
-                            subjects=subjects or (id,), holds=holds, reads=reads,
-                            hooks=(OnChange(),))
+                            subjects=subjects or (id,), holds=holds,
+                            reads=[*reads, f"seen:{id}"], hooks=(OnChange(),))
     return make
 
 
@@ -153,8 +153,9 @@ def _unattended(id: str) -> Any:
         if d <= tol.moved_distance and a <= tol.moved_angle:
             return True, f"{d:.3f} m from where it was last put"
         when = e.moved_unattended_at
-        return False, (f"moved {d:.3f} m and turned {a * 57.29578:.1f}° at t = {when:g} s with "
-                       f"no person within {tol.near_distance:g} m")
+        since = f" since t = {when:g} s" if when is not None else ""
+        return False, (f"moved {d:.3f} m and turned {a * 57.29578:.1f}° from where it was "
+                       f"last put{since}, with no person within {tol.near_distance:g} m")
     return holds
 
 

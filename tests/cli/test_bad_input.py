@@ -167,7 +167,8 @@ FOUND_CASES: list[Case] = [
     # an integer literal too big for a float: a non-finite number in disguise
     _world_case("huge_int_mass", _base_with("mass: 0.2", "mass: 1" + "0" * 400),
                 line=CUP_LINES, mentions=("mass",)),
-    _world_case("huge_int_position", _base_with("[1.0, 1.0, 0.80]", "[1" + "0" * 400 + ", 1.0, 0.8]"),
+    _world_case("huge_int_position",
+                _base_with("[1.0, 1.0, 0.80]", "[1" + "0" * 400 + ", 1.0, 0.8]"),
                 line=CUP_LINES, mentions=("position",)),
     _events_case("event_huge_int_t", GOOD_EVENTS_HEAD + '{"t": 1' + "0" * 400 + '}\n', line=2),
     _events_case("event_huge_int_position",
@@ -211,6 +212,15 @@ GOOD_RUNS = {
 
 DECLARED_TYPE = _base_with("type: Cup", "type: Spaceship") + "types: {Spaceship: [Furniture]}\n"
 
+SHARED_MESHES = Path(os.environ["KB_EXPECT_DATA"]) / "meshes" if "KB_EXPECT_DATA" in os.environ \
+    else ROOT.parent / "shared" / "data" / "meshes"
+MILK = (SHARED_MESHES / "robosuite" / "meshes" / "milk.obj").resolve()
+SHARED_MESH_WORLD = _base_with("{cylinder: {radius: 0.04, height: 0.10}}",
+                               "{mesh: {file: " + json.dumps(str(MILK)) + ", scale: 0.9}}")
+GOOD_RUNS["mesh_root_missing"] = ["check", "shared_mesh.yaml", "--format", "json"]
+GOOD_RUNS["mesh_root_given"] = ["check", "shared_mesh.yaml", "--format", "json",
+                                "--mesh-root", str(SHARED_MESHES)]
+
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
@@ -219,7 +229,8 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, subprocess.CompletedProcess[str]]]:
+def results(tmp_path_factory: pytest.TempPathFactory
+            ) -> dict[str, tuple[Path, subprocess.CompletedProcess[str]]]:
     jobs: dict[str, tuple[Path, list[str]]] = {}
     for case in ALL_CASES:
         # each case gets a folder two levels down, so ../../etc/passwd.obj leaves it
@@ -230,6 +241,7 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, s
         jobs[case.name] = (d, case.args)
     good = tmp_path_factory.mktemp("good")
     (good / "declared_type.yaml").write_text(DECLARED_TYPE, encoding="utf-8")
+    (good / "shared_mesh.yaml").write_text(SHARED_MESH_WORLD, encoding="utf-8")
     for name, args in GOOD_RUNS.items():
         jobs[name] = (good, args)
     with ThreadPoolExecutor(max_workers=max(2, min(6, (os.cpu_count() or 2) * 2))) as pool:
@@ -412,3 +424,15 @@ def test_expectations_json(results) -> None:
     _, check = results["check_breakfast"]
     assert {e["id"] for e in out["expectations"]} == \
         {leaf["id"] for leaf in _leaves(json.loads(check.stdout)["tree"])}
+
+
+def test_mesh_root_option(results) -> None:
+    """A world outside the shared data may use its meshes only with --mesh-root."""
+    assert MILK.is_file(), MILK
+    cwd, res = results["mesh_root_missing"]
+    _check_error_line(Case("mesh_root_missing", {}, [], "shared_mesh.yaml", CUP_LINES,
+                           ("mesh",)), cwd, res)
+    _, res = results["mesh_root_given"]
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert "geometry:not_on_floor(cup_1)" in {leaf["id"] for leaf in _leaves(report["tree"])}

@@ -1,0 +1,40 @@
+"""Checks of plain numbers at the boundary: one place that says what a valid number is.
+
+>>> check_number(2, "mass")
+2.0
+>>> check_number(10**400, "mass")
+Traceback (most recent call last):
+...
+kb_expect.errors.InputError: mass: must be a finite number, got an integer of 401 digits
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .errors import InputError
+
+__all__ = ["check_number"]
+
+
+def check_number(value: Any, field: str, *, minimum: float | None = None,
+                 positive: bool = False) -> float:
+    """``value`` as a finite float, or :class:`InputError` naming ``field``.
+
+    Booleans are not numbers here; integers too large for a float are refused.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"must be a finite number, got {value!r}", field=field)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise InputError(f"must be a finite number, got an integer of "
+                         f"{len(str(abs(value)))} digits", field=field) from None
+    if not math.isfinite(x):
+        raise InputError(f"must be a finite number, got {value!r}", field=field)
+    if positive and x <= 0:
+        raise InputError(f"must be a positive number, got {value!r}", field=field)
+    if minimum is not None and x < minimum:
+        raise InputError(f"must be at least {minimum:g}, got {value!r}", field=field)
+    return x
