@@ -11,11 +11,12 @@ kb_expect.errors.InputError: mass: must be a finite number, got an integer of 40
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from .errors import InputError
 
-__all__ = ["check_number"]
+__all__ = ["check_number", "check_finite_tree"]
 
 
 def check_number(value: Any, field: str, *, minimum: float | None = None,
@@ -38,3 +39,17 @@ def check_number(value: Any, field: str, *, minimum: float | None = None,
     if minimum is not None and x < minimum:
         raise InputError(f"must be at least {minimum:g}, got {value!r}", field=field)
     return x
+
+
+def check_finite_tree(value: Any, field: str) -> Any:
+    """``value`` unchanged, after checking that no float inside it (in nested mappings and
+    lists, as free facts may hold) is NaN or infinite; the error names the nested field."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"must be finite, got {value!r}", field=field)
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            check_finite_tree(v, f"{field}.{k}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            check_finite_tree(v, f"{field}[{i}]")
+    return value

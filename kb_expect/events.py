@@ -17,13 +17,12 @@ Examples
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from .checks import check_number
+from .checks import check_finite_tree, check_number
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import Array, Pose, check_quaternion, check_vector
@@ -71,17 +70,7 @@ def _ids(value: Any, field: str) -> list[str]:
 
 
 def _finite_facts(facts: dict[str, Any], field: str) -> dict[str, Any]:
-    def walk(v: Any, f: str) -> None:
-        if isinstance(v, float) and not math.isfinite(v):
-            raise InputError(f"must be finite, got {v!r}", field=f)
-        if isinstance(v, dict):
-            for k, x in v.items():
-                walk(x, f"{f}.{k}")
-        elif isinstance(v, list):
-            for i, x in enumerate(v):
-                walk(x, f"{f}[{i}]")
-    walk(facts, field)
-    return facts
+    return check_finite_tree(facts, field)  # type: ignore[no-any-return]
 
 
 def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) -> Event:

@@ -15,7 +15,6 @@ A world may add two optional fields beside SPEC §2:
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .checks import check_number
+from .checks import check_finite_tree, check_number
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from .shapes import Compound, Shape, parse_shape
@@ -128,19 +127,8 @@ def _facts(value: Any, field: str) -> dict[str, Any]:
     for k, v in facts.items():
         if not isinstance(k, str):
             raise InputError(f"keys must be strings, got {k!r}", field=field)
-        _check_finite(v, f"{field}.{k}")
+        check_finite_tree(v, f"{field}.{k}")
     return facts
-
-
-def _check_finite(value: Any, field: str) -> None:
-    if isinstance(value, float) and not math.isfinite(value):
-        raise InputError(f"must be finite, got {value!r}", field=field)
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            _check_finite(v, f"{field}.{k}")
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            _check_finite(v, f"{field}[{i}]")
 
 
 class _Types:
