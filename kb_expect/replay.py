@@ -48,18 +48,21 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         out.mkdir(parents=True, exist_ok=True)
     db = args.db or (str(out / "history.sqlite") if out is not None else ":memory:")
 
-    pending: list[tuple[int, str]] = []
+    pending: list[tuple[int, str]] = []   # lines waiting for their snapshot's commit
+    committed = [-1]                       # the highest committed sequence number
+
+    def release() -> None:
+        ready = [line for seq, line in pending if seq <= committed[0]]
+        if ready:
+            pending[:] = [(seq, line) for seq, line in pending if seq > committed[0]]
+            sys.stdout.write("".join(line + "\n" for line in ready))
+            sys.stdout.flush()
 
     def emit(seqs: list[int]) -> None:
-        done = set(seqs)
-        keep = []
-        for seq, line in pending:
-            if seq in done:
-                sys.stdout.write(line + "\n")
-            else:
-                keep.append((seq, line))
-        pending[:] = keep
-        sys.stdout.flush()
+        # called from inside record(): the line of the record that triggered the commit is
+        # queued just after, and released by validate() below
+        committed[0] = max(committed[0], max(seqs))
+        release()
 
     store = HistoryStore(db, commit_every=64, on_commit=emit)
     try:
@@ -77,6 +80,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                 f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
                 f"violations={len(snap.violations)}")
             pending.append((seq, line))
+            release()
             return snap
 
         snap = None
