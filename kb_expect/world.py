@@ -75,6 +75,15 @@ def _reject_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a valid number here")
 
 
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"key {key!r} appears twice")
+        out[key] = value
+    return out
+
+
 def read_document(path: Path) -> Any:
     """Parse a YAML or JSON file; errors carry the file and line."""
     try:
@@ -85,7 +94,8 @@ def read_document(path: Path) -> Any:
         raise InputError(f"cannot be read: {exc}", file=str(path)) from None
     if path.suffix.lower() == ".json":
         try:
-            return json.loads(text, parse_constant=_reject_constant)
+            return json.loads(text, parse_constant=_reject_constant,
+                              object_pairs_hook=_unique_pairs)
         except json.JSONDecodeError as exc:
             raise InputError(f"invalid JSON: {exc.msg}", file=str(path), line=exc.lineno) from None
         except ValueError as exc:

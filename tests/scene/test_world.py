@@ -588,3 +588,10 @@ def test_wrong_format_is_refused(tmp_path: Path) -> None:
 def test_loaded_entities_are_entities(tmp_path: Path) -> None:
     scene = load_world(write_world(tmp_path, "entities:\n" + CUP))
     assert all(isinstance(e, Entity) for e in scene.entities())
+
+
+def test_json_world_with_a_duplicate_key_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "dup.json"
+    path.write_text('{"format": "kb-expect/world@1", "name": "a", "name": "b"}')
+    with pytest.raises(InputError, match="'name' appears twice"):
+        load_world(path)
