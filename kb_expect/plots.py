@@ -186,9 +186,11 @@ def plot_normality(path: str | Path, snapshots: Sequence[Mapping[str, Any]],
             ax.axvline(t, color=COLOURS["begin"], ls="--", lw=0.9, alpha=0.8, zorder=2)
             ax.plot([t], [1.03], marker="v", ls="", ms=7, color=COLOURS["begin"], zorder=4,
                     clip_on=False)
-            ax.annotate(", ".join(names), (t, 0.02), xytext=(3, 0), textcoords="offset points",
-                        rotation=90, va="bottom", ha="left", fontsize=7,
-                        color=COLOURS["begin"], zorder=5)
+            label = ", ".join(names[:2]) + (f" +{len(names) - 2} more" if len(names) > 2 else "")
+            note = ax.annotate(label, (t, 0.02), xytext=(3, 0), textcoords="offset points",
+                               rotation=90, va="bottom", ha="left", fontsize=7,
+                               color=COLOURS["begin"], zorder=5, clip_on=True)
+            note.set_in_layout(False)  # a long label must not shrink the axes
         for t in ends:
             ax.axvline(t, color=COLOURS["end"], ls=":", lw=0.9, alpha=0.9, zorder=2)
             ax.plot([t], [1.03], marker="^", ls="", ms=7, color=COLOURS["end"], zorder=4,
