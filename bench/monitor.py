@@ -2,7 +2,8 @@
 
 Builds a world of ``--entities`` bodies (cups on 10 tables in a kitchen, with one person)
 and a stream of ``--events`` pose events at 100 Hz, each one noisy perception of one
-random cup (3 mm noise; one event in 500 a real 10 cm push with nobody near). It then
+random cup (3 mm noise; one event in ``--push-every`` a real 10 cm push with nobody
+near, which stays violated). It then
 runs ``kb-expect replay`` in-process (the real
 command: parsing, checking, scene updates, regeneration, incremental validation, the SQLite
 history in a file, the JSON lines) with ``--period`` seconds between validations.
@@ -48,11 +49,12 @@ def make_world(folder: Path, entities: int) -> Path:
     return path
 
 
-def make_events(folder: Path, world: Path, events: int, seed: int) -> Path:
+def make_events(folder: Path, world: Path, events: int, seed: int,
+                push_every: int = 5000) -> Path:
     """``events`` pose lines at 100 Hz, each one perception of one random cup.
 
     Perception noise: each observed position is the cup's true position plus Gaussian
-    noise of 3 mm. One event in 500 is a real move: the cup is pushed 10 cm with nobody
+    noise of 3 mm. One event in ``push_every`` is a real move: the cup is pushed 10 cm with nobody
     near, which the geometry source must flag.
     """
     rng = np.random.default_rng(seed)
@@ -64,7 +66,7 @@ def make_events(folder: Path, world: Path, events: int, seed: int) -> Path:
         for n in range(events):
             cid = ids[int(rng.integers(len(ids)))]
             p = true[cid]
-            if n % 500 == 499:
+            if n % push_every == push_every - 1:
                 p[0] += 0.10
             x, y = p[0] + float(rng.normal(0, 0.003)), p[1] + float(rng.normal(0, 0.003))
             f.write(json.dumps({"t": round(n * 0.01, 2),
@@ -79,11 +81,13 @@ def main() -> None:
     parser.add_argument("--events", type=int, default=100_000)
     parser.add_argument("--period", type=float, default=0.1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--push-every", type=int, default=5000,
+                        help="one event in this many is a real push (a lasting violation)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         world = make_world(folder, args.entities)
-        events = make_events(folder, world, args.events, args.seed)
+        events = make_events(folder, world, args.events, args.seed, args.push_every)
         out = folder / "stdout.jsonl"
         t0 = time.perf_counter()
         with out.open("w") as f, contextlib.redirect_stdout(f):
@@ -94,7 +98,8 @@ def main() -> None:
         lines = out.read_text().splitlines()
         last = json.loads(lines[-1]) if lines else {}
     print(json.dumps({"bench": "monitor", "entities": args.entities, "events": args.events,
-                      "period_s": args.period, "validations": len(lines), "status": status,
+                      "period_s": args.period, "push_every": args.push_every,
+                      "validations": len(lines), "status": status,
                       "wall_s": round(wall, 3), "events_per_s": round(args.events / wall),
                       "final_normality": last.get("normality")}))
 

@@ -3,7 +3,7 @@
 Under partial observability an entity that has not been seen for a while keeps its last
 pose, but a judgement about it is no longer trustworthy. :class:`ObservedFact` is a logical
 expectation that reports :attr:`~kb_expect.status.Status.STALE` (unknown) when any of its
-subjects was last seen more than ``max_age`` seconds ago. The scene must offer ``age(id)``
+subjects was last seen more than ``max_age`` seconds ago. The scene must offer ``last_seen(id)``
 (see :class:`kb_expect.scene.SceneView`).
 """
 
@@ -39,19 +39,21 @@ class ObservedFact(LogicalExpectation):
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         if self.max_age is not None:
             for s in self.subjects:
-                if s in scene and scene.kind(s) != "region":
-                    age = scene.age(s)
-                    if age > self.max_age:
-                        return Unknown(f"{s} was last seen {age:.3g} s ago (more than "
-                                       f"{self.max_age:g} s)", Status.STALE)
+                seen = scene.last_seen(s)
+                if seen is not None and t - seen > self.max_age:
+                    return Unknown(f"{s} was last seen {t - seen:.3g} s ago (more than "
+                                   f"{self.max_age:g} s)", Status.STALE)
         return super().measure(scene, t)
 
     def revalidate_at(self, scene: SceneView, t: float) -> float | None:
         """When the oldest subject will go stale, if it has not yet."""
         if self.max_age is None:
             return None
-        times = [math.nextafter(t - scene.age(s) + self.max_age, math.inf)
-                 for s in self.subjects
-                 if s in scene and scene.kind(s) != "region"]
-        future = [x for x in times if x > t]
-        return min(future) if future else None
+        future = None
+        for s in self.subjects:
+            seen = scene.last_seen(s)
+            if seen is not None:
+                when = math.nextafter(seen + self.max_age, math.inf)
+                if when > t and (future is None or when < future):
+                    future = when
+        return future

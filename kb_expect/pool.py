@@ -230,6 +230,7 @@ class ExpectationPool:
         while heap and heap[0][0] <= t:
             when, id = heapq.heappop(heap)
             if self._next_due.get(id) == when:
+                del self._next_due[id]
                 due.add(id)
         if self._custom:
             events_set = frozenset(events)
@@ -272,8 +273,14 @@ class ExpectationPool:
             if when is not None and math.isfinite(when) and when > t:
                 dues.append(when)
             if dues:
-                self._next_due[id] = min(dues)
-                heapq.heappush(self._periodic, (min(dues), id))
+                # one pending reminder is enough: an earlier one that fires too soon
+                # simply revalidates and sets the next (so a fact seen every frame does
+                # not push a reminder every frame)
+                soonest = min(dues)
+                pending = self._next_due.get(id)
+                if pending is None or pending <= t or soonest < pending:
+                    self._next_due[id] = soonest
+                    heapq.heappush(self._periodic, (soonest, id))
             else:
                 self._next_due.pop(id, None)
             old = self._leaves.get(id)

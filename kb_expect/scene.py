@@ -93,7 +93,8 @@ class Region:
     @property
     def volume(self) -> float:
         """The box's volume in m³."""
-        return float(np.prod(self.size))
+        x, y, z = self.size.tolist()
+        return x * y * z
 
     def pose(self) -> Pose:
         """The box centre with its yaw."""
@@ -129,6 +130,13 @@ class Entity:
     def bounds(self) -> tuple[Array, Array]:
         """World axis-aligned bounds; a shapeless body is a point (computed once)."""
         return _bounds(self)
+
+    def observed(self, pose: Pose, t: float, anchor: Pose | None,
+                 moved_unattended_at: float | None) -> "Entity":
+        """A copy seen at ``pose`` at time ``t`` (the hot path of perception: no
+        ``dataclasses.replace``)."""
+        return Entity(self.id, self.type, pose, self.shape, self.mass, self.friction,
+                      self.state, t, self.reference, anchor, moved_unattended_at)
 
 
 @functools.lru_cache(maxsize=16384)
@@ -173,14 +181,14 @@ class SceneGraph:
         self._log_keys: list[str] = []
         self._log_floor = 0              # revisions at or below this are no longer logged
         self._kinds: dict[str, dict[str, None]] = {"region": {}, "entity": {}, "agent": {}}
+        self._attrs: dict[str, dict[str, Any]] = {}  # id -> the graph's own node attribute dict
         self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
         """Where the world came from (file, mesh folders, type check), for the event reader."""
         if floor:
-            self.graph.add_node(FLOOR_ID, kind="entity", data=Entity(
+            self._add_node(FLOOR_ID, "entity", Entity(
                 FLOOR_ID, "Floor", Pose(np.zeros(3)), None, 0.0, reference=Pose(np.zeros(3))))
-            self._kinds["entity"][FLOOR_ID] = None
 
     # -- change log --------------------------------------------------------------------------
     _LOG_LIMIT = 200_000
@@ -207,6 +215,11 @@ class SceneGraph:
         return set(self._log_keys[start:])
 
     # -- adding and removing -----------------------------------------------------------------
+    def _add_node(self, id: str, kind: str, data: Any) -> None:
+        self.graph.add_node(id, kind=kind, data=data)
+        self._kinds[kind][id] = None
+        self._attrs[id] = self.graph.nodes[id]
+
     def _check_new_id(self, id: str, field: str) -> None:
         if not isinstance(id, str) or not id:
             raise InputError(f"must be a non-empty string, got {id!r}", field=field)
@@ -216,8 +229,7 @@ class SceneGraph:
     def add_region(self, region: Region) -> None:
         """Add a region; ids are unique across regions, entities and agents."""
         self._check_new_id(region.id, "regions.id")
-        self.graph.add_node(region.id, kind="region", data=region)
-        self._kinds["region"][region.id] = None
+        self._add_node(region.id, "region", region)
         self._touch("structure", f"region:{region.id}")
 
     def add_entity(self, entity: Entity) -> None:
@@ -226,15 +238,13 @@ class SceneGraph:
         if entity.reference is None or entity.anchor is None:
             entity = replace(entity, reference=entity.reference or entity.pose,
                              anchor=entity.anchor or entity.pose)
-        self.graph.add_node(entity.id, kind="entity", data=entity)
-        self._kinds["entity"][entity.id] = None
+        self._add_node(entity.id, "entity", entity)
         self._touch("structure", f"pose:{entity.id}", f"state:{entity.id}")
 
     def add_agent(self, agent: Agent) -> None:
         """Add an agent."""
         self._check_new_id(agent.id, "agents.id")
-        self.graph.add_node(agent.id, kind="agent", data=agent)
-        self._kinds["agent"][agent.id] = None
+        self._add_node(agent.id, "agent", agent)
         self._touch("structure", f"agent:{agent.id}")
 
     def remove(self, id: str) -> None:
@@ -244,46 +254,57 @@ class SceneGraph:
             raise InputError(f"{id!r} cannot be removed", field="remove")
         self.graph.remove_node(id)
         del self._kinds[kind][id]
+        del self._attrs[id]
         self._touch("structure", f"removed:{id}")
 
     # -- reading -----------------------------------------------------------------------------
     def kind(self, id: str) -> str:
         """``region``, ``entity`` or ``agent``; NotFoundError for an unknown id."""
         try:
-            return str(self.graph.nodes[id]["kind"])
+            return self._attrs[id]["kind"]  # type: ignore[no-any-return]
         except KeyError:
             raise NotFoundError(f"no region, entity or agent {id!r} in the scene") from None
 
     def __contains__(self, id: object) -> bool:
-        return id in self.graph
+        return id in self._attrs
 
     def node(self, id: str) -> Region | Entity | Agent:
         """The record of a region, entity or agent."""
-        self.kind(id)
-        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+        try:
+            return self._attrs[id]["data"]  # type: ignore[no-any-return]
+        except KeyError:
+            raise NotFoundError(f"no region, entity or agent {id!r} in the scene") from None
+
+    def _typed(self, id: str, kind: str) -> Any:
+        attrs = self._attrs.get(id)
+        if attrs is None or attrs["kind"] != kind:
+            raise NotFoundError(f"{id!r} is not an {kind}" if kind != "region" else
+                                f"{id!r} is not a region")
+        return attrs["data"]
 
     def entity(self, id: str) -> Entity:
         """The entity ``id``; NotFoundError if it is not an entity."""
-        if self.kind(id) != "entity":
-            raise NotFoundError(f"{id!r} is not an entity")
-        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+        return self._typed(id, "entity")  # type: ignore[no-any-return]
 
     def agent(self, id: str) -> Agent:
         """The agent ``id``; NotFoundError if it is not an agent."""
-        if self.kind(id) != "agent":
-            raise NotFoundError(f"{id!r} is not an agent")
-        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+        return self._typed(id, "agent")  # type: ignore[no-any-return]
 
     def region(self, id: str) -> Region:
         """The region ``id``; NotFoundError if it is not a region."""
-        if self.kind(id) != "region":
-            raise NotFoundError(f"{id!r} is not a region")
-        return self.graph.nodes[id]["data"]  # type: ignore[no-any-return]
+        return self._typed(id, "region")  # type: ignore[no-any-return]
+
+    def last_seen(self, id: str) -> float | None:
+        """When an entity or agent was last seen; ``None`` for a region or an unknown id."""
+        attrs = self._attrs.get(id)
+        if attrs is None or attrs["kind"] == "region":
+            return None
+        return attrs["data"].last_seen  # type: ignore[no-any-return]
 
     def _of_kind(self, kind: str) -> Iterator[Any]:
-        nodes = self.graph.nodes
+        attrs = self._attrs
         for id in self._kinds[kind]:
-            yield nodes[id]["data"]
+            yield attrs[id]["data"]
 
     def entities(self) -> list[Entity]:
         """Every entity (the floor included), in the order added."""
@@ -305,8 +326,11 @@ class SceneGraph:
 
     def age(self, id: str) -> float:
         """Seconds since the entity or agent was last seen."""
-        data = self.node(id)
-        return self.time - getattr(data, "last_seen", self.time)
+        seen = self.last_seen(id)
+        if seen is None:
+            self.kind(id)  # unknown ids raise
+            return 0.0
+        return self.time - seen
 
     # -- changing ----------------------------------------------------------------------------
     def set_pose(self, id: str, pose: Pose, t: float) -> None:
@@ -323,34 +347,33 @@ class SceneGraph:
         anchor = e.anchor if e.anchor is not None else e.pose
         d, a = anchor.distance(pose)
         if d <= tol.moved_distance and a <= tol.moved_angle:
-            data = replace(e, pose=pose, last_seen=t, moved_unattended_at=None)
+            data = e.observed(pose, t, anchor, None)
         elif self.people_near(id, pose=pose) or self.people_near(id):
-            data = replace(e, pose=pose, last_seen=t, anchor=pose, moved_unattended_at=None)
+            data = e.observed(pose, t, pose, None)
         else:
-            data = replace(e, pose=pose, last_seen=t,
-                           moved_unattended_at=e.moved_unattended_at
-                           if e.moved_unattended_at is not None else t)
-        self.graph.nodes[id]["data"] = data
+            data = e.observed(pose, t, anchor, e.moved_unattended_at
+                              if e.moved_unattended_at is not None else t)
+        self._attrs[id]["data"] = data
         self._touch(f"pose:{id}", f"seen:{id}")
 
     def see(self, id: str, t: float) -> None:
         """Note that an entity or agent was in view at ``t``."""
         data = self.node(id)
         if isinstance(data, (Entity, Agent)):
-            self.graph.nodes[id]["data"] = replace(data, last_seen=t)  # type: ignore[arg-type]
+            self._attrs[id]["data"] = replace(data, last_seen=t)  # type: ignore[arg-type]
             self._touch(f"seen:{id}")
 
     def set_state(self, id: str, facts: Mapping[str, Any]) -> None:
         """Merge facts into an entity's state."""
         e = self.entity(id)
-        self.graph.nodes[id]["data"] = replace(e, state={**e.state, **facts})
+        self._attrs[id]["data"] = replace(e, state={**e.state, **facts})
         self._touch(f"state:{id}")
 
     def set_agent(self, id: str, position: Array, t: float,
                   orientation: Array | None = None) -> None:
         """Observe an agent at ``position``."""
         a = self.agent(id)
-        self.graph.nodes[id]["data"] = replace(a, position=position, last_seen=t,
+        self._attrs[id]["data"] = replace(a, position=position, last_seen=t,
                                                orientation=orientation
                                                if orientation is not None else a.orientation)
         self._touch(f"agent:{id}")
@@ -507,6 +530,9 @@ class SceneView:
 
     def age(self, id: str) -> float:
         return self._scene.age(id)
+
+    def last_seen(self, id: str) -> float | None:
+        return self._scene.last_seen(id)
 
     def regions_of(self, id: str) -> tuple[str, ...]:
         return self._scene.regions_of(id)

@@ -20,7 +20,7 @@ import numpy as np
 from .checks import check_number
 from .errors import InputError
 from .source import require
-from .transforms import Array, Pose
+from .transforms import IDENTITY_QUATERNION, Array, Pose
 
 __all__ = ["Shape", "Box", "Cylinder", "Sphere", "Mesh", "Compound", "parse_shape",
            "aabb"]
@@ -138,8 +138,20 @@ def hull_of(shape: Shape) -> Array:
     return pts
 
 
+@functools.lru_cache(maxsize=8192)
+def local_bounds(shape: Shape) -> tuple[Array, Array]:
+    """The shape's axis-aligned bounds in its own frame."""
+    pts = hull_of(shape)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    lo.flags.writeable = hi.flags.writeable = False
+    return lo, hi
+
+
 def aabb(shape: Shape, pose: Pose) -> tuple[Array, Array]:
     """The world axis-aligned bounds (lower, upper corners) of ``shape`` at ``pose``."""
+    if pose.orientation is IDENTITY_QUATERNION:  # no rotation: shift the local bounds
+        lo, hi = local_bounds(shape)
+        return lo + pose.position, hi + pose.position
     pts = pose.transform(hull_of(shape))
     return pts.min(axis=0), pts.max(axis=0)
 

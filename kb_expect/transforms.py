@@ -61,6 +61,8 @@ def check_quaternion(value: object, field: str = "orientation") -> Array:
     q = q / norm
     if q[3] < 0:  # one canonical sign, so equal rotations compare equal
         q = -q
+    if q[3] == 1.0:
+        return IDENTITY_QUATERNION  # shared, so code can test `is IDENTITY_QUATERNION`
     q.flags.writeable = False
     return q
 
@@ -114,6 +116,8 @@ class Pose:
 
     def transform(self, points: Array) -> Array:
         """Points (n×3) from the local frame into the parent frame."""
+        if self.orientation is IDENTITY_QUATERNION:
+            return points + self.position
         return points @ self.rotation.T + self.position
 
     def compose(self, local: Pose) -> Pose:
