@@ -22,15 +22,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 from .checks import check_finite_tree, check_number
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
-from .transforms import Array, Pose, check_quaternion, check_vector
+from .transforms import (
+    IDENTITY_QUATERNION,
+    Array,
+    Pose,
+    check_quaternion,
+    check_vector,
+    is_plain_finite,
+)
 from .world import parse_agent, parse_entity
 
 __all__ = ["Event", "parse_event", "apply_event", "read_events"]
 
 _KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
+_FRAME_KEYS = {"t", "pose", "seen"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +67,36 @@ def _reject_constant(name: str) -> Any:
     raise InputError(f"{name} is not a number JSON allows")
 
 
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+
+
+def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event | None:
+    """The common perception frame ``{t, pose, seen}`` of known movable entities, checked
+    quickly; ``None`` sends anything else (or anything wrong) to the full check, which
+    names the problem."""
+    poses_in = obj.get("pose", {})
+    seen = obj.get("seen", [])
+    if type(poses_in) is not dict or type(seen) is not list:
+        return None
+    attrs = scene._attrs
+    poses = []
+    for id, p in poses_in.items():
+        a = attrs.get(id)
+        if a is None or a["kind"] != "entity" or id == FLOOR_ID or type(p) is not dict:
+            return None
+        pos = p.get("position")
+        if len(p) != 1 or type(pos) is not list or len(pos) != 3 or \
+                not all(is_plain_finite(x) for x in pos):
+            return None
+        arr = np.array(pos, dtype=float)
+        arr.flags.writeable = False
+        poses.append((id, Pose(arr, IDENTITY_QUATERNION)))
+    for id in seen:
+        if type(id) is not str or id not in attrs:
+            return None
+    return Event(t, poses=tuple(poses), seen=tuple(seen))
+
+
 def _dict(value: Any, field: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise InputError(f"must be an object, got {type(value).__name__}", field=field)
@@ -80,7 +120,7 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     infinite numbers, unknown keys, a decreasing ``t``, an unknown id, a bad pose.
     """
     try:
-        raw = json.loads(line, parse_constant=_reject_constant)
+        raw = _DECODER.decode(line)
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
     obj = _dict(raw, "event")
@@ -94,6 +134,10 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     floor_t = scene.time if last_t is None else max(scene.time, last_t)
     if t < floor_t:
         raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
+    if len(obj) <= 3 and not (obj.keys() - _FRAME_KEYS):
+        fast = _fast_pose_frame(obj, t, scene)
+        if fast is not None:
+            return fast
 
     check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
     base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())

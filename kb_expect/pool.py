@@ -84,6 +84,8 @@ class ExpectationPool:
         self._periodic: list[tuple[float, str]] = []  # heap of (next due time, id)
         self._next_due: dict[str, float] = {}
         self._custom: set[str] = set()        # expectations with hooks of their own kind
+        self._period: dict[str, float] = {}   # the shortest Periodic period of each
+        self._reminding: set[str] = set()     # those whose type overrides revalidate_at
         self._groups: dict[str, Group] = {}
         self._context: dict[str, Any] = {}
         self.snapshot: NormalityNode | None = None
@@ -265,13 +267,15 @@ class ExpectationPool:
             v = e.validate(scene, t)
             self._last_time[id] = t
             self._pending.discard(id)
-            dues = [t + h.period for h in e.hooks if isinstance(h, Periodic)]
-            try:
-                when = e.revalidate_at(scene, t)
-            except Exception:  # a failing hint only loses the reminder
-                when = None
-            if when is not None and math.isfinite(when) and when > t:
-                dues.append(when)
+            period = self._period.get(id)
+            dues = [] if period is None else [t + period]
+            if id in self._reminding:
+                try:
+                    when = e.revalidate_at(scene, t)
+                except Exception:  # a failing hint only loses the reminder
+                    when = None
+                if when is not None and math.isfinite(when) and when > t:
+                    dues.append(when)
             if dues:
                 # one pending reminder is enough: an earlier one that fires too soon
                 # simply revalidates and sets the next (so a fact seen every frame does
@@ -344,6 +348,11 @@ class ExpectationPool:
 
     def _index(self, e: Expectation) -> None:
         self._pending.add(e.id)
+        periods = [h.period for h in e.hooks if isinstance(h, Periodic)]
+        if periods:
+            self._period[e.id] = min(periods)
+        if type(e).revalidate_at is not Expectation.revalidate_at:
+            self._reminding.add(e.id)
         for hook in e.hooks:
             if isinstance(hook, Always):
                 self._always.add(e.id)
@@ -365,6 +374,8 @@ class ExpectationPool:
         self._on_change.discard(e.id)
         self._custom.discard(e.id)
         self._next_due.pop(e.id, None)
+        self._period.pop(e.id, None)
+        self._reminding.discard(e.id)
         for key in e.reads:
             self._by_read.get(key, set()).discard(e.id)
         for hook in e.hooks:

@@ -132,7 +132,7 @@ class Entity:
         return _bounds(self)
 
     def observed(self, pose: Pose, t: float, anchor: Pose | None,
-                 moved_unattended_at: float | None) -> "Entity":
+                 moved_unattended_at: float | None) -> Entity:
         """A copy seen at ``pose`` at time ``t`` (the hot path of perception: no
         ``dataclasses.replace``)."""
         return Entity(self.id, self.type, pose, self.shape, self.mass, self.friction,

@@ -35,7 +35,19 @@ IDENTITY_QUATERNION: Array = np.array([0.0, 0.0, 0.0, 1.0])
 IDENTITY_QUATERNION.flags.writeable = False
 
 
+_BIG_INT = 10**300
+
+
+def is_plain_finite(x: object) -> bool:
+    """A float that is finite, or an int a float can hold: the common case, checked fast."""
+    tx = type(x)
+    return (tx is float and x - x == 0.0) or (  # type: ignore[operator]
+        tx is int and -_BIG_INT < x < _BIG_INT)  # type: ignore[operator]
+
+
 def _finite_numbers(value: object, n: int, field: str) -> list[float]:
+    if type(value) is list and len(value) == n and all(is_plain_finite(x) for x in value):
+        return value  # type: ignore[return-value]
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
     return [check_number(x, field) for x in value]
@@ -43,7 +55,7 @@ def _finite_numbers(value: object, n: int, field: str) -> list[float]:
 
 def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
     """``value`` as a read-only float array of ``n`` finite numbers, or InputError."""
-    arr = np.array(_finite_numbers(value, n, field))
+    arr = np.array(_finite_numbers(value, n, field), dtype=float)
     arr.flags.writeable = False
     return arr
 
