@@ -1,12 +1,12 @@
 """Benchmark of the monitor: replaying many pose events through the geometry source.
 
 Builds a world of ``--entities`` bodies (cups on 10 tables in a kitchen, with one person)
-and a stream of ``--events`` pose events at 100 Hz, each one noisy perception of one
-random cup (3 mm noise; one event in ``--push-every`` a real 10 cm push with nobody
-near, which stays violated). It then
-runs ``kb-expect replay`` in-process (the real
-command: parsing, checking, scene updates, regeneration, incremental validation, the SQLite
-history in a file, the JSON lines) with ``--period`` seconds between validations.
+and a stream of ``--events`` pose observations at 100 Hz (``--poses-per-line`` of them in
+each event line, default 1), each one noisy perception of one random cup (3 mm noise; one
+observation in ``--push-every`` a real 10 cm push with nobody near, which stays violated).
+It then runs ``kb-expect replay`` in-process (the real command:
+parsing, checking, scene updates, regeneration, incremental validation, the SQLite history
+in a file, the JSON lines) with ``--period`` seconds between validations.
 
 Run: ``python bench/monitor.py [--entities 1000] [--events 100000] [--period 0.1]``; prints
 one JSON line. Target (issue 3): ``events_per_s`` ≥ 20,000 on one core.
@@ -50,12 +50,12 @@ def make_world(folder: Path, entities: int) -> Path:
 
 
 def make_events(folder: Path, world: Path, events: int, seed: int,
-                push_every: int = 5000) -> Path:
-    """``events`` pose lines at 100 Hz, each one perception of one random cup.
+                push_every: int = 5000, per_line: int = 1) -> Path:
+    """``events`` pose observations at 100 Hz, ``per_line`` of them in each line (a frame).
 
-    Perception noise: each observed position is the cup's true position plus Gaussian
-    noise of 3 mm. One event in ``push_every`` is a real move: the cup is pushed 10 cm with nobody
-    near, which the geometry source must flag.
+    Each observation is one random cup's true position plus Gaussian noise of 3 mm. One
+    observation in ``push_every`` is a real move: the cup is pushed 10 cm with nobody near,
+    which the geometry source must flag (and which stays violated).
     """
     rng = np.random.default_rng(seed)
     cups = [e for e in json.loads(world.read_text())["entities"] if e["type"] == "Cup"]
@@ -63,15 +63,21 @@ def make_events(folder: Path, world: Path, events: int, seed: int,
     ids = list(true)
     path = folder / "events.jsonl"
     with path.open("w") as f:
-        for n in range(events):
-            cid = ids[int(rng.integers(len(ids)))]
-            p = true[cid]
-            if n % push_every == push_every - 1:
-                p[0] += 0.10
-            x, y = p[0] + float(rng.normal(0, 0.003)), p[1] + float(rng.normal(0, 0.003))
-            f.write(json.dumps({"t": round(n * 0.01, 2),
-                                "pose": {cid: {"position": [round(x, 4), round(y, 4), p[2]]}},
-                                "seen": [cid]}) + "\n")
+        n = 0
+        line = 0
+        while n < events:
+            poses = {}
+            for _ in range(min(per_line, events - n)):
+                cid = ids[int(rng.integers(len(ids)))]
+                p = true[cid]
+                if n % push_every == push_every - 1:
+                    p[0] += 0.10
+                x, y = p[0] + float(rng.normal(0, 0.003)), p[1] + float(rng.normal(0, 0.003))
+                poses[cid] = {"position": [round(x, 4), round(y, 4), p[2]]}
+                n += 1
+            f.write(json.dumps({"t": round(line * 0.01 * per_line, 2), "pose": poses,
+                                "seen": list(poses)}) + "\n")
+            line += 1
     return path
 
 
@@ -81,13 +87,17 @@ def main() -> None:
     parser.add_argument("--events", type=int, default=100_000)
     parser.add_argument("--period", type=float, default=0.1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--poses-per-line", type=int, default=1,
+                        help="pose observations per event line (1: every observation its own "
+                             "line, the strictest reading; more: perception frames)")
     parser.add_argument("--push-every", type=int, default=5000,
                         help="one event in this many is a real push (a lasting violation)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         world = make_world(folder, args.entities)
-        events = make_events(folder, world, args.events, args.seed, args.push_every)
+        events = make_events(folder, world, args.events, args.seed, args.push_every,
+                             args.poses_per_line)
         out = folder / "stdout.jsonl"
         t0 = time.perf_counter()
         with out.open("w") as f, contextlib.redirect_stdout(f):
@@ -99,6 +109,7 @@ def main() -> None:
         last = json.loads(lines[-1]) if lines else {}
     print(json.dumps({"bench": "monitor", "entities": args.entities, "events": args.events,
                       "period_s": args.period, "push_every": args.push_every,
+                      "poses_per_line": args.poses_per_line,
                       "validations": len(lines), "status": status,
                       "wall_s": round(wall, 3), "events_per_s": round(args.events / wall),
                       "final_normality": last.get("normality")}))

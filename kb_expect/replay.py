@@ -94,7 +94,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                     continue  # already in the history: this run resumes after it
                 dirty = True
                 due = event.only_time or args.period == 0 or last_validated is None or \
-                    event.t - last_validated >= args.period
+                    event.t - last_validated >= args.period * (1.0 - 1e-9)  # rounding of t
                 if due:
                     snap = validate()
                     last_validated, dirty = event.t, False

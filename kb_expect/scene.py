@@ -462,10 +462,32 @@ class SceneGraph:
 class SceneView:
     """The reading side of a :class:`SceneGraph`: what sources and expectations may use."""
 
-    __slots__ = ("_scene",)
+    _READERS = ("changes_since", "kind", "entity", "agent", "region", "entities", "regions",
+                "agents", "is_a", "age", "last_seen", "regions_of", "regions_at", "on")
+    """The graph's reading methods, offered as they are (bound once, so a read through the
+    view costs no more than one on the graph): see :class:`SceneGraph` for each."""
+
+    __slots__ = ("_scene", *_READERS)
+
+    changes_since: Any
+    kind: Any
+    entity: Any
+    agent: Any
+    region: Any
+    entities: Any
+    regions: Any
+    agents: Any
+    is_a: Any
+    age: Any
+    last_seen: Any
+    regions_of: Any
+    regions_at: Any
+    on: Any
 
     def __init__(self, scene: SceneGraph) -> None:
         self._scene = scene
+        for name in self._READERS:
+            object.__setattr__(self, name, getattr(scene, name))
 
     @property
     def name(self) -> str:
@@ -500,51 +522,9 @@ class SceneView:
     def __contains__(self, id: object) -> bool:
         return id in self._scene
 
-    def changes_since(self, revision: int) -> set[str]:
-        """See :meth:`SceneGraph.changes_since`."""
-        return self._scene.changes_since(revision)
-
-    def kind(self, id: str) -> str:
-        return self._scene.kind(id)
-
-    def entity(self, id: str) -> Entity:
-        return self._scene.entity(id)
-
-    def agent(self, id: str) -> Agent:
-        return self._scene.agent(id)
-
-    def region(self, id: str) -> Region:
-        return self._scene.region(id)
-
-    def entities(self) -> list[Entity]:
-        return self._scene.entities()
-
-    def regions(self) -> list[Region]:
-        return self._scene.regions()
-
-    def agents(self) -> list[Agent]:
-        return self._scene.agents()
-
-    def is_a(self, type: str, cls: str) -> bool:
-        return self._scene.is_a(type, cls)
-
-    def age(self, id: str) -> float:
-        return self._scene.age(id)
-
-    def last_seen(self, id: str) -> float | None:
-        return self._scene.last_seen(id)
-
-    def regions_of(self, id: str) -> tuple[str, ...]:
-        return self._scene.regions_of(id)
-
-    def regions_at(self, point: Array) -> tuple[str, ...]:
-        return self._scene.regions_at(point)
-
     def people_near(self, id: str, radius: float | None = None) -> tuple[str, ...]:
         return self._scene.people_near(id, radius=radius)
 
-    def on(self, id: str) -> tuple[str, ...]:
-        return self._scene.on(id)
 
 
 class _ReadOnly(Mapping[str, Any]):
