@@ -38,8 +38,10 @@ Items = Sequence[tuple[str, float]]
 class Combiner(Protocol):
     """Combines the known children's normalities of a category."""
 
-    name: str
-    """Shown in the tree (``mean``, ``weighted``, ``min``...)."""
+    @property
+    def name(self) -> str:
+        """Shown in the tree (``mean``, ``weighted``, ``min``...)."""
+        ...
 
     def __call__(self, items: Items) -> float:
         """The category's normality from its known children (never empty)."""

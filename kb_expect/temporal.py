@@ -29,7 +29,10 @@ __all__ = ["Decay", "LinearDecay", "ExponentialDecay", "StepDecay", "TemporalExp
 class Decay(Protocol):
     """Maps ``x = elapsed / T`` (with ``x > 1``) to a normality in [0, 1]."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Shown in the evidence (``linear``, ``exponential``, ``step``)."""
+        ...
 
     def __call__(self, x: float) -> float: ...
 

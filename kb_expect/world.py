@@ -57,9 +57,12 @@ def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> _Lines:
     out.lines = {}
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
-        if not isinstance(key, (str, int, float, bool)) and key is not None:
-            raise InputError(f"a key must be a plain name, got {key!r}",
-                             line=key_node.start_mark.line + 1)
+        if not isinstance(key, str):
+            if isinstance(key_node, yaml.ScalarNode):
+                key = key_node.value  # as written: YAML 1.1 reads a key `on` as True
+            else:
+                raise InputError(f"a key must be a plain name, got {key!r}",
+                                 line=key_node.start_mark.line + 1)
         if key in out:
             raise InputError(f"key {key!r} appears twice", line=key_node.start_mark.line + 1)
         out[key] = loader.construct_object(value_node, deep=True)

@@ -595,3 +595,11 @@ def test_json_world_with_a_duplicate_key_is_refused(tmp_path: Path) -> None:
     path.write_text('{"format": "kb-expect/world@1", "name": "a", "name": "b"}')
     with pytest.raises(InputError, match="'name' appears twice"):
         load_world(path)
+
+
+def test_yaml_keys_are_names_as_written(tmp_path: Path) -> None:
+    # YAML 1.1 would read `on` as True and `1` as an integer; facts keep the written name
+    path = tmp_path / "keys.yaml"
+    path.write_text("format: kb-expect/world@1\nname: keys\ncontext: {on: true, 1: one}\n")
+    scene = load_world(path)
+    assert scene.context == {"on": True, "1": "one"}
