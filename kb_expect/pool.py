@@ -81,8 +81,9 @@ class ExpectationPool:
         self._on_change: set[str] = set()
         self._by_read: dict[str, set[str]] = {}
         self._by_event: dict[str, set[str]] = {}
-        self._periodic: list[tuple[float, str]] = []  # heap of (next due time, id)
-        self._next_due: dict[str, float] = {}
+        self._periodic: list[tuple[float, str]] = []  # heap of (time, id), see _remind
+        self._next_due: dict[str, float] = {}  # when each is next due by a reminder
+        self._queued: dict[str, float] = {}    # the time of each one's live heap entry
         self._custom: set[str] = set()        # expectations with hooks of their own kind
         self._period: dict[str, float] = {}   # the shortest Periodic period of each
         self._reminding: set[str] = set()     # those whose type overrides revalidate_at
@@ -231,9 +232,18 @@ class ExpectationPool:
         heap = self._periodic
         while heap and heap[0][0] <= t:
             when, id = heapq.heappop(heap)
-            if self._next_due.get(id) == when:
+            if self._queued.get(id) != when:
+                continue  # superseded by an earlier entry for the same id
+            del self._queued[id]
+            at = self._next_due.get(id)
+            if at is None:
+                continue  # the reminder was withdrawn
+            if at <= t:
                 del self._next_due[id]
                 due.add(id)
+            else:  # put off since this entry was queued: move it on, no validation
+                self._queued[id] = at
+                heapq.heappush(heap, (at, id))
         if self._custom:
             events_set = frozenset(events)
             for id in self._custom:
@@ -277,14 +287,7 @@ class ExpectationPool:
                 if when is not None and math.isfinite(when) and when > t:
                     dues.append(when)
             if dues:
-                # one pending reminder is enough: an earlier one that fires too soon
-                # simply revalidates and sets the next (so a fact seen every frame does
-                # not push a reminder every frame)
-                soonest = min(dues)
-                pending = self._next_due.get(id)
-                if pending is None or pending <= t or soonest < pending:
-                    self._next_due[id] = soonest
-                    heapq.heappush(self._periodic, (soonest, id))
+                self._remind(id, min(dues))
             else:
                 self._next_due.pop(id, None)
             old = self._leaves.get(id)
@@ -297,6 +300,21 @@ class ExpectationPool:
         return self.snapshot
 
     # -- internals ---------------------------------------------------------------------------
+    def _remind(self, id: str, when: float) -> None:
+        """Make ``id`` due again at ``when`` (a time after now), exactly.
+
+        The heap keeps at most one live entry per id, never later than its due time. A
+        reminder put off (a fact seen again: it goes stale later) only updates
+        ``_next_due``; its earlier entry, when it pops, is moved on to the new time instead
+        of validating. So a fact seen every frame pushes nothing every frame, and nothing is
+        validated before it is due.
+        """
+        self._next_due[id] = when
+        queued = self._queued.get(id)
+        if queued is None or when < queued:
+            self._queued[id] = when
+            heapq.heappush(self._periodic, (when, id))
+
     def _child_node(self, child: Expectation | ExpectationCategory) -> NormalityNode:
         if isinstance(child, Expectation):
             node = self._leaves.get(child.id)
@@ -374,6 +392,7 @@ class ExpectationPool:
         self._on_change.discard(e.id)
         self._custom.discard(e.id)
         self._next_due.pop(e.id, None)
+        self._queued.pop(e.id, None)
         self._period.pop(e.id, None)
         self._reminding.discard(e.id)
         for key in e.reads:

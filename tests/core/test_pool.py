@@ -23,6 +23,7 @@ from kb_expect import (
     Status,
 )
 from kb_expect.display import node_to_dict
+from kb_expect.observed import ObservedFact
 from kb_expect.tree import is_close_tree
 
 from .helpers import Const, Reader, logical
@@ -353,6 +354,45 @@ def test_hooks_combine_with_or() -> None:
         pool.validate(None, t, events=events)
     # 0: new; 1: the event; 2: nothing; 12: ten seconds after 1.0
     assert e.times == [0.0, 1.0, 12.0]
+
+
+def test_periodic_is_never_early_when_another_hook_validates() -> None:
+    e = Recorder("p:both", hooks=(OnEvent("door"), Periodic(10.0)))
+    pool = ExpectationPool()
+    pool.add(e)
+    for t, events in [(0.0, ()), (1.0, ("door",)), (10.5, ()), (11.0, ()), (20.5, ())]:
+        pool.validate(None, t, events=events)
+    # 10.5 is only 9.5 s after the door: not due; 11.0 is; 20.5 is 9.5 s after 11.0
+    assert e.times == [0.0, 1.0, 11.0]
+
+
+def test_a_fact_seen_again_is_revalidated_only_when_it_goes_stale() -> None:
+    seen = {"cup": 0.0}
+    calls: list[float] = []
+
+    class Scene:
+        def last_seen(self, id: str) -> float | None:
+            return seen.get(id)
+
+    def holds(scene: Any, t: float) -> bool:
+        calls.append(t)
+        return True
+
+    fact = ObservedFact("p:cup_ok", "the cup is fine", subjects=("cup",), max_age=5.0,
+                        holds=holds, reads=["seen:cup"], hooks=(OnChange(),))
+    pool = ExpectationPool()
+    pool.add(fact)
+    scene = Scene()
+    pool.validate(scene, 0.0, changed=set())
+    seen["cup"] = 3.0
+    pool.validate(scene, 3.0, changed={"seen:cup"})
+    pool.validate(scene, 5.5, changed=set())  # stale by the first sighting, not the second
+    assert calls == [0.0, 3.0]
+    assert pool.validation("p:cup_ok").status is Status.VALID
+    pool.validate(scene, 8.5, changed=set())  # 5.5 s after the second: stale, not measured
+    assert calls == [0.0, 3.0]
+    assert pool.validation("p:cup_ok").status is Status.STALE
+    assert pool.validation("p:cup_ok").time == 8.5
 
 
 def test_custom_hook() -> None:
