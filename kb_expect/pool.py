@@ -35,7 +35,7 @@ from .errors import DuplicateIdError, InputError, NotFoundError
 from .expectation import Expectation, SceneView
 from .hooks import Always, OnChange, OnEvent, Periodic
 from .status import Validation
-from .tree import NormalityNode, category_node, leaf_node, updated_category
+from .tree import NormalityNode, category_node, leaf_node, patched_category
 
 __all__ = ["ExpectationPool", "Group"]
 
@@ -333,15 +333,13 @@ class ExpectationPool:
             node = category_node(cat.name, cat.combiner, children)
             cat._position = {k: i for i, k in enumerate(cat._children)}
         else:  # only some children changed value: revisit those alone
-            kids = list(prev.children)
-            changed = []
+            changes = {}
             for key in cat._dirty_keys:
                 i = cat._position.get(key)
                 if i is None:
                     continue
-                kids[i] = self._child_node(cat._children[key])
-                changed.append(i)
-            node = updated_category(prev, kids, changed)
+                changes[i] = self._child_node(cat._children[key])
+            node = patched_category(prev, changes)
         cat._dirty_keys.clear()
         cat._reshaped = False
         cat._snapshot = cat._prev = node

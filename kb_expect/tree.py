@@ -12,8 +12,8 @@ costs only the path from the changed leaf to the root. Nothing here modifies a n
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
 from .combiners import Combiner, Mean, exact, exact_mean
@@ -21,7 +21,7 @@ from .expectation import Expectation
 from .status import Status, Validation
 
 __all__ = ["NormalityNode", "Violation", "combine", "leaf_node", "category_node",
-           "updated_category",
+           "updated_category", "patched_category", "violated_children",
            "iter_violations", "diagnose"]
 
 
@@ -145,14 +145,53 @@ def combine(combiner: Combiner, items: Sequence[tuple[str, float | None]],
     return value
 
 
+def _node(name: str, kind: str, key: str, normality: float | None,
+          sources: tuple[str, ...], children: tuple[NormalityNode, ...] | None,
+          combiner: Combiner | None, unknown: tuple[str, ...],
+          alarms: tuple[NormalityNode, ...], expectation: Expectation | None,
+          validation: Validation | None, violated: int, combined: float | None,
+          acc: tuple[int, int] | None, cls: type[NormalityNode] | None = None
+          ) -> NormalityNode:
+    """``NormalityNode(name, kind, ..., acc)``, every field given in order, made without the
+    frozen dataclass's ``__init__`` (which calls ``object.__setattr__`` once per field): the
+    same node, in half the time. The hot path makes a leaf node at every changed result.
+
+    ``cls`` makes a :class:`_PatchedNode` instead; ``children=None`` leaves its ``children``
+    to be made on first access.
+    """
+    node = _new(cls or NormalityNode)
+    _set_name(node, name)
+    _set_kind(node, kind)
+    _set_key(node, key)
+    _set_normality(node, normality)
+    _set_sources(node, sources)
+    if children is not None:
+        _set_children(node, children)
+    _set_combiner(node, combiner)
+    _set_unknown(node, unknown)
+    _set_alarms(node, alarms)
+    _set_expectation(node, expectation)
+    _set_validation(node, validation)
+    _set_violated(node, violated)
+    _set_combined(node, combined)
+    _set_acc(node, acc)
+    return node
+
+
+_new = object.__new__
+(_set_name, _set_kind, _set_key, _set_normality, _set_sources, _set_children, _set_combiner,
+ _set_unknown, _set_alarms, _set_expectation, _set_validation, _set_violated, _set_combined,
+ _set_acc) = (NormalityNode.__dict__[f.name].__set__ for f in fields(NormalityNode))
+
+
 def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode:
     """The snapshot node of a validated expectation."""
     v = validation.normality
-    node = NormalityNode(expectation.name, "expectation", expectation.id, v,
-                         (expectation.source,), expectation=expectation, validation=validation,
-                         violated=1 if v is not None and v < 1.0 else 0, combined=v)
+    node = _node(expectation.name, "expectation", expectation.id, v, (expectation.source,),
+                 (), None, (), (), expectation, validation,
+                 1 if v is not None and v < 1.0 else 0, v, None)
     if expectation.is_critical_alarm(v):
-        object.__setattr__(node, "alarms", (node,))
+        _set_alarms(node, (node,))
     return node
 
 
@@ -187,28 +226,169 @@ def updated_category(prev: NormalityNode, children: list[NormalityNode],
     """``prev`` with the children at the indices ``changed`` replaced (``children`` is the
     full new list): only what those children affect is recomputed, and the result equals
     :func:`category_node` on the new children."""
-    olds = [prev.children[i] for i in changed]
-    news = [children[i] for i in changed]
-    if any(o.sources != n.sources for o, n in zip(olds, news)):
-        return category_node(prev.name, prev.combiner, children)  # type: ignore[arg-type]
-    if any(o.alarms or n.alarms for o, n in zip(olds, news)) or \
-            any((o.normality is None) != (n.normality is None) for o, n in zip(olds, news)):
-        return category_node(prev.name, prev.combiner, children)  # type: ignore[arg-type]
+    return patched_category(prev, {i: children[i] for i in changed})
+
+
+class _Base:
+    """A children tuple shared by a chain of :class:`_PatchedNode` versions of a category,
+    with the positions of its violated and of its unknown children (each found once, when
+    first asked; the tuple and its nodes are immutable, so they never go out of date)."""
+
+    __slots__ = ("children", "_violated_at", "_unknown_at")
+
+    def __init__(self, children: tuple[NormalityNode, ...]) -> None:
+        self.children = children
+        self._violated_at: tuple[int, ...] | None = None
+        self._unknown_at: tuple[int, ...] | None = None
+
+    def violated_at(self) -> tuple[int, ...]:
+        """The indices of the children with a violated leaf beneath."""
+        if self._violated_at is None:
+            self._violated_at = tuple(i for i, c in enumerate(self.children) if c.violated)
+        return self._violated_at
+
+    def unknown_at(self) -> tuple[int, ...]:
+        """The indices of the children whose normality is unknown."""
+        if self._unknown_at is None:
+            self._unknown_at = tuple(i for i, c in enumerate(self.children)
+                                     if c.normality is None)
+        return self._unknown_at
+
+
+class _PatchedNode(NormalityNode):
+    """A category node whose ``children`` are ``_base.children`` with those at the indices
+    in ``_over`` replaced, and whose ``children`` tuple is made only when first read.
+
+    A big category (the geometry rules have a child per entity) changes a few children at a
+    validation; copying its whole tuple every time (and scanning it again for its violated
+    children) is what would cost, so :func:`patched_category` records the changes instead
+    and folds them into a new base once they are many. Everything else about the node is
+    an ordinary :class:`NormalityNode`, and ``children`` reads the same tuple either way.
+    """
+
+    __slots__ = ("_base", "_over")
+
+    _base: _Base
+    _over: dict[int, NormalityNode]
+
+    def __getattr__(self, name: str) -> Any:
+        # called only while the ``children`` slot is still empty (or for a missing name)
+        if name != "children":
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        children = _apply(self._base.children, self._over)
+        _set_children(self, children)
+        return children
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # copied or pickled as the plain node it stands for
+        return NormalityNode, tuple(getattr(self, f.name) for f in fields(NormalityNode))
+
+
+_PATCH_MIN = 64
+"""Categories with fewer children are copied whole at every change (cheap enough)."""
+
+
+def _apply(children: tuple[NormalityNode, ...], changes: dict[int, NormalityNode]
+           ) -> tuple[NormalityNode, ...]:
+    """``children`` with the nodes at the indices in ``changes`` replaced."""
+    kids = list(children)
+    for i, node in changes.items():
+        kids[i] = node
+    return tuple(kids)
+
+
+def _child_at(node: NormalityNode, i: int) -> NormalityNode:
+    """``node.children[i]``, without making a patched node's tuple."""
+    if type(node) is _PatchedNode:
+        hit = node._over.get(i)
+        return hit if hit is not None else node._base.children[i]
+    return node.children[i]
+
+
+def _patched_at(base: _Base, over: dict[int, NormalityNode], at: tuple[int, ...],
+                keep: Callable[[NormalityNode], bool]) -> list[int]:
+    """The indices of the children of ``base`` patched by ``over`` that ``keep`` accepts,
+    given ``at``, those of ``base`` alone: only the patched ones are looked at again."""
+    hits = {i for i in at if i not in over}
+    hits.update(i for i, c in over.items() if keep(c))
+    return sorted(hits)
+
+
+def violated_children(node: NormalityNode) -> list[NormalityNode]:
+    """The children of ``node`` with a violated leaf beneath, in order (for a patched big
+    category, without visiting the others)."""
+    if type(node) is not _PatchedNode:
+        return [c for c in node.children if c.violated]
+    base, over = node._base, node._over
+    return [_child_at(node, i) for i in _patched_at(base, over, base.violated_at(),
+                                                    lambda c: c.violated > 0)]
+
+
+def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
+                     ) -> NormalityNode:
+    """``prev`` with its children at the indices in ``changes`` replaced by the nodes there:
+    only what those children affect is recomputed, and the result equals
+    :func:`category_node` on the new children.
+
+    For a mean this takes time in proportion to the number of changes: the exact sum and
+    count are updated, and a big category's children are patched rather than copied (see
+    :class:`_PatchedNode`).
+    """
+    olds = [_child_at(prev, i) for i in changes]
+    news = list(changes.values())
+    if any(o.sources != n.sources or o.alarms or n.alarms for o, n in zip(olds, news)):
+        return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
+                             _apply(prev.children, changes))
+    flips = any((o.normality is None) != (n.normality is None) for o, n in zip(olds, news))
     violated = prev.violated + sum(n.violated - o.violated for o, n in zip(olds, news))
     acc = prev.acc
-    if acc is not None:
-        total, count = acc
-        for o, n in zip(olds, news):
-            if o.normality is not None:
-                total += exact(n.normality) - exact(o.normality)  # type: ignore[arg-type]
-        acc = (total, count)
-        combined = exact_mean(total, count) if count else None
-    else:
+    if acc is None:  # another combiner: recombine every known child
+        if flips:
+            return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
+                                 _apply(prev.children, changes))
+        children = _apply(prev.children, changes)
         known = [(c.key, c.normality) for c in children if c.normality is not None]
         combined = prev.combiner(known) if known else None  # type: ignore[misc,arg-type]
-    return NormalityNode(prev.name, "category", prev.key, _cap(combined, prev.alarms),
-                         prev.sources, tuple(children), prev.combiner, prev.unknown,
-                         prev.alarms, violated=violated, combined=combined, acc=acc)
+        return _node(prev.name, "category", prev.key, _cap(combined, prev.alarms),
+                     prev.sources, children, prev.combiner, prev.unknown, prev.alarms, None,
+                     None, violated, combined, None)
+    total, count = acc
+    for o, n in zip(olds, news):  # the exact sum of the known children, one by one
+        if o.normality is not None:
+            total -= exact(o.normality)
+            count -= 1
+        if n.normality is not None:
+            total += exact(n.normality)
+            count += 1
+    combined = exact_mean(total, count) if count else None
+    normality = _cap(combined, prev.alarms)
+    if type(prev) is _PatchedNode:
+        base: _Base | None = prev._base
+        over = {**prev._over, **changes}
+        size = len(prev._base.children)
+    else:
+        base, over, size = None, changes, len(prev.children)
+    if base is None or size < _PATCH_MIN or len(over) > size // 8:
+        # a small category, or many changes: a plain tuple (a new base for a big one)
+        children = _apply(base.children if base is not None else prev.children, over)
+        unknown = prev.unknown if not flips else \
+            tuple(c.key for c in children if c.normality is None)
+        cls = None
+        if size >= _PATCH_MIN:
+            base, over, cls = _Base(children), {}, _PatchedNode
+    else:  # the children tuple is made on first read
+        children = None  # type: ignore[assignment]
+        unknown = prev.unknown if not flips else tuple(
+            (over[i] if i in over else base.children[i]).key
+            for i in _patched_at(base, over, base.unknown_at(), lambda c: c.normality is None))
+        cls = _PatchedNode
+    node = _node(prev.name, "category", prev.key, normality, prev.sources, children,
+                 prev.combiner, unknown, prev.alarms, None, None, violated, combined,
+                 (total, count), cls)
+    if cls is _PatchedNode:
+        object.__setattr__(node, "_base", base)
+        object.__setattr__(node, "_over", over)
+    return node
 
 
 def iter_violations(node: NormalityNode, path: tuple[str, ...] = ()
@@ -265,9 +445,8 @@ def diagnose(root: NormalityNode) -> list[Violation]:
                 lowering = 0.0 if lifted is None or base is None else max(0.0, lifted - base)
                 out.append(Violation(node, here, lowering))
         else:
-            for child in node.children:
-                if child.violated:
-                    visit(child, chain, here)
+            for child in violated_children(node):
+                visit(child, chain, here)
         chain.pop()
 
     visit(root, [], ())

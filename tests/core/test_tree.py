@@ -611,3 +611,44 @@ def test_by_subject_a_leaf_with_two_subjects_appears_under_both() -> None:
 def test_views_take_a_combiner() -> None:
     assert by_source(views_tree(), Min()).normality == 0.0
     assert by_subject(views_tree(), Max()).normality == 1.0
+
+
+def _same_node(a: NormalityNode, b: NormalityNode) -> None:
+    """Every field equal; children the very same nodes, in order."""
+    for f in ("name", "kind", "key", "normality", "sources", "combiner", "unknown", "alarms",
+              "violated", "combined", "acc"):
+        assert getattr(a, f) == getattr(b, f), f
+    assert len(a.children) == len(b.children)
+    assert all(x is y for x, y in zip(a.children, b.children))
+
+
+@pytest.mark.parametrize("combiner", [Mean(), Min()])
+def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
+    import random
+
+    from kb_expect.tree import category_node, leaf_node, patched_category, violated_children
+
+    rng = random.Random(7)
+    values: list[float | None] = [1.0, 0.0, 0.25, None]
+    exps = [Const(f"c:{i}", 1.0) for i in range(300)]
+
+    def node(i: int) -> NormalityNode:
+        return leaf_node(exps[i], Const(f"c:{i}", rng.choice(values)).validate(None, 0.0))
+
+    kids = [node(i) for i in range(300)]
+    tree = category_node("big", combiner, kids)  # type: ignore[arg-type]
+    for step in range(120):
+        changes = {i: node(i) for i in rng.sample(range(300), rng.choice([1, 3, 10, 40]))}
+        for i, n in changes.items():
+            kids[i] = n
+        tree = patched_category(tree, changes)
+        full = category_node("big", combiner, kids)  # type: ignore[arg-type]
+        if step % 3:  # read the children only now and then: the rest stay patched
+            assert [c.key for c in violated_children(tree)] == \
+                [c.key for c in full.children if c.violated]
+        else:
+            _same_node(tree, full)
+        assert tree.normality == full.normality and tree.unknown == full.unknown
+        assert tree.violated == full.violated and tree.acc == full.acc
+        assert [v.node.key for v in diagnose(tree)] == [v.node.key for v in diagnose(full)]
+    _same_node(tree, full)
