@@ -225,8 +225,11 @@ class ExpectationPool:
         if changed is None:
             due |= self._on_change
         else:
+            by_read = self._by_read
             for key in changed:
-                due |= self._by_read.get(key, set())
+                ids = by_read.get(key)
+                if ids:
+                    due |= ids
         for name in events:
             due |= self._by_event.get(name, set())
         heap = self._periodic
@@ -269,32 +272,37 @@ class ExpectationPool:
             raise InputError("must be a collection of keys or names, not one string",
                              field="changed" if isinstance(changed, str) else "events")
         changed_set = None if changed is None else frozenset(changed)
+        index, leaves, last_time, pending = self.root._index, self._leaves, self._last_time, \
+            self._pending
+        periods, reminding = self._period, self._reminding
         for id in sorted(self.due(t, changed_set, tuple(events))):
-            parent = self.root._index.get(id)
+            parent = index.get(id)
             if parent is None:
                 continue
             e: Expectation = parent._children[id]  # type: ignore[assignment]
             v = e.validate(scene, t)
-            self._last_time[id] = t
-            self._pending.discard(id)
-            period = self._period.get(id)
-            dues = [] if period is None else [t + period]
-            if id in self._reminding:
+            last_time[id] = t
+            pending.discard(id)
+            # the next reminder: the sooner of the period's end and the expectation's hint
+            period = periods.get(id)
+            soonest = None if period is None else t + period
+            if id in reminding:
                 try:
                     when = e.revalidate_at(scene, t)
                 except Exception:  # a failing hint only loses the reminder
                     when = None
-                if when is not None and math.isfinite(when) and when > t:
-                    dues.append(when)
-            if dues:
-                self._remind(id, min(dues))
+                if when is not None and math.isfinite(when) and when > t and (
+                        soonest is None or when < soonest):
+                    soonest = when
+            if soonest is not None:
+                self._remind(id, soonest)
             else:
                 self._next_due.pop(id, None)
-            old = self._leaves.get(id)
-            if old is None or old.validation is None or old.normality != v.normality or \
+            old = leaves.get(id)
+            if old is None or old.normality != v.normality or old.validation is None or \
                     old.validation.status is not v.status or \
                     old.validation.evidence != v.evidence:
-                self._leaves[id] = leaf_node(e, v)
+                leaves[id] = leaf_node(e, v)
                 parent.mark_dirty(id)
         self.snapshot = self._build(self.root)
         return self.snapshot

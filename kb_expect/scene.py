@@ -183,6 +183,7 @@ class SceneGraph:
         self._kinds: dict[str, dict[str, None]] = {"region": {}, "entity": {}, "agent": {}}
         self._attrs: dict[str, dict[str, Any]] = {}  # id -> the graph's own node attribute dict
         self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
+        self._boxes: tuple[int, tuple[tuple[Any, ...], ...]] | None = None  # _region_boxes
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
         """Where the world came from (file, mesh folders, type check), for the event reader."""
@@ -400,17 +401,56 @@ class SceneGraph:
 
     def regions_of(self, id: str) -> tuple[str, ...]:
         """The regions containing the centre of entity or agent ``id``, smallest first."""
-        def compute() -> tuple[str, ...]:
-            data = self.node(id)
-            point = data.pose.position if isinstance(data, Entity) else data.position
-            hits = [r for r in self.regions() if r.contains(point)]
-            return tuple(r.id for r in sorted(hits, key=lambda r: (r.volume, r.id)))
-        return self._cached("regions_of", id, compute)  # type: ignore[no-any-return]
+        key = ("regions_of", id)
+        hit = self._cache.get(key)
+        if hit is not None and hit[0] == self.revision:
+            return hit[1]  # type: ignore[no-any-return]
+        data = self.node(id)
+        value = self._regions_containing(data.pose.position if isinstance(data, Entity)
+                                         else data.position)
+        self._cache[key] = (self.revision, value)
+        return value
 
     def regions_at(self, point: Array) -> tuple[str, ...]:
         """The regions containing ``point``, smallest first (not cached)."""
-        hits = [r for r in self.regions() if r.contains(point)]
-        return tuple(r.id for r in sorted(hits, key=lambda r: (r.volume, r.id)))
+        return self._regions_containing(point)
+
+    def _regions_containing(self, point: Array) -> tuple[str, ...]:
+        """The ids of the regions containing ``point``, smallest first: exactly
+        ``[r for r in regions() if r.contains(point)]`` sorted by ``(volume, id)``, with each
+        box's numbers taken from :meth:`_region_boxes` instead of the arrays every time."""
+        try:
+            px, py, pz = point.tolist()  # a numpy array: its elements as Python numbers
+        except AttributeError:
+            px, py, pz = point
+        px, py, pz = float(px), float(py), float(pz)
+        out = []
+        for id, cx, cy, cz, hx, hy, hz, turn in self._region_boxes():
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            if turn is not None:
+                c, s = turn
+                dx, dy = c * dx - s * dy, s * dx + c * dy
+            if abs(dx) <= hx and abs(dy) <= hy and abs(dz) <= hz:
+                out.append(id)
+        return tuple(out)
+
+    def _region_boxes(self) -> tuple[tuple[Any, ...], ...]:
+        """Each region as ``(id, cx, cy, cz, hx, hy, hz, turn)``, smallest (then by id)
+        first: the centre, the half sizes plus the tolerance of :meth:`Region.contains`,
+        and ``(cos, sin)`` of minus the yaw (``None`` without yaw). Regions come and go only
+        with a ``structure`` change, so the table is cached against that key's revision."""
+        rev = self._last_change.get("structure", 0)
+        if self._boxes is not None and self._boxes[0] == rev:
+            return self._boxes[1]  # type: ignore[no-any-return]
+        eps = 1e-12  # as in Region.contains
+        boxes = []
+        for r in sorted(self.regions(), key=lambda r: (r.volume, r.id)):
+            cx, cy, cz = r.center.tolist()
+            sx, sy, sz = r.size.tolist()
+            turn = (math.cos(-r.yaw), math.sin(-r.yaw)) if r.yaw else None
+            boxes.append((r.id, cx, cy, cz, sx / 2 + eps, sy / 2 + eps, sz / 2 + eps, turn))
+        self._boxes = (rev, tuple(boxes))
+        return self._boxes[1]
 
     def people_near(self, id: str, pose: Pose | None = None,
                     radius: float | None = None) -> tuple[str, ...]:

@@ -12,7 +12,7 @@ costs only the path from the changed leaf to the root. Nothing here modifies a n
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
@@ -305,23 +305,15 @@ def _child_at(node: NormalityNode, i: int) -> NormalityNode:
     return node.children[i]
 
 
-def _patched_at(base: _Base, over: dict[int, NormalityNode], at: tuple[int, ...],
-                keep: Callable[[NormalityNode], bool]) -> list[int]:
-    """The indices of the children of ``base`` patched by ``over`` that ``keep`` accepts,
-    given ``at``, those of ``base`` alone: only the patched ones are looked at again."""
-    hits = {i for i in at if i not in over}
-    hits.update(i for i, c in over.items() if keep(c))
-    return sorted(hits)
-
-
 def violated_children(node: NormalityNode) -> list[NormalityNode]:
     """The children of ``node`` with a violated leaf beneath, in order (for a patched big
     category, without visiting the others)."""
     if type(node) is not _PatchedNode:
         return [c for c in node.children if c.violated]
     base, over = node._base, node._over
-    return [_child_at(node, i) for i in _patched_at(base, over, base.violated_at(),
-                                                    lambda c: c.violated > 0)]
+    at = {i for i in base.violated_at() if i not in over}
+    at.update([i for i, c in over.items() if c.violated])
+    return [over[i] if i in over else base.children[i] for i in sorted(at)]
 
 
 def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
@@ -378,9 +370,13 @@ def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
             base, over, cls = _Base(children), {}, _PatchedNode
     else:  # the children tuple is made on first read
         children = None  # type: ignore[assignment]
-        unknown = prev.unknown if not flips else tuple(
-            (over[i] if i in over else base.children[i]).key
-            for i in _patched_at(base, over, base.unknown_at(), lambda c: c.normality is None))
+        if flips:  # the unknown keys, in order, from those of the base and the patches
+            at = {i for i in base.unknown_at() if i not in over}
+            at.update([i for i, c in over.items() if c.normality is None])
+            unknown = tuple((over[i] if i in over else base.children[i]).key
+                            for i in sorted(at))
+        else:
+            unknown = prev.unknown
         cls = _PatchedNode
     node = _node(prev.name, "category", prev.key, normality, prev.sources, children,
                  prev.combiner, unknown, prev.alarms, None, None, violated, combined,
