@@ -430,22 +430,43 @@ def diagnose(root: NormalityNode) -> list[Violation]:
     broken by lower normality, then by id, so the order is deterministic.
     """
     out: list[Violation] = []
+    base = root.normality
+
+    def add(leaf: NormalityNode, path: tuple[str, ...], lifted: float | None) -> None:
+        lowering = 0.0 if lifted is None or base is None else max(0.0, lifted - base)
+        out.append(Violation(leaf, path, lowering))
 
     def visit(node: NormalityNode, chain: list[NormalityNode], path: tuple[str, ...]) -> None:
+        # ``node`` is a category; its violated leaves are handled here, without recursing
         chain.append(node)
         here = path + (node.name,)
-        if node.is_leaf:
-            if node.normality is not None and node.normality < 1.0:
-                lifted = _lifted_root(chain, node)
-                base = root.normality
-                lowering = 0.0 if lifted is None or base is None else max(0.0, lifted - base)
-                out.append(Violation(node, here, lowering))
-        else:
-            for child in violated_children(node):
+        # The lifted root depends on a leaf only through its normality, and through the
+        # alarms above it when the leaf is itself an alarm; so this category's violated
+        # leaves with the same normality that are not alarms share it.
+        lifted_of: dict[float, float | None] = {}
+        for child in violated_children(node):
+            if child.kind != "expectation":
                 visit(child, chain, here)
+                continue
+            v = child.normality
+            if v is None or not v < 1.0:
+                continue
+            if child.alarms or v not in lifted_of:
+                chain.append(child)
+                lifted = _lifted_root(chain, child)
+                chain.pop()
+                if not child.alarms:
+                    lifted_of[v] = lifted
+            else:
+                lifted = lifted_of[v]
+            add(child, here + (child.name,), lifted)
         chain.pop()
 
-    visit(root, [], ())
+    if root.is_leaf:
+        if root.normality is not None and root.normality < 1.0:
+            add(root, (root.name,), _lifted_root([root], root))
+    else:
+        visit(root, [], ())
     out.sort(key=lambda v: (-round(v.lowering, 12), v.node.normality, v.node.key))
     return out
 

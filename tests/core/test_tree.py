@@ -25,7 +25,7 @@ from kb_expect import (
     by_subject,
     diagnose,
 )
-from kb_expect.tree import NormalityNode
+from kb_expect.tree import NormalityNode, iter_violations
 
 from .helpers import Const, logical
 
@@ -652,3 +652,23 @@ def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
         assert tree.violated == full.violated and tree.acc == full.acc
         assert [v.node.key for v in diagnose(tree)] == [v.node.key for v in diagnose(full)]
     _same_node(tree, full)
+
+
+def test_diagnose_shares_lifted_roots_only_where_they_are_equal() -> None:
+    from kb_expect.tree import _lifted_root
+
+    inner = ExpectationCategory("inner", [Const("a:0", 0.0), Const("a:1", 0.0),
+                                          Const("a:2", 0.5), Const("a:3", 0.5, critical=0.9),
+                                          Const("a:4", 1.0)])
+    other = ExpectationCategory("other", [Const("b:0", 0.0), Const("b:1", 0.25)],
+                                combiner=Min())
+    tree = ExpectationCategory("root", [inner, other, Const("c:0", 0.0)]).validate(None, 0.0)
+    got = {v.node.key: v.lowering for v in diagnose(tree)}
+    want = {}
+    for path, leaf in iter_violations(tree):
+        chain = [tree]
+        for name in path[1:]:
+            chain.append(next(c for c in chain[-1].children if c.name == name))
+        lifted = _lifted_root(chain, leaf)
+        want[leaf.key] = 0.0 if lifted is None else max(0.0, lifted - tree.normality)
+    assert got == want and len(got) == 7
