@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -85,8 +85,10 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
         if a is None or a["kind"] != "entity" or id == FLOOR_ID or type(p) is not dict:
             return None
         pos = p.get("position")
-        if len(p) != 1 or type(pos) is not list or len(pos) != 3 or \
-                not all(is_plain_finite(x) for x in pos):
+        if len(p) != 1 or type(pos) is not list or len(pos) != 3:
+            return None
+        x, y, z = pos
+        if not (is_plain_finite(x) and is_plain_finite(y) and is_plain_finite(z)):
             return None
         arr = np.array(pos, dtype=float)
         arr.flags.writeable = False
@@ -94,7 +96,29 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
     for id in seen:
         if type(id) is not str or id not in attrs:
             return None
-    return Event(t, poses=tuple(poses), seen=tuple(seen))
+    return _frame_event(t, tuple(poses), tuple(seen))
+
+
+def _frame_event(t: float, poses: tuple[tuple[str, Pose], ...], seen: tuple[str, ...]
+                 ) -> Event:
+    """``Event(t, poses=poses, seen=seen)``, made without the frozen dataclass's
+    ``__init__`` (one ``object.__setattr__`` per field): the same event, faster, for the
+    perception frames that are most of a stream."""
+    event = _new(Event)
+    _set_t(event, t)
+    _set_poses(event, poses)
+    _set_agents(event, ())
+    _set_state(event, ())
+    _set_context(event, {})
+    _set_add(event, ())
+    _set_remove(event, ())
+    _set_seen(event, seen)
+    return event
+
+
+_new = object.__new__
+(_set_t, _set_poses, _set_agents, _set_state, _set_context, _set_add, _set_remove,
+ _set_seen) = (Event.__dict__[f.name].__set__ for f in fields(Event))
 
 
 def _dict(value: Any, field: str) -> dict[str, Any]:
@@ -124,17 +148,19 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
     obj = _dict(raw, "event")
-    extra = set(obj) - _KEYS
-    if extra:
-        raise InputError(f"unknown key {sorted(extra)[0]!r}; expected {sorted(_KEYS)}",
-                         field=sorted(extra)[0])
+    frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
+    if not frame:
+        extra = set(obj) - _KEYS
+        if extra:
+            raise InputError(f"unknown key {sorted(extra)[0]!r}; expected {sorted(_KEYS)}",
+                             field=sorted(extra)[0])
     if "t" not in obj:
         raise InputError("is missing", field="t")
     t = check_number(obj["t"], "t")
     floor_t = scene.time if last_t is None else max(scene.time, last_t)
     if t < floor_t:
         raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
-    if len(obj) <= 3 and not (obj.keys() - _FRAME_KEYS):
+    if frame:
         fast = _fast_pose_frame(obj, t, scene)
         if fast is not None:
             return fast

@@ -38,6 +38,8 @@ SceneView = Any
 expectation understands. The framework never looks inside it."""
 
 _ID_RE = re.compile(r"^[A-Za-z_][\w.\-]*:\S+$")
+_VALID = Status.VALID
+_tuple_new = tuple.__new__
 
 
 class Measurement(NamedTuple):
@@ -154,7 +156,8 @@ class Expectation(ABC):
         if type(result) is Measurement:  # the fast path: a plain float in [0, 1]
             value = result.normality
             if type(value) is float and 0.0 <= value <= 1.0:
-                return Validation(value, Status.VALID, result.evidence, t, self.source)
+                # Validation(value, Status.VALID, ...) without the NamedTuple's __new__
+                return _tuple_new(Validation, (value, _VALID, result.evidence, t, self.source))
         if isinstance(result, Unknown):
             status = result.status if result.status is not Status.VALID else Status.FAILED
             return Validation(None, status, result.reason, t, self.source)

@@ -48,7 +48,8 @@ class LogicalExpectation(Expectation):
         self.holds = holds
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
-        value = self.holds(scene, t) if callable(self.holds) else self.holds
+        holds = self.holds
+        value = holds(scene, t) if callable(holds) else holds
         if value is True:
             return _HOLDS
         if value is False:

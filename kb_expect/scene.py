@@ -27,7 +27,7 @@ import bisect
 import functools
 import math
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import networkx as nx
@@ -133,10 +133,28 @@ class Entity:
 
     def observed(self, pose: Pose, t: float, anchor: Pose | None,
                  moved_unattended_at: float | None) -> Entity:
-        """A copy seen at ``pose`` at time ``t`` (the hot path of perception: no
-        ``dataclasses.replace``)."""
-        return Entity(self.id, self.type, pose, self.shape, self.mass, self.friction,
-                      self.state, t, self.reference, anchor, moved_unattended_at)
+        """A copy seen at ``pose`` at time ``t``: ``Entity(self.id, ..., t, self.reference,
+        anchor, moved_unattended_at)``, made on the hot path of perception without the
+        frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field)."""
+        e = _new(Entity)
+        _set_id(e, self.id)
+        _set_type(e, self.type)
+        _set_pose(e, pose)
+        _set_shape(e, self.shape)
+        _set_mass(e, self.mass)
+        _set_friction(e, self.friction)
+        _set_state(e, self.state)
+        _set_last_seen(e, t)
+        _set_reference(e, self.reference)
+        _set_anchor(e, anchor)
+        _set_moved_unattended_at(e, moved_unattended_at)
+        return e
+
+
+_new = object.__new__
+(_set_id, _set_type, _set_pose, _set_shape, _set_mass, _set_friction, _set_state,
+ _set_last_seen, _set_reference, _set_anchor, _set_moved_unattended_at) = (
+    Entity.__dict__[f.name].__set__ for f in fields(Entity))
 
 
 @functools.lru_cache(maxsize=16384)

@@ -1,0 +1,46 @@
+"""The hot path's direct constructors make the same records as the dataclasses' own."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from kb_expect import LogicalExpectation
+from kb_expect.events import Event, _frame_event
+from kb_expect.scene import Entity
+from kb_expect.shapes import Box
+from kb_expect.transforms import Pose
+from kb_expect.tree import NormalityNode, _node, leaf_node
+
+
+def _same(a: Any, b: Any) -> None:
+    assert type(a) is type(b)
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        assert x is y or x == y, f.name
+
+
+def test_frame_event_equals_the_dataclass() -> None:
+    poses = (("cup", Pose(np.array([1.0, 2.0, 3.0]))),)
+    _same(_frame_event(1.5, poses, ("cup",)), Event(1.5, poses=poses, seen=("cup",)))
+    assert _frame_event(0.0, (), ()).context == {}
+
+
+def test_observed_equals_the_dataclass() -> None:
+    pose, anchor = Pose(np.zeros(3)), Pose(np.ones(3))
+    e = Entity("cup", "Cup", pose, Box((0.1, 0.1, 0.1)), 0.2, 0.5, {"full": True}, 1.0,
+               pose, pose, None)
+    new = Pose(np.array([0.0, 0.0, 1.0]))
+    _same(e.observed(new, 2.0, anchor, 1.5),
+          Entity("cup", "Cup", new, e.shape, 0.2, 0.5, e.state, 2.0, pose, anchor, 1.5))
+
+
+def test_node_and_leaf_node_equal_the_dataclass() -> None:
+    e = LogicalExpectation("p:x", "x holds", holds=False, critical=0.5)
+    v = e.validate(None, 0.0)
+    args = ("x", "expectation", "p:x", 0.0, ("p",), (), None, (), (), e, v, 1, 0.0, None)
+    _same(_node(*args), NormalityNode(*args))
+    leaf = leaf_node(e, v)
+    assert leaf.alarms == (leaf,) and leaf.violated == 1 and leaf.validation is v
