@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-from .display import dumps, format_normality
+from .display import format_normality
 from .errors import InputError
 from .events import read_events
 from .history import HistoryStore
@@ -22,6 +22,10 @@ from .monitor import Monitor, Snapshot
 from .progress import Progress
 
 __all__ = ["replay"]
+
+_line_json = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(", ", ": ")).encode
+""":func:`kb_expect.display.dumps` (``json.dumps`` with these options) with the encoder made
+once, not at every line."""
 
 
 def _count_lines(path: Path) -> int | None:
@@ -76,7 +80,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         def validate() -> Snapshot:
             snap = monitor.validate()
             seq = monitor.last_record
-            line = dumps(snap.to_line()) if json_lines else (
+            line = _line_json(snap.to_line()) if json_lines else (
                 f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
                 f"violations={len(snap.violations)}")
             pending.append((seq, line))

@@ -44,3 +44,19 @@ def test_node_and_leaf_node_equal_the_dataclass() -> None:
     _same(_node(*args), NormalityNode(*args))
     leaf = leaf_node(e, v)
     assert leaf.alarms == (leaf,) and leaf.violated == 1 and leaf.validation is v
+
+
+def test_replay_line_encoder_equals_display_dumps() -> None:
+    import pytest
+
+    from kb_expect.display import dumps
+    from kb_expect.replay import _line_json
+
+    line = {"t": 2.5, "normality": None, "violations": ["geometry:in_region(tasse_é)", "x"],
+            "alerts": [{"t": 1e-7, "normality": 0.1 + 0.2, "node": "a/b"}]}
+    assert _line_json(line) == dumps(line)
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            _line_json({"normality": bad})
+        with pytest.raises(ValueError):
+            dumps({"normality": bad})
