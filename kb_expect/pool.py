@@ -57,6 +57,22 @@ class Group:
     ids: list[str] = field(default_factory=list)
 
 
+class _Entry:
+    """What the pool's validation loop needs of one expectation, found with one look-up: the
+    expectation, the category holding it, its shortest :class:`Periodic` period (or
+    ``None``), and whether its type gives staleness hints (overrides ``revalidate_at``).
+    Made when the expectation enters the pool; a move in the tree removes and re-adds it."""
+
+    __slots__ = ("expectation", "parent", "period", "reminding")
+
+    def __init__(self, expectation: Expectation, parent: ExpectationCategory,
+                 period: float | None, reminding: bool) -> None:
+        self.expectation = expectation
+        self.parent = parent
+        self.period = period
+        self.reminding = reminding
+
+
 class ExpectationPool:
     """A dynamic pool of expectations in a category tree.
 
@@ -85,8 +101,7 @@ class ExpectationPool:
         self._next_due: dict[str, float] = {}  # when each is next due by a reminder
         self._queued: dict[str, float] = {}    # the time of each one's live heap entry
         self._custom: set[str] = set()        # expectations with hooks of their own kind
-        self._period: dict[str, float] = {}   # the shortest Periodic period of each
-        self._reminding: set[str] = set()     # those whose type overrides revalidate_at
+        self._entries: dict[str, _Entry] = {}  # what validate() needs of each, in one place
         self._groups: dict[str, Group] = {}
         self._context: dict[str, Any] = {}
         self.snapshot: NormalityNode | None = None
@@ -272,21 +287,20 @@ class ExpectationPool:
             raise InputError("must be a collection of keys or names, not one string",
                              field="changed" if isinstance(changed, str) else "events")
         changed_set = None if changed is None else frozenset(changed)
-        index, leaves, last_time, pending = self.root._index, self._leaves, self._last_time, \
+        entries, leaves, last_time, pending = self._entries, self._leaves, self._last_time, \
             self._pending
-        periods, reminding = self._period, self._reminding
         for id in sorted(self.due(t, changed_set, tuple(events))):
-            parent = index.get(id)
-            if parent is None:
+            entry = entries.get(id)
+            if entry is None:
                 continue
-            e: Expectation = parent._children[id]  # type: ignore[assignment]
+            e = entry.expectation
             v = e.validate(scene, t)
             last_time[id] = t
             pending.discard(id)
             # the next reminder: the sooner of the period's end and the expectation's hint
-            period = periods.get(id)
+            period = entry.period
             soonest = None if period is None else t + period
-            if id in reminding:
+            if entry.reminding:
                 try:
                     when = e.revalidate_at(scene, t)
                 except Exception:  # a failing hint only loses the reminder
@@ -303,7 +317,7 @@ class ExpectationPool:
                     old.validation.status is not v.status or \
                     old.validation.evidence != v.evidence:
                 leaves[id] = leaf_node(e, v)
-                parent.mark_dirty(id)
+                entry.parent.mark_dirty(id)
         self.snapshot = self._build(self.root)
         return self.snapshot
 
@@ -373,10 +387,9 @@ class ExpectationPool:
     def _index(self, e: Expectation) -> None:
         self._pending.add(e.id)
         periods = [h.period for h in e.hooks if isinstance(h, Periodic)]
-        if periods:
-            self._period[e.id] = min(periods)
-        if type(e).revalidate_at is not Expectation.revalidate_at:
-            self._reminding.add(e.id)
+        self._entries[e.id] = _Entry(e, self.root._index[e.id],
+                                     min(periods) if periods else None,
+                                     type(e).revalidate_at is not Expectation.revalidate_at)
         for hook in e.hooks:
             if isinstance(hook, Always):
                 self._always.add(e.id)
@@ -399,8 +412,7 @@ class ExpectationPool:
         self._custom.discard(e.id)
         self._next_due.pop(e.id, None)
         self._queued.pop(e.id, None)
-        self._period.pop(e.id, None)
-        self._reminding.discard(e.id)
+        self._entries.pop(e.id, None)
         for key in e.reads:
             self._by_read.get(key, set()).discard(e.id)
         for hook in e.hooks:
