@@ -91,7 +91,7 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
         if not (is_plain_finite(x) and is_plain_finite(y) and is_plain_finite(z)):
             return None
         arr = np.array(pos, dtype=float)
-        arr.flags.writeable = False
+        arr.setflags(write=False)  # read-only, as check_vector makes it
         poses.append((id, Pose(arr, IDENTITY_QUATERNION)))
     for id in seen:
         if type(id) is not str or id not in attrs:

@@ -162,7 +162,8 @@ def _bounds(entity: Entity) -> tuple[Array, Array]:
     if entity.shape is None:
         return entity.pose.position, entity.pose.position
     lo, hi = aabb(entity.shape, entity.pose)
-    lo.flags.writeable = hi.flags.writeable = False
+    lo.setflags(write=False)  # read-only (setflags: cheaper than the flags object)
+    hi.setflags(write=False)
     return lo, hi
 
 

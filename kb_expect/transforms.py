@@ -56,7 +56,7 @@ def _finite_numbers(value: object, n: int, field: str) -> list[float]:
 def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
     """``value`` as a read-only float array of ``n`` finite numbers, or InputError."""
     arr = np.array(_finite_numbers(value, n, field), dtype=float)
-    arr.flags.writeable = False
+    arr.setflags(write=False)
     return arr
 
 

@@ -326,14 +326,24 @@ def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
     count are updated, and a big category's children are patched rather than copied (see
     :class:`_PatchedNode`).
     """
-    olds = [_child_at(prev, i) for i in changes]
-    news = list(changes.values())
-    if any(o.sources != n.sources or o.alarms or n.alarms for o, n in zip(olds, news)):
-        return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
-                             _apply(prev.children, changes))
-    flips = any((o.normality is None) != (n.normality is None) for o, n in zip(olds, news))
-    violated = prev.violated + sum(n.violated - o.violated for o, n in zip(olds, news))
-    acc = prev.acc
+    acc = prev.acc  # a mean's exact sum and count of the known children
+    total, count = acc if acc is not None else (0, 0)
+    violated, flips = prev.violated, False
+    for i, n in changes.items():  # what each change does to the counts (and the sum)
+        o = _child_at(prev, i)
+        if o.sources != n.sources or o.alarms or n.alarms:
+            return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
+                                 _apply(prev.children, changes))
+        violated += n.violated - o.violated
+        if (o.normality is None) != (n.normality is None):
+            flips = True
+        if acc is not None:
+            if o.normality is not None:
+                total -= exact(o.normality)
+                count -= 1
+            if n.normality is not None:
+                total += exact(n.normality)
+                count += 1
     if acc is None:  # another combiner: recombine every known child
         if flips:
             return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
@@ -344,14 +354,6 @@ def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
         return _node(prev.name, "category", prev.key, _cap(combined, prev.alarms),
                      prev.sources, children, prev.combiner, prev.unknown, prev.alarms, None,
                      None, violated, combined, None)
-    total, count = acc
-    for o, n in zip(olds, news):  # the exact sum of the known children, one by one
-        if o.normality is not None:
-            total -= exact(o.normality)
-            count -= 1
-        if n.normality is not None:
-            total += exact(n.normality)
-            count += 1
     combined = exact_mean(total, count) if count else None
     normality = _cap(combined, prev.alarms)
     if type(prev) is _PatchedNode:

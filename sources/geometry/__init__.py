@@ -129,10 +129,12 @@ def _fact_maker(source: str, id: str, max_age: float | None) -> Any:
 
 
 def _not_on_floor(id: str, gap: float) -> Any:
+    tail = f" m (floor within {gap:g} m)"  # formatted once
+
     def holds(scene: SceneView, t: float) -> tuple[bool, str]:
         lo, _ = scene.entity(id).bounds()
         z = float(lo[2])
-        return z > gap, f"lowest point at z = {z:.3f} m (floor within {gap:g} m)"
+        return z > gap, f"lowest point at z = {z:.3f}{tail}"
     return holds
 
 
