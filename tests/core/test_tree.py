@@ -626,7 +626,13 @@ def _same_node(a: NormalityNode, b: NormalityNode) -> None:
 def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
     import random
 
-    from kb_expect.tree import category_node, leaf_node, patched_category, violated_children
+    from kb_expect.tree import (
+        category_node,
+        leaf_node,
+        patched_category,
+        updated_category,
+        violated_children,
+    )
 
     rng = random.Random(7)
     values: list[float | None] = [1.0, 0.0, 0.25, None]
@@ -641,8 +647,11 @@ def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
         changes = {i: node(i) for i in rng.sample(range(300), rng.choice([1, 3, 10, 40]))}
         for i, n in changes.items():
             kids[i] = n
+        old = updated_category(tree, kids, list(changes))  # the list-taking form agrees
         tree = patched_category(tree, changes)
         full = category_node("big", combiner, kids)  # type: ignore[arg-type]
+        assert (old.normality, old.unknown, old.violated) == \
+            (full.normality, full.unknown, full.violated)
         if step % 3:  # read the children only now and then: the rest stay patched
             assert [c.key for c in violated_children(tree)] == \
                 [c.key for c in full.children if c.violated]
