@@ -157,8 +157,12 @@ _new = object.__new__
     Entity.__dict__[f.name].__set__ for f in fields(Entity))
 
 
-@functools.lru_cache(maxsize=16384)
+@functools.lru_cache(maxsize=2048)
 def _bounds(entity: Entity) -> tuple[Array, Array]:
+    # Cached against the immutable record. Every pose observation makes a new record, so
+    # most entries soon belong to replaced records: a small cache keeps fewer of those alive
+    # (less memory for the garbage collector to walk: 16,384 entries cost a third more GC
+    # time in bench/monitor.py); a live record evicted is simply computed again.
     if entity.shape is None:
         return entity.pose.position, entity.pose.position
     lo, hi = aabb(entity.shape, entity.pose)
