@@ -112,9 +112,20 @@ class Monitor:
 
     # -- generation --------------------------------------------------------------------------
     def _needs(self, source: KnowledgeSource, changes: set[str]) -> bool:
+        """Whether a change concerns what the source declares it reads: an added or removed
+        entity of one of its types (``"*"``: any), an agent coming or going if it reads
+        agents, a region (they bound what sources see), or one of its context keys."""
+        reads = source.reads
         if "structure" in changes:
-            return True
-        return any(k.startswith("context:") and k[8:] in source.reads.context for k in changes)
+            if "*" in reads.entity_types or (reads.agents and "agents" in changes):
+                return True
+            for k in changes:
+                if k.startswith("region:"):
+                    return True
+                if k.startswith("type:") and any(self.scene.is_a(k[5:], c)
+                                                 for c in reads.entity_types):
+                    return True
+        return any(k.startswith("context:") and k[8:] in reads.context for k in changes)
 
     def _run(self, source: KnowledgeSource) -> list[Expectation] | str:
         """The source's expectations, or why they could not be had."""

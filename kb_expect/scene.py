@@ -13,6 +13,8 @@ key            what changed
 ``agent:ID``   an agent's position
 ``context:K``  the context key K
 ``structure``  something was added or removed
+``type:T``     an entity or agent of ontology class T was added or removed
+``agents``     an agent was added or removed
 ``seen:ID``    an entity was observed again (no pose change)
 ============== ==============================================
 
@@ -263,23 +265,25 @@ class SceneGraph:
             entity = replace(entity, reference=entity.reference or entity.pose,
                              anchor=entity.anchor or entity.pose)
         self._add_node(entity.id, "entity", entity)
-        self._touch("structure", f"pose:{entity.id}", f"state:{entity.id}")
+        self._touch("structure", f"type:{entity.type}", f"pose:{entity.id}", f"state:{entity.id}")
 
     def add_agent(self, agent: Agent) -> None:
         """Add an agent."""
         self._check_new_id(agent.id, "agents.id")
         self._add_node(agent.id, "agent", agent)
-        self._touch("structure", f"agent:{agent.id}")
+        self._touch("structure", "agents", f"type:{agent.type}", f"agent:{agent.id}")
 
     def remove(self, id: str) -> None:
         """Remove an entity or agent (not the floor, not a region)."""
         kind = self.kind(id)
         if kind == "region" or id == FLOOR_ID:
             raise InputError(f"{id!r} cannot be removed", field="remove")
+        type_ = self.node(id).type  # type: ignore[union-attr]
         self.graph.remove_node(id)
         del self._kinds[kind][id]
         del self._attrs[id]
-        self._touch("structure", f"removed:{id}")
+        self._touch("structure", f"type:{type_}", f"removed:{id}",
+                    *(("agents",) if kind == "agent" else ()))
 
     # -- reading -----------------------------------------------------------------------------
     def kind(self, id: str) -> str:

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from kb_expect import KnowledgeSource, LogicalExpectation, Status
+from kb_expect import KnowledgeSource, LogicalExpectation, Reads, Status
 from kb_expect.monitor import Monitor
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.world import load_world
@@ -101,3 +101,45 @@ def test_expectation_raising_at_validation_is_failed_not_zero() -> None:
     assert boom is not None and boom.normality is None and boom.status is Status.FAILED
     assert "ZeroDivisionError" in boom.evidence
     assert snap.tree.normality == 1.0  # only the fine one counts
+
+
+class Counting(KnowledgeSource):
+    """Generates one expectation per cup and counts its calls."""
+
+    name = "counting"
+    reads = Reads(entity_types=frozenset({"Cup"}),
+                  context=frozenset({"phase"}))
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def generate(self, scene: Any) -> list[Any]:
+        self.calls += 1
+        return [LogicalExpectation(f"counting:cup({e.id})", "a cup", holds=True)
+                for e in scene.entities() if scene.is_a(e.type, "Cup")]
+
+
+def test_source_regenerates_only_for_the_types_and_context_it_reads() -> None:
+    from kb_expect.events import apply_event, parse_event
+
+    source = Counting()
+    monitor = Monitor(load_world(WORLD), [source])
+    monitor.validate()
+    assert source.calls == 1 and len(monitor.pool) == 0  # the breakfast table has no cup
+
+    def feed(line: str) -> None:
+        apply_event(monitor.scene, parse_event(line, monitor.scene))
+        monitor.validate()
+
+    feed('{"t": 1, "add": [{"id": "plate_2", "type": "Plate", "mass": 0.3, '
+         '"pose": {"position": [1, 1, 0.76]}, "shape": {"sphere": {"radius": 0.01}}}]}')
+    assert source.calls == 1  # a plate is not what it reads
+    feed('{"t": 2, "pose": {"plate_1": {"position": [1.0, 0.7, 0.76]}}}')
+    assert source.calls == 1  # nor a pose
+    feed('{"t": 3, "add": [{"id": "cup_9", "type": "Cup", "mass": 0.2, '
+         '"pose": {"position": [1, 1.2, 0.8]}, "shape": {"sphere": {"radius": 0.03}}}]}')
+    assert source.calls == 2 and {e.id for e in monitor.pool} == {"counting:cup(cup_9)"}
+    feed('{"t": 4, "context": {"phase": "after_meal"}}')
+    assert source.calls == 3
+    feed('{"t": 5, "remove": ["cup_9"]}')
+    assert source.calls == 4 and len(monitor.pool) == 0
