@@ -211,7 +211,7 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
 
     poses = tuple((entity_id(id, f"pose.{id}"), Pose.parse(p, f"pose.{id}"))
                   for id, p in _dict(obj.get("pose", {}), "pose").items())
-    agents = []
+    agents: list[tuple[str, Array, Array | None]] = []
     for id, spec in _dict(obj.get("agents", {}), "agents").items():
         f = f"agents.{id}"
         if id in gone or (id not in scene and id not in new_ids) or (
@@ -245,7 +245,10 @@ def apply_event(scene: SceneGraph, event: Event) -> None:
     """Apply a checked event to the scene (see the module docstring for the order)."""
     scene.set_time(event.t)
     for node in event.add:
-        (scene.add_agent if isinstance(node, Agent) else scene.add_entity)(node)  # type: ignore[operator]
+        if isinstance(node, Agent):
+            scene.add_agent(node)
+        else:
+            scene.add_entity(node)
     for id in event.remove:
         scene.remove(id)
     for id, pose in event.poses:

@@ -142,13 +142,14 @@ class ExpectationPool:
     def category(self, path: Path, combiner: Combiner | None = None) -> ExpectationCategory:
         """The category at ``path`` below the root, created (with ``combiner``, default mean)
         where missing. A ``combiner`` given for an existing category replaces its combiner."""
-        node = self.root
+        node: ExpectationCategory = self.root
         names = as_path(path)
         for i, name in enumerate(names):
             child = node._children.get(name)
             if child is None:
                 last = i == len(names) - 1
-                child = node.add(ExpectationCategory(name, combiner=combiner if last else None))
+                child = ExpectationCategory(name, combiner=combiner if last else None)
+                node.add(child)
             elif not isinstance(child, ExpectationCategory):
                 raise InputError(f"{name!r} is an expectation, not a category", field="category")
             node = child
@@ -236,6 +237,7 @@ class ExpectationPool:
     def due(self, t: float, changed: Iterable[str] | None = None,
             events: Iterable[str] = ()) -> set[str]:
         """The ids of the expectations due for validation at ``t``."""
+        changed = None if changed is None else frozenset(changed)
         due = set(self._pending) | self._always
         if changed is None:
             due |= self._on_change

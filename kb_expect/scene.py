@@ -433,6 +433,8 @@ class SceneGraph:
         if hit is not None and hit[0] == self.revision:
             return hit[1]  # type: ignore[no-any-return]
         data = self.node(id)
+        if isinstance(data, Region):
+            raise NotFoundError(f"{id!r} is a region, not an entity or agent")
         value = self._regions_containing(data.pose.position if isinstance(data, Entity)
                                          else data.position)
         self._cache[key] = (self.revision, value)

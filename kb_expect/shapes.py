@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .checks import check_number
 from .errors import InputError
@@ -106,7 +107,7 @@ class Mesh(Shape):
     file: Path
     scale: float
     vertices: Array = field(repr=False)
-    faces: Array = field(repr=False)
+    faces: NDArray[np.int64] = field(repr=False)
     kind = "mesh"
 
     def hull_points(self) -> Array:

@@ -198,8 +198,8 @@ def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode
 def _cap(value: float | None, alarms: Sequence[NormalityNode]) -> float | None:
     if not alarms:
         return value
-    floor = min(a.normality for a in alarms)  # type: ignore[type-var]
-    return floor if value is None else min(value, floor)  # type: ignore[return-value]
+    floor = min(a.normality for a in alarms if a.normality is not None)  # alarms are known
+    return floor if value is None else min(value, floor)
 
 
 def category_node(name: str, combiner: Combiner,
