@@ -132,6 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
                                         "with --out, else in memory)")
             p.add_argument("--resume", action="store_true",
                            help="continue the latest run of this world in the database")
+            p.add_argument("--alert", action="append", metavar="PATH=BELOW[:CLEAR]",
+                           help="raise an alert when the node at PATH (names from the root "
+                                "joined by '/', e.g. situation/geometry) falls below BELOW, "
+                                "and clear it above CLEAR (default BELOW + 0.1); repeatable")
         p.add_argument("--source", action="append", metavar="NAME",
                        help="use this source (repeatable; default: every available one)")
         p.add_argument("--mesh-root", action="append", metavar="DIR",

@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+from .alerts import AlertRule
 from .display import format_normality
 from .errors import InputError
 from .events import read_events
@@ -26,6 +27,26 @@ __all__ = ["replay"]
 _line_json = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(", ", ": ")).encode
 """:func:`kb_expect.display.dumps` (``json.dumps`` with these options) with the encoder made
 once, not at every line."""
+
+
+def parse_alert(text: str) -> AlertRule:
+    """An alert rule from ``PATH=BELOW[:CLEAR]`` (``situation/geometry=0.5:0.7``).
+
+    >>> parse_alert("situation=0.6")
+    AlertRule(path=('situation',), below=0.6, clear_above=0.7)
+    """
+    path, sep, values = text.partition("=")
+    below_text, _, clear_text = values.partition(":")
+    try:
+        below = float(below_text)
+        clear = float(clear_text) if clear_text else min(1.0, below + 0.1)
+    except ValueError:
+        below = clear = float("nan")
+    names = tuple(p for p in path.split("/") if p)
+    if not sep or not names or not (0.0 <= below <= 1.0) or not (0.0 <= clear <= 1.0):
+        raise InputError(f"expected PATH=BELOW[:CLEAR] with numbers in [0, 1], got {text!r}",
+                         field="--alert")
+    return AlertRule(names, round(below, 12), round(clear, 12))
 
 
 def _count_lines(path: Path) -> int | None:
@@ -73,7 +94,8 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         run = store.start_run(scene.name, resume=args.resume,
                               meta={"world": str(args.world), "events": str(events_path)})
         skip_until = store.last_time(run) if args.resume else None
-        monitor = Monitor(scene, sources, history=store)
+        monitor = Monitor(scene, sources, history=store,
+                          alerts=[parse_alert(a) for a in args.alert or ()])
         last_validated: float | None = None
         dirty = False
 

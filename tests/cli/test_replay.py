@@ -254,3 +254,22 @@ def test_stderr_is_empty_on_success(runs: dict[str, Any]) -> None:
         for res in runs[name]:
             assert res.returncode == 0, (name, res.stderr)
             assert res.stderr == "", (name, res.stderr)
+
+
+def test_alert_option_raises_once_with_hysteresis(tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run(
+        [sys.executable, "-m", "kb_expect", "replay", str(root / "worlds" / "breakfast.yaml"),
+         str(root / "worlds" / "breakfast_bump.jsonl"), "--format", "json", "--source",
+         "geometry", "--alert", "situation=0.8:0.9"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    lines = [json.loads(x) for x in run.stdout.splitlines()]
+    alerts = [(line["t"], a["state"], a["node"]) for line in lines for a in line.get("alerts", [])]
+    # the root first drops below 0.8 at the bump (t = 2.5, 0.75) and never recovers above 0.9
+    assert alerts == [(2.5, "raised", "situation")]
+
+    bad = subprocess.run(
+        [sys.executable, "-m", "kb_expect", "replay", str(root / "worlds" / "breakfast.yaml"),
+         str(root / "worlds" / "breakfast_bump.jsonl"), "--alert", "situation=lots"],
+        capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: ") and "--alert" in bad.stderr
