@@ -31,7 +31,7 @@ from typing import Any
 
 from .category import ExpectationCategory, Path, as_path
 from .combiners import Combiner
-from .errors import DuplicateIdError, InputError, NotFoundError
+from .errors import DuplicateIdError, InputError, NotFoundError, TreeError
 from .expectation import Expectation, SceneView
 from .hooks import Always, OnChange, OnEvent, Periodic
 from .status import Validation
@@ -132,6 +132,21 @@ class ExpectationPool:
         node = self._leaves.get(id)
         return node.validation if node is not None and node.validation else \
             Validation.never(self.get(id).source)
+
+    def by_source(self) -> NormalityNode:
+        """The latest snapshot's leaves grouped by the source that raised them."""
+        from .views import by_source
+        return by_source(self._latest())
+
+    def by_subject(self) -> NormalityNode:
+        """The latest snapshot's leaves grouped by subject (entity, region or agent id)."""
+        from .views import by_subject
+        return by_subject(self._latest())
+
+    def _latest(self) -> NormalityNode:
+        if self.snapshot is None:
+            raise TreeError("the pool has not been validated yet: call validate() first")
+        return self.snapshot
 
     @property
     def groups(self) -> dict[str, bool]:

@@ -13,6 +13,7 @@ from kb_expect import (
     ExpectationCategory,
     ExpectationPool,
     InputError,
+    LogicalExpectation,
     Max,
     Measurement,
     Min,
@@ -21,6 +22,7 @@ from kb_expect import (
     OnEvent,
     Periodic,
     Status,
+    TreeError,
 )
 from kb_expect.display import node_to_dict
 from kb_expect.observed import ObservedFact
@@ -506,3 +508,16 @@ def test_incremental_after_group_leaves_equals_full() -> None:
     without = pool.validate(scene, 2.0, changed=set())
     assert without.find("human").normality == 1.0  # type: ignore[union-attr]
     assert node_to_dict(without) == node_to_dict(pool.root.validate(scene, 2.0))
+
+
+def test_pool_views_by_source_and_by_subject() -> None:
+    pool = ExpectationPool()
+    pool.add(LogicalExpectation("a:one", "one", subjects=["cup", "table"], holds=False), "x")
+    pool.add(LogicalExpectation("b:two", "two", subjects=["cup"], holds=True), "y")
+    with pytest.raises(TreeError):
+        pool.by_source()
+    pool.validate(None, 0.0)
+    src = pool.by_source()
+    assert [(c.name, c.normality) for c in src.children] == [("a", 0.0), ("b", 1.0)]
+    subj = pool.by_subject()
+    assert [(c.name, c.normality) for c in subj.children] == [("cup", 0.5), ("table", 0.0)]
