@@ -10,6 +10,7 @@ history database, so every printed line is also stored (see :mod:`kb_expect.hist
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 from pathlib import Path
@@ -89,6 +90,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         committed[0] = max(committed[0], max(seqs))
         release()
 
+    thresholds = gc.get_threshold()
     store = HistoryStore(db, commit_every=64, on_commit=emit)
     try:
         run = store.start_run(scene.name, resume=args.resume,
@@ -111,6 +113,10 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
 
         snap = None
         total = _count_lines(events_path)
+        # The world, the sources and the pool live for the whole replay: keep them out of the
+        # cyclic collector's scans, and collect young objects less often (restored below).
+        gc.freeze()
+        gc.set_threshold(50_000, thresholds[1], thresholds[2])
         with events_path.open(encoding="utf-8") as stream, \
                 Progress(total, label="replay") as progress:
             for event in read_events(stream, scene, file=events_path, apply=False):
@@ -131,6 +137,8 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
             _write_outputs(out, store, run, scene.name, monitor)
     finally:
         store.close()
+        gc.unfreeze()
+        gc.set_threshold(*thresholds)
     return 0
 
 
