@@ -78,7 +78,7 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from itertools import groupby
 from pathlib import Path
@@ -162,6 +162,36 @@ def _check_normality(value: object, field: str) -> float | None:
     if not 0.0 <= v <= 1.0:  # also refuses NaN
         raise InputError(f"expected a number in [0, 1] or null, got {value!r}", field=field)
     return v
+
+
+class StoredViolation(Mapping[str, Any]):
+    """An immutable violation mapping (the keys of :meth:`kb_expect.tree.Violation.to_dict`,
+    with ``subjects`` and ``path`` as tuples).
+
+    A lasting violation is the same from one snapshot to the next; handing the same
+    ``StoredViolation`` to :meth:`HistoryStore.record` again lets the store check and encode
+    its row once (in ``row``) instead of at every snapshot. It cannot change afterwards.
+    """
+
+    __slots__ = ("_data", "row")
+
+    def __init__(self, violation: Mapping[str, Any]) -> None:
+        data = dict(violation)
+        for key in ("subjects", "path"):
+            if isinstance(data.get(key), list):
+                data[key] = tuple(data[key])
+        self._data = data
+        self.row: tuple[Any, ...] | None = None
+        """The checked, encoded row (without run, seq and rank), once recorded."""
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
 
 
 class HistoryStore:
@@ -393,13 +423,19 @@ class HistoryStore:
         seq = self._seq
         rows = []
         for i, v in enumerate(violations):
+            if type(v) is StoredViolation and v.row is not None:
+                rows.append((run_id, seq, i, *v.row))  # immutable: checked and encoded once
+                continue
             try:
-                rows.append((run_id, seq, i, str(v["id"]), str(v["source"]),
-                             _json_strings(v["subjects"], f"violations[{i}].subjects"),
-                             str(v["statement"]),
-                             _check_normality(v["normality"], f"violations[{i}].normality"),
-                             str(v["evidence"]),
-                             _json_strings(v["path"], f"violations[{i}].path")))
+                tail = (str(v["id"]), str(v["source"]),
+                        _json_strings(v["subjects"], f"violations[{i}].subjects"),
+                        str(v["statement"]),
+                        _check_normality(v["normality"], f"violations[{i}].normality"),
+                        str(v["evidence"]),
+                        _json_strings(v["path"], f"violations[{i}].path"))
+                if type(v) is StoredViolation:
+                    v.row = tail
+                rows.append((run_id, seq, i, *tail))
             except KeyError as exc:
                 raise InputError(f"missing key {exc.args[0]!r}", field=f"violations[{i}]") \
                     from None

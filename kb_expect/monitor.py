@@ -24,6 +24,7 @@ from .alerts import Alert, AlertRule, AlertTracker
 from .category import ExpectationCategory
 from .events import Event, apply_event
 from .expectation import Expectation, Measurement, SceneView, Unknown
+from .history import StoredViolation
 from .pool import ExpectationPool
 from .scene import SceneGraph
 from .source import KnowledgeSource
@@ -107,6 +108,7 @@ class Monitor:
         self._dead: set[str] = set()
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
+        self._rows: dict[NormalityNode, StoredViolation] = {}
         self.last_record: Any = None
         """What the history returned for the latest snapshot (its sequence number)."""
 
@@ -217,9 +219,19 @@ class Monitor:
         snap = Snapshot(t, tree, violations, self.tracker.update(t, tree))
         if self.history is not None:
             self.last_record = self.history.record(t, tree.normality,
-                                                   [v.to_dict() for v in violations])
+                                                   self._violation_rows(violations))
         self.snapshot = snap
         return snap
+
+    def _violation_rows(self, violations: list[Violation]) -> list[StoredViolation]:
+        """The violations for the history. A leaf node is immutable and sits at one path,
+        so the record made for it at the previous snapshot is handed in again while it
+        lasts, and the store encodes a lasting violation once, not at every snapshot."""
+        previous = self._rows
+        rows = {v.node: previous.get(v.node) or StoredViolation(v.to_dict())
+                for v in violations}
+        self._rows = rows
+        return list(rows.values())
 
     def expectations(self) -> list[Expectation]:
         """Every expectation now in the pool, generated fresh if none was yet."""

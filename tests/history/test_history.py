@@ -16,7 +16,7 @@ import pytest
 
 import kb_expect
 from kb_expect.errors import InputError
-from kb_expect.history import HistoryError, HistoryStore
+from kb_expect.history import HistoryError, HistoryStore, StoredViolation
 
 
 def violation(eid: str, normality: float | None = 0.0) -> dict[str, Any]:
@@ -313,3 +313,18 @@ def test_everything_reported_committed_survives_sigkill(tmp_path: Path) -> None:
         last = store.last_time(run)
         assert last is not None and last == max(stored) * 0.25
         assert store.record(last + 1.0, 1.0, []) == len(stored)
+
+
+def test_a_lasting_stored_violation_is_encoded_once_and_read_back_the_same() -> None:
+    plain = {"id": "g:a", "source": "g", "subjects": ["cup_1"], "statement": "s",
+             "normality": 0.0, "evidence": "e", "path": ["situation", "g", "a"]}
+    stored = StoredViolation(plain)
+    assert dict(stored) == {**plain, "subjects": ("cup_1",), "path": ("situation", "g", "a")}
+    with HistoryStore() as store:
+        run = store.start_run("w")
+        store.record(0.0, 0.5, [stored])
+        assert stored.row is not None          # encoded at its first record
+        store.record(1.0, 0.5, [stored])       # and reused, not re-encoded
+        store.record(2.0, 0.5, [plain])
+        assert store.violations(run, 0) == store.violations(run, 1) == \
+            store.violations(run, 2) == [plain]
