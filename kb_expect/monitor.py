@@ -212,7 +212,7 @@ class Monitor:
         t = self.scene.time
         changed = None if self._validated_rev < 0 else \
             self.scene.changes_since(self._validated_rev)
-        self.regenerate(force=self.snapshot is None, changed=changed)
+        self.regenerate(force=not self._generated, changed=changed)
         self._validated_rev = self.scene.revision
         tree = self.pool.validate(self.view, t, changed=changed, events=events)
         violations = diagnose(tree)

@@ -115,6 +115,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         total = _count_lines(events_path)
         # The world, the sources and the pool live for the whole replay: keep them out of the
         # cyclic collector's scans, and collect young objects less often (restored below).
+        monitor.expectations()  # generate now, so the expectations are frozen with the world
         gc.freeze()
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
         with events_path.open(encoding="utf-8") as stream, \
