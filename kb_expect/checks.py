@@ -16,7 +16,7 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["check_number", "check_finite_tree"]
+__all__ = ["check_number", "check_finite_tree", "reject_json_constant"]
 
 
 def check_number(value: Any, field: str, *, minimum: float | None = None,
@@ -53,3 +53,9 @@ def check_finite_tree(value: Any, field: str) -> Any:
         for i, v in enumerate(value):
             check_finite_tree(v, f"{field}[{i}]")
     return value
+
+
+def reject_json_constant(name: str) -> Any:
+    """``parse_constant`` for :mod:`json`: Python's json reads ``NaN`` and ``Infinity`` by
+    default, which no valid kb-expect input contains; raise ValueError instead."""
+    raise ValueError(f"{name} is not a number JSON allows")

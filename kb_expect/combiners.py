@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from .checks import check_number
 from .errors import InputError
 
 __all__ = ["Combiner", "exact", "exact_mean", "Mean", "WeightedMean", "Min", "Max", "Product",
@@ -100,10 +101,7 @@ class WeightedMean:
 
     def __post_init__(self) -> None:
         for key, w in {**self.weights, "<default>": self.default}.items():
-            if isinstance(w, bool) or not isinstance(w, (int, float)) or not (
-                    math.isfinite(w) and w >= 0):
-                raise InputError(f"weight of {key!r} must be a finite number >= 0, got {w!r}",
-                                 field="weights")
+            check_number(w, f"weights[{key!r}]", minimum=0.0)
 
     def __call__(self, items: Items) -> float:
         ws = [self.weights.get(k, self.default) for k, _ in items]

@@ -24,7 +24,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from .checks import check_finite_tree, check_number
+from .checks import check_finite_tree, check_number, reject_json_constant
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
@@ -63,11 +63,7 @@ class Event:
                     or self.remove or self.seen)
 
 
-def _reject_constant(name: str) -> Any:
-    raise InputError(f"{name} is not a number JSON allows")
-
-
-_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+_DECODER = json.JSONDecoder(parse_constant=reject_json_constant)
 
 
 def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event | None:
@@ -147,6 +143,8 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
         raw = _DECODER.decode(line)
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
+    except ValueError as exc:  # NaN or Infinity (reject_json_constant)
+        raise InputError(str(exc)) from None
     obj = _dict(raw, "event")
     frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
     if not frame:

@@ -59,11 +59,9 @@ class Periodic:
     period: float
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.period) and self.period > 0):
-            from .errors import InputError
+        from .checks import check_number
 
-            raise InputError(f"must be a positive finite number of seconds, got {self.period!r}",
-                             field="period")
+        object.__setattr__(self, "period", check_number(self.period, "period", positive=True))
 
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:

@@ -30,6 +30,7 @@ import functools
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, fields, replace
+from types import MappingProxyType
 from typing import Any
 
 import networkx as nx
@@ -576,7 +577,7 @@ class SceneView:
     @property
     def context(self) -> Mapping[str, Any]:
         """The context facts (read-only)."""
-        return _ReadOnly(self._scene.context)
+        return MappingProxyType(self._scene.context)
 
     @property
     def ontology(self) -> Any:
@@ -594,22 +595,6 @@ class SceneView:
     def people_near(self, id: str, radius: float | None = None) -> tuple[str, ...]:
         return self._scene.people_near(id, radius=radius)
 
-
-
-class _ReadOnly(Mapping[str, Any]):
-    __slots__ = ("_d",)
-
-    def __init__(self, d: Mapping[str, Any]) -> None:
-        self._d = d
-
-    def __getitem__(self, k: str) -> Any:
-        return self._d[k]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._d)
-
-    def __len__(self) -> int:
-        return len(self._d)
 
 
 def entity_ids(scene: SceneGraph | SceneView, types: Iterable[str] | None = None) -> list[str]:

@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from .checks import check_number
 from .errors import InputError
 from .expectation import Expectation, Measurement, SceneView, Unknown
 
@@ -38,10 +39,7 @@ class Decay(Protocol):
 
 
 def _positive(value: float, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0):
-        raise InputError(f"must be a positive finite number, got {value!r}", field=field)
-    return float(value)
+    return check_number(value, field, positive=True)
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .checks import check_finite_tree, check_number
+from .checks import check_finite_tree, check_number, reject_json_constant
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from .shapes import Compound, Shape, parse_shape
@@ -74,10 +74,6 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                             _construct_mapping)  # type: ignore[arg-type]
 
 
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a valid number here")
-
-
 def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in pairs:
@@ -97,7 +93,7 @@ def read_document(path: Path) -> Any:
         raise InputError(f"cannot be read: {exc}", file=str(path)) from None
     if path.suffix.lower() == ".json":
         try:
-            return json.loads(text, parse_constant=_reject_constant,
+            return json.loads(text, parse_constant=reject_json_constant,
                               object_pairs_hook=_unique_pairs)
         except json.JSONDecodeError as exc:
             raise InputError(f"invalid JSON: {exc.msg}", file=str(path), line=exc.lineno) from None

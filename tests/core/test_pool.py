@@ -521,3 +521,9 @@ def test_pool_views_by_source_and_by_subject() -> None:
     assert [(c.name, c.normality) for c in src.children] == [("a", 0.0), ("b", 1.0)]
     subj = pool.by_subject()
     assert [(c.name, c.normality) for c in subj.children] == [("cup", 0.5), ("table", 0.0)]
+
+
+@pytest.mark.parametrize("period", ["2", None, float("nan"), 0, -1.0, True])
+def test_periodic_refuses_a_period_that_is_not_a_positive_number(period: Any) -> None:
+    with pytest.raises(InputError, match="period"):
+        Periodic(period)
