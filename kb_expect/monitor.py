@@ -99,6 +99,10 @@ class Monitor:
         names = [s.name for s in self.sources]
         if len(set(names)) != len(names):
             raise ValueError(f"a source is given twice: {names}")
+        for s in self.sources:  # derived relations (supported_by, ...) for every source
+            provider = s.relation_provider()
+            if provider is not None:
+                scene.provide(provider)
         self.pool = ExpectationPool(ExpectationCategory("situation"))
         self.history = history
         self.timeout = timeout

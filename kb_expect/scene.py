@@ -36,7 +36,8 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from .errors import InputError, NotFoundError
+from .errors import InputError, KbExpectError, NotFoundError
+from .relations import PLACEHOLDER_RELATIONS, RelationProvider
 from .shapes import Shape, aabb
 from .transforms import Array, Pose, yaw_quaternion
 
@@ -210,6 +211,7 @@ class SceneGraph:
         self._attrs: dict[str, dict[str, Any]] = {}  # id -> the graph's own node attribute dict
         self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
         self._boxes: tuple[int, tuple[tuple[Any, ...], ...]] | None = None  # _region_boxes
+        self._providers: dict[str, RelationProvider] = {}
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
         """Where the world came from (file, mesh folders, type check), for the event reader."""
@@ -502,10 +504,40 @@ class SceneGraph:
                 out.append(a.id)
         return tuple(out)
 
+    def provide(self, provider: RelationProvider) -> None:
+        """Attach a :class:`~kb_expect.relations.RelationProvider` for its relations (each
+        relation has at most one provider)."""
+        taken = sorted(n for n in provider.names if n in self._providers)
+        if taken:
+            raise KbExpectError(f"relation {taken[0]!r} is already provided by "
+                                f"{type(self._providers[taken[0]]).__name__}")
+        for n in provider.names:
+            self._providers[n] = provider
+
+    def provides(self, relation: str) -> bool:
+        """Whether an attached provider computes ``relation``."""
+        return relation in self._providers
+
+    def related(self, relation: str, id: str) -> tuple[str, ...]:
+        """The ids ``id`` stands in ``relation`` to, from the relation's provider (cached
+        against the revision); ``on``, ``supported_by`` and ``resting_on`` fall back to
+        the placeholder :meth:`on` while no provider gives them."""
+        provider = self._providers.get(relation)
+        if provider is None:
+            if relation in PLACEHOLDER_RELATIONS:
+                return self.on(id)
+            raise NotFoundError(f"no knowledge source provides the relation {relation!r}")
+        return self._cached(  # type: ignore[no-any-return]
+            relation, id, lambda: provider.related(self, relation, id))
+
     def on(self, id: str) -> tuple[str, ...]:
-        """Geometric placeholder of support: the bodies whose top is within ``on_gap`` of
-        this body's lowest point and whose footprint overlaps its own (the floor when its
-        lowest point is within ``floor_gap`` of z = 0)."""
+        """What the body rests on: ``resting_on`` from its provider (naive physics) if
+        one is attached; else the geometric placeholder: the bodies whose top is within
+        ``on_gap`` of this body's lowest point and whose footprint overlaps its own (the
+        floor when its lowest point is within ``floor_gap`` of z = 0)."""
+        if "resting_on" in self._providers:
+            return self.related("resting_on", id)
+
         def compute() -> tuple[str, ...]:
             e = self.entity(id)
             if e.shape is None:
@@ -533,7 +565,8 @@ class SceneView:
     """The reading side of a :class:`SceneGraph`: what sources and expectations may use."""
 
     _READERS = ("changes_since", "kind", "entity", "agent", "region", "entities", "regions",
-                "agents", "is_a", "age", "last_seen", "regions_of", "regions_at", "on")
+                "agents", "is_a", "age", "last_seen", "regions_of", "regions_at", "on",
+                "related", "provides")
     """The graph's reading methods, offered as they are (bound once, so a read through the
     view costs no more than one on the graph): see :class:`SceneGraph` for each."""
 
@@ -553,6 +586,8 @@ class SceneView:
     regions_of: Any
     regions_at: Any
     on: Any
+    related: Any
+    provides: Any
 
     def __init__(self, scene: SceneGraph) -> None:
         self._scene = scene

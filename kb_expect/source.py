@@ -32,6 +32,7 @@ from typing import ClassVar
 
 from .errors import MissingExtraError
 from .expectation import Expectation, SceneView
+from .relations import RelationProvider
 
 __all__ = ["KnowledgeSource", "Reads", "require"]
 
@@ -87,6 +88,12 @@ class KnowledgeSource(ABC):
     @abstractmethod
     def generate(self, scene: SceneView) -> Iterable[Expectation]:
         """The expectations this source holds about ``scene``, unvalidated."""
+
+    def relation_provider(self) -> RelationProvider | None:
+        """The provider of derived relations this source computes for everyone (see
+        :mod:`kb_expect.relations`), attached to the scene by the monitor; ``None`` (the
+        default) for a source that only generates expectations."""
+        return None
 
     @classmethod
     def unavailable_reason(cls) -> str | None:
