@@ -126,6 +126,14 @@ class Expectation(ABC):
         self.hooks: tuple[Hook, ...] = tuple(hooks)
         self.critical = None if critical is None else float(critical)
 
+    _checks_ready: ClassVar[bool] = False
+    """Whether the type overrides :meth:`is_ready` (set per subclass: the hot path of
+    :meth:`validate` skips the call for the many that do not)."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._checks_ready = cls.is_ready is not Expectation.is_ready
+
     # -- the one method a type implements ----------------------------------------------------
     @abstractmethod
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
@@ -148,7 +156,7 @@ class Expectation(ABC):
     def validate(self, scene: SceneView, t: float) -> Validation:
         """Validate at time ``t``: never raises, never returns a normality outside [0, 1]."""
         try:
-            if not self.is_ready(scene, t):
+            if self._checks_ready and not self.is_ready(scene, t):
                 return Validation(None, Status.UNREADY, "not ready yet", t, self.source)
             result = self.measure(scene, t)
         except Exception as exc:  # a failing expectation must not take the monitor down

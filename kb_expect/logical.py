@@ -15,6 +15,7 @@ Proposition = Callable[[SceneView, float], "bool | tuple[bool, str] | None"]
 ``None`` when it cannot be decided yet."""
 
 
+_tuple_new = tuple.__new__
 _HOLDS = Measurement(1.0, "holds")
 _DOES_NOT_HOLD = Measurement(0.0, "does not hold")
 
@@ -49,7 +50,13 @@ class LogicalExpectation(Expectation):
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         holds = self.holds
-        value = holds(scene, t) if callable(holds) else holds
+        value = holds if holds is True or holds is False else holds(scene, t)
+        if type(value) is tuple and len(value) == 2:  # (holds, evidence): the common answer
+            ok, evidence = value
+            if ok is True:
+                return _tuple_new(Measurement, (1.0, evidence or "holds"))
+            if ok is False:
+                return _tuple_new(Measurement, (0.0, evidence or "does not hold"))
         if value is True:
             return _HOLDS
         if value is False:

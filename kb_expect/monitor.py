@@ -219,7 +219,10 @@ class Monitor:
         self.regenerate(force=not self._generated, changed=changed)
         self._validated_rev = self.scene.revision
         tree = self.pool.validate(self.view, t, changed=changed, events=events)
-        violations = diagnose(tree)
+        last = self.snapshot
+        # an unchanged tree (the pool shares what did not change) has the same diagnosis
+        violations = last.violations if last is not None and last.tree is tree \
+            else diagnose(tree)
         snap = Snapshot(t, tree, violations, self.tracker.update(t, tree))
         if self.history is not None:
             self.last_record = self.history.record(t, tree.normality,

@@ -18,6 +18,9 @@ from .status import Status
 
 __all__ = ["ObservedFact"]
 
+_logical_measure = LogicalExpectation.measure  # called directly: no super() on the hot path
+_nextafter, _INF = math.nextafter, math.inf
+
 
 class ObservedFact(LogicalExpectation):
     """A :class:`~kb_expect.logical.LogicalExpectation` that is stale when a subject is old.
@@ -37,23 +40,27 @@ class ObservedFact(LogicalExpectation):
         self.max_age = max_age
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
-        if self.max_age is not None:
+        max_age = self.max_age
+        if max_age is not None:
+            last_seen = scene.last_seen
             for s in self.subjects:
-                seen = scene.last_seen(s)
-                if seen is not None and t - seen > self.max_age:
+                seen = last_seen(s)
+                if seen is not None and t - seen > max_age:
                     return Unknown(f"{s} was last seen {t - seen:.3g} s ago (more than "
-                                   f"{self.max_age:g} s)", Status.STALE)
-        return super().measure(scene, t)
+                                   f"{max_age:g} s)", Status.STALE)
+        return _logical_measure(self, scene, t)
 
     def revalidate_at(self, scene: SceneView, t: float) -> float | None:
         """When the oldest subject will go stale, if it has not yet."""
-        if self.max_age is None:
+        max_age = self.max_age
+        if max_age is None:
             return None
         future = None
+        last_seen = scene.last_seen
         for s in self.subjects:
-            seen = scene.last_seen(s)
+            seen = last_seen(s)
             if seen is not None:
-                when = math.nextafter(seen + self.max_age, math.inf)
+                when = _nextafter(seen + max_age, _INF)
                 if when > t and (future is None or when < future):
                     future = when
         return future

@@ -331,8 +331,7 @@ class ExpectationPool:
                 self._next_due.pop(id, None)
             old = leaves.get(id)
             if old is None or old.normality != v.normality or old.validation is None or \
-                    old.validation.status is not v.status or \
-                    old.validation.evidence != v.evidence:
+                    old.validation.status is not v.status:
                 leaves[id] = leaf_node(e, v)
                 entry.parent.mark_dirty(id)
         self.snapshot = self._build(self.root)

@@ -26,7 +26,6 @@ the reading methods only.
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -125,6 +124,11 @@ class Entity:
     reference: Pose | None = None
     anchor: Pose | None = None
     moved_unattended_at: float | None = None
+    # Derived values, computed at most once per record (a record is immutable; every
+    # observation makes a new one): not fields of the constructor, never copied by replace().
+    _aabb: tuple[Array, Array] | None = field(default=None, init=False, repr=False)
+    _regions: tuple[int, tuple[str, ...]] | None = field(default=None, init=False, repr=False)
+    _offset: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     @property
     def fixed(self) -> bool:
@@ -132,14 +136,37 @@ class Entity:
         return self.mass == 0
 
     def bounds(self) -> tuple[Array, Array]:
-        """World axis-aligned bounds; a shapeless body is a point (computed once)."""
-        return _bounds(self)
+        """World axis-aligned bounds (read-only arrays); a shapeless body is a point.
+        Computed once per record."""
+        box = self._aabb
+        if box is None:
+            if self.shape is None:
+                box = (self.pose.position, self.pose.position)
+            else:
+                lo, hi = aabb(self.shape, self.pose)
+                lo.setflags(write=False)  # shared: read-only (cheaper than the flags object)
+                hi.setflags(write=False)
+                box = (lo, hi)
+            _set_aabb(self, box)
+        return box
+
+    def offset_from_anchor(self) -> tuple[float, float]:
+        """(metres, radians) from the anchor (where it was last put) to the pose; the scene
+        measures it when it records the observation."""
+        offset = self._offset
+        if offset is None:
+            anchor = self.anchor if self.anchor is not None else self.pose
+            offset = anchor.distance(self.pose)
+            _set_offset(self, offset)
+        return offset
 
     def observed(self, pose: Pose, t: float, anchor: Pose | None,
-                 moved_unattended_at: float | None) -> Entity:
+                 moved_unattended_at: float | None,
+                 offset: tuple[float, float] | None = None) -> Entity:
         """A copy seen at ``pose`` at time ``t``: ``Entity(self.id, ..., t, self.reference,
         anchor, moved_unattended_at)``, made on the hot path of perception without the
-        frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field)."""
+        frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field); ``offset``
+        is its :meth:`offset_from_anchor` if the caller measured it."""
         e = _new(Entity)
         _set_id(e, self.id)
         _set_type(e, self.type)
@@ -152,27 +179,16 @@ class Entity:
         _set_reference(e, self.reference)
         _set_anchor(e, anchor)
         _set_moved_unattended_at(e, moved_unattended_at)
+        _set_aabb(e, None)
+        _set_regions(e, None)
+        _set_offset(e, offset)
         return e
 
 
 _new = object.__new__
 (_set_id, _set_type, _set_pose, _set_shape, _set_mass, _set_friction, _set_state,
- _set_last_seen, _set_reference, _set_anchor, _set_moved_unattended_at) = (
-    Entity.__dict__[f.name].__set__ for f in fields(Entity))
-
-
-@functools.lru_cache(maxsize=2048)
-def _bounds(entity: Entity) -> tuple[Array, Array]:
-    # Cached against the immutable record. Every pose observation makes a new record, so
-    # most entries soon belong to replaced records: a small cache keeps fewer of those alive
-    # (less memory for the garbage collector to walk: 16,384 entries cost a third more GC
-    # time in bench/monitor.py); a live record evicted is simply computed again.
-    if entity.shape is None:
-        return entity.pose.position, entity.pose.position
-    lo, hi = aabb(entity.shape, entity.pose)
-    lo.setflags(write=False)  # read-only (setflags: cheaper than the flags object)
-    hi.setflags(write=False)
-    return lo, hi
+ _set_last_seen, _set_reference, _set_anchor, _set_moved_unattended_at, _set_aabb,
+ _set_regions, _set_offset) = (Entity.__dict__[f.name].__set__ for f in fields(Entity))
 
 
 @dataclass(frozen=True, slots=True)
@@ -376,14 +392,15 @@ class SceneGraph:
         e = self.entity(id)
         tol = self.tolerances
         anchor = e.anchor if e.anchor is not None else e.pose
-        d, a = anchor.distance(pose)
+        offset = anchor.distance(pose)
+        d, a = offset
         if d <= tol.moved_distance and a <= tol.moved_angle:
-            data = e.observed(pose, t, anchor, None)
+            data = e.observed(pose, t, anchor, None, offset)
         elif self.people_near(id, pose=pose) or self.people_near(id):
-            data = e.observed(pose, t, pose, None)
+            data = e.observed(pose, t, pose, None, (0.0, 0.0))
         else:
             data = e.observed(pose, t, anchor, e.moved_unattended_at
-                              if e.moved_unattended_at is not None else t)
+                              if e.moved_unattended_at is not None else t, offset)
         self._attrs[id]["data"] = data
         self._touch(f"pose:{id}", f"seen:{id}")
 
@@ -431,11 +448,18 @@ class SceneGraph:
 
     def regions_of(self, id: str) -> tuple[str, ...]:
         """The regions containing the centre of entity or agent ``id``, smallest first."""
+        data = self.node(id)
+        if type(data) is Entity:  # cached on the record, against the regions' revision
+            structure = self._last_change.get("structure", 0)
+            known = data._regions
+            if known is None or known[0] != structure:
+                known = (structure, self._regions_containing(data.pose.position))
+                _set_regions(data, known)
+            return known[1]
         key = ("regions_of", id)
         hit = self._cache.get(key)
         if hit is not None and hit[0] == self.revision:
             return hit[1]  # type: ignore[no-any-return]
-        data = self.node(id)
         if isinstance(data, Region):
             raise NotFoundError(f"{id!r} is a region, not an entity or agent")
         value = self._regions_containing(data.pose.position if isinstance(data, Entity)

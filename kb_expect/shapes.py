@@ -139,12 +139,17 @@ def hull_of(shape: Shape) -> Array:
     return pts
 
 
-@functools.lru_cache(maxsize=8192)
 def local_bounds(shape: Shape) -> tuple[Array, Array]:
-    """The shape's axis-aligned bounds in its own frame."""
+    """The shape's axis-aligned bounds in its own frame (read-only arrays), computed once
+    and kept on the shape (an immutable value)."""
+    try:
+        return shape.__dict__["_local_bounds"]  # type: ignore[no-any-return]
+    except KeyError:
+        pass
     pts = hull_of(shape)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     lo.flags.writeable = hi.flags.writeable = False
+    shape.__dict__["_local_bounds"] = (lo, hi)
     return lo, hi
 
 

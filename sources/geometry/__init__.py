@@ -151,7 +151,7 @@ def _unattended(id: str) -> Any:
     def holds(scene: SceneView, t: float) -> tuple[bool, str]:
         e = scene.entity(id)
         tol = scene.tolerances
-        d, a = e.anchor.distance(e.pose)
+        d, a = e.offset_from_anchor()
         if d <= tol.moved_distance and a <= tol.moved_angle:
             return True, f"{d:.3f} m from where it was last put"
         when = e.moved_unattended_at
