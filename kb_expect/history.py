@@ -38,16 +38,24 @@ reported snapshot to be in the database should report it only after the commit t
 it: pass ``on_commit``, which is called with the sequence numbers just committed, and print
 from there. A ``:memory:`` database has no WAL and survives nothing.
 
-Schema (version 1, kept in ``PRAGMA user_version``)
+Schema (version 2, kept in ``PRAGMA user_version``)
 ----------------------------------------------------
 ``runs(run_id INTEGER PRIMARY KEY, world TEXT, started_at TEXT, meta TEXT)``
     One row a run; ``started_at`` is ISO 8601 UTC, ``meta`` a JSON object.
-``snapshots(run_id, seq, t REAL, normality REAL NULL, violations INTEGER)``
-    One row a snapshot; ``seq`` counts from 0 within a run; ``violations`` is their number.
+``snapshots(run_id, seq, t REAL, normality REAL NULL, violations INTEGER, listed_at
+INTEGER)``
+    One row a snapshot; ``seq`` counts from 0 within a run; ``violations`` is their number;
+    ``listed_at`` the seq whose rows in ``violations`` are this snapshot's list.
 ``violations(run_id, seq, rank, expectation_id, source, subjects TEXT, statement,
 normality REAL NULL, evidence, path TEXT)``
     One row a violation of a snapshot; ``rank`` is its place in the snapshot's list (0 is
     the worst); ``subjects`` and ``path`` are JSON lists of strings.
+
+A violation usually lasts: the snapshots of a monitor list the same violations, in the same
+order, many times over. A snapshot whose list equals the previous snapshot's (in the same
+run and process) stores no rows of its own: its ``listed_at`` is the seq of the snapshot
+that stored them (otherwise its own seq). The read methods resolve this; a direct SQL
+reader joins ``violations.seq = snapshots.listed_at``.
 
 ``snapshots`` and ``violations`` are ``WITHOUT ROWID`` tables clustered on their primary
 keys ``(run_id, seq)`` and ``(run_id, seq, rank)``: appends go to the end of the B-tree and
@@ -89,8 +97,9 @@ from .errors import InputError, KbExpectError
 
 __all__ = ["HistoryStore", "HistoryError", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
-"""The schema this module writes; stored in ``PRAGMA user_version``."""
+SCHEMA_VERSION = 2
+"""The schema this module writes; stored in ``PRAGMA user_version``. Version 1 files
+(without ``snapshots.listed_at``) are upgraded in place when opened."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -106,6 +115,7 @@ CREATE TABLE IF NOT EXISTS snapshots (
     t          REAL NOT NULL,
     normality  REAL,
     violations INTEGER NOT NULL,
+    listed_at  INTEGER NOT NULL,
     PRIMARY KEY (run_id, seq)
 ) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS violations (
@@ -124,8 +134,10 @@ CREATE TABLE IF NOT EXISTS violations (
 ) WITHOUT ROWID;
 """
 
-_INSERT_SNAPSHOT = ("INSERT INTO snapshots (run_id, seq, t, normality, violations) "
-                    "VALUES (?,?,?,?,?)")
+_INSERT_SNAPSHOT = ("INSERT INTO snapshots (run_id, seq, t, normality, violations, "
+                    "listed_at) VALUES (?,?,?,?,?,?)")
+_UPGRADE_FROM_1 = ("ALTER TABLE snapshots ADD COLUMN listed_at INTEGER NOT NULL DEFAULT -1",
+                   "UPDATE snapshots SET listed_at = seq")
 _INSERT_VIOLATION = ("INSERT INTO violations (run_id, seq, rank, expectation_id, source, "
                      "subjects, statement, normality, evidence, path) "
                      "VALUES (?,?,?,?,?,?,?,?,?,?)")
@@ -276,6 +288,8 @@ class HistoryStore:
         self._last_t: float | None = None
         self._snapshot_rows: list[tuple[Any, ...]] = []
         self._violation_rows: list[tuple[Any, ...]] = []
+        self._listed: tuple[int, list[tuple[Any, ...]]] | None = None
+        """The seq that stored the last list of violations, and that list's encoded rows."""
 
     def _open_schema(self, synchronous: str) -> None:
         db = self._db
@@ -286,7 +300,12 @@ class HistoryStore:
             return
         db.execute("BEGIN IMMEDIATE")  # take the write lock, then look again: another
         try:                           # process may have created the schema meanwhile
-            if self._schema_version() < SCHEMA_VERSION:
+            version = self._schema_version()
+            if version == 1:  # every snapshot stored its own rows
+                for statement in _UPGRADE_FROM_1:
+                    db.execute(statement)
+                db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+            elif version < SCHEMA_VERSION:
                 if db.execute("SELECT count(*) FROM sqlite_master "
                               "WHERE name NOT LIKE 'sqlite_%'").fetchone()[0]:
                     raise InputError("the database holds tables but no kb-expect history "
@@ -368,6 +387,7 @@ class HistoryStore:
                                   "ORDER BY seq DESC LIMIT 1", (run_id,)).fetchone()
                 self._run_id = run_id
                 self._seq, self._last_t = (0, None) if last is None else (last[0] + 1, last[1])
+                self._listed = None
                 return run_id
         try:
             meta_json = _dumps(dict(meta or {}))
@@ -380,6 +400,7 @@ class HistoryStore:
         assert cur.lastrowid is not None
         self._run_id = int(cur.lastrowid)
         self._seq, self._last_t = 0, None
+        self._listed = None
         return self._run_id
 
     def record(self, t: float, normality: float | None,
@@ -421,10 +442,10 @@ class HistoryStore:
                              f"got {t!r}", field="t")
         root = _check_normality(normality, "normality")
         seq = self._seq
-        rows = []
+        tails = []
         for i, v in enumerate(violations):
             if type(v) is StoredViolation and v.row is not None:
-                rows.append((run_id, seq, i, *v.row))  # immutable: checked and encoded once
+                tails.append(v.row)  # immutable: checked and encoded once
                 continue
             try:
                 tail = (str(v["id"]), str(v["source"]),
@@ -435,15 +456,21 @@ class HistoryStore:
                         _json_strings(v["path"], f"violations[{i}].path"))
                 if type(v) is StoredViolation:
                     v.row = tail
-                rows.append((run_id, seq, i, *tail))
+                tails.append(tail)
             except KeyError as exc:
                 raise InputError(f"missing key {exc.args[0]!r}", field=f"violations[{i}]") \
                     from None
             except TypeError as exc:  # v is not a mapping
                 raise InputError(f"expected a mapping, got {type(v).__name__} ({exc})",
                                  field=f"violations[{i}]") from None
-        self._snapshot_rows.append((run_id, seq, t, root, len(rows)))
-        self._violation_rows.extend(rows)
+        listed = self._listed
+        if listed is not None and listed[1] == tails:  # the same list as the last snapshot's
+            listed_at = listed[0]
+        else:
+            listed_at = seq
+            self._listed = (seq, tails)
+            self._violation_rows.extend((run_id, seq, i, *tail) for i, tail in enumerate(tails))
+        self._snapshot_rows.append((run_id, seq, t, root, len(tails), listed_at))
         self._seq = seq + 1
         self._last_t = t
         if len(self._snapshot_rows) >= self.commit_every:
@@ -513,17 +540,20 @@ class HistoryStore:
         for seq, eid in db.execute("SELECT seq, expectation_id FROM violations "
                                    "WHERE run_id = ? ORDER BY seq, rank", (run_id,)):
             ids.setdefault(seq, []).append(eid)
-        return [{"seq": seq, "t": t, "normality": n, "violations": ids.get(seq, [])}
-                for seq, t, n in db.execute("SELECT seq, t, normality FROM snapshots "
-                                            "WHERE run_id = ? ORDER BY seq", (run_id,))]
+        return [{"seq": seq, "t": t, "normality": n, "violations": list(ids.get(listed, ()))}
+                for seq, t, n, listed in db.execute(
+                    "SELECT seq, t, normality, listed_at FROM snapshots WHERE run_id = ? "
+                    "ORDER BY seq", (run_id,))]
 
     def violations(self, run_id: int, seq: int) -> list[dict[str, Any]]:
         """The violations of one snapshot, worst first, each a dict with exactly the keys of
         :meth:`kb_expect.tree.Violation.to_dict`."""
         self.flush()
         rows = self._conn().execute(
-            "SELECT expectation_id, source, subjects, statement, normality, evidence, path "
-            "FROM violations WHERE run_id = ? AND seq = ? ORDER BY rank", (run_id, seq))
+            "SELECT v.expectation_id, v.source, v.subjects, v.statement, v.normality, "
+            "v.evidence, v.path FROM snapshots s JOIN violations v "
+            "ON v.run_id = s.run_id AND v.seq = s.listed_at "
+            "WHERE s.run_id = ? AND s.seq = ? ORDER BY v.rank", (run_id, seq))
         return [{"id": r[0], "source": r[1], "subjects": json.loads(r[2]), "statement": r[3],
                  "normality": r[4], "evidence": r[5], "path": json.loads(r[6])} for r in rows]
 
@@ -563,7 +593,7 @@ class HistoryStore:
         self.flush()
         rows = self._conn().execute(
             "SELECT s.seq, s.t, v.expectation_id, v.source FROM snapshots s "
-            "LEFT JOIN violations v ON v.run_id = s.run_id AND v.seq = s.seq "
+            "LEFT JOIN violations v ON v.run_id = s.run_id AND v.seq = s.listed_at "
             "WHERE s.run_id = ? ORDER BY s.seq, v.rank", (run_id,))
         done: list[dict[str, Any]] = []
         open_: dict[str, dict[str, Any]] = {}

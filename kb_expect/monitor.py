@@ -113,6 +113,8 @@ class Monitor:
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
         self._rows: dict[NormalityNode, StoredViolation] = {}
+        self._rows_of: list[Violation] | None = None  # the violations _row_list is made of
+        self._row_list: list[StoredViolation] = []
         self.last_record: Any = None
         """What the history returned for the latest snapshot (its sequence number)."""
 
@@ -234,11 +236,13 @@ class Monitor:
         """The violations for the history. A leaf node is immutable and sits at one path,
         so the record made for it at the previous snapshot is handed in again while it
         lasts, and the store encodes a lasting violation once, not at every snapshot."""
+        if violations is self._rows_of:  # the diagnosis of an unchanged tree: the same rows
+            return self._row_list
         previous = self._rows
         rows = {v.node: previous.get(v.node) or StoredViolation(v.to_dict())
                 for v in violations}
-        self._rows = rows
-        return list(rows.values())
+        self._rows, self._rows_of, self._row_list = rows, violations, list(rows.values())
+        return self._row_list
 
     def expectations(self) -> list[Expectation]:
         """Every expectation now in the pool, generated fresh if none was yet."""

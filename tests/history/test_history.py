@@ -16,7 +16,7 @@ import pytest
 
 import kb_expect
 from kb_expect.errors import InputError
-from kb_expect.history import HistoryError, HistoryStore, StoredViolation
+from kb_expect.history import SCHEMA_VERSION, HistoryError, HistoryStore, StoredViolation
 
 
 def violation(eid: str, normality: float | None = 0.0) -> dict[str, Any]:
@@ -67,7 +67,7 @@ def test_wal_mode_is_on(tmp_path: Path) -> None:
     db = sqlite3.connect(path)
     try:
         assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert db.execute("PRAGMA user_version").fetchone()[0] == 1
+        assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
         tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         assert {"runs", "snapshots", "violations"} <= tables
     finally:
@@ -299,6 +299,8 @@ def test_everything_reported_committed_survives_sigkill(tmp_path: Path) -> None:
         stored = dict(db.execute("SELECT seq, t FROM snapshots"))
         counts = dict(db.execute("SELECT seq, violations FROM snapshots"))
         stored_violations = db.execute("SELECT count(*) FROM violations").fetchone()[0]
+        own_rows = db.execute("SELECT sum(violations) FROM snapshots "
+                              "WHERE listed_at = seq").fetchone()[0] or 0
     finally:
         db.close()
     for seq in printed:
@@ -306,7 +308,7 @@ def test_everything_reported_committed_survives_sigkill(tmp_path: Path) -> None:
         assert counts[seq] == (1 if seq % 3 == 0 else 0)
     assert sorted(stored) == list(range(len(stored)))  # whole batches, no holes
     assert len(stored) % 10 == 0
-    assert stored_violations == sum(counts.values())
+    assert stored_violations == own_rows  # a snapshot stores rows only for a new list
 
     with HistoryStore(path) as store:                  # the run can be resumed
         run = store.start_run("kill", resume=True)
@@ -328,3 +330,63 @@ def test_a_lasting_stored_violation_is_encoded_once_and_read_back_the_same() -> 
         store.record(2.0, 0.5, [plain])
         assert store.violations(run, 0) == store.violations(run, 1) == \
             store.violations(run, 2) == [plain]
+
+
+def test_a_repeated_list_of_violations_is_stored_once_and_read_back_for_each_snapshot(
+        tmp_path: Path) -> None:
+    a, b = violation("demo:a"), violation("demo:b")
+    lists = [[a], [a], [a, b], [a, b], [b, a], [], [a]]
+    path = tmp_path / "h.sqlite"
+    with HistoryStore(path) as store:
+        run = store.start_run("w")
+        for t, vs in enumerate(lists):
+            store.record(float(t), 0.5, vs)
+        assert [s["violations"] for s in store.snapshots(run)] == \
+            [[v["id"] for v in vs] for vs in lists]
+        for seq, vs in enumerate(lists):
+            assert store.violations(run, seq) == vs
+        assert [(i["id"], i["start"], i["end"]) for i in store.intervals(run)] == \
+            [("demo:a", 0.0, 5.0), ("demo:b", 2.0, 5.0), ("demo:a", 6.0, None)]
+    db = sqlite3.connect(path)
+    try:
+        listed = [r[0] for r in db.execute("SELECT listed_at FROM snapshots ORDER BY seq")]
+        rows = db.execute("SELECT count(*) FROM violations").fetchone()[0]
+    finally:
+        db.close()
+    assert listed == [0, 0, 2, 2, 4, 5, 6]   # a new list (or a new order) stores its rows
+    assert rows == 1 + 2 + 2 + 0 + 1
+
+
+def test_a_version_1_database_is_upgraded_in_place(tmp_path: Path) -> None:
+    path = tmp_path / "v1.sqlite"
+    db = sqlite3.connect(path)
+    db.executescript("""
+        CREATE TABLE runs (run_id INTEGER PRIMARY KEY, world TEXT NOT NULL,
+                           started_at TEXT NOT NULL, meta TEXT NOT NULL DEFAULT '{}');
+        CREATE TABLE snapshots (run_id INTEGER NOT NULL, seq INTEGER NOT NULL, t REAL NOT NULL,
+                                normality REAL, violations INTEGER NOT NULL,
+                                PRIMARY KEY (run_id, seq)) WITHOUT ROWID;
+        CREATE TABLE violations (run_id INTEGER NOT NULL, seq INTEGER NOT NULL,
+            rank INTEGER NOT NULL, expectation_id TEXT NOT NULL, source TEXT NOT NULL,
+            subjects TEXT NOT NULL, statement TEXT NOT NULL, normality REAL,
+            evidence TEXT NOT NULL, path TEXT NOT NULL,
+            PRIMARY KEY (run_id, seq, rank)) WITHOUT ROWID;
+        INSERT INTO runs VALUES (1, 'w', '2026-12-12T00:00:00+00:00', '{}');
+        INSERT INTO snapshots VALUES (1, 0, 0.0, 1.0, 0), (1, 1, 1.0, 0.0, 1);
+        INSERT INTO violations VALUES (1, 1, 0, 'demo:a', 'demo', '["cup_1"]', 's', 0.0,
+                                       'e', '["situation","a"]');
+        PRAGMA user_version = 1;
+    """)
+    db.close()
+    with HistoryStore(path) as store:
+        run = store.start_run("w", resume=True)
+        assert run == 1
+        assert [s["violations"] for s in store.snapshots(run)] == [[], ["demo:a"]]
+        assert store.violations(run, 1)[0]["evidence"] == "e"
+        store.record(2.0, 0.0, [store.violations(run, 1)[0]])
+        assert [s["violations"] for s in store.snapshots(run)][-1] == ["demo:a"]
+    db = sqlite3.connect(path)
+    try:
+        assert db.execute("PRAGMA user_version").fetchone()[0] == 2
+    finally:
+        db.close()
