@@ -1,0 +1,170 @@
+"""The ``naive_physics`` knowledge source: fast, every-update checks that the scene obeys
+naive physics, from python-fcl contacts and support polygons (extra ``physics``).
+
+Rules, one expectation of each per movable body X (mass > 0, with a shape); fixed bodies
+need no support. Each expectation's evidence says what was measured.
+
+``supported(X)`` (graded)
+    X's centre of mass, projected on the ground plane, lies inside its support polygon: the
+    convex hull of the support points its carriers give (see
+    :mod:`~kb_expect.sources.naive_physics.analysis`). Normality 1 when it lies at least the
+    *full margin* inside, falling linearly to 0 at the edge, 0 beyond; 0 when nothing
+    carries X. The full margin is ``com_margin`` (1 cm), or half the polygon's own depth
+    (the margin of its centroid) when that is less, so a thin knife lying flat is fully
+    supported.
+``not_floating(X)`` (logical)
+    X is within ``contact_tolerance`` (5 mm) of some body or the floor.
+``no_interpenetration(X)`` (logical)
+    No body, the floor included, is penetrated by X deeper than ``penetration_tolerance``
+    (1 cm); fcl's penetration depth, the floor's measured from X's lowest point. One per
+    body (not per pair, as pairs come and go with every move): the pair appears in the
+    evidence and in both bodies' expectations.
+``stack_stable(X)`` (graded)
+    The combined centre of mass of X and everything X carries, recursively (the *load* on X,
+    see :meth:`~kb_expect.sources.naive_physics.analysis.Analysis.load`), lies inside X's
+    support polygon, graded as ``supported``. Met (1) when X carries nothing. A stack is
+    statically plausible when every body in it is ``supported`` and ``stack_stable``, so a
+    failure is reported at the body where the load leaves its footing.
+
+Relations, for every source, through ``scene.related(relation, id)`` once the provider is
+attached (the monitor does it); each a sorted tuple of ids, empty for a body without shape:
+
+``in_contact``
+    The bodies (the floor included) within ``contact_tolerance`` of it.
+``supported_by``
+    Its carriers: the bodies that carry it from below (the floor included) and, for a
+    movable body, the fixed bodies it leans on from the side.
+``resting_on``
+    Its carriers from below, when its centre of mass lies inside its support polygon (margin
+    above 0); else none. :meth:`kb_expect.scene.SceneGraph.on` answers with this relation.
+
+Ids: ``naive_physics:<rule>(<id>)``; tree paths ``naive_physics/<rule>``. Expectations are
+regenerated only when bodies come or go (``structure``); each is revalidated when its
+body's contacts change (it, or a partner it had or now has, moved) or, for
+``stack_stable``, when anything it carries changes (:class:`.rules.ContactsChanged`).
+
+The floor (``floor``) is the half-space z ≤ 0: its broadphase proxy is a box of half-width
+``floor_extent`` (1 km) whose top face is z = 0, and contacts with it are measured exactly
+from the body's hull points (a cylinder's is its circumscribed 16-gon prism, within 2 % of
+the radius; a sphere's its bounding box, so a ball stands on a square of its diameter).
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import ClassVar
+
+from kb_expect.errors import NotFoundError
+from kb_expect.expectation import Expectation, SceneView
+from kb_expect.relations import RelationProvider
+from kb_expect.scene import FLOOR_ID, SceneGraph
+from kb_expect.source import KnowledgeSource, Reads
+
+from .analysis import Analysis, graph_of
+from .rules import RULES, make
+
+__all__ = ["NaivePhysicsSource", "NaivePhysicsConfig", "ContactRelations", "RELATIONS"]
+
+RELATIONS = frozenset({"supported_by", "in_contact", "resting_on"})
+
+
+@dataclass(frozen=True)
+class NaivePhysicsConfig:
+    """The thresholds of the naive-physics source (see the module docstring).
+
+    Attributes
+    ----------
+    contact_tolerance:
+        Bodies at most this far apart (m) are in contact (5 mm: perception noise).
+    support_band:
+        Hull points within this height (m) of a contact form its support face (5 mm).
+    penetration_tolerance:
+        Deeper penetrations (m) violate ``no_interpenetration`` (1 cm).
+    com_margin:
+        A centre of mass this far (m) inside its support polygon is fully supported (1 cm;
+        less for a thin polygon, see the module docstring).
+    height_eps:
+        A centre of mass must lie this far (m) above or below a contact to count as above or
+        below it (0.1 mm).
+    max_contacts:
+        Contact points asked of fcl per pair of parts.
+    floor_extent:
+        Half-width (m) of the floor's broadphase proxy.
+    """
+
+    contact_tolerance: float = 0.005
+    support_band: float = 0.005
+    penetration_tolerance: float = 0.01
+    com_margin: float = 0.01
+    height_eps: float = 1e-4
+    max_contacts: int = 16
+    floor_extent: float = 1000.0
+
+
+class NaivePhysicsSource(KnowledgeSource):
+    """Support, contact and penetration rules from python-fcl (see the module docstring)."""
+
+    name: ClassVar[str] = "naive_physics"
+    description: ClassVar[str] = ("objects supported, not floating, not interpenetrating, "
+                                  "stacks statically plausible (python-fcl)")
+    reads: ClassVar[Reads] = Reads(entity_types=frozenset({"*"}), relations=RELATIONS)
+    requires: ClassVar[tuple[tuple[str, str], ...]] = (("fcl", "physics"),
+                                                       ("trimesh", "physics"))
+
+    def __init__(self, config: NaivePhysicsConfig | None = None) -> None:
+        self.config = config or NaivePhysicsConfig()
+        self._analyses: weakref.WeakKeyDictionary[SceneGraph, Analysis] = \
+            weakref.WeakKeyDictionary()
+
+    def analysis(self, scene: SceneGraph | SceneView) -> Analysis:
+        """The analysis of ``scene``'s graph, made on first use and brought up to date."""
+        graph = graph_of(scene)
+        found = self._analyses.get(graph)
+        if found is None:
+            found = self._analyses[graph] = Analysis(graph, self.config)
+        found.sync()
+        return found
+
+    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
+        """Where an expectation goes in the tree: ``naive_physics/<rule>``."""
+        return (self.name, expectation.name.split("(", 1)[0])
+
+    def generate(self, scene: SceneView) -> Iterator[Expectation]:
+        analysis = self.analysis(scene)
+        bodies = analysis.model.bodies
+        for id in sorted(bodies):
+            if id == FLOOR_ID or bodies[id].fixed:
+                continue
+            for rule in RULES:
+                yield make(rule, self.name, id, analysis)
+
+    def relation_provider(self) -> ContactRelations:
+        return ContactRelations(self)
+
+
+class ContactRelations(RelationProvider):
+    """``supported_by``, ``in_contact`` and ``resting_on`` from a source's analysis (see the
+    package docstring for what each means)."""
+
+    names: ClassVar[frozenset[str]] = RELATIONS
+
+    def __init__(self, source: NaivePhysicsSource) -> None:
+        self.source = source
+
+    def related(self, scene: SceneGraph, relation: str, id: str) -> tuple[str, ...]:
+        if relation not in RELATIONS:
+            raise NotFoundError(f"naive_physics does not provide the relation {relation!r}")
+        scene.entity(id)  # an unknown id, or not an entity: NotFoundError
+        analysis = self.source.analysis(scene)
+        if id not in analysis.model.bodies:
+            return ()
+        if relation == "in_contact":
+            return tuple(analysis.partners(id))
+        if id == FLOOR_ID:
+            return ()
+        support = analysis.support(id)
+        if relation == "supported_by":
+            return support.carriers
+        return support.from_below if support.margin > 0 else ()

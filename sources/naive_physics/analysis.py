@@ -1,0 +1,271 @@
+"""Support, loads and what changed: the naive-physics reading of a :class:`ContactModel`.
+
+Support of a body X (:meth:`Analysis.support`)
+    X's *carriers* are the partners that carry it from below (see :mod:`.contacts`), and,
+    for a movable X, the fixed bodies it leans on from the side (a contact above the fixed
+    body's lowest level by more than ``support_band``: a wall, a cupboard; not a shelf board
+    it only touches from underneath). Each carrier gives a *patch* of support points:
+
+    * from below: X's hull points within ``support_band`` of the contact height, and the
+      carrier's, each as a 2-D convex hull, clipped one by the other (the footprint they
+      share; on the floor, X's lowest points alone); when either is too thin to clip, the
+      points of one inside the other, else the contact points;
+    * from the side: the contact points (or, for an exact touch without points, X's hull
+      points inside the carrier's bounds grown by ``contact_tolerance``).
+
+    The *support polygon* is the convex hull of all patches in the ground plane; the
+    *margin* is the signed distance of X's centre of mass, projected, to it (positive inside).
+Load on a body Y (:meth:`Analysis.load`)
+    The mass Y bears and where it acts: Y itself at its centre of mass, plus for every body Z
+    that Y carries from below, Z's own load: all of it at its centre of mass if Y is Z's only
+    carrier, else an equal share per carrier acting at the centroid of Z's patch on Y.
+What changed (:meth:`Analysis.touched_since`)
+    The bodies whose contacts changed (moved, or a partner moved, came or went) and, for the
+    stack rule, every body below such a body, each stamped with the scene revision.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from kb_expect.errors import SourceError
+from kb_expect.expectation import SceneView
+from kb_expect.scene import FLOOR_ID, SceneGraph
+
+from .contacts import Body, Contact, ContactModel
+from .support import Point, centroid, clip, convex_hull, margin
+
+if TYPE_CHECKING:
+    from . import NaivePhysicsConfig
+
+__all__ = ["Analysis", "Support", "Load", "graph_of"]
+
+
+@dataclass(frozen=True, slots=True)
+class Support:
+    """How a body is supported (see the module docstring)."""
+
+    id: str
+    carriers: tuple[str, ...]
+    """Every carrier, sorted: the relation ``supported_by``."""
+    from_below: tuple[str, ...]
+    """The carriers from below, sorted."""
+    patches: tuple[tuple[str, tuple[Point, ...]], ...]
+    """Each carrier's support points, by carrier id."""
+    polygon: tuple[Point, ...]
+    """The support polygon (counter-clockwise; fewer than 3 points when degenerate)."""
+    com: tuple[float, float]
+    """The centre of mass projected on the ground plane."""
+    margin: float
+    """Signed distance of ``com`` to ``polygon`` in metres (positive inside)."""
+
+    def patch(self, carrier: str) -> tuple[Point, ...]:
+        """The support points ``carrier`` gives."""
+        for id, points in self.patches:
+            if id == carrier:
+                return points
+        return ()
+
+
+@dataclass(frozen=True, slots=True)
+class Load:
+    """The mass a body bears, itself included, and the point (x, y) it acts at."""
+
+    mass: float
+    at: Point
+    above: tuple[str, ...]
+    """The bodies whose weight it bears, sorted."""
+
+
+def graph_of(scene: SceneGraph | SceneView) -> SceneGraph:
+    """The scene graph behind a graph or its read-only view. Both offer the graph's own bound
+    ``changes_since``; its ``__self__`` is the graph, the identity an incremental model
+    follows."""
+    graph = getattr(scene.changes_since, "__self__", None)
+    if not isinstance(graph, SceneGraph):
+        raise SourceError(f"naive_physics needs a kb_expect scene graph, got "
+                          f"{type(scene).__name__}")
+    return graph
+
+
+class Analysis:
+    """A :class:`ContactModel` with the support and load of every body, cached until a
+    sync touches them, and the revision stamps the pool's hooks read."""
+
+    def __init__(self, graph: SceneGraph, config: NaivePhysicsConfig) -> None:
+        self.config = config
+        self.model = ContactModel(graph, config)
+        self._graph = weakref.ref(graph)
+        self._support: dict[str, Support] = {}
+        self._load: dict[str, Load] = {}
+        self.stack_touched: dict[str, int] = {}
+        """For each body, the revision at which something it carries, or it, last changed."""
+        self._hook_changed: object = None
+        self._hook_since = -1
+        self._hook_rev = -1
+
+    # -- keeping up ----------------------------------------------------------------------------
+    def sync(self) -> None:
+        """Bring the contacts up to the graph's revision and forget what they touched."""
+        touched = self.model.sync()
+        if not touched:
+            return
+        contacts = self.model.contacts
+        rev = self.model.revision
+        below = set(touched)
+        todo = sorted(touched)
+        while todo:  # everything under a touched body bears a changed load
+            id = todo.pop()
+            for other, c in contacts.get(id, {}).items():
+                if c.below == other and other not in below:
+                    below.add(other)
+                    todo.append(other)
+        for id in touched:
+            self._support.pop(id, None)
+        bodies = self.model.bodies
+        for id in below:
+            self._load.pop(id, None)
+            if id in bodies:
+                self.stack_touched[id] = rev
+            else:
+                self.stack_touched.pop(id, None)
+
+    def check(self, scene: SceneGraph | SceneView) -> Analysis:
+        """Sync for ``scene``, which must be the graph this analysis follows."""
+        if graph_of(scene) is not self._graph():
+            raise SourceError("this naive_physics analysis follows another scene graph")
+        self.sync()
+        return self
+
+    def touched_since(self, id: str, *, stack: bool, changed: object) -> bool:
+        """Whether body ``id``'s contacts (``stack``: or its load) changed since the pool's
+        previous validation. The pool hands every hook of one validation the same
+        ``changed`` object, so a new object marks a new validation: the revision reached at
+        the previous one becomes the threshold. (One pool per scene, as in the monitor.)"""
+        if changed is not self._hook_changed:
+            self.sync()
+            self._hook_changed = changed
+            self._hook_since = self._hook_rev
+            self._hook_rev = self.model.revision
+        stamps = self.stack_touched if stack else self.model.touched
+        return stamps.get(id, self._hook_since + 1) > self._hook_since
+
+    # -- support -----------------------------------------------------------------------------
+    def support(self, id: str) -> Support:
+        """How body ``id`` is supported (cached until its contacts change)."""
+        hit = self._support.get(id)
+        if hit is not None:
+            return hit
+        model = self.model
+        body = model.bodies[id]
+        cfg = self.config
+        patches: list[tuple[str, tuple[Point, ...]]] = []
+        from_below: list[str] = []
+        for other in sorted(model.contacts[id]):
+            c = model.contacts[id][other]
+            partner = model.bodies[other]
+            if c.below == other:
+                from_below.append(other)
+                points = self._below_patch(body, partner, c)
+            elif partner.fixed and not body.fixed and c.below != id and \
+                    c.height > partner.lo[2] + cfg.support_band:
+                points = self._side_patch(body, partner, c)
+            else:
+                continue
+            patches.append((other, tuple(points)))
+        polygon = convex_hull(p for _, pts in patches for p in pts)
+        com = (body.com[0], body.com[1])
+        result = Support(id, tuple(k for k, _ in patches), tuple(from_below), tuple(patches),
+                         tuple(polygon), com, margin(com, polygon))
+        self._support[id] = result
+        return result
+
+    def _band(self, body: Body, height: float) -> list[Point]:
+        hull = body.hull
+        near = hull[abs(hull[:, 2] - height) <= self.config.support_band]
+        return convex_hull(near[:, :2].tolist())
+
+    def _below_patch(self, body: Body, carrier: Body, c: Contact) -> list[Point]:
+        if carrier.id == FLOOR_ID:
+            return convex_hull((p[0], p[1]) for p in c.points)
+        mine, theirs = self._band(body, c.height), self._band(carrier, c.height)
+        if len(theirs) >= 3 and mine:
+            shared = clip(mine, theirs)
+        elif len(mine) >= 3 and theirs:
+            shared = clip(theirs, mine)
+        else:
+            shared = []
+        return shared or convex_hull((p[0], p[1]) for p in c.points)
+
+    def _side_patch(self, body: Body, carrier: Body, c: Contact) -> list[Point]:
+        if c.points:
+            return convex_hull((p[0], p[1]) for p in c.points)
+        tol = self.config.contact_tolerance
+        lo, hi = carrier.lo, carrier.hi
+        return convex_hull((x, y) for x, y, z in body.hull.tolist()
+                           if lo[0] - tol <= x <= hi[0] + tol and lo[1] - tol <= y <= hi[1] + tol
+                           and lo[2] - tol <= z <= hi[2] + tol)
+
+    # -- loads -------------------------------------------------------------------------------
+    def carried(self, id: str) -> list[str]:
+        """The bodies ``id`` carries from below, sorted."""
+        return sorted(other for other, c in self.model.contacts.get(id, {}).items()
+                      if c.below == id)
+
+    def load(self, id: str) -> Load:
+        """The load body ``id`` bears (cached until something above it changes)."""
+        hit = self._load.get(id)
+        if hit is not None:
+            return hit
+        body = self.model.bodies[id]
+        mass = body.mass
+        mx, my = mass * body.com[0], mass * body.com[1]
+        above: set[str] = set()
+        for other in self.carried(id):
+            sup = self.support(other)
+            sub = self.load(other)
+            if len(sup.carriers) == 1:
+                share, at = sub.mass, sub.at
+            else:
+                share = sub.mass / len(sup.carriers)
+                patch = sup.patch(id)
+                at = centroid(patch) if patch else sub.at
+            mass += share
+            mx += share * at[0]
+            my += share * at[1]
+            above.add(other)
+            above.update(sub.above)
+        result = Load(mass, (mx / mass, my / mass) if mass > 0 else (body.com[0], body.com[1]),
+                      tuple(sorted(above)))
+        self._load[id] = result
+        return result
+
+    def polygon_margin(self, id: str, point: Point) -> float:
+        """Signed distance of ``point`` to body ``id``'s support polygon."""
+        return margin(point, self.support(id).polygon)
+
+    def full_margin(self, id: str) -> float:
+        """The margin from which body ``id``'s support is full: ``com_margin``, or half the
+        depth of its support polygon (the margin of its centroid) if that is less, so a thin
+        body (a knife) standing square is not graded down for its thinness."""
+        polygon = self.support(id).polygon
+        cfg = self.config
+        if len(polygon) < 3:
+            return cfg.com_margin
+        return min(cfg.com_margin, 0.5 * margin(centroid(polygon), polygon))
+
+    def deepest(self, id: str) -> tuple[float, str | None]:
+        """The deepest penetration of body ``id`` into another, and which."""
+        best, who = 0.0, None
+        for other in sorted(self.model.contacts.get(id, {})):
+            depth = self.model.contacts[id][other].depth
+            if depth > best:
+                best, who = depth, other
+        return best, who
+
+    def partners(self, id: str) -> Sequence[str]:
+        """The bodies ``id`` is in contact with, sorted (the relation ``in_contact``)."""
+        return sorted(self.model.contacts.get(id, {}))

@@ -1,0 +1,361 @@
+"""The incremental contact model: an fcl broadphase over the bodies and the floor, with
+narrow-phase contacts, brought up to date with the scene's change log.
+
+Broadphase
+    One ``fcl.DynamicAABBTreeCollisionManager`` holds a *proxy* per body: an axis-aligned
+    ``fcl.Box`` equal to the body's world bounds grown by ``contact_tolerance`` on every side,
+    so bodies a few millimetres apart (perception noise) still meet as candidates. The floor's
+    proxy is a box of half-width ``floor_extent`` whose top face is the plane z = 0.
+Narrow phase
+    For each candidate pair of bodies, ``fcl.collide`` on the real geometry
+    (:mod:`.fcl_shapes`, every part against every part) gives the contact points and the
+    penetration depth; without a collision, ``fcl.distance`` gives the gap and the nearest
+    points. A pair is *in contact* when the gap is at most ``contact_tolerance``. The floor is
+    the half-space z ≤ 0 and is met exactly, from the body's hull points: the gap is the
+    lowest point's height, the depth how far it lies below z = 0.
+Which body is below
+    At a contact of height ``h`` (the mean height of the contact points; without points, the
+    middle of the two bodies' overlapping height range), the body whose centre of mass lies
+    below ``h`` while the other's lies above (each by more than ``height_eps``) carries the
+    other *from below*. The floor carries from below every body whose centre of mass is above
+    z = 0. This is decided from positions, never from the sign of a contact normal, which fcl
+    does not orient consistently across shape pairs.
+Updates
+    :meth:`ContactModel.sync` reads ``scene.changes_since(revision)``: a ``structure`` change
+    adds and removes bodies; a ``pose:<id>`` change updates that body alone (its proxy moved
+    and its bounds recomputed in the manager, ``manager.update`` on the moved proxies only),
+    drops its old contacts and queries the manager with its proxy for the new ones. The bodies
+    *touched* by a sync, those moved and every partner they had or now have, are stamped with
+    the scene revision in :attr:`ContactModel.touched`.
+
+Entities without a shape are not modelled. Everything is keyed and iterated by sorted id, so
+results never depend on the order fcl reports pairs in.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
+from kb_expect.shapes import hull_of
+from kb_expect.source import require
+from kb_expect.transforms import Array
+
+from .fcl_shapes import fcl_parts, fcl_transform, local_com
+
+if TYPE_CHECKING:
+    from . import NaivePhysicsConfig
+
+__all__ = ["Body", "Contact", "ContactModel", "is_modelled"]
+
+_MANY = 1 << 30  # contacts a broadphase query may report (one per candidate pair)
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """Two bodies within ``contact_tolerance`` of each other (``a < b`` by id).
+
+    Attributes
+    ----------
+    distance:
+        The gap in metres (0 when touching or penetrating).
+    depth:
+        The penetration depth in metres (0 when apart or touching).
+    points:
+        World contact points: fcl's contact points, the nearest points across a gap, the
+        body's lowest hull points on the floor; empty when fcl reports an exact touch without
+        points.
+    height:
+        The contact's height (see the module docstring).
+    below:
+        The id of the body that carries the other from below, or ``None``.
+    """
+
+    a: str
+    b: str
+    distance: float
+    depth: float
+    points: tuple[tuple[float, float, float], ...]
+    height: float
+    below: str | None
+
+    def other(self, id: str) -> str:
+        """The partner of ``id`` in this contact."""
+        return self.b if id == self.a else self.a
+
+
+class Body:
+    """One modelled entity: its fcl objects, proxy, world hull points, bounds and centre of
+    mass at the pose last synchronised."""
+
+    __slots__ = ("id", "entity", "fixed", "mass", "objects", "proxy", "proxy_box", "hull",
+                 "lo", "hi", "com")
+
+    id: str
+    entity: Entity | None
+    fixed: bool
+    mass: float
+    objects: list[Any]
+    proxy: Any
+    proxy_box: Any
+    hull: Array
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    com: tuple[float, float, float]
+
+
+def is_modelled(entity: Entity) -> bool:
+    """Whether the contact model holds ``entity``: every entity with a shape, and the floor."""
+    return entity.shape is not None or entity.id == FLOOR_ID
+
+
+class ContactModel:
+    """Contacts between the bodies of one scene graph, kept up to date incrementally.
+
+    Parameters
+    ----------
+    graph:
+        The scene graph it follows (held weakly).
+    config:
+        The thresholds (:class:`~kb_expect.sources.naive_physics.NaivePhysicsConfig`).
+    """
+
+    def __init__(self, graph: SceneGraph, config: NaivePhysicsConfig) -> None:
+        fcl: Any = require("fcl", "physics")
+        self._fcl = fcl
+        self._graph = weakref.ref(graph)
+        self.config = config
+        self.revision = -1
+        """The scene revision the model reflects (-1: not built yet)."""
+        self.bodies: dict[str, Body] = {}
+        self.contacts: dict[str, dict[str, Contact]] = {}
+        """For each body, its contacts by partner id (symmetric)."""
+        self.touched: dict[str, int] = {}
+        """For each body, the scene revision at which its contacts last changed."""
+        self._manager: Any = None
+        self._owner: dict[int, str] = {}  # id() of a proxy's geometry -> body id
+        self._request = fcl.CollisionRequest(num_max_contacts=config.max_contacts,
+                                             enable_contact=True)
+        self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
+        self._broad_request = fcl.CollisionRequest(num_max_contacts=_MANY, enable_contact=False)
+
+    @property
+    def graph(self) -> SceneGraph | None:
+        """The scene graph followed, while it lives."""
+        return self._graph()
+
+    # -- bringing the model up to date ---------------------------------------------------------
+    def sync(self) -> set[str]:
+        """Bring the model up to the graph's revision; the ids of the bodies touched (those
+        removed included)."""
+        graph = self._graph()
+        if graph is None or graph.revision == self.revision:
+            return set()
+        if self.revision < 0:
+            touched = self._build(graph)
+        else:
+            touched = self._update(graph)
+        self.revision = graph.revision
+        for id in touched:
+            if id in self.bodies:
+                self.touched[id] = self.revision
+        return touched
+
+    def _build(self, graph: SceneGraph) -> set[str]:
+        fcl = self._fcl
+        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        for e in sorted((e for e in graph.entities() if is_modelled(e)), key=lambda e: e.id):
+            self._add(e)
+        self._manager.registerObjects([self.bodies[id].proxy for id in sorted(self.bodies)])
+        self._manager.setup()
+        data = fcl.CollisionData(self._broad_request, fcl.CollisionResult())
+        self._manager.collide(data, fcl.defaultCollisionCallback)
+        pairs = sorted({self._pair(c) for c in data.result.contacts})
+        self.contacts = {id: {} for id in self.bodies}
+        for a, b in pairs:
+            self._narrow(a, b)
+        return set(self.bodies)
+
+    def _update(self, graph: SceneGraph) -> set[str]:
+        changes = graph.changes_since(self.revision)
+        touched: set[str] = set()
+        dirty: set[str] = set()
+        if "structure" in changes:
+            current = {e.id: e for e in graph.entities() if is_modelled(e)}
+            for id in sorted(self.bodies.keys() - current.keys()):
+                touched |= self._drop_contacts(id)
+                touched.add(id)
+                body = self.bodies.pop(id)
+                self._manager.unregisterObject(body.proxy)
+                del self._owner[_key(body.proxy_box)]
+                del self.contacts[id]
+                self.touched.pop(id, None)
+            for id in sorted(current.keys() - self.bodies.keys()):
+                self._add(current[id])
+                self._manager.registerObject(self.bodies[id].proxy)
+                self.contacts[id] = {}
+                dirty.add(id)
+        moved = sorted(k[5:] for k in changes if k.startswith("pose:") and
+                       k[5:] in self.bodies and k[5:] not in dirty)
+        proxies = []
+        for id in moved:
+            entity = graph.entity(id)
+            body = self.bodies[id]
+            if entity is body.entity:
+                continue
+            self._place(body, entity)
+            proxies.append(body.proxy)
+            dirty.add(id)
+        if proxies:
+            self._manager.update(proxies)
+        for id in sorted(dirty):
+            touched |= self._drop_contacts(id)
+        fcl = self._fcl
+        done: set[tuple[str, str]] = set()
+        for id in sorted(dirty):
+            data = fcl.CollisionData(self._broad_request, fcl.CollisionResult())
+            self._manager.collide(self.bodies[id].proxy, data, fcl.defaultCollisionCallback)
+            for pair in sorted({self._pair(c) for c in data.result.contacts}):
+                if pair[0] == pair[1] or pair in done:
+                    continue
+                done.add(pair)
+                contact = self._narrow(*pair)
+                if contact is not None:
+                    touched.add(contact.a)
+                    touched.add(contact.b)
+        return touched | dirty
+
+    def _drop_contacts(self, id: str) -> set[str]:
+        partners = self.contacts.get(id, {})
+        for other in partners:
+            del self.contacts[other][id]
+        self.contacts[id] = {}
+        return set(partners)
+
+    def _pair(self, contact: Any) -> tuple[str, str]:
+        a, b = self._owner[_key(contact.o1)], self._owner[_key(contact.o2)]
+        return (a, b) if a <= b else (b, a)
+
+    # -- bodies ------------------------------------------------------------------------------
+    def _add(self, entity: Entity) -> None:
+        fcl = self._fcl
+        body = Body()
+        body.id = entity.id
+        body.fixed = entity.fixed
+        body.mass = float(entity.mass)
+        if entity.shape is None:  # the floor: z <= 0
+            e = self.config.floor_extent
+            body.entity = None
+            body.objects = []
+            body.proxy_box = fcl.Box(2 * e, 2 * e, e)
+            body.proxy = fcl.CollisionObject(body.proxy_box,
+                                             fcl.Transform(np.array([0.0, 0.0, -e / 2])))
+            body.hull = np.zeros((0, 3))
+            body.lo, body.hi = (-e, -e, -e), (e, e, 0.0)
+            body.com = (0.0, 0.0, -math.inf)
+        else:
+            body.objects = [fcl.CollisionObject(geom) for geom, _ in fcl_parts(entity.shape)]
+            body.proxy_box = fcl.Box(1.0, 1.0, 1.0)
+            body.proxy = fcl.CollisionObject(body.proxy_box)
+            self._place(body, entity)
+        self._owner[_key(body.proxy_box)] = body.id
+        self.bodies[body.id] = body
+
+    def _place(self, body: Body, entity: Entity) -> None:
+        """Put a body at its entity's pose: fcl transforms, hull, bounds, proxy."""
+        assert entity.shape is not None
+        pose = entity.pose
+        body.entity = entity
+        for obj, (_, local) in zip(body.objects, fcl_parts(entity.shape)):
+            obj.setTransform(fcl_transform(pose if local is None else pose.compose(local)))
+        hull = pose.transform(hull_of(entity.shape))
+        hull.setflags(write=False)
+        body.hull = hull
+        lo, hi = hull.min(axis=0), hull.max(axis=0)
+        body.lo = (float(lo[0]), float(lo[1]), float(lo[2]))
+        body.hi = (float(hi[0]), float(hi[1]), float(hi[2]))
+        com = pose.transform(local_com(entity.shape)[None, :])[0]
+        body.com = (float(com[0]), float(com[1]), float(com[2]))
+        grow = 2 * self.config.contact_tolerance
+        body.proxy_box.side = (hi - lo) + grow
+        body.proxy_box.computeLocalAABB()
+        body.proxy.setTranslation((lo + hi) / 2.0)
+
+    # -- narrow phase ------------------------------------------------------------------------
+    def _narrow(self, a: str, b: str) -> Contact | None:
+        """Test one candidate pair; record and return its contact, if any."""
+        if a == FLOOR_ID or b == FLOOR_ID:
+            contact = self._floor_contact(b if a == FLOOR_ID else a)
+        else:
+            contact = self._body_contact(self.bodies[a], self.bodies[b])
+        if contact is not None:
+            self.contacts[a][b] = contact
+            self.contacts[b][a] = contact
+        return contact
+
+    def _floor_contact(self, id: str) -> Contact | None:
+        body = self.bodies[id]
+        cfg = self.config
+        low = body.lo[2]
+        if body.entity is None or low > cfg.contact_tolerance:
+            return None
+        hull = body.hull
+        points = hull[hull[:, 2] <= low + cfg.support_band]
+        below = FLOOR_ID if body.com[2] > cfg.height_eps else None
+        a, b = sorted((id, FLOOR_ID))
+        return Contact(a, b, max(low, 0.0), max(-low, 0.0),
+                       tuple(tuple(p) for p in points.tolist()), 0.0, below)
+
+    def _body_contact(self, A: Body, B: Body) -> Contact | None:
+        fcl = self._fcl
+        cfg = self.config
+        points: list[tuple[float, float, float]] = []
+        depth = 0.0
+        for oa in A.objects:
+            for ob in B.objects:
+                result = fcl.CollisionResult()
+                fcl.collide(oa, ob, self._request, result)
+                for c in result.contacts:
+                    points.append(tuple(c.pos.tolist()))
+                    depth = max(depth, float(c.penetration_depth))
+        gap = 0.0
+        if not points:
+            gap = math.inf
+            for oa in A.objects:
+                for ob in B.objects:
+                    result = fcl.DistanceResult()
+                    d = fcl.distance(oa, ob, self._distance_request, result)
+                    if d <= 0:  # an exact touch: fcl reports no distance and no points
+                        gap, points = 0.0, []
+                        break
+                    if d < gap:
+                        gap = d
+                        points = [tuple(p.tolist()) for p in result.nearest_points]
+                if gap == 0.0:
+                    break
+            if gap > cfg.contact_tolerance:
+                return None
+        if points:
+            height = sum(p[2] for p in points) / len(points)
+        else:  # the middle of the overlapping height range
+            tol = cfg.contact_tolerance
+            height = (max(A.lo[2], B.lo[2]) - tol + min(A.hi[2], B.hi[2]) + tol) / 2.0
+        eps = cfg.height_eps
+        below = None
+        if A.com[2] + eps < height < B.com[2] - eps:
+            below = A.id
+        elif B.com[2] + eps < height < A.com[2] - eps:
+            below = B.id
+        return Contact(A.id, B.id, gap, depth, tuple(points), height, below)
+
+
+def _key(geometry: object) -> int:
+    """The identity of a proxy's fcl geometry: python-fcl hands the very Python object back
+    in a contact's ``o1`` / ``o2`` (a helper, as the methods' ``id`` arguments shadow the
+    built-in)."""
+    return id(geometry)

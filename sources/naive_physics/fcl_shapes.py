@@ -1,0 +1,122 @@
+"""Our shapes as python-fcl geometry, and the mass properties the support rules need.
+
+Each :class:`kb_expect.shapes.Shape` becomes a tuple of *parts*: ``(fcl geometry, local
+pose)`` pairs, the local pose relative to the body (``None`` for the body's own frame).
+
+=========== ===========================================================================
+shape       fcl geometry
+=========== ===========================================================================
+Box         ``fcl.Box(x, y, z)``
+Cylinder    ``fcl.Cylinder(radius, height)`` (axis along local z, as in SPEC §1)
+Sphere      ``fcl.Sphere(radius)``
+Mesh        ``fcl.BVHModel`` of the mesh's own triangles (exact surface, OBB tree)
+Compound    one part per sub-shape, with the sub-shape's pose composed in
+=========== ===========================================================================
+
+The geometry is built once per shape and shared by every body of that shape (python-fcl
+objects hold their geometry alive). fcl wants quaternions as ``[w, x, y, z]``; our poses are
+``[x, y, z, w]`` (:mod:`kb_expect.transforms`): :func:`fcl_transform` converts.
+
+The centre of mass is the shape's volume centroid at uniform density: the origin of a box,
+cylinder or sphere; a closed mesh's volume centroid (through trimesh), else the centre of
+its bounds; the volume-weighted centroid of a compound's parts.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+
+from kb_expect.errors import InputError
+from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
+from kb_expect.source import require
+from kb_expect.transforms import Array, Pose
+
+__all__ = ["fcl_parts", "fcl_transform", "local_com", "volume_of"]
+
+
+@functools.lru_cache(maxsize=4096)
+def fcl_parts(shape: Shape) -> tuple[tuple[Any, Pose | None], ...]:
+    """The fcl geometries of ``shape`` with their poses relative to the body (cached)."""
+    fcl: Any = require("fcl", "physics")
+    if isinstance(shape, Compound):
+        out: list[tuple[Any, Pose | None]] = []
+        for sub, sub2body in shape.parts:
+            for geom, local in fcl_parts(sub):
+                out.append((geom, sub2body if local is None else sub2body.compose(local)))
+        return tuple(out)
+    if isinstance(shape, Box):
+        return ((fcl.Box(*(float(s) for s in shape.size)), None),)
+    if isinstance(shape, Cylinder):
+        return ((fcl.Cylinder(float(shape.radius), float(shape.height)), None),)
+    if isinstance(shape, Sphere):
+        return ((fcl.Sphere(float(shape.radius)), None),)
+    if isinstance(shape, Mesh):
+        model = fcl.BVHModel()
+        model.beginModel(len(shape.vertices), len(shape.faces))
+        model.addSubModel(np.asarray(shape.vertices, dtype=float),
+                          np.asarray(shape.faces, dtype=np.int64))
+        model.endModel()
+        return ((model, None),)
+    raise InputError(f"naive_physics cannot model a shape of kind {shape.kind!r}",
+                     field="shape")
+
+
+def fcl_transform(pose: Pose) -> Any:
+    """The ``fcl.Transform`` of ``pose`` (quaternion reordered to fcl's ``[w, x, y, z]``)."""
+    fcl: Any = require("fcl", "physics")
+    x, y, z, w = (float(v) for v in pose.orientation)
+    return fcl.Transform(np.array([w, x, y, z]), np.asarray(pose.position, dtype=float))
+
+
+@functools.lru_cache(maxsize=4096)
+def volume_of(shape: Shape) -> float:
+    """The shape's volume in m³ (a mesh that is not closed: its bounds' volume)."""
+    if isinstance(shape, Box):
+        return float(np.prod(shape.size))
+    if isinstance(shape, Cylinder):
+        return math.pi * shape.radius ** 2 * shape.height
+    if isinstance(shape, Sphere):
+        return 4.0 / 3.0 * math.pi * shape.radius ** 3
+    if isinstance(shape, Compound):
+        return sum(volume_of(sub) for sub, _ in shape.parts)
+    mesh = _closed_mesh(shape)
+    if mesh is not None:
+        return float(abs(mesh.volume))
+    lo, hi = local_bounds(shape)
+    return float(np.prod(hi - lo))
+
+
+@functools.lru_cache(maxsize=4096)
+def local_com(shape: Shape) -> Array:
+    """The shape's centre of mass in its own frame, at uniform density (read-only)."""
+    if isinstance(shape, (Box, Cylinder, Sphere)):
+        com = np.zeros(3)
+    elif isinstance(shape, Compound):
+        weights = np.array([volume_of(sub) for sub, _ in shape.parts])
+        centres = np.array([pose.transform(local_com(sub)[None, :])[0]
+                            for sub, pose in shape.parts])
+        com = (weights[:, None] * centres).sum(axis=0) / weights.sum()
+    else:
+        mesh = _closed_mesh(shape)
+        if mesh is not None:
+            com = np.asarray(mesh.center_mass, dtype=float)
+        else:
+            lo, hi = local_bounds(shape)
+            com = (lo + hi) / 2.0
+    com.setflags(write=False)
+    return com
+
+
+def _closed_mesh(shape: Shape) -> Any:
+    """A trimesh of a :class:`Mesh` that is closed and has a positive volume, else ``None``."""
+    if not isinstance(shape, Mesh):
+        return None
+    trimesh: Any = require("trimesh", "physics")
+    mesh = trimesh.Trimesh(vertices=shape.vertices, faces=shape.faces, process=False)
+    if not mesh.is_watertight or not mesh.volume > 0:
+        return None
+    return mesh

@@ -1,0 +1,139 @@
+"""The four naive-physics rules as expectations, and the hook that says when they are due.
+
+Each expectation is about one movable body and measures it through the source's
+:class:`~.analysis.Analysis` of the scene (see the package docstring for the rules and
+thresholds). A body's support changes when a neighbour moves, and its neighbours change as
+things move, so a fixed list of ``reads`` keys cannot say when it must be revalidated:
+:class:`ContactsChanged` asks the analysis instead whether the body's contacts (or, for the
+stack rule, anything it carries) changed since the pool's previous validation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
+
+from .analysis import Analysis
+from .support import grade
+
+__all__ = ["ContactsChanged", "GradedRule", "LogicalRule", "supported", "not_floating",
+           "no_interpenetration", "stack_stable", "RULES"]
+
+Rule = Callable[[Analysis, str], Measurement]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ContactsChanged:
+    """A hook (:mod:`kb_expect.hooks`): due when body ``subject``'s contacts changed since
+    the pool last validated (``stack``: or the load it bears), or when the changes are
+    unknown."""
+
+    analysis: Analysis
+    subject: str
+    stack: bool = False
+
+    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
+            events: frozenset[str], reads: frozenset[str]) -> bool:
+        if changed is None or math.isnan(last_time):
+            return True
+        return self.analysis.touched_since(self.subject, stack=self.stack, changed=changed)
+
+
+class GradedRule(Expectation):
+    """A naive-physics rule about one body: a normality in [0, 1] from a measured margin."""
+
+    type: ClassVar[str] = "graded"
+    __slots__ = ("analysis", "rule")
+
+    def __init__(self, id: str, statement: str, *, analysis: Analysis, rule: Rule,
+                 **kwargs: Any) -> None:
+        super().__init__(id, statement, **kwargs)
+        self.analysis = analysis
+        self.rule = rule
+
+    def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
+        return self.rule(self.analysis.check(scene), self.subjects[0])
+
+
+class LogicalRule(GradedRule):
+    """A naive-physics rule that holds (1) or not (0)."""
+
+    type: ClassVar[str] = "logical"
+    __slots__ = ()
+
+
+def _names(ids: tuple[str, ...] | list[str]) -> str:
+    return ", ".join(ids) if ids else "nothing"
+
+
+def _position(m: float) -> str:
+    if m == -math.inf:
+        return "with no support polygon"
+    return f"{abs(m):.3f} m {'inside' if m >= 0 else 'outside'} its support polygon"
+
+
+def supported(a: Analysis, id: str) -> Measurement:
+    """``supported(X)``: X's centre of mass over its support polygon, graded by margin."""
+    s = a.support(id)
+    if not s.carriers:
+        return Measurement(0.0, "nothing carries it")
+    full = a.full_margin(id)
+    return Measurement(grade(s.margin, full=full),
+                       f"centre of mass {_position(s.margin)} ({len(s.polygon)} corners, "
+                       f"carried by {_names(s.carriers)}; normality 1 from {full:.3g} m inside)")
+
+
+def not_floating(a: Analysis, id: str) -> Measurement:
+    """``not_floating(X)``: X touches something."""
+    partners = a.partners(id)
+    if partners:
+        return Measurement(1.0, f"touches {_names(list(partners))}")
+    return Measurement(0.0, f"touches nothing within {a.config.contact_tolerance:g} m")
+
+
+def no_interpenetration(a: Analysis, id: str) -> Measurement:
+    """``no_interpenetration(X)``: X sinks into no body deeper than the tolerance."""
+    depth, other = a.deepest(id)
+    tol = a.config.penetration_tolerance
+    if other is None:
+        return Measurement(1.0, f"penetrates nothing (tolerance {tol:g} m)")
+    return Measurement(1.0 if depth <= tol else 0.0,
+                       f"deepest penetration {depth:.4f} m, into {other} (tolerance {tol:g} m)")
+
+
+def stack_stable(a: Analysis, id: str) -> Measurement:
+    """``stack_stable(X)``: the combined centre of mass of X and what it carries over X's
+    support polygon, graded by margin; met when X carries nothing."""
+    load = a.load(id)
+    if not load.above:
+        return Measurement(1.0, "carries nothing")
+    m = a.polygon_margin(id, load.at)
+    full = a.full_margin(id)
+    n = len(load.above)
+    return Measurement(grade(m, full=full),
+                       f"combined centre of mass of {id} and the {n} "
+                       f"{'body' if n == 1 else 'bodies'} it carries ({_names(load.above)}) "
+                       f"{_position(m)} (normality 1 from {full:.3g} m inside)")
+
+
+RULES: dict[str, tuple[type[GradedRule], Rule, str, bool]] = {
+    "supported": (GradedRule, supported, "{id} is supported", False),
+    "not_floating": (LogicalRule, not_floating, "{id} touches something", False),
+    "no_interpenetration": (LogicalRule, no_interpenetration,
+                            "{id} does not sink into another body", False),
+    "stack_stable": (GradedRule, stack_stable,
+                     "what {id} carries is statically plausible", True),
+}
+"""Each rule: its expectation type, measurement, statement and whether it reads loads."""
+
+
+def make(rule: str, source: str, id: str, analysis: Analysis) -> GradedRule:
+    """The expectation ``<source>:<rule>(<id>)``."""
+    cls, measure, statement, stack = RULES[rule]
+    return cls(f"{source}:{rule}({id})", statement.format(id=id), analysis=analysis,
+               rule=measure, subjects=(id,), reads=(f"pose:{id}",),
+               hooks=(ContactsChanged(analysis, id, stack),))

@@ -1,0 +1,128 @@
+"""Support polygons and centre-of-mass margins: plain 2-D geometry in the ground plane.
+
+Everything here works on ``(x, y)`` tuples of Python floats (the polygons are small: a few
+corners, a ring of a cylinder, the bottom vertices of a mesh), without scipy:
+
+* :func:`convex_hull` — Andrew's monotone chain, counter-clockwise, collinear points dropped;
+* :func:`clip` — Sutherland–Hodgman: a polygon (or a segment) clipped by a convex polygon,
+  i.e. the footprint two bodies share;
+* :func:`margin` — the signed distance of a point to a convex hull: positive inside (the
+  distance to the nearest edge), negative outside (minus the distance to the hull), and for a
+  degenerate hull (a segment or a point) never positive;
+* :func:`grade` — the normality of a margin: 1 from ``full`` metres inside, falling linearly
+  to 0 at the edge and staying 0 beyond.
+
+Examples
+--------
+>>> square = convex_hull([(0, 0), (1, 0), (1, 1), (0, 1), (0.5, 0.5)])
+>>> square
+[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+>>> margin((0.5, 0.5), square), margin((2.0, 0.5), square)
+(0.5, -1.0)
+>>> clip([(0.5, 0.5), (1.5, 0.5), (1.5, 1.5), (0.5, 1.5)], square)
+[(1.0, 0.5), (1.0, 1.0), (0.5, 1.0), (0.5, 0.5)]
+>>> grade(0.005, full=0.01), grade(-0.2, full=0.01)
+(0.5, 0.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+__all__ = ["Point", "convex_hull", "clip", "margin", "grade", "centroid"]
+
+Point = tuple[float, float]
+
+
+def _cross(o: Point, a: Point, b: Point) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def convex_hull(points: Iterable[Sequence[float]]) -> list[Point]:
+    """The convex hull of 2-D points, counter-clockwise from the lowest-leftmost point.
+
+    Duplicates and collinear points are dropped: the result has 0, 1 or 2 points for a
+    degenerate input (nothing, a point, a segment), else the corners of the polygon.
+    """
+    pts = sorted({(float(p[0]), float(p[1])) for p in points})
+    if len(pts) <= 2:
+        return pts
+    lower: list[Point] = []
+    for p in pts:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[Point] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    hull = lower[:-1] + upper[:-1]
+    return hull if len(hull) >= 3 else [pts[0], pts[-1]]
+
+
+def clip(subject: Sequence[Point], window: Sequence[Point]) -> list[Point]:
+    """``subject`` (a polygon, a segment or points) clipped by the convex, counter-clockwise
+    polygon ``window`` (at least 3 corners): Sutherland–Hodgman, one window edge at a time.
+    Points on an edge count as inside."""
+    out = list(subject)
+    n = len(window)
+    for i in range(n):
+        if not out:
+            break
+        a, b = window[i], window[(i + 1) % n]
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        kept: list[Point] = []
+        m = len(out)
+        for j in range(m):
+            p, q = out[j], out[(j + 1) % m]
+            sp = ex * (p[1] - a[1]) - ey * (p[0] - a[0])
+            sq = ex * (q[1] - a[1]) - ey * (q[0] - a[0])
+            if sp >= 0:
+                kept.append(p)
+            if (sp >= 0) != (sq >= 0) and m > 1:
+                t = sp / (sp - sq)
+                kept.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
+        out = kept
+    return list(dict.fromkeys(out))  # drop repeats, keep the order
+
+
+def _segment_distance(p: Point, a: Point, b: Point) -> float:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    length2 = dx * dx + dy * dy
+    t = 0.0 if length2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy)
+                                              / length2))
+    return math.hypot(p[0] - a[0] - t * dx, p[1] - a[1] - t * dy)
+
+
+def margin(point: Point, hull: Sequence[Point]) -> float:
+    """Signed distance of ``point`` to the convex, counter-clockwise ``hull`` (metres):
+    positive inside, negative outside; ``-inf`` for an empty hull; for a point or a segment
+    minus the distance to it (0 on it)."""
+    n = len(hull)
+    if n == 0:
+        return -math.inf
+    if n == 1:
+        return -math.hypot(point[0] - hull[0][0], point[1] - hull[0][1])
+    if n == 2:
+        return -_segment_distance(point, hull[0], hull[1])
+    edges = [_segment_distance(point, hull[i], hull[(i + 1) % n]) for i in range(n)]
+    inside = all(_cross(hull[i], hull[(i + 1) % n], point) >= 0 for i in range(n))
+    return min(edges) if inside else -min(edges)
+
+
+def grade(m: float, *, full: float) -> float:
+    """Normality of a margin ``m``: 1 for ``m >= full``, linear down to 0 at ``m = 0``,
+    0 below."""
+    if m >= full:
+        return 1.0
+    if m <= 0.0:
+        return 0.0
+    return m / full
+
+
+def centroid(points: Sequence[Point]) -> Point:
+    """The mean of some points (for a load that acts across a contact patch)."""
+    n = len(points)
+    return (sum(p[0] for p in points) / n, sum(p[1] for p in points) / n)
