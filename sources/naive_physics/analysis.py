@@ -18,10 +18,12 @@ Support of a body X (:meth:`Analysis.support`)
 Load on a body Y (:meth:`Analysis.load`)
     The mass Y bears and where it acts: Y itself at its centre of mass, plus for every body Z
     that Y carries from below, Z's own load: all of it at its centre of mass if Y is Z's only
-    carrier, else an equal share per carrier acting at the centroid of Z's patch on Y.
+    carrier, else the share the lever rule gives Y (:func:`~.support.split` of Z's load
+    over the centroids of its patches), acting at the centroid of Z's patch on Y.
 What changed (:meth:`Analysis.touched_since`)
-    The bodies whose contacts changed (moved, or a partner moved, came or went) and, for the
-    stack rule, every body below such a body, each stamped with the scene revision.
+    Each sync stamps with the scene revision the bodies whose contacts changed (moved, or a
+    partner moved, came or went), those whose load may have changed (every movable body under
+    one of those, recursively), and those with such a body somewhere under them.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from kb_expect.expectation import SceneView
 from kb_expect.scene import FLOOR_ID, SceneGraph
 
 from .contacts import Body, Contact, ContactModel
-from .support import Point, centroid, clip, convex_hull, margin
+from .support import Point, centroid, clip, convex_hull, margin, split
 
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
@@ -101,37 +103,52 @@ class Analysis:
         self._graph = weakref.ref(graph)
         self._support: dict[str, Support] = {}
         self._load: dict[str, Load] = {}
-        self.stack_touched: dict[str, int] = {}
-        """For each body, the revision at which something it carries, or it, last changed."""
+        self.stamps: dict[str, dict[str, int]] = {"touched": self.model.touched,
+                                                  "loaded": {}, "stacked": {}}
+        """For each body, the scene revision at which, ``touched``: its contacts changed;
+        ``loaded``: its load may have (it, or a movable body it carries, recursively, was
+        touched); ``stacked``: a movable body under it, recursively, was loaded."""
         self._hook_changed: object = None
         self._hook_since = -1
         self._hook_rev = -1
 
     # -- keeping up ----------------------------------------------------------------------------
     def sync(self) -> None:
-        """Bring the contacts up to the graph's revision and forget what they touched."""
+        """Bring the contacts up to the graph's revision, forget what they touched, and stamp
+        the bodies whose verdicts may have changed (see :attr:`stamps`)."""
         touched = self.model.sync()
         if not touched:
             return
-        contacts = self.model.contacts
+        bodies = self.model.bodies
         rev = self.model.revision
-        below = set(touched)
-        todo = sorted(touched)
-        while todo:  # everything under a touched body bears a changed load
-            id = todo.pop()
-            for other, c in contacts.get(id, {}).items():
-                if c.below == other and other not in below:
-                    below.add(other)
-                    todo.append(other)
+        loaded = self._closure(touched, down=True)
+        stacked = self._closure(loaded, down=False)
         for id in touched:
             self._support.pop(id, None)
-        bodies = self.model.bodies
-        for id in below:
+        for id in loaded:
             self._load.pop(id, None)
-            if id in bodies:
-                self.stack_touched[id] = rev
-            else:
-                self.stack_touched.pop(id, None)
+        for name, ids in (("loaded", loaded), ("stacked", stacked)):
+            stamps = self.stamps[name]
+            for id in ids:
+                if id in bodies:
+                    stamps[id] = rev
+                else:
+                    stamps.pop(id, None)
+
+    def _closure(self, start: set[str], *, down: bool) -> set[str]:
+        """``start`` and every movable body below (``down``) or above it, recursively."""
+        contacts, bodies = self.model.contacts, self.model.bodies
+        seen = set(start)
+        todo = sorted(i for i in start if i in bodies and not bodies[i].fixed)
+        while todo:
+            id = todo.pop()
+            for other, c in contacts.get(id, {}).items():
+                if other in seen or bodies[other].fixed:
+                    continue
+                if (c.below == other) if down else (c.below == id):
+                    seen.add(other)
+                    todo.append(other)
+        return seen
 
     def check(self, scene: SceneGraph | SceneView) -> Analysis:
         """Sync for ``scene``, which must be the graph this analysis follows."""
@@ -140,18 +157,18 @@ class Analysis:
         self.sync()
         return self
 
-    def touched_since(self, id: str, *, stack: bool, changed: object) -> bool:
-        """Whether body ``id``'s contacts (``stack``: or its load) changed since the pool's
-        previous validation. The pool hands every hook of one validation the same
-        ``changed`` object, so a new object marks a new validation: the revision reached at
-        the previous one becomes the threshold. (One pool per scene, as in the monitor.)"""
+    def touched_since(self, id: str, *, stamps: str, changed: object) -> bool:
+        """Whether body ``id`` was stamped (``stamps``: ``touched``, ``loaded`` or
+        ``stacked``) since the pool's previous validation. The pool hands every hook of one
+        validation the same ``changed`` object, so a new object marks a new validation: the
+        revision reached at the previous one becomes the threshold. (One pool per scene, as
+        in the monitor.)"""
         if changed is not self._hook_changed:
             self.sync()
             self._hook_changed = changed
             self._hook_since = self._hook_rev
             self._hook_rev = self.model.revision
-        stamps = self.stack_touched if stack else self.model.touched
-        return stamps.get(id, self._hook_since + 1) > self._hook_since
+        return self.stamps[stamps].get(id, self._hook_since + 1) > self._hook_since
 
     # -- support -----------------------------------------------------------------------------
     def support(self, id: str) -> Support:
@@ -225,23 +242,33 @@ class Analysis:
         mx, my = mass * body.com[0], mass * body.com[1]
         above: set[str] = set()
         for other in self.carried(id):
-            sup = self.support(other)
-            sub = self.load(other)
-            if len(sup.carriers) == 1:
-                share, at = sub.mass, sub.at
-            else:
-                share = sub.mass / len(sup.carriers)
-                patch = sup.patch(id)
-                at = centroid(patch) if patch else sub.at
+            share, at = self.share(other, id)
             mass += share
             mx += share * at[0]
             my += share * at[1]
             above.add(other)
-            above.update(sub.above)
+            above.update(self.load(other).above)
         result = Load(mass, (mx / mass, my / mass) if mass > 0 else (body.com[0], body.com[1]),
                       tuple(sorted(above)))
         self._load[id] = result
         return result
+
+    def share(self, id: str, carrier: str) -> tuple[float, Point]:
+        """The part of body ``id``'s load that ``carrier`` bears, and where it acts: all of
+        it at the load's centre of mass for a sole carrier; else the split of
+        :func:`~.support.split` over the carriers' patch centroids, acting at each one's."""
+        sup = self.support(id)
+        load = self.load(id)
+        if len(sup.carriers) == 1:
+            return load.mass, load.at
+        centres = [centroid(sup.patch(c)) if sup.patch(c) else load.at for c in sup.carriers]
+        fractions = split(load.at, centres)
+        i = sup.carriers.index(carrier)
+        return load.mass * fractions[i], centres[i]
+
+    def beneath(self, id: str) -> list[str]:
+        """The movable bodies under body ``id``, recursively, sorted."""
+        return sorted(self._closure({id}, down=True) - {id})
 
     def polygon_margin(self, id: str, point: Point) -> float:
         """Signed distance of ``point`` to body ``id``'s support polygon."""

@@ -4,8 +4,8 @@ Each expectation is about one movable body and measures it through the source's
 :class:`~.analysis.Analysis` of the scene (see the package docstring for the rules and
 thresholds). A body's support changes when a neighbour moves, and its neighbours change as
 things move, so a fixed list of ``reads`` keys cannot say when it must be revalidated:
-:class:`ContactsChanged` asks the analysis instead whether the body's contacts (or, for the
-stack rule, anything it carries) changed since the pool's previous validation.
+:class:`ContactsChanged` asks the analysis instead whether the body's contacts, its load or
+the stack under it changed since the pool's previous validation.
 """
 
 from __future__ import annotations
@@ -28,19 +28,19 @@ Rule = Callable[[Analysis, str], Measurement]
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ContactsChanged:
-    """A hook (:mod:`kb_expect.hooks`): due when body ``subject``'s contacts changed since
-    the pool last validated (``stack``: or the load it bears), or when the changes are
-    unknown."""
+    """A hook (:mod:`kb_expect.hooks`): due when body ``subject`` was stamped ``stamps``
+    (``touched``: its contacts changed; ``loaded``: or its load; ``stacked``: or the stack
+    under it) since the pool last validated, or when the changes are unknown."""
 
     analysis: Analysis
     subject: str
-    stack: bool = False
+    stamps: str = "touched"
 
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:
         if changed is None or math.isnan(last_time):
             return True
-        return self.analysis.touched_since(self.subject, stack=self.stack, changed=changed)
+        return self.analysis.touched_since(self.subject, stamps=self.stamps, changed=changed)
 
 
 class GradedRule(Expectation):
@@ -70,20 +70,34 @@ def _names(ids: tuple[str, ...] | list[str]) -> str:
     return ", ".join(ids) if ids else "nothing"
 
 
+def _count(ids: tuple[str, ...] | list[str]) -> str:
+    return f"{len(ids)} {'body' if len(ids) == 1 else 'bodies'}"
+
+
 def _position(m: float) -> str:
     if m == -math.inf:
         return "with no support polygon"
     return f"{abs(m):.3f} m {'inside' if m >= 0 else 'outside'} its support polygon"
 
 
+def _load_grade(a: Analysis, id: str) -> tuple[float, float, float]:
+    """(normality, margin, full margin) of body ``id``'s load over its support polygon."""
+    m = a.polygon_margin(id, a.load(id).at)
+    full = a.full_margin(id)
+    return grade(m, full=full), m, full
+
+
 def supported(a: Analysis, id: str) -> Measurement:
-    """``supported(X)``: X's centre of mass over its support polygon, graded by margin."""
+    """``supported(X)``: the centre of mass of X and what it carries over X's support
+    polygon, graded by margin."""
     s = a.support(id)
     if not s.carriers:
         return Measurement(0.0, "nothing carries it")
-    full = a.full_margin(id)
-    return Measurement(grade(s.margin, full=full),
-                       f"centre of mass {_position(s.margin)} ({len(s.polygon)} corners, "
+    normality, m, full = _load_grade(a, id)
+    above = a.load(id).above
+    what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
+    return Measurement(normality,
+                       f"centre of mass{what} {_position(m)} ({len(s.polygon)} corners, "
                        f"carried by {_names(s.carriers)}; normality 1 from {full:.3g} m inside)")
 
 
@@ -106,34 +120,38 @@ def no_interpenetration(a: Analysis, id: str) -> Measurement:
 
 
 def stack_stable(a: Analysis, id: str) -> Measurement:
-    """``stack_stable(X)``: the combined centre of mass of X and what it carries over X's
-    support polygon, graded by margin; met when X carries nothing."""
-    load = a.load(id)
-    if not load.above:
-        return Measurement(1.0, "carries nothing")
-    m = a.polygon_margin(id, load.at)
-    full = a.full_margin(id)
-    n = len(load.above)
-    return Measurement(grade(m, full=full),
-                       f"combined centre of mass of {id} and the {n} "
-                       f"{'body' if n == 1 else 'bodies'} it carries ({_names(load.above)}) "
-                       f"{_position(m)} (normality 1 from {full:.3g} m inside)")
+    """``stack_stable(X)``: every movable body under X, recursively, bears its load inside
+    its support polygon; the worst of them graded as ``supported``. Met when X stands on
+    fixed bodies (or the floor) only."""
+    under = a.beneath(id)
+    if not under:
+        return Measurement(1.0, "stands on fixed bodies only")
+    worst = min(under, key=lambda u: (_load_grade(a, u)[0], u))
+    normality, m, full = _load_grade(a, worst)
+    if not a.support(worst).carriers:
+        normality, where = 0.0, "with nothing carrying it"
+    else:
+        where = _position(m)
+    return Measurement(normality,
+                       f"{_count(under)} under it ({_names(under)}); the worst, {worst}, "
+                       f"bears its load {where} (normality 1 from {full:.3g} m inside)")
 
 
-RULES: dict[str, tuple[type[GradedRule], Rule, str, bool]] = {
-    "supported": (GradedRule, supported, "{id} is supported", False),
-    "not_floating": (LogicalRule, not_floating, "{id} touches something", False),
+RULES: dict[str, tuple[type[GradedRule], Rule, str, str]] = {
+    "supported": (GradedRule, supported, "{id} is supported", "loaded"),
+    "not_floating": (LogicalRule, not_floating, "{id} touches something", "touched"),
     "no_interpenetration": (LogicalRule, no_interpenetration,
-                            "{id} does not sink into another body", False),
+                            "{id} does not sink into another body", "touched"),
     "stack_stable": (GradedRule, stack_stable,
-                     "what {id} carries is statically plausible", True),
+                     "the stack under {id} is statically plausible", "stacked"),
 }
-"""Each rule: its expectation type, measurement, statement and whether it reads loads."""
+"""Each rule: its expectation type, measurement, statement and the stamps that make it due
+(see :attr:`~.analysis.Analysis.stamps`)."""
 
 
 def make(rule: str, source: str, id: str, analysis: Analysis) -> GradedRule:
     """The expectation ``<source>:<rule>(<id>)``."""
-    cls, measure, statement, stack = RULES[rule]
+    cls, measure, statement, stamps = RULES[rule]
     return cls(f"{source}:{rule}({id})", statement.format(id=id), analysis=analysis,
                rule=measure, subjects=(id,), reads=(f"pose:{id}",),
-               hooks=(ContactsChanged(analysis, id, stack),))
+               hooks=(ContactsChanged(analysis, id, stamps),))

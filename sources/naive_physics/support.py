@@ -1,7 +1,8 @@
 """Support polygons and centre-of-mass margins: plain 2-D geometry in the ground plane.
 
 Everything here works on ``(x, y)`` tuples of Python floats (the polygons are small: a few
-corners, a ring of a cylinder, the bottom vertices of a mesh), without scipy:
+corners, a ring of a cylinder, the bottom vertices of a mesh), without scipy (numpy only for
+the least-squares split over three or more supports):
 
 * :func:`convex_hull` — Andrew's monotone chain, counter-clockwise, collinear points dropped;
 * :func:`clip` — Sutherland–Hodgman: a polygon (or a segment) clipped by a convex polygon,
@@ -10,7 +11,9 @@ corners, a ring of a cylinder, the bottom vertices of a mesh), without scipy:
   distance to the nearest edge), negative outside (minus the distance to the hull), and for a
   degenerate hull (a segment or a point) never positive;
 * :func:`grade` — the normality of a margin: 1 from ``full`` metres inside, falling linearly
-  to 0 at the edge and staying 0 beyond.
+  to 0 at the edge and staying 0 beyond;
+* :func:`split` — how a weight acting at a point divides over supports at other points (the
+  lever rule).
 
 Examples
 --------
@@ -23,6 +26,8 @@ Examples
 [(1.0, 0.5), (1.0, 1.0), (0.5, 1.0), (0.5, 0.5)]
 >>> grade(0.005, full=0.01), grade(-0.2, full=0.01)
 (0.5, 0.0)
+>>> split((0.25, 0.0), [(0.0, 0.0), (1.0, 0.0)])
+[0.75, 0.25]
 """
 
 from __future__ import annotations
@@ -30,7 +35,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
-__all__ = ["Point", "convex_hull", "clip", "margin", "grade", "centroid"]
+import numpy as np
+
+__all__ = ["Point", "convex_hull", "clip", "margin", "grade", "centroid", "split"]
 
 Point = tuple[float, float]
 
@@ -126,3 +133,26 @@ def centroid(points: Sequence[Point]) -> Point:
     """The mean of some points (for a load that acts across a contact patch)."""
     n = len(points)
     return (sum(p[0] for p in points) / n, sum(p[1] for p in points) / n)
+
+
+def split(point: Point, supports: Sequence[Point]) -> list[float]:
+    """Fractions (summing to 1) of a weight acting at ``point`` borne by each of
+    ``supports``: for two, the lever rule along the segment between them (the point
+    projected on it and clamped to its ends); for more, the least-norm weights whose
+    weighted mean is the point, negative ones dropped and the rest renormalised; equal
+    fractions where that leaves nothing."""
+    n = len(supports)
+    if n == 1:
+        return [1.0]
+    if n == 2:
+        (ax, ay), (bx, by) = supports
+        dx, dy = bx - ax, by - ay
+        length2 = dx * dx + dy * dy
+        t = 0.5 if length2 == 0 else max(0.0, min(1.0, ((point[0] - ax) * dx +
+                                                       (point[1] - ay) * dy) / length2))
+        return [1.0 - t, t]
+    a = np.array([[p[0] for p in supports], [p[1] for p in supports], [1.0] * n])
+    w = np.linalg.lstsq(a, np.array([point[0], point[1], 1.0]), rcond=None)[0]
+    w = np.clip(w, 0.0, None)
+    total = float(w.sum())
+    return [float(x) / total for x in w] if total > 0 else [1.0 / n] * n

@@ -221,9 +221,9 @@ def test_stack_of_three_aligned_boxes(tmp_path: Path) -> None:
     for id in ("box_1", "box_2", "box_3"):
         assert value(snap, "supported", id) == 1.0
         assert value(snap, "stack_stable", id) == 1.0
-    assert "box_2, box_3" in evidence(snap, "stack_stable", "box_1")
-    assert "2 bodies" in evidence(snap, "stack_stable", "box_1")
-    assert evidence(snap, "stack_stable", "box_3") == "carries nothing"
+    assert "with the 2 bodies it carries: box_2, box_3" in evidence(snap, "supported", "box_1")
+    assert "2 bodies under it (box_1, box_2)" in evidence(snap, "stack_stable", "box_3")
+    assert evidence(snap, "stack_stable", "box_1") == "stands on fixed bodies only"
     assert scene.related("supported_by", "box_3") == ("box_2",)
     assert scene.related("resting_on", "box_2") == ("box_1",)
     assert scene.related("in_contact", "box_2") == ("box_1", "box_3")
@@ -238,16 +238,36 @@ def test_stack_whose_top_box_is_past_the_one_below(tmp_path: Path) -> None:
     assert value(snap, "supported", "box_2") == 1.0
 
 
-def test_staircase_every_box_supported_but_the_load_is_not(tmp_path: Path) -> None:
+def test_staircase_each_box_alone_supported_but_not_the_load(tmp_path: Path) -> None:
     # each box 4 cm further out: each alone 1 cm inside the one below, but the two top boxes
-    # together (centre of mass 6 cm out) are beyond the base's top face (5 cm)
+    # together (centre of mass 6 cm out) are past the middle one's footing (5 cm)
     _, _, snap = start(write_world(tmp_path, [TABLE, *stack([0.0, 0.04, 0.08])]))
-    for id in ("box_1", "box_2", "box_3"):
-        assert value(snap, "supported", id) == 1.0
-    assert value(snap, "stack_stable", "box_2") == 0.0
-    assert "outside" in evidence(snap, "stack_stable", "box_2")
-    assert value(snap, "stack_stable", "box_1") == 1.0
-    assert violated(snap) == ["naive_physics:stack_stable(box_2)"]
+    assert value(snap, "supported", "box_3") == 1.0
+    assert value(snap, "supported", "box_2") == 0.0
+    assert "with the 1 body it carries: box_3" in evidence(snap, "supported", "box_2")
+    assert "0.010 m outside" in evidence(snap, "supported", "box_2")
+    # the base bears all three 1 cm inside its edge
+    assert value(snap, "supported", "box_1") == 1.0
+    # the stack under the top box is not plausible, that under the middle one is
+    assert value(snap, "stack_stable", "box_3") == 0.0
+    assert "the worst, box_2" in evidence(snap, "stack_stable", "box_3")
+    assert value(snap, "stack_stable", "box_2") == 1.0
+    assert sorted(violated(snap)) == ["naive_physics:stack_stable(box_3)",
+                                      "naive_physics:supported(box_2)"]
+
+
+def test_a_counterweight_holds_an_overhanging_plank(tmp_path: Path) -> None:
+    # the plank's own centre of mass is 10 cm past the table's edge, but a 2 kg box on its
+    # other end keeps it down: together they are 10 cm inside
+    plank = body("plank", "Box", (1.7, 1.0, 0.76), "{box: {size: [0.6, 0.1, 0.02]}}", 0.5)
+    weight = body("weight", "Box", (1.45, 1.0, 0.82), CUBE, 2.0)
+    scene, _, snap = start(write_world(tmp_path, [TABLE, plank, weight]))
+    assert value(snap, "supported", "plank") == 1.0, evidence(snap, "supported", "plank")
+    assert "with the 1 body it carries: weight" in evidence(snap, "supported", "plank")
+    assert value(snap, "stack_stable", "weight") == 1.0
+    # without the weight it tips over the edge
+    _, _, alone = start(write_world(tmp_path, [TABLE, plank], name="alone"))
+    assert value(alone, "supported", "plank") == 0.0
 
 
 def test_a_bridge_shares_its_load(tmp_path: Path) -> None:
@@ -417,13 +437,16 @@ def test_a_new_supporter_is_followed(tmp_path: Path) -> None:
 
 def test_moving_a_top_box_revalidates_the_base(tmp_path: Path) -> None:
     _, monitor, snap = start(write_world(tmp_path, [TABLE, *stack([0.0, 0.04, 0.04])]))
-    assert value(snap, "stack_stable", "box_1") == 1.0
+    assert value(snap, "supported", "box_1") == 1.0
+    assert value(snap, "stack_stable", "box_2") == 1.0
     # box_3 slides further out: box_1 does not touch it, yet the load on box_1 changed
     # (the three centres of mass average 5.3 cm out, past box_1's edge at 5 cm)
     snap = step(monitor, {"t": 1.0, "pose": {"box_3": {"position": [1.12, 1.0, 1.0]}}})
-    assert value(snap, "stack_stable", "box_1") == 0.0
-    assert value(snap, "stack_stable", "box_2") == 0.0
+    assert value(snap, "supported", "box_1") == 0.0
+    assert value(snap, "supported", "box_2") == 0.0
     assert value(snap, "supported", "box_3") == 0.0
+    # and box_2's stack_stable reads box_1, which box_3 never touched either
+    assert value(snap, "stack_stable", "box_2") == 0.0
 
 
 def test_added_and_removed_bodies(tmp_path: Path) -> None:
