@@ -8,8 +8,10 @@ It then runs ``kb-expect replay`` in-process (the real command:
 parsing, checking, scene updates, regeneration, incremental validation, the SQLite history
 in a file, the JSON lines) with ``--period`` seconds between validations.
 
-Run: ``python bench/monitor.py [--entities 1000] [--events 100000] [--period 0.1]``; prints
-one JSON line. Target (issue 3): ``events_per_s`` ≥ 20,000 on one core.
+Run: ``python bench/monitor.py [--entities 1000] [--events 100000] [--period 0.1]
+[--repeat 3]``; prints one JSON line: ``events_per_s`` from the median of the repeated
+replays (``events_per_s_best`` from the fastest), and whether every replay printed the same
+lines. Target (issue 3): ``events_per_s`` ≥ 20,000 on one core.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -92,26 +95,41 @@ def main() -> None:
                              "line, the strictest reading; more: perception frames)")
     parser.add_argument("--push-every", type=int, default=5000,
                         help="one event in this many is a real push (a lasting violation)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="replays of the same input; the median wall time is reported "
+                             "(this machine's timing varies by tens of percent run to run)")
     args = parser.parse_args()
+    walls: list[float] = []
+    cpus: list[float] = []  # this process's CPU time: what other processes do not disturb
+    outputs = set()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         world = make_world(folder, args.entities)
         events = make_events(folder, world, args.events, args.seed, args.push_every,
                              args.poses_per_line)
-        out = folder / "stdout.jsonl"
-        t0 = time.perf_counter()
-        with out.open("w") as f, contextlib.redirect_stdout(f):
-            status = cli_main(["replay", str(world), str(events), "--format", "json",
-                               "--period", str(args.period), "--db", str(folder / "h.sqlite"),
-                               "--source", "geometry"])
-        wall = time.perf_counter() - t0
-        lines = out.read_text().splitlines()
-        last = json.loads(lines[-1]) if lines else {}
+        for k in range(max(1, args.repeat)):
+            out = folder / f"stdout{k}.jsonl"
+            t0, c0 = time.perf_counter(), time.process_time()
+            with out.open("w") as f, contextlib.redirect_stdout(f):
+                status = cli_main(["replay", str(world), str(events), "--format", "json",
+                                   "--period", str(args.period),
+                                   "--db", str(folder / f"h{k}.sqlite"), "--source", "geometry"])
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+            text = out.read_text()
+            outputs.add(text)
+            lines = text.splitlines()
+            last = json.loads(lines[-1]) if lines else {}
+    wall = statistics.median(walls)
     print(json.dumps({"bench": "monitor", "entities": args.entities, "events": args.events,
                       "period_s": args.period, "push_every": args.push_every,
                       "poses_per_line": args.poses_per_line,
-                      "validations": len(lines), "status": status,
-                      "wall_s": round(wall, 3), "events_per_s": round(args.events / wall),
+                      "validations": len(lines), "status": status, "repeat": len(walls),
+                      "identical_outputs": len(outputs) == 1,
+                      "wall_s": round(wall, 3), "walls_s": [round(w, 3) for w in walls],
+                      "events_per_s": round(args.events / wall),
+                      "events_per_s_best": round(args.events / min(walls)),
+                      "events_per_cpu_s": round(args.events / statistics.median(cpus)),
                       "final_normality": last.get("normality")}))
 
 

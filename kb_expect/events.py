@@ -28,7 +28,6 @@ from .checks import check_finite_tree, check_number, reject_json_constant
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
-    IDENTITY_QUATERNION,
     Array,
     Pose,
     check_quaternion,
@@ -84,11 +83,13 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
         if len(p) != 1 or type(pos) is not list or len(pos) != 3:
             return None
         x, y, z = pos
-        if not (is_plain_finite(x) and is_plain_finite(y) and is_plain_finite(z)):
-            return None
+        if not (type(x) is float and type(y) is float and type(z) is float
+                and x + y + z - (x + y + z) == 0.0):  # all finite (else: the full check)
+            if not (is_plain_finite(x) and is_plain_finite(y) and is_plain_finite(z)):
+                return None
         arr = np.array(pos, dtype=float)
         arr.setflags(write=False)  # read-only, as check_vector makes it
-        poses.append((id, Pose(arr, IDENTITY_QUATERNION)))
+        poses.append((id, Pose.at(arr)))
     for id in seen:
         if type(id) is not str or id not in attrs:
             return None

@@ -32,22 +32,32 @@ class ObservedFact(LogicalExpectation):
         ``None`` never goes stale.
     """
 
-    __slots__ = ("max_age",)
+    __slots__ = ("max_age", "_fresh")
 
     def __init__(self, id: str, statement: str, *, max_age: float | None = None,
                  **kwargs: Any) -> None:
         super().__init__(id, statement, **kwargs)
         self.max_age = max_age
+        self._fresh: tuple[float, float | None] | None = None
+        """``(t, oldest sighting)`` of the last measurement that found every subject fresh:
+        :meth:`revalidate_at` at the same ``t`` answers from it. (Sightings only grow, so
+        an answer from it is never later than the truth; at worst a reminder comes early.)"""
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         max_age = self.max_age
         if max_age is not None:
             last_seen = scene.last_seen
+            oldest = None
             for s in self.subjects:
                 seen = last_seen(s)
-                if seen is not None and t - seen > max_age:
-                    return Unknown(f"{s} was last seen {t - seen:.3g} s ago (more than "
-                                   f"{max_age:g} s)", Status.STALE)
+                if seen is not None:
+                    if t - seen > max_age:
+                        self._fresh = None
+                        return Unknown(f"{s} was last seen {t - seen:.3g} s ago (more than "
+                                       f"{max_age:g} s)", Status.STALE)
+                    if oldest is None or seen < oldest:
+                        oldest = seen
+            self._fresh = (t, oldest)
         return _logical_measure(self, scene, t)
 
     def revalidate_at(self, scene: SceneView, t: float) -> float | None:
@@ -55,6 +65,10 @@ class ObservedFact(LogicalExpectation):
         max_age = self.max_age
         if max_age is None:
             return None
+        fresh = self._fresh
+        if fresh is not None and fresh[0] == t:  # measured just now: every subject fresh
+            oldest = fresh[1]
+            return None if oldest is None else _nextafter(oldest + max_age, _INF)
         future = None
         last_seen = scene.last_seen
         for s in self.subjects:

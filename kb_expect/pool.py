@@ -306,6 +306,7 @@ class ExpectationPool:
         changed_set = None if changed is None else frozenset(changed)
         entries, leaves, last_time, pending = self._entries, self._leaves, self._last_time, \
             self._pending
+        remind = self._remind
         for id in sorted(self.due(t, changed_set, tuple(events))):
             entry = entries.get(id)
             if entry is None:
@@ -313,7 +314,8 @@ class ExpectationPool:
             e = entry.expectation
             v = e.validate(scene, t)
             last_time[id] = t
-            pending.discard(id)
+            if pending:
+                pending.discard(id)
             # the next reminder: the sooner of the period's end and the expectation's hint
             period = entry.period
             soonest = None if period is None else t + period
@@ -326,12 +328,12 @@ class ExpectationPool:
                         soonest is None or when < soonest):
                     soonest = when
             if soonest is not None:
-                self._remind(id, soonest)
+                remind(id, soonest)
             else:
                 self._next_due.pop(id, None)
             old = leaves.get(id)
-            if old is None or old.normality != v.normality or old.validation is None or \
-                    old.validation.status is not v.status:
+            if old is None or old.normality != v[0] or old.validation is None or \
+                    old.validation.status is not v[1]:  # v: (normality, status, ...)
                 leaves[id] = leaf_node(e, v)
                 entry.parent.mark_dirty(id)
         self.snapshot = self._build(self.root)

@@ -228,6 +228,7 @@ class SceneGraph:
         self._cache: dict[tuple[str, str], tuple[int, Any]] = {}
         self._boxes: tuple[int, tuple[tuple[Any, ...], ...]] | None = None  # _region_boxes
         self._providers: dict[str, RelationProvider] = {}
+        self._observation_keys: dict[str, tuple[str, str]] = {}  # set_pose's change keys
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
         """Where the world came from (file, mesh folders, type check), for the event reader."""
@@ -402,7 +403,10 @@ class SceneGraph:
             data = e.observed(pose, t, anchor, e.moved_unattended_at
                               if e.moved_unattended_at is not None else t, offset)
         self._attrs[id]["data"] = data
-        self._touch(f"pose:{id}", f"seen:{id}")
+        keys = self._observation_keys.get(id)
+        if keys is None:  # the change keys of an observation, made once per id
+            keys = self._observation_keys[id] = (f"pose:{id}", f"seen:{id}")
+        self._touch(*keys)
 
     def see(self, id: str, t: float) -> None:
         """Note that an entity or agent was in view at ``t``."""

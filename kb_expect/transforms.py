@@ -147,6 +147,15 @@ class Pose:
                                             other.orientation.tolist())))
         return d, 2.0 * math.acos(min(1.0, dot))
 
+    @staticmethod
+    def at(position: Array) -> Pose:
+        """``Pose(position)`` with the shared identity orientation, made without the frozen
+        dataclass's ``__init__``: the pose of most perception frames, made fast."""
+        pose = _new_pose(Pose)
+        _set_position(pose, position)
+        _set_orientation(pose, IDENTITY_QUATERNION)
+        return pose
+
     def to_dict(self) -> dict[str, list[float]]:
         """SPEC §1 form."""
         return {"position": [float(x) for x in self.position],
@@ -168,6 +177,10 @@ class Pose:
         if "orientation" in value:
             return Pose(pos, check_quaternion(value["orientation"], f"{field}.orientation"))
         return Pose(pos)
+
+
+_new_pose = object.__new__
+_set_position, _set_orientation = (Pose.__dict__[n].__set__ for n in ("position", "orientation"))
 
 
 def points_of(values: Sequence[Sequence[float]]) -> Array:
