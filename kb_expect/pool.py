@@ -92,6 +92,7 @@ class ExpectationPool:
         self.root._pooled = True
         self._leaves: dict[str, NormalityNode] = {}
         self._last_time: dict[str, float] = {}
+        self._validations: dict[str, Validation] = {}  # the latest of each expectation
         self._pending: set[str] = set()       # never validated since added or adapted
         self._always: set[str] = set()
         self._on_change: set[str] = set()
@@ -128,7 +129,12 @@ class ExpectationPool:
             raise NotFoundError(f"no expectation {id!r} in the pool") from None
 
     def validation(self, id: str) -> Validation:
-        """The latest validation of expectation ``id`` (never-validated if not yet)."""
+        """The latest validation of expectation ``id`` (never-validated if not yet), with
+        its evidence and time even when the snapshot's leaf kept an earlier one with the
+        same result (see :meth:`validate`)."""
+        latest = self._validations.get(id)
+        if latest is not None:
+            return latest
         node = self._leaves.get(id)
         return node.validation if node is not None and node.validation else \
             Validation.never(self.get(id).source)
@@ -297,6 +303,13 @@ class ExpectationPool:
         unknown, so every :class:`~kb_expect.hooks.OnChange` expectation is due); ``events``
         names the events that occurred. Only categories above a leaf whose result changed are
         recomputed.
+
+        A snapshot's leaf changes when its *result* changes: its normality or its status. A
+        revalidation that gives the same result with other evidence (a cup measured 3 mm
+        from where it was put, then 2 mm) keeps the leaf, and with it the validation that
+        gave that result: so a tree that nothing changed in is the same tree, shared, and
+        its diagnosis and history rows need no work. :meth:`validation` has the latest
+        evidence of each expectation.
         """
         if not math.isfinite(t):
             raise InputError(f"must be a finite time, got {t!r}", field="t")
@@ -306,7 +319,7 @@ class ExpectationPool:
         changed_set = None if changed is None else frozenset(changed)
         entries, leaves, last_time, pending = self._entries, self._leaves, self._last_time, \
             self._pending
-        remind = self._remind
+        remind, latest = self._remind, self._validations
         for id in sorted(self.due(t, changed_set, tuple(events))):
             entry = entries.get(id)
             if entry is None:
@@ -314,6 +327,7 @@ class ExpectationPool:
             e = entry.expectation
             v = e.validate(scene, t)
             last_time[id] = t
+            latest[id] = v
             if pending:
                 pending.discard(id)
             # the next reminder: the sooner of the period's end and the expectation's hint
@@ -439,6 +453,7 @@ class ExpectationPool:
                     self._by_event.get(name, set()).discard(e.id)
         self._leaves.pop(e.id, None)
         self._last_time.pop(e.id, None)
+        self._validations.pop(e.id, None)
 
     def _on_tree_change(self, added: list[Expectation], removed: list[Expectation]) -> None:
         for e in removed:

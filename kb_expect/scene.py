@@ -517,9 +517,12 @@ class SceneGraph:
         """Agents whose type is a Person within ``radius`` (default ``near_distance``) of
         the body's bounds, measured horizontally."""
         e = self.entity(id)
-        if pose is not None:
-            e = replace(e, pose=pose)
-        lo, hi = e.bounds()
+        if pose is None or pose is e.pose:
+            lo, hi = e.bounds()
+        elif e.shape is None:
+            lo = hi = pose.position
+        else:
+            lo, hi = aabb(e.shape, pose)
         r = self.tolerances.near_distance if radius is None else radius
         out = []
         for a in self.agents():

@@ -527,3 +527,33 @@ def test_pool_views_by_source_and_by_subject() -> None:
 def test_periodic_refuses_a_period_that_is_not_a_positive_number(period: Any) -> None:
     with pytest.raises(InputError, match="period"):
         Periodic(period)
+
+
+class Distance(Expectation):
+    """Met while ``scene['d']`` is at most 0.02 m; the evidence is the measured distance."""
+
+    type = "distance"
+
+    def measure(self, scene: Any, t: float) -> Measurement:
+        d = scene["d"]
+        return Measurement(1.0 if d <= 0.02 else 0.0, f"{d:.3f} m")
+
+
+def test_a_leaf_changes_with_its_result_and_the_latest_evidence_is_kept_beside_it() -> None:
+    scene = {"d": 0.003}
+    pool = ExpectationPool()
+    pool.add(Distance("p:cup", "the cup has not moved", hooks=(OnChange(),), reads=["pose"]))
+    first = pool.validate(scene, 0.0)
+    scene["d"] = 0.002                      # the same result, other evidence
+    second = pool.validate(scene, 1.0, changed={"pose"})
+    assert second is first                  # the tree is shared whole
+    assert second.find("p:cup").validation.evidence == "0.003 m"  # type: ignore[union-attr]
+    latest = pool.validation("p:cup")
+    assert (latest.evidence, latest.time) == ("0.002 m", 1.0)
+    scene["d"] = 0.1                        # another result: a new leaf with its evidence
+    third = pool.validate(scene, 2.0, changed={"pose"})
+    assert third is not first and third.normality == 0.0
+    leaf = third.find("p:cup")
+    assert leaf is not None and leaf.validation is not None
+    assert (leaf.validation.evidence, leaf.validation.time) == ("0.100 m", 2.0)
+    assert pool.validation("p:cup") is leaf.validation
