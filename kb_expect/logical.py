@@ -63,10 +63,10 @@ class LogicalExpectation(Expectation):
             return _DOES_NOT_HOLD
         if value is None:
             return Unknown("the proposition cannot be decided yet")
-        evidence = None
+        said = None
         if isinstance(value, tuple):
-            value, evidence = value
+            value, said = value
         if not isinstance(value, bool):
             raise TypeError(f"proposition returned {value!r}, not a bool")
         return Measurement(1.0 if value else 0.0,
-                           evidence or ("holds" if value else "does not hold"))
+                           said or ("holds" if value else "does not hold"))
