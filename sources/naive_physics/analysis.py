@@ -38,7 +38,7 @@ from kb_expect.expectation import SceneView
 from kb_expect.scene import FLOOR_ID, SceneGraph
 
 from .contacts import Body, Contact, ContactModel
-from .support import Point, centroid, clip, convex_hull, margin, split
+from .support import Face, Point, centroid, convex_hull, grade, margin, shared, split
 
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
@@ -103,6 +103,7 @@ class Analysis:
         self._graph = weakref.ref(graph)
         self._support: dict[str, Support] = {}
         self._load: dict[str, Load] = {}
+        self._grade: dict[str, tuple[float, float, float]] = {}
         self.stamps: dict[str, dict[str, int]] = {"touched": self.model.touched,
                                                   "loaded": {}, "stacked": {}}
         """For each body, the scene revision at which, ``touched``: its contacts changed;
@@ -127,6 +128,7 @@ class Analysis:
             self._support.pop(id, None)
         for id in loaded:
             self._load.pop(id, None)
+            self._grade.pop(id, None)
         for name, ids in (("loaded", loaded), ("stacked", stacked)):
             stamps = self.stamps[name]
             for id in ids:
@@ -193,36 +195,37 @@ class Analysis:
             else:
                 continue
             patches.append((other, tuple(points)))
-        polygon = convex_hull(p for _, pts in patches for p in pts)
+        # one patch is convex already (a face, a clipped face or a hull)
+        polygon = list(patches[0][1]) if len(patches) == 1 else \
+            convex_hull(p for _, pts in patches for p in pts)
         com = (body.com[0], body.com[1])
         result = Support(id, tuple(k for k, _ in patches), tuple(from_below), tuple(patches),
                          tuple(polygon), com, margin(com, polygon))
         self._support[id] = result
         return result
 
-    def _band(self, body: Body, height: float) -> list[Point]:
-        hull = body.hull
-        near = hull[abs(hull[:, 2] - height) <= self.config.support_band]
-        return convex_hull(near[:, :2].tolist())
+    def _face(self, body: Body, height: float, *, top: bool) -> Face:
+        """The body's face at a contact of ``height``: its top (``top``) or bottom face when
+        the contact lies within ``support_band`` of it, else the band around ``height``."""
+        band = self.config.support_band
+        edge = body.hi[2] if top else body.lo[2]
+        if abs(height - edge) <= band:
+            return body.face(top=top, band=band)
+        return body.band(height, band)
 
     def _below_patch(self, body: Body, carrier: Body, c: Contact) -> list[Point]:
+        mine = self._face(body, c.height, top=False)
         if carrier.id == FLOOR_ID:
-            return convex_hull((p[0], p[1]) for p in c.points)
-        mine, theirs = self._band(body, c.height), self._band(carrier, c.height)
-        if len(theirs) >= 3 and mine:
-            shared = clip(mine, theirs)
-        elif len(mine) >= 3 and theirs:
-            shared = clip(theirs, mine)
-        else:
-            shared = []
-        return shared or convex_hull((p[0], p[1]) for p in c.points)
+            return mine.points
+        points = shared(mine, self._face(carrier, c.height, top=True))
+        return points or convex_hull((p[0], p[1]) for p in c.points)
 
     def _side_patch(self, body: Body, carrier: Body, c: Contact) -> list[Point]:
         if c.points:
             return convex_hull((p[0], p[1]) for p in c.points)
         tol = self.config.contact_tolerance
         lo, hi = carrier.lo, carrier.hi
-        return convex_hull((x, y) for x, y, z in body.hull.tolist()
+        return convex_hull((x, y) for x, y, z in body.hull().tolist()
                            if lo[0] - tol <= x <= hi[0] + tol and lo[1] - tol <= y <= hi[1] + tol
                            and lo[2] - tol <= z <= hi[2] + tol)
 
@@ -268,21 +271,29 @@ class Analysis:
 
     def beneath(self, id: str) -> list[str]:
         """The movable bodies under body ``id``, recursively, sorted."""
+        bodies = self.model.bodies
+        if all(bodies[c].fixed for c in self.support(id).from_below):
+            return []
         return sorted(self._closure({id}, down=True) - {id})
 
-    def polygon_margin(self, id: str, point: Point) -> float:
-        """Signed distance of ``point`` to body ``id``'s support polygon."""
-        return margin(point, self.support(id).polygon)
-
-    def full_margin(self, id: str) -> float:
-        """The margin from which body ``id``'s support is full: ``com_margin``, or half the
-        depth of its support polygon (the margin of its centroid) if that is less, so a thin
-        body (a knife) standing square is not graded down for its thinness."""
-        polygon = self.support(id).polygon
-        cfg = self.config
-        if len(polygon) < 3:
-            return cfg.com_margin
-        return min(cfg.com_margin, 0.5 * margin(centroid(polygon), polygon))
+    def load_grade(self, id: str) -> tuple[float, float, float]:
+        """``(normality, margin, full margin)`` of body ``id``'s load over its support
+        polygon (cached with the load). The full margin is ``com_margin``, or half the depth
+        of the polygon (the margin of its centroid) if that is less, so a thin body (a knife)
+        lying square is not graded down for its thinness; it is only worked out when the
+        margin is below ``com_margin``."""
+        hit = self._grade.get(id)
+        if hit is not None:
+            return hit
+        support = self.support(id)
+        load = self.load(id)
+        m = margin(load.at, support.polygon) if load.above else support.margin
+        full = self.config.com_margin
+        if m < full and len(support.polygon) >= 3:
+            full = min(full, 0.5 * margin(centroid(support.polygon), support.polygon))
+        result = (grade(m, full=full), m, full)
+        self._grade[id] = result
+        return result
 
     def deepest(self, id: str) -> tuple[float, str | None]:
         """The deepest penetration of body ``id`` into another, and which."""

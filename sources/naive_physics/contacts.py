@@ -34,6 +34,7 @@ results never depend on the order fcl reports pairs in.
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from dataclasses import dataclass
@@ -42,11 +43,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
-from kb_expect.shapes import hull_of
+from kb_expect.shapes import Shape, hull_of
 from kb_expect.source import require
-from kb_expect.transforms import Array
+from kb_expect.transforms import IDENTITY_QUATERNION, Array, Pose
 
-from .fcl_shapes import fcl_parts, fcl_transform, local_com
+from .fcl_shapes import fcl_parts, fcl_transform, local_com, shape_frame
+from .support import Face, convex_hull
 
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
@@ -67,9 +69,9 @@ class Contact:
     depth:
         The penetration depth in metres (0 when apart or touching).
     points:
-        World contact points: fcl's contact points, the nearest points across a gap, the
-        body's lowest hull points on the floor; empty when fcl reports an exact touch without
-        points.
+        World contact points: fcl's contact points, or the nearest points across a gap;
+        empty on the floor (the body's bottom face is its patch there) and when fcl reports
+        an exact touch without points.
     height:
         The contact's height (see the module docstring).
     below:
@@ -90,23 +92,57 @@ class Contact:
 
 
 class Body:
-    """One modelled entity: its fcl objects, proxy, world hull points, bounds and centre of
-    mass at the pose last synchronised."""
+    """One modelled entity at the pose last synchronised: its fcl objects, proxy, bounds and
+    centre of mass, and (computed when first asked, until it moves) its world hull points
+    and its top and bottom faces."""
 
-    __slots__ = ("id", "entity", "fixed", "mass", "objects", "proxy", "proxy_box", "hull",
-                 "lo", "hi", "com")
+    __slots__ = ("id", "entity", "fixed", "mass", "objects", "locals", "proxy", "proxy_box",
+                 "lo", "hi", "com", "_hull", "_faces")
 
     id: str
     entity: Entity | None
     fixed: bool
     mass: float
     objects: list[Any]
+    locals: list[Pose | None]
     proxy: Any
     proxy_box: Any
-    hull: Array
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     com: tuple[float, float, float]
+    _hull: Array | None
+    _faces: dict[tuple[bool, float], Face]
+
+    def hull(self) -> Array:
+        """The shape's hull points in the world (n×3, read-only; none for the floor)."""
+        if self._hull is None:
+            if self.entity is None or self.entity.shape is None:
+                self._hull = np.zeros((0, 3))
+            else:
+                self._hull = self.entity.pose.transform(hull_of(self.entity.shape))
+            self._hull.setflags(write=False)
+        return self._hull
+
+    def face(self, *, top: bool, band: float) -> Face:
+        """The 2-D hull of the hull points within ``band`` of the body's top (``top``) or
+        bottom."""
+        key = (top, band)
+        found = self._faces.get(key)
+        if found is None:
+            entity = self.entity
+            if entity is not None and entity.shape is not None and \
+                    entity.pose.orientation is IDENTITY_QUATERNION:  # the shape's own, shifted
+                x, y, _ = entity.pose.position.tolist()
+                found = local_face(entity.shape, top, band).moved(x, y)
+            else:
+                found = _face_of(self.hull(), self.lo[2], self.hi[2], top, band)
+            self._faces[key] = found
+        return found
+
+    def band(self, height: float, band: float) -> Face:
+        """The 2-D hull of the hull points within ``band`` of ``height``."""
+        hull = self.hull()
+        return Face(convex_hull(hull[abs(hull[:, 2] - height) <= band][:, :2].tolist()))
 
 
 def is_modelled(entity: Entity) -> bool:
@@ -248,18 +284,21 @@ class ContactModel:
         body.id = entity.id
         body.fixed = entity.fixed
         body.mass = float(entity.mass)
+        body._faces = {}
+        body._hull = None
         if entity.shape is None:  # the floor: z <= 0
             e = self.config.floor_extent
             body.entity = None
-            body.objects = []
+            body.objects, body.locals = [], []
             body.proxy_box = fcl.Box(2 * e, 2 * e, e)
             body.proxy = fcl.CollisionObject(body.proxy_box,
                                              fcl.Transform(np.array([0.0, 0.0, -e / 2])))
-            body.hull = np.zeros((0, 3))
             body.lo, body.hi = (-e, -e, -e), (e, e, 0.0)
             body.com = (0.0, 0.0, -math.inf)
         else:
-            body.objects = [fcl.CollisionObject(geom) for geom, _ in fcl_parts(entity.shape)]
+            parts = fcl_parts(entity.shape)
+            body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
+            body.locals = [local for _, local in parts]
             body.proxy_box = fcl.Box(1.0, 1.0, 1.0)
             body.proxy = fcl.CollisionObject(body.proxy_box)
             self._place(body, entity)
@@ -267,24 +306,39 @@ class ContactModel:
         self.bodies[body.id] = body
 
     def _place(self, body: Body, entity: Entity) -> None:
-        """Put a body at its entity's pose: fcl transforms, hull, bounds, proxy."""
-        assert entity.shape is not None
+        """Put a body at its entity's pose: fcl transforms, bounds, centre of mass, proxy."""
+        shape = entity.shape
+        assert shape is not None
+        fcl = self._fcl
         pose = entity.pose
         body.entity = entity
-        for obj, (_, local) in zip(body.objects, fcl_parts(entity.shape)):
-            obj.setTransform(fcl_transform(pose if local is None else pose.compose(local)))
-        hull = pose.transform(hull_of(entity.shape))
-        hull.setflags(write=False)
-        body.hull = hull
-        lo, hi = hull.min(axis=0), hull.max(axis=0)
-        body.lo = (float(lo[0]), float(lo[1]), float(lo[2]))
-        body.hi = (float(hi[0]), float(hi[1]), float(hi[2]))
-        com = pose.transform(local_com(entity.shape)[None, :])[0]
-        body.com = (float(com[0]), float(com[1]), float(com[2]))
+        body._hull = None
+        body._faces = {}
+        x, y, z, w = pose.orientation.tolist()
+        turn = np.array([w, x, y, z])
+        for obj, local in zip(body.objects, body.locals):
+            if local is None:
+                obj.setTransform(fcl.Transform(turn, pose.position))
+            else:
+                obj.setTransform(fcl_transform(pose.compose(local)))
+        px, py, pz = pose.position.tolist()
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
+        if pose.orientation is IDENTITY_QUATERNION:  # bounds and centre shifted, no hull
+            body.lo = (ax + px, ay + py, az + pz)
+            body.hi = (bx + px, by + py, bz + pz)
+            body.com = (cx + px, cy + py, cz + pz)
+        else:
+            hull = body.hull()
+            lo, hi = hull.min(axis=0).tolist(), hull.max(axis=0).tolist()
+            body.lo, body.hi = (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
+            com = pose.transform(local_com(shape)[None, :])[0].tolist()
+            body.com = (com[0], com[1], com[2])
         grow = 2 * self.config.contact_tolerance
-        body.proxy_box.side = (hi - lo) + grow
+        lo, hi = body.lo, body.hi
+        body.proxy_box.side = (hi[0] - lo[0] + grow, hi[1] - lo[1] + grow, hi[2] - lo[2] + grow)
         body.proxy_box.computeLocalAABB()
-        body.proxy.setTranslation((lo + hi) / 2.0)
+        body.proxy.setTranslation(np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2,
+                                            (lo[2] + hi[2]) / 2]))
 
     # -- narrow phase ------------------------------------------------------------------------
     def _narrow(self, a: str, b: str) -> Contact | None:
@@ -304,12 +358,9 @@ class ContactModel:
         low = body.lo[2]
         if body.entity is None or low > cfg.contact_tolerance:
             return None
-        hull = body.hull
-        points = hull[hull[:, 2] <= low + cfg.support_band]
         below = FLOOR_ID if body.com[2] > cfg.height_eps else None
         a, b = sorted((id, FLOOR_ID))
-        return Contact(a, b, max(low, 0.0), max(-low, 0.0),
-                       tuple(tuple(p) for p in points.tolist()), 0.0, below)
+        return Contact(a, b, max(low, 0.0), max(-low, 0.0), (), 0.0, below)
 
     def _body_contact(self, A: Body, B: Body) -> Contact | None:
         fcl = self._fcl
@@ -352,6 +403,19 @@ class ContactModel:
         elif B.com[2] + eps < height < A.com[2] - eps:
             below = B.id
         return Contact(A.id, B.id, gap, depth, tuple(points), height, below)
+
+
+def _face_of(hull: Array, low: float, high: float, top: bool, band: float) -> Face:
+    z = hull[:, 2]
+    near = hull[z >= high - band] if top else hull[z <= low + band]
+    return Face(convex_hull(near[:, :2].tolist()))
+
+
+@functools.lru_cache(maxsize=4096)
+def local_face(shape: Shape, top: bool, band: float) -> Face:
+    """The top or bottom face of ``shape`` in its own frame (cached; do not change it)."""
+    (_, _, low), (_, _, high), _ = shape_frame(shape)
+    return _face_of(hull_of(shape), low, high, top, band)
 
 
 def _key(geometry: object) -> int:

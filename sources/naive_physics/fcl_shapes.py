@@ -35,7 +35,7 @@ from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local
 from kb_expect.source import require
 from kb_expect.transforms import Array, Pose
 
-__all__ = ["fcl_parts", "fcl_transform", "local_com", "volume_of"]
+__all__ = ["fcl_parts", "fcl_transform", "local_com", "volume_of", "shape_frame"]
 
 
 @functools.lru_cache(maxsize=4096)
@@ -120,3 +120,16 @@ def _closed_mesh(shape: Shape) -> Any:
     if not mesh.is_watertight or not mesh.volume > 0:
         return None
     return mesh
+
+
+Triple = tuple[float, float, float]
+
+
+@functools.lru_cache(maxsize=4096)
+def shape_frame(shape: Shape) -> tuple[Triple, Triple, Triple]:
+    """The shape's local bounds (lower, upper) and centre of mass as plain floats (cached):
+    for a body that is not turned, its world bounds and centre are these shifted."""
+    lo, hi = local_bounds(shape)
+    com = local_com(shape)
+    a, b, c = lo.tolist(), hi.tolist(), com.tolist()
+    return (a[0], a[1], a[2]), (b[0], b[1], b[2]), (c[0], c[1], c[2])

@@ -18,7 +18,6 @@ from typing import Any, ClassVar
 from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
 
 from .analysis import Analysis
-from .support import grade
 
 __all__ = ["ContactsChanged", "GradedRule", "LogicalRule", "supported", "not_floating",
            "no_interpenetration", "stack_stable", "RULES"]
@@ -80,20 +79,13 @@ def _position(m: float) -> str:
     return f"{abs(m):.3f} m {'inside' if m >= 0 else 'outside'} its support polygon"
 
 
-def _load_grade(a: Analysis, id: str) -> tuple[float, float, float]:
-    """(normality, margin, full margin) of body ``id``'s load over its support polygon."""
-    m = a.polygon_margin(id, a.load(id).at)
-    full = a.full_margin(id)
-    return grade(m, full=full), m, full
-
-
 def supported(a: Analysis, id: str) -> Measurement:
     """``supported(X)``: the centre of mass of X and what it carries over X's support
     polygon, graded by margin."""
     s = a.support(id)
     if not s.carriers:
         return Measurement(0.0, "nothing carries it")
-    normality, m, full = _load_grade(a, id)
+    normality, m, full = a.load_grade(id)
     above = a.load(id).above
     what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
     return Measurement(normality,
@@ -126,8 +118,8 @@ def stack_stable(a: Analysis, id: str) -> Measurement:
     under = a.beneath(id)
     if not under:
         return Measurement(1.0, "stands on fixed bodies only")
-    worst = min(under, key=lambda u: (_load_grade(a, u)[0], u))
-    normality, m, full = _load_grade(a, worst)
+    worst = min(under, key=lambda u: (a.load_grade(u)[0], u))
+    normality, m, full = a.load_grade(worst)
     if not a.support(worst).carriers:
         normality, where = 0.0, "with nothing carrying it"
     else:

@@ -37,7 +37,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["Point", "convex_hull", "clip", "margin", "grade", "centroid", "split"]
+__all__ = ["Point", "Face", "convex_hull", "clip", "shared", "margin", "grade", "centroid",
+           "split"]
 
 Point = tuple[float, float]
 
@@ -95,6 +96,54 @@ def clip(subject: Sequence[Point], window: Sequence[Point]) -> list[Point]:
     return list(dict.fromkeys(out))  # drop repeats, keep the order
 
 
+class Face:
+    """A convex polygon (counter-clockwise, from :func:`convex_hull`) with its bounds, and
+    whether it is exactly its bounding rectangle (the face of a box that is not turned), so
+    containment in it is four comparisons."""
+
+    __slots__ = ("points", "lo", "hi", "rectangle")
+
+    def __init__(self, points: list[Point]) -> None:
+        self.points = points
+        if points:
+            xs, ys = [p[0] for p in points], [p[1] for p in points]
+            self.lo, self.hi = (min(xs), min(ys)), (max(xs), max(ys))
+        else:
+            self.lo, self.hi = (math.inf, math.inf), (-math.inf, -math.inf)
+        self.rectangle = len(points) == 4 and all(
+            p[0] in (self.lo[0], self.hi[0]) and p[1] in (self.lo[1], self.hi[1])
+            for p in points)
+
+    def moved(self, dx: float, dy: float) -> Face:
+        """This face shifted by ``(dx, dy)``."""
+        face = Face.__new__(Face)
+        face.points = [(x + dx, y + dy) for x, y in self.points]
+        face.lo = (self.lo[0] + dx, self.lo[1] + dy)
+        face.hi = (self.hi[0] + dx, self.hi[1] + dy)
+        face.rectangle = self.rectangle
+        return face
+
+    def within(self, other: Face) -> bool:
+        """Whether this face lies inside ``other`` (checked exactly only for a rectangle)."""
+        return other.rectangle and other.lo[0] <= self.lo[0] and other.lo[1] <= self.lo[1] \
+            and self.hi[0] <= other.hi[0] and self.hi[1] <= other.hi[1]
+
+
+def shared(a: Face, b: Face) -> list[Point]:
+    """The part of face ``a`` inside face ``b`` (or, when ``b`` is too thin to clip by, the
+    part of ``b`` inside ``a``): the footprint two bodies share; empty when neither can clip
+    the other."""
+    if a.within(b):
+        return a.points
+    if b.within(a):
+        return b.points
+    if len(b.points) >= 3 and a.points:
+        return clip(a.points, b.points)
+    if len(a.points) >= 3 and b.points:
+        return clip(b.points, a.points)
+    return []
+
+
 def _segment_distance(p: Point, a: Point, b: Point) -> float:
     dx, dy = b[0] - a[0], b[1] - a[1]
     length2 = dx * dx + dy * dy
@@ -114,9 +163,20 @@ def margin(point: Point, hull: Sequence[Point]) -> float:
         return -math.hypot(point[0] - hull[0][0], point[1] - hull[0][1])
     if n == 2:
         return -_segment_distance(point, hull[0], hull[1])
-    edges = [_segment_distance(point, hull[i], hull[(i + 1) % n]) for i in range(n)]
-    inside = all(_cross(hull[i], hull[(i + 1) % n], point) >= 0 for i in range(n))
-    return min(edges) if inside else -min(edges)
+    px, py = point
+    inside = math.inf
+    for i in range(n):  # inside, the distance to the boundary is the nearest edge line's
+        ax, ay = hull[i - 1]
+        bx, by = hull[i]
+        ex, ey = bx - ax, by - ay
+        if ex == 0.0 and ey == 0.0:
+            continue
+        d = (ex * (py - ay) - ey * (px - ax)) / math.hypot(ex, ey)
+        if d < 0:
+            return -min(_segment_distance(point, hull[j - 1], hull[j]) for j in range(n))
+        if d < inside:
+            inside = d
+    return inside
 
 
 def grade(m: float, *, full: float) -> float:

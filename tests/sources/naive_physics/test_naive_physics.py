@@ -530,3 +530,59 @@ def test_check_on_the_command_line(tmp_path: Path) -> None:
     for v in report["violations"]:
         assert v["source"] == SOURCE and v["normality"] == 0.0 and v["subjects"] == ["cup_1"]
     assert 0.0 < report["normality"] < 1.0
+
+
+def test_a_table_of_parts_standing_on_its_legs(tmp_path: Path) -> None:
+    # a movable table: a top and four legs (SPEC parts); it stands on the floor on its legs,
+    # and a cup stands on its top
+    legs = "\n".join(
+        f"      - {{shape: {{box: {{size: [0.05, 0.05, 0.7]}}}}, "
+        f"pose: {{position: [{sx * 0.5}, {sy * 0.3}, -0.375]}}}}"
+        for sx in (-1, 1) for sy in (-1, 1))
+    path = tmp_path / "parts.yaml"
+    path.write_text(f"""\
+format: kb-expect/world@1
+name: parts
+entities:
+  - id: table_1
+    type: Table
+    pose: {{position: [1.0, 1.0, 0.725]}}
+    mass: 15
+    parts:
+      - {{shape: {{box: {{size: [1.2, 0.8, 0.05]}}}}, pose: {{position: [0, 0, 0]}}}}
+{legs}
+  - id: cup_1
+    type: Cup
+    pose: {{position: [1.0, 1.0, 0.80]}}
+    shape: {CUP_SHAPE}
+    mass: 0.2
+""", encoding="utf-8")
+    scene, _, snap = start(path)
+    assert violated(snap) == []
+    assert scene.related("resting_on", "table_1") == (FLOOR_ID,)
+    assert "0.325 m inside" in evidence(snap, "supported", "table_1")  # the legs at y ± 0.325
+    assert scene.related("resting_on", "cup_1") == ("table_1",)
+    assert "1 body under it (table_1)" in evidence(snap, "stack_stable", "cup_1")
+
+
+def test_a_ball_and_a_lying_can(tmp_path: Path) -> None:
+    can = body("can", "Cup", (1.2, 1.0, 0.79), CUP_SHAPE, 0.3, q=(0.7071068, 0.0, 0.0, 0.7071068))
+    ball = body("ball", "Box", (0.8, 1.0, 0.79), "{sphere: {radius: 0.04}}", 0.1)
+    scene, _, snap = start(write_world(tmp_path, [TABLE, can, ball]))
+    assert violated(snap) == [], [(v.node.key, v.node.validation) for v in snap.violations]
+    assert scene.related("resting_on", "can") == ("table_1",)
+    assert scene.related("resting_on", "ball") == ("table_1",)
+
+
+def test_the_benchmark_runs(tmp_path: Path) -> None:
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve().parents[3] / "bench" /
+                                               "naive_physics.py"),
+                           "--sizes", "20,100", "--repeat", "1", "--rounds", "2"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert set(out) >= {"scaling_1000_vs_100", "incremental_speedup", "overhead_vs_raw_fcl"}
+    assert out["largest"] == 100
+    row = out["sizes"][-1]
+    assert row["objects"] == 100 and row["expectations"] == 400 and row["moved"] == 1
+    assert row["full_ms"] > 0 and row["raw_fcl_ms"] > 0

@@ -1,0 +1,213 @@
+"""Benchmark of the ``naive_physics`` source: full and incremental checks against raw fcl.
+
+Scenes of N movable objects (boxes, cylinders, spheres, and boxes stacked on boxes) standing
+on fixed tables, ten to a table, each resting within ±1.5 mm of the table top (perception
+noise: some touch, some sink in a little, some hover).
+
+*Full check*: a fresh source builds its contact model (fcl broadphase over all bodies and the
+floor, narrow phase on every candidate pair) and measures every rule for every body (what
+validating each expectation does). Making the expectation objects (``generate``, done when
+bodies come or go) is timed apart as ``generate_ms``. *Incremental check*: after 1 % of the
+objects moved (a few cm on their table), the hooks of all expectations are asked which are
+due, as the pool asks them, and those are validated (the contact model updates the moved
+bodies only). *Pool*: the same step through an :class:`kb_expect.ExpectationPool`, tree
+recombination included. *Raw fcl*: in the same run, the same objects in a bare
+``DynamicAABBTreeCollisionManager`` (register, setup, then ``collide`` with fcl's default
+callback and contacts on).
+
+Run: ``python bench/naive_physics.py [--sizes 100,1000,5000] [--repeat R] [--quick]``;
+prints one JSON line. ``scaling_1000_vs_100`` is full(1000) / full(100) (linear: 10);
+``incremental_speedup`` is full / incremental and ``overhead_vs_raw_fcl`` full / raw, both
+at the largest size. Targets (issue 4): ≤ 12, ≥ 10, ≤ 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from kb_expect import ExpectationCategory, ExpectationPool
+from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
+from kb_expect.shapes import Box, Cylinder, Shape, Sphere
+from kb_expect.sources.naive_physics import NaivePhysicsSource
+from kb_expect.sources.naive_physics.fcl_shapes import fcl_parts, fcl_transform
+from kb_expect.sources.naive_physics.rules import RULES
+from kb_expect.transforms import Pose
+
+TABLE = Box((1.2, 0.8, 0.05))
+TABLE_TOP = 0.75
+CUBE = Box((0.08, 0.08, 0.08))
+KINDS: list[tuple[Shape, float]] = [(CUBE, 0.04), (Cylinder(0.035, 0.1), 0.05),
+                                     (Sphere(0.04), 0.04), (CUBE, 0.04), (CUBE, 0.12)]
+"""Each slot's shape and the height of its centre above the table top (the last one stands
+on the box of the slot before it)."""
+
+
+def slot(i: int, rng: np.random.Generator) -> tuple[Shape, np.ndarray]:
+    """Object ``i``'s shape and resting position: ten per table, tables in a 1.5 × 1 m grid."""
+    table, k = divmod(i, 10)
+    tx, ty = 1.5 * (table % 40), 1.0 * (table // 40)
+    shape, up = KINDS[k % 5]
+    x = tx - 0.4 + 0.2 * (k % 5 if k % 5 != 4 else 3)
+    y = ty - 0.15 + 0.3 * (k // 5)
+    noise = float(rng.uniform(-0.0015, 0.0015))
+    return shape, np.array([x, y, TABLE_TOP + up + noise])
+
+
+def build_scene(n: int, seed: int = 0) -> tuple[SceneGraph, list[str], list[np.ndarray]]:
+    """A scene of ``n`` objects on ``ceil(n / 10)`` tables; the objects' ids and places."""
+    rng = np.random.default_rng(seed)
+    scene = SceneGraph(f"tables_{n}")
+    for t in range((n + 9) // 10):
+        scene.add_entity(Entity(f"table_{t:04d}", "Table",
+                                Pose(np.array([1.5 * (t % 40), 1.0 * (t // 40), 0.725])),
+                                TABLE, 0.0))
+    ids, places = [], []
+    for i in range(n):
+        shape, p = slot(i, rng)
+        id = f"obj_{i:05d}"
+        scene.add_entity(Entity(id, "Box", Pose(p), shape, 0.2))
+        ids.append(id)
+        places.append(p)
+    return scene, ids, places
+
+
+def timed(fn: Callable[[], Any], repeat: int) -> float:
+    """Median wall time of ``fn`` in seconds."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def full_check(scene: SceneGraph) -> int:
+    """A fresh source: its contact model, and every rule measured for every movable body."""
+    analysis = NaivePhysicsSource().analysis(scene)
+    bodies = analysis.model.bodies
+    n = 0
+    for id in sorted(bodies):
+        if id == FLOOR_ID or bodies[id].fixed:
+            continue
+        for _, rule, _, _ in RULES.values():
+            rule(analysis, id)
+            n += 1
+    return n
+
+
+def raw_fcl(scene: SceneGraph, max_contacts: int) -> int:
+    """The same bodies in a bare fcl manager: broadphase and narrow phase with contacts."""
+    import fcl
+
+    objects = []
+    for e in scene.entities():
+        if e.shape is None:
+            continue
+        for geom, local in fcl_parts(e.shape):
+            pose = e.pose if local is None else e.pose.compose(local)
+            objects.append(fcl.CollisionObject(geom, fcl_transform(pose)))
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    manager.registerObjects(objects)
+    manager.setup()
+    request = fcl.CollisionRequest(num_max_contacts=max_contacts * len(objects),
+                                   enable_contact=True)
+    data = fcl.CollisionData(request, fcl.CollisionResult())
+    manager.collide(data, fcl.defaultCollisionCallback)
+    return len(data.result.contacts)
+
+
+def measure(n: int, repeat: int, rounds: int) -> dict[str, Any]:
+    scene, ids, places = build_scene(n)
+    max_contacts = NaivePhysicsSource().config.max_contacts
+    raw_fcl(scene, max_contacts)  # warm: the import, the shapes' fcl geometry
+    raw = timed(lambda: raw_fcl(scene, max_contacts), repeat)
+    full = timed(lambda: full_check(scene), repeat)
+    expectations = full_check(scene)
+    generate = timed(lambda: list(NaivePhysicsSource().generate(scene.view())), 1)
+
+    # incremental: one source and its expectations, kept; 1 % of the objects move per round
+    view = scene.view()
+    source = NaivePhysicsSource()
+    exps = list(source.generate(view))
+    for e in exps:
+        e.validate(view, scene.time)
+    pool_scene, _, _ = build_scene(n)
+    pool_view = pool_scene.view()
+    pool_source = NaivePhysicsSource()
+    pool = ExpectationPool(ExpectationCategory("situation"))
+    for e in pool_source.generate(pool_view):
+        pool.add(e, pool_source.category_of(e))
+    pool.validate(pool_view, 0.0)
+    rng = np.random.default_rng(1)
+    k = max(1, n // 100)
+    step_times, pool_times, due_counts = [], [], []
+    for r in range(1, rounds + 1):
+        t = float(r)
+        chosen = sorted(rng.choice(n, size=k, replace=False).tolist())
+        shifts = rng.uniform(-0.02, 0.02, size=(k, 2))
+        before = scene.revision
+        pool_before = pool_scene.revision
+        for i, (dx, dy) in zip(chosen, shifts):
+            p = places[i] + np.array([dx, dy, 0.0])
+            scene.set_pose(ids[i], Pose(p), t)
+            pool_scene.set_pose(ids[i], Pose(p), t)
+        scene.set_time(t)
+        pool_scene.set_time(t)
+        changed = frozenset(scene.changes_since(before))
+        t0 = time.perf_counter()
+        due = [e for e in exps if any(h.due(last_time=t - 1.0, t=t, changed=changed,
+                                            events=frozenset(), reads=e.reads)
+                                      for h in e.hooks)]
+        for e in due:
+            e.validate(view, t)
+        step_times.append(time.perf_counter() - t0)
+        due_counts.append(len(due))
+        pool_changed = pool_scene.changes_since(pool_before)
+        t0 = time.perf_counter()
+        pool.validate(pool_view, t, changed=pool_changed)
+        pool_times.append(time.perf_counter() - t0)
+    incremental = statistics.median(step_times)
+    return {"objects": n, "expectations": expectations, "full_ms": round(1000 * full, 2),
+            "generate_ms": round(1000 * generate, 2),
+            "incremental_ms": round(1000 * incremental, 3),
+            "pool_incremental_ms": round(1000 * statistics.median(pool_times), 3),
+            "raw_fcl_ms": round(1000 * raw, 2), "moved": k,
+            "revalidated": int(statistics.median(due_counts)),
+            "incremental_speedup": round(full / incremental, 1),
+            "overhead_vs_raw_fcl": round(full / raw, 2)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="100,1000,5000",
+                        help="comma-separated object counts")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each full timing")
+    parser.add_argument("--rounds", type=int, default=10, help="incremental rounds")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: sizes 100 and 1000, one repeat, three rounds")
+    args = parser.parse_args()
+    sizes = [100, 1000] if args.quick else [int(s) for s in args.sizes.split(",")]
+    repeat, rounds = (1, 3) if args.quick else (args.repeat, args.rounds)
+    rows = [measure(n, repeat, rounds) for n in sizes]
+    by_size = {r["objects"]: r for r in rows}
+    largest = rows[-1]
+    out: dict[str, Any] = {
+        "scaling_1000_vs_100": round(by_size[1000]["full_ms"] / by_size[100]["full_ms"], 2)
+        if 100 in by_size and 1000 in by_size else None,
+        "incremental_speedup": largest["incremental_speedup"],
+        "overhead_vs_raw_fcl": largest["overhead_vs_raw_fcl"],
+        "largest": largest["objects"],
+        "sizes": rows,
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
