@@ -17,10 +17,10 @@ Examples
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
-from dataclasses import dataclass, field, fields
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any, TextIO
+from types import MappingProxyType
+from typing import Any, NamedTuple, TextIO
 
 import numpy as np
 
@@ -42,15 +42,18 @@ _KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
 _FRAME_KEYS = {"t", "pose", "seen"}
 
 
-@dataclass(frozen=True, slots=True)
-class Event:
-    """One checked line of the event stream."""
+_NO_CONTEXT: Mapping[str, Any] = MappingProxyType({})
+
+
+class Event(NamedTuple):
+    """One checked line of the event stream (immutable; a named tuple, so the perception
+    frames that are most of a stream are made at the cost of a tuple)."""
 
     t: float
     poses: tuple[tuple[str, Pose], ...] = ()
     agents: tuple[tuple[str, Array, Array | None], ...] = ()
     state: tuple[tuple[str, dict[str, Any]], ...] = ()
-    context: dict[str, Any] = field(default_factory=dict)
+    context: Mapping[str, Any] = _NO_CONTEXT
     add: tuple[Entity | Agent, ...] = ()
     remove: tuple[str, ...] = ()
     seen: tuple[str, ...] = ()
@@ -98,24 +101,11 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
 
 def _frame_event(t: float, poses: tuple[tuple[str, Pose], ...], seen: tuple[str, ...]
                  ) -> Event:
-    """``Event(t, poses=poses, seen=seen)``, made without the frozen dataclass's
-    ``__init__`` (one ``object.__setattr__`` per field): the same event, faster, for the
-    perception frames that are most of a stream."""
-    event = _new(Event)
-    _set_t(event, t)
-    _set_poses(event, poses)
-    _set_agents(event, ())
-    _set_state(event, ())
-    _set_context(event, {})
-    _set_add(event, ())
-    _set_remove(event, ())
-    _set_seen(event, seen)
-    return event
+    """``Event(t, poses=poses, seen=seen)``, made without the named tuple's ``__new__``."""
+    return _tuple_new(Event, (t, poses, (), (), _NO_CONTEXT, (), (), seen))
 
 
-_new = object.__new__
-(_set_t, _set_poses, _set_agents, _set_state, _set_context, _set_add, _set_remove,
- _set_seen) = (Event.__dict__[f.name].__set__ for f in fields(Event))
+_tuple_new = tuple.__new__
 
 
 def _dict(value: Any, field: str) -> dict[str, Any]:

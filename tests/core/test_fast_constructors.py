@@ -22,10 +22,17 @@ def _same(a: Any, b: Any) -> None:
         assert x is y or x == y, f.name
 
 
-def test_frame_event_equals_the_dataclass() -> None:
+def test_frame_event_equals_the_named_tuple() -> None:
     poses = (("cup", Pose(np.array([1.0, 2.0, 3.0]))),)
-    _same(_frame_event(1.5, poses, ("cup",)), Event(1.5, poses=poses, seen=("cup",)))
+    fast, slow = _frame_event(1.5, poses, ("cup",)), Event(1.5, poses=poses, seen=("cup",))
+    assert type(fast) is Event
+    assert fast._asdict() == slow._asdict()
     assert _frame_event(0.0, (), ()).context == {}
+
+
+def test_pose_at_equals_the_dataclass() -> None:
+    p = np.array([1.0, 2.0, 3.0])
+    _same(Pose.at(p), Pose(p))
 
 
 def test_observed_equals_the_dataclass() -> None:
