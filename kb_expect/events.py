@@ -248,10 +248,11 @@ def apply_event(scene: SceneGraph, event: Event) -> None:
         scene.set_state(id, facts)
     if event.context:
         scene.set_context(event.context)
-    posed = {id for id, _ in event.poses}
-    for id in event.seen:
-        if id not in posed:  # a pose observation already counts as a sighting
-            scene.see(id, event.t)
+    if event.seen:
+        posed = {id for id, _ in event.poses}
+        for id in event.seen:
+            if id not in posed:  # a pose observation already counts as a sighting
+                scene.see(id, event.t)
 
 
 def read_events(stream: TextIO, scene: SceneGraph, *, file: str | Path | None = None,

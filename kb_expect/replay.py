@@ -120,15 +120,16 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
         with events_path.open(encoding="utf-8") as stream, \
                 Progress(total, label="replay") as progress:
+            step = args.period * (1.0 - 1e-9)  # the period, less the rounding of t
+            feed, update = monitor.feed, progress.update
             for event in read_events(stream, scene, file=events_path, apply=False):
-                progress.update()
-                monitor.feed(event)
+                update()
+                feed(event)
                 if skip_until is not None and event.t <= skip_until:
                     continue  # already in the history: this run resumes after it
                 dirty = True
-                due = event.only_time or args.period == 0 or last_validated is None or \
-                    event.t - last_validated >= args.period * (1.0 - 1e-9)  # rounding of t
-                if due:
+                if last_validated is None or event.t - last_validated >= step or \
+                        event.only_time:
                     snap = validate()
                     last_validated, dirty = event.t, False
             if dirty or snap is None and skip_until is None:
