@@ -37,8 +37,8 @@ import numpy as np
 
 from .errors import InputError, KbExpectError, NotFoundError
 from .relations import PLACEHOLDER_RELATIONS, RelationProvider
-from .shapes import Shape, aabb
-from .transforms import Array, Pose, yaw_quaternion
+from .shapes import Shape, aabb, local_bounds
+from .transforms import IDENTITY_QUATERNION, Array, Pose, yaw_quaternion
 
 __all__ = ["Region", "Entity", "Agent", "SceneGraph", "SceneView", "SceneTolerances",
            "FLOOR_ID"]
@@ -149,6 +149,19 @@ class Entity:
                 box = (lo, hi)
             _set_aabb(self, box)
         return box
+
+    def bottom(self) -> float:
+        """The body's lowest z (the lower z of :meth:`bounds`), found without making the
+        bounds when the body is not rotated."""
+        box = self._aabb
+        if box is not None:
+            return float(box[0][2])
+        pose = self.pose
+        if self.shape is None:
+            return float(pose.position[2])
+        if pose.orientation is IDENTITY_QUATERNION:
+            return float(local_bounds(self.shape)[0][2]) + float(pose.position[2])
+        return float(self.bounds()[0][2])
 
     def offset_from_anchor(self) -> tuple[float, float]:
         """(metres, radians) from the anchor (where it was last put) to the pose; the scene

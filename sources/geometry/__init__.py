@@ -132,8 +132,7 @@ def _not_on_floor(id: str, gap: float) -> Any:
     tail = f" m (floor within {gap:g} m)"  # formatted once
 
     def holds(scene: SceneView, t: float) -> tuple[bool, str]:
-        lo, _ = scene.entity(id).bounds()
-        z = float(lo[2])
+        z = scene.entity(id).bottom()
         return z > gap, f"lowest point at z = {z:.3f}{tail}"
     return holds
 

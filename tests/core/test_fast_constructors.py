@@ -67,3 +67,17 @@ def test_replay_line_encoder_equals_display_dumps() -> None:
             _line_json({"normality": bad})
         with pytest.raises(ValueError):
             dumps({"normality": bad})
+
+
+def test_bottom_equals_the_lower_z_of_the_bounds() -> None:
+    from kb_expect.shapes import Cylinder
+    from kb_expect.transforms import yaw_quaternion
+    turned = np.array([0.3826834, 0.0, 0.0, 0.9238795])  # 45° about x
+    for shape in (Box((0.2, 0.4, 0.6)), Cylinder(0.03, 0.1), None):
+        for q in (None, yaw_quaternion(0.7), turned):
+            pose = Pose(np.array([1.0, 2.0, 0.5])) if q is None else \
+                Pose(np.array([1.0, 2.0, 0.5]), q)
+            e = Entity("b", "Box", pose, shape, 1.0)
+            assert e.bottom() == float(e.bounds()[0][2])
+            fresh = Entity("b", "Box", pose, shape, 1.0)  # before its bounds are made
+            assert fresh.bottom() == e.bottom()
