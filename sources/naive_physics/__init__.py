@@ -1,30 +1,35 @@
 """The ``naive_physics`` knowledge source: fast, every-update checks that the scene obeys
-naive physics, from python-fcl contacts and support polygons (extra ``physics``).
+naive physics, from python-fcl contacts and support polygons (extra ``physics``). It is the
+fast filter; the ``projection`` source (physics rollouts) is the accurate one.
 
 Rules, one expectation of each per movable body X (mass > 0, with a shape); fixed bodies
-need no support. Each expectation's evidence says what was measured.
+(mass 0) need no support and get none. Each expectation's evidence says what was measured.
 
 ``supported(X)`` (graded)
-    X's centre of mass, projected on the ground plane, lies inside its support polygon: the
-    convex hull of the support points its carriers give (see
+    The centre of mass of X's *load* (X together with what it carries, recursively, see
+    :meth:`~kb_expect.sources.naive_physics.analysis.Analysis.load`; for a body carrying
+    nothing, its own centre of mass), projected on the ground plane, lies inside X's support
+    polygon: the convex hull of the support points its carriers give (see
     :mod:`~kb_expect.sources.naive_physics.analysis`). Normality 1 when it lies at least the
     *full margin* inside, falling linearly to 0 at the edge, 0 beyond; 0 when nothing
     carries X. The full margin is ``com_margin`` (1 cm), or half the polygon's own depth
     (the margin of its centroid) when that is less, so a thin knife lying flat is fully
-    supported.
+    supported. Counting the load lets a counterweight hold an overhanging plank down.
 ``not_floating(X)`` (logical)
     X is within ``contact_tolerance`` (5 mm) of some body or the floor.
 ``no_interpenetration(X)`` (logical)
-    No body, the floor included, is penetrated by X deeper than ``penetration_tolerance``
-    (1 cm); fcl's penetration depth, the floor's measured from X's lowest point. One per
-    body (not per pair, as pairs come and go with every move): the pair appears in the
-    evidence and in both bodies' expectations.
+    X sinks into no body, the floor included, deeper than ``penetration_tolerance`` (1 cm):
+    fcl's penetration depth; for the floor, how far X's lowest point lies below z = 0. One
+    per body, not per pair (pairs come and go with every move): the deepest partner is
+    named in the evidence, and a pair shows in both bodies' expectations.
 ``stack_stable(X)`` (graded)
-    The combined centre of mass of X and everything X carries, recursively (the *load* on X,
-    see :meth:`~kb_expect.sources.naive_physics.analysis.Analysis.load`), lies inside X's
-    support polygon, graded as ``supported``. Met (1) when X carries nothing. A stack is
-    statically plausible when every body in it is ``supported`` and ``stack_stable``, so a
-    failure is reported at the body where the load leaves its footing.
+    The stack under X is statically plausible: every movable body beneath X, recursively
+    (its carriers from below, theirs, ...), bears its load inside its own support polygon;
+    the worst of them graded as ``supported``. Met (1) when X stands on fixed bodies or the
+    floor only. With ``supported`` this is the issue's stack rule: each body is supported by
+    the ones beneath with the combined centre of mass of everything above inside each
+    support polygon; a failure shows as ``supported`` of the body where the load leaves its
+    footing and ``stack_stable`` of every body above it.
 
 Relations, for every source, through ``scene.related(relation, id)`` once the provider is
 attached (the monitor does it); each a sorted tuple of ids, empty for a body without shape:
@@ -33,20 +38,30 @@ attached (the monitor does it); each a sorted tuple of ids, empty for a body wit
     The bodies (the floor included) within ``contact_tolerance`` of it.
 ``supported_by``
     Its carriers: the bodies that carry it from below (the floor included) and, for a
-    movable body, the fixed bodies it leans on from the side.
+    movable body, the fixed bodies it leans on from the side (a wall, a cupboard; not a
+    shelf board it touches from underneath).
 ``resting_on``
-    Its carriers from below, when its centre of mass lies inside its support polygon (margin
-    above 0); else none. :meth:`kb_expect.scene.SceneGraph.on` answers with this relation.
+    Its carriers from below, when the centre of mass of its load lies inside its support
+    polygon (margin above 0); else none. :meth:`kb_expect.scene.SceneGraph.on` answers with
+    this relation once the provider is attached.
 
 Ids: ``naive_physics:<rule>(<id>)``; tree paths ``naive_physics/<rule>``. Expectations are
-regenerated only when bodies come or go (``structure``); each is revalidated when its
-body's contacts change (it, or a partner it had or now has, moved) or, for
-``stack_stable``, when anything it carries changes (:class:`.rules.ContactsChanged`).
+regenerated only when bodies come or go (``structure``). Each is revalidated when the
+contact model says its inputs changed (:class:`.rules.ContactsChanged`): for
+``not_floating`` and ``no_interpenetration``, the body's contacts (it, or a partner it had
+or now has, moved); for ``supported``, also anything it carries; for ``stack_stable``,
+anything in the stack beneath it. A body's neighbours change as things move, so this is
+asked of the model at every validation rather than listed as fixed ``reads`` keys (which
+would miss a table slid under a floating cup).
 
 The floor (``floor``) is the half-space z ≤ 0: its broadphase proxy is a box of half-width
 ``floor_extent`` (1 km) whose top face is z = 0, and contacts with it are measured exactly
 from the body's hull points (a cylinder's is its circumscribed 16-gon prism, within 2 % of
 the radius; a sphere's its bounding box, so a ball stands on a square of its diameter).
+
+Limits: support is static (no friction, no tipping dynamics); a movable body leaning on
+another *movable* body from the side gets no support from it; a body resting on several
+carriers shares its load by the lever rule, one of many statically possible splits.
 """
 
 from __future__ import annotations
@@ -167,4 +182,4 @@ class ContactRelations(RelationProvider):
         support = analysis.support(id)
         if relation == "supported_by":
             return support.carriers
-        return support.from_below if support.margin > 0 else ()
+        return support.from_below if analysis.load_grade(id)[1] > 0 else ()

@@ -6,10 +6,11 @@ Support of a body X (:meth:`Analysis.support`)
     body's lowest level by more than ``support_band``: a wall, a cupboard; not a shelf board
     it only touches from underneath). Each carrier gives a *patch* of support points:
 
-    * from below: X's hull points within ``support_band`` of the contact height, and the
-      carrier's, each as a 2-D convex hull, clipped one by the other (the footprint they
-      share; on the floor, X's lowest points alone); when either is too thin to clip, the
-      points of one inside the other, else the contact points;
+    * from below: X's bottom face and the carrier's top face (the 2-D convex hull of the hull
+      points within ``support_band`` of the body's lowest, or highest, point; of those
+      within ``support_band`` of the contact height when the contact is not at that face),
+      clipped one by the other: the footprint they share (on the floor, X's bottom face
+      alone); when neither is wide enough to clip by, the contact points;
     * from the side: the contact points (or, for an exact touch without points, X's hull
       points inside the carrier's bounds grown by ``contact_tolerance``).
 
@@ -20,7 +21,7 @@ Load on a body Y (:meth:`Analysis.load`)
     that Y carries from below, Z's own load: all of it at its centre of mass if Y is Z's only
     carrier, else the share the lever rule gives Y (:func:`~.support.split` of Z's load
     over the centroids of its patches), acting at the centroid of Z's patch on Y.
-What changed (:meth:`Analysis.touched_since`)
+What changed (:attr:`Analysis.stamps`, :meth:`Analysis.new_validation`)
     Each sync stamps with the scene revision the bodies whose contacts changed (moved, or a
     partner moved, came or went), those whose load may have changed (every movable body under
     one of those, recursively), and those with such a body somewhere under them.
@@ -109,8 +110,10 @@ class Analysis:
         """For each body, the scene revision at which, ``touched``: its contacts changed;
         ``loaded``: its load may have (it, or a movable body it carries, recursively, was
         touched); ``stacked``: a movable body under it, recursively, was loaded."""
-        self._hook_changed: object = None
-        self._hook_since = -1
+        self.hook_changed: object = None
+        """The ``changed`` object of the pool's current validation."""
+        self.hook_since = -1
+        """The revision reached at the pool's previous validation."""
         self._hook_rev = -1
 
     # -- keeping up ----------------------------------------------------------------------------
@@ -159,18 +162,16 @@ class Analysis:
         self.sync()
         return self
 
-    def touched_since(self, id: str, *, stamps: str, changed: object) -> bool:
-        """Whether body ``id`` was stamped (``stamps``: ``touched``, ``loaded`` or
-        ``stacked``) since the pool's previous validation. The pool hands every hook of one
-        validation the same ``changed`` object, so a new object marks a new validation: the
-        revision reached at the previous one becomes the threshold. (One pool per scene, as
-        in the monitor.)"""
-        if changed is not self._hook_changed:
-            self.sync()
-            self._hook_changed = changed
-            self._hook_since = self._hook_rev
-            self._hook_rev = self.model.revision
-        return self.stamps[stamps].get(id, self._hook_since + 1) > self._hook_since
+    def new_validation(self, changed: object) -> None:
+        """Note that the pool began a validation, with keys ``changed``: sync, and make the
+        revision reached at the previous validation the threshold :attr:`hook_since` that
+        the hooks compare stamps with. The pool hands every hook of one validation the same
+        ``changed`` object, so a new object marks a new validation (one pool per scene, as in
+        the monitor)."""
+        self.sync()
+        self.hook_changed = changed
+        self.hook_since = self._hook_rev
+        self._hook_rev = self.model.revision
 
     # -- support -----------------------------------------------------------------------------
     def support(self, id: str) -> Support:

@@ -37,8 +37,7 @@ from __future__ import annotations
 import functools
 import math
 import weakref
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -58,9 +57,9 @@ __all__ = ["Body", "Contact", "ContactModel", "is_modelled"]
 _MANY = 1 << 30  # contacts a broadphase query may report (one per candidate pair)
 
 
-@dataclass(frozen=True, slots=True)
-class Contact:
-    """Two bodies within ``contact_tolerance`` of each other (``a < b`` by id).
+class Contact(NamedTuple):
+    """Two bodies within ``contact_tolerance`` of each other (``a < b`` by id); a named
+    tuple, as thousands are made per full check.
 
     Attributes
     ----------
@@ -85,10 +84,6 @@ class Contact:
     points: tuple[tuple[float, float, float], ...]
     height: float
     below: str | None
-
-    def other(self, id: str) -> str:
-        """The partner of ``id`` in this contact."""
-        return self.b if id == self.a else self.a
 
 
 class Body:

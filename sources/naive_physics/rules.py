@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
@@ -23,23 +23,35 @@ __all__ = ["ContactsChanged", "GradedRule", "LogicalRule", "supported", "not_flo
            "no_interpenetration", "stack_stable", "RULES"]
 
 Rule = Callable[[Analysis, str], Measurement]
+_NEVER = math.inf  # the stamp of a body never stamped: always due
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ContactsChanged:
     """A hook (:mod:`kb_expect.hooks`): due when body ``subject`` was stamped ``stamps``
     (``touched``: its contacts changed; ``loaded``: or its load; ``stacked``: or the stack
-    under it) since the pool last validated, or when the changes are unknown."""
+    under it) since the pool last validated, or when the changes are unknown.
+
+    The pool asks every such hook at every validation, so :meth:`due` is a few attribute
+    reads and one dict look-up (the analysis notices a new validation by a new ``changed``
+    object, see :meth:`~.analysis.Analysis.new_validation`)."""
 
     analysis: Analysis
     subject: str
     stamps: str = "touched"
+    _table: dict[str, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_table", self.analysis.stamps[self.stamps])
 
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:
-        if changed is None or math.isnan(last_time):
+        if changed is None or last_time != last_time:  # unknown changes, or never validated
             return True
-        return self.analysis.touched_since(self.subject, stamps=self.stamps, changed=changed)
+        a = self.analysis
+        if changed is not a.hook_changed:
+            a.new_validation(changed)
+        return self._table.get(self.subject, _NEVER) > a.hook_since
 
 
 class GradedRule(Expectation):

@@ -264,6 +264,7 @@ def test_a_counterweight_holds_an_overhanging_plank(tmp_path: Path) -> None:
     scene, _, snap = start(write_world(tmp_path, [TABLE, plank, weight]))
     assert value(snap, "supported", "plank") == 1.0, evidence(snap, "supported", "plank")
     assert "with the 1 body it carries: weight" in evidence(snap, "supported", "plank")
+    assert scene.related("resting_on", "plank") == ("table_1",)
     assert value(snap, "stack_stable", "weight") == 1.0
     # without the weight it tips over the edge
     _, _, alone = start(write_world(tmp_path, [TABLE, plank], name="alone"))
