@@ -587,3 +587,40 @@ def test_the_benchmark_runs(tmp_path: Path) -> None:
     row = out["sizes"][-1]
     assert row["objects"] == 100 and row["expectations"] == 400 and row["moved"] == 1
     assert row["full_ms"] > 0 and row["raw_fcl_ms"] > 0
+
+
+@pytest.mark.parametrize("x,expected", [(1.55, 1.0), (1.62, 0.0)])
+def test_a_turned_box_over_the_edge(tmp_path: Path, x: float, expected: float) -> None:
+    # turned 45° about z: its bottom is a diamond, clipped by the table's edge at x = 1.6
+    q = (0.0, 0.0, math.sin(math.pi / 8), math.cos(math.pi / 8))
+    box = body("box_1", "Box", (x, 1.0, 0.80), "{box: {size: [0.2, 0.2, 0.1]}}", 0.5, q=q)
+    scene, _, snap = start(write_world(tmp_path, [TABLE, box]))
+    assert value(snap, "supported", "box_1") == expected, evidence(snap, "supported", "box_1")
+    margin = 1.6 - x
+    assert f"{abs(margin):.3f} m {'inside' if margin > 0 else 'outside'}" in \
+        evidence(snap, "supported", "box_1")
+    assert scene.related("supported_by", "box_1") == ("table_1",)
+
+
+def test_shapeless_entities_are_skipped(tmp_path: Path) -> None:
+    path = write_world(tmp_path, [TABLE, body("cup_1", "Cup", (1.0, 1.0, 0.80), CUP_SHAPE, 0.2)])
+    text = path.read_text(encoding="utf-8") + (
+        "  - id: ghost\n    type: Cup\n    pose: {position: [1.0, 1.0, 0.80]}\n    mass: 0.2\n")
+    path.write_text(text, encoding="utf-8")
+    scene, monitor, snap = start(path)
+    assert not any("ghost" in e.id for e in monitor.expectations())
+    assert scene.related("in_contact", "ghost") == ()
+    assert scene.related("supported_by", "cup_1") == ("table_1",)
+    assert violated(snap) == []
+
+
+def test_an_analysis_follows_one_scene(tmp_path: Path) -> None:
+    path = write_world(tmp_path, [TABLE, body("cup_1", "Cup", (1.0, 1.0, 0.80), CUP_SHAPE, 0.2)])
+    source = NaivePhysicsSource()
+    first, second = load_world(path), load_world(path)
+    expectation = next(iter(source.generate(first.view())))
+    assert source.analysis(second) is not source.analysis(first)
+    result = expectation.validate(second.view(), 0.0)
+    assert result.normality is None and result.status is Status.FAILED
+    assert "another scene graph" in result.evidence
+    assert expectation.validate(first.view(), 0.0).normality == 1.0
