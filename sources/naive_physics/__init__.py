@@ -132,6 +132,8 @@ class NaivePhysicsSource(KnowledgeSource):
         self.config = config or NaivePhysicsConfig()
         self._analyses: weakref.WeakKeyDictionary[SceneGraph, Analysis] = \
             weakref.WeakKeyDictionary()
+        self._made: weakref.WeakKeyDictionary[SceneGraph, dict[str, tuple[Expectation, ...]]] \
+            = weakref.WeakKeyDictionary()
 
     def analysis(self, scene: SceneGraph | SceneView) -> Analysis:
         """The analysis of ``scene``'s graph, made on first use and brought up to date."""
@@ -147,13 +149,21 @@ class NaivePhysicsSource(KnowledgeSource):
         return (self.name, expectation.name.split("(", 1)[0])
 
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
+        """One expectation of each rule per movable body, sorted by body. A body's
+        expectations are made once per scene and handed out again while it stays movable,
+        so regenerating after a body came or went costs little more than the new ones."""
         analysis = self.analysis(scene)
         bodies = analysis.model.bodies
-        for id in sorted(bodies):
-            if id == FLOOR_ID or bodies[id].fixed:
-                continue
-            for rule in RULES:
-                yield make(rule, self.name, id, analysis)
+        graph = graph_of(scene)
+        made = self._made.setdefault(graph, {})
+        movable = sorted(id for id, b in bodies.items() if id != FLOOR_ID and not b.fixed)
+        for id in [i for i in made if i not in bodies or bodies[i].fixed]:
+            del made[id]
+        for id in movable:
+            mine = made.get(id)
+            if mine is None:
+                mine = made[id] = tuple(make(rule, self.name, id, analysis) for rule in RULES)
+            yield from mine
 
     def relation_provider(self) -> ContactRelations:
         return ContactRelations(self)

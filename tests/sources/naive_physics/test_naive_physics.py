@@ -624,3 +624,24 @@ def test_an_analysis_follows_one_scene(tmp_path: Path) -> None:
     assert result.normality is None and result.status is Status.FAILED
     assert "another scene graph" in result.evidence
     assert expectation.validate(first.view(), 0.0).normality == 1.0
+
+
+def test_regenerating_hands_out_the_same_expectations(tmp_path: Path) -> None:
+    path = write_world(tmp_path, [TABLE, body("cup_1", "Cup", (1.0, 1.0, 0.80), CUP_SHAPE, 0.2)])
+    scene = load_world(path)
+    source = NaivePhysicsSource()
+    first = list(source.generate(scene.view()))
+    assert [e.id for e in first] == [f"naive_physics:{r}(cup_1)" for r in (
+        "supported", "not_floating", "no_interpenetration", "stack_stable")]
+    monitor = Monitor(scene, [source])
+    snap = step(monitor, {"t": 1.0, "add": [{"id": "cup_2", "type": "Cup",
+                                              "pose": {"position": [1.2, 1.0, 0.8]},
+                                              "shape": {"cylinder": {"radius": 0.04,
+                                                                     "height": 0.1}},
+                                              "mass": 0.2}]})
+    again = list(source.generate(scene.view()))
+    assert again[:4] == first and all(a is b for a, b in zip(again, first))
+    assert [e.id for e in again[4:]] == [e.id.replace("cup_1", "cup_2") for e in first]
+    assert value(snap, "supported", "cup_2") == 1.0
+    step(monitor, {"t": 2.0, "remove": ["cup_1"]})
+    assert [e.id for e in source.generate(scene.view())] == [e.id for e in again[4:]]
