@@ -175,11 +175,6 @@ class ContactModel:
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
         self._broad_request = fcl.CollisionRequest(num_max_contacts=_MANY, enable_contact=False)
 
-    @property
-    def graph(self) -> SceneGraph | None:
-        """The scene graph followed, while it lives."""
-        return self._graph()
-
     # -- bringing the model up to date ---------------------------------------------------------
     def sync(self) -> set[str]:
         """Bring the model up to the graph's revision; the ids of the bodies touched (those

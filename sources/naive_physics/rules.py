@@ -107,9 +107,10 @@ def supported(a: Analysis, id: str) -> Measurement:
 
 def not_floating(a: Analysis, id: str) -> Measurement:
     """``not_floating(X)``: X touches something."""
-    partners = a.partners(id)
-    if partners:
-        return Measurement(1.0, f"touches {_names(list(partners))}")
+    contacts = a.model.contacts.get(id, {})
+    if contacts:
+        gap = max(c.distance for c in contacts.values())
+        return Measurement(1.0, f"touches {_names(sorted(contacts))} (largest gap {gap:.3f} m)")
     return Measurement(0.0, f"touches nothing within {a.config.contact_tolerance:g} m")
 
 

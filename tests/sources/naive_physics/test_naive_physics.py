@@ -149,6 +149,7 @@ def test_a_small_gap_is_contact(tmp_path: Path) -> None:
     scene, _, snap = start(path)
     assert value(snap, "supported", "cup_1") == 1.0
     assert value(snap, "not_floating", "cup_1") == 1.0
+    assert "touches table_1 (largest gap 0.003 m)" in evidence(snap, "not_floating", "cup_1")
     assert scene.related("in_contact", "cup_1") == ("table_1",)
 
 
