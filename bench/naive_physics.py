@@ -24,6 +24,7 @@ at the largest size. Targets (issue 4): ≤ 12, ≥ 10, ≤ 3.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import statistics
 import time
@@ -78,10 +79,12 @@ def build_scene(n: int, seed: int = 0) -> tuple[SceneGraph, list[str], list[np.n
     return scene, ids, places
 
 
-def timed(fn: Callable[[], Any], repeat: int) -> float:
-    """Median wall time of ``fn`` in seconds."""
-    times = []
-    for _ in range(repeat):
+def timed(fn: Callable[[], Any], repeat: int, least: float = 0.5) -> float:
+    """Median wall time of ``fn`` in seconds, over ``repeat`` runs or as many more as fill
+    ``least`` seconds (small scenes take milliseconds: one run would be mostly noise)."""
+    times: list[float] = []
+    while len(times) < repeat or sum(times) < least:
+        gc.collect()  # each run starts from a collected heap, whatever ran before it
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
@@ -123,14 +126,14 @@ def raw_fcl(scene: SceneGraph, max_contacts: int) -> int:
     return len(data.result.contacts)
 
 
-def measure(n: int, repeat: int, rounds: int) -> dict[str, Any]:
+def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
     scene, ids, places = build_scene(n)
     max_contacts = NaivePhysicsSource().config.max_contacts
     raw_fcl(scene, max_contacts)  # warm: the import, the shapes' fcl geometry
-    raw = timed(lambda: raw_fcl(scene, max_contacts), repeat)
-    full = timed(lambda: full_check(scene), repeat)
+    raw = timed(lambda: raw_fcl(scene, max_contacts), repeat, least)
+    full = timed(lambda: full_check(scene), repeat, least)
     expectations = full_check(scene)
-    generate = timed(lambda: list(NaivePhysicsSource().generate(scene.view())), 1)
+    generate = timed(lambda: list(NaivePhysicsSource().generate(scene.view())), 1, 0.0)
 
     # incremental: one source and its expectations, kept; 1 % of the objects move per round
     view = scene.view()
@@ -188,14 +191,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="100,1000,5000",
                         help="comma-separated object counts")
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each full timing")
-    parser.add_argument("--rounds", type=int, default=10, help="incremental rounds")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="least runs of each full timing (more for small scenes)")
+    parser.add_argument("--rounds", type=int, default=20, help="incremental rounds")
     parser.add_argument("--quick", action="store_true",
-                        help="a smoke run: sizes 100 and 1000, one repeat, three rounds")
+                        help="a smoke run: sizes 100 and 1000, one run each, three rounds")
     args = parser.parse_args()
     sizes = [100, 1000] if args.quick else [int(s) for s in args.sizes.split(",")]
-    repeat, rounds = (1, 3) if args.quick else (args.repeat, args.rounds)
-    rows = [measure(n, repeat, rounds) for n in sizes]
+    repeat, rounds, least = (1, 3, 0.0) if args.quick else (args.repeat, args.rounds, 0.5)
+    rows = [measure(n, repeat, rounds, least) for n in sizes]
     by_size = {r["objects"]: r for r in rows}
     largest = rows[-1]
     out: dict[str, Any] = {

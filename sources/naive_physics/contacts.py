@@ -174,6 +174,8 @@ class ContactModel:
                                              enable_contact=True)
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
         self._broad_request = fcl.CollisionRequest(num_max_contacts=_MANY, enable_contact=False)
+        self._result = fcl.CollisionResult()
+        self._distance_result = fcl.DistanceResult()
 
     # -- bringing the model up to date ---------------------------------------------------------
     def sync(self) -> set[str]:
@@ -357,9 +359,11 @@ class ContactModel:
         cfg = self.config
         points: list[tuple[float, float, float]] = []
         depth = 0.0
+        result = self._result  # one result object, emptied before each query
         for oa in A.objects:
             for ob in B.objects:
-                result = fcl.CollisionResult()
+                result.contacts.clear()
+                result.is_collision = False
                 fcl.collide(oa, ob, self._request, result)
                 for c in result.contacts:
                     points.append(tuple(c.pos.tolist()))
@@ -367,16 +371,17 @@ class ContactModel:
         gap = 0.0
         if not points:
             gap = math.inf
+            found = self._distance_result
             for oa in A.objects:
                 for ob in B.objects:
-                    result = fcl.DistanceResult()
-                    d = fcl.distance(oa, ob, self._distance_request, result)
+                    found.min_distance = math.inf
+                    d = fcl.distance(oa, ob, self._distance_request, found)
                     if d <= 0:  # an exact touch: fcl reports no distance and no points
                         gap, points = 0.0, []
                         break
                     if d < gap:
                         gap = d
-                        points = [tuple(p.tolist()) for p in result.nearest_points]
+                        points = [tuple(p.tolist()) for p in found.nearest_points]
                 if gap == 0.0:
                     break
             if gap > cfg.contact_tolerance:
