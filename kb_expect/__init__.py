@@ -25,7 +25,7 @@ from .errors import (
                      UnknownSourceError,
 )
 from .expectation import Expectation, Measurement, Unknown
-from .hooks import Always, OnChange, OnEvent, Periodic
+from .hooks import Always, OnChange, OnEvent, OnTrigger, Periodic, Trigger
 from .logical import LogicalExpectation
 from .pool import ExpectationPool
 from .probabilistic import Mode, ProbabilisticExpectation
@@ -45,7 +45,7 @@ __all__ = [
     "LinearDecay", "ExponentialDecay", "StepDecay",
     "ExpectationCategory", "ExpectationPool", "NormalityNode", "Violation", "diagnose",
     "Mean", "WeightedMean", "Min", "Max", "Product", "Threshold", "combiner_from_name",
-    "Always", "Periodic", "OnChange", "OnEvent",
+    "Always", "Periodic", "OnChange", "OnEvent", "OnTrigger", "Trigger",
     "KnowledgeSource", "Reads", "SourceRegistry",
     "render_text", "render_dot", "node_to_dict", "check_report", "by_source", "by_subject",
     "KbExpectError", "InputError", "DistributionError", "TreeError", "DuplicateIdError",

@@ -16,10 +16,11 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Hashable
 from dataclasses import dataclass
 from typing import Protocol
 
-__all__ = ["Hook", "Always", "Periodic", "OnChange", "OnEvent"]
+__all__ = ["Hook", "Always", "Periodic", "OnChange", "OnEvent", "Trigger", "OnTrigger"]
 
 
 class Hook(Protocol):
@@ -89,3 +90,44 @@ class OnEvent:
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:
         return not self.names.isdisjoint(events)
+
+
+class Trigger(Protocol):
+    """A source of changes shared by many expectations, asked once per validation.
+
+    A knowledge source that tracks for itself what changed (a contact model knows whose
+    contacts changed when anything moves) gives each of its expectations an
+    :class:`OnTrigger` hook with the same trigger and the expectation's *key* (its body's
+    id). At each validation the pool asks every trigger once for the keys that changed
+    since it last asked, and validates the expectations of those keys: one question for
+    thousands of expectations instead of one each. A trigger is a dictionary key in the
+    pool, so it must be hashable (identity is fine).
+    """
+
+    def mark(self) -> Hashable:
+        """A token standing for what the trigger has seen so far."""
+        ...
+
+    def changed_since(self, token: Hashable) -> Collection[Hashable] | None:
+        """The keys that changed after ``token`` was made, or ``None`` if it cannot tell
+        (then every key is due). Called before :meth:`mark` at each validation."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class OnTrigger:
+    """Validate when ``trigger`` reports ``key`` changed (see :class:`Trigger`).
+
+    The pool asks the trigger, not this hook: any hook with a ``trigger`` and a ``key``
+    attribute is asked that way, so a source's own hook class can offer a batch trigger
+    to the pool and a ``due`` of its own to other callers. Asked on its own, outside a
+    pool, this hook cannot know what changed since the expectation was last validated, and
+    says due.
+    """
+
+    trigger: Trigger
+    key: Hashable
+
+    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
+            events: frozenset[str], reads: frozenset[str]) -> bool:
+        return True

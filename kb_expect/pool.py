@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,7 +33,7 @@ from .category import ExpectationCategory, Path, as_path
 from .combiners import Combiner
 from .errors import DuplicateIdError, InputError, NotFoundError, TreeError
 from .expectation import Expectation, SceneView
-from .hooks import Always, OnChange, OnEvent, Periodic
+from .hooks import Always, OnChange, OnEvent, Periodic, Trigger
 from .status import Validation
 from .tree import NormalityNode, category_node, leaf_node, patched_category
 
@@ -102,6 +102,8 @@ class ExpectationPool:
         self._next_due: dict[str, float] = {}  # when each is next due by a reminder
         self._queued: dict[str, float] = {}    # the time of each one's live heap entry
         self._custom: set[str] = set()        # expectations with hooks of their own kind
+        self._triggered: dict[Trigger, dict[Hashable, set[str]]] = {}  # trigger: key: ids
+        self._tokens: dict[Trigger, Hashable] = {}  # what each trigger had seen when asked
         self._entries: dict[str, _Entry] = {}  # what validate() needs of each, in one place
         self._groups: dict[str, Group] = {}
         self._context: dict[str, Any] = {}
@@ -257,7 +259,11 @@ class ExpectationPool:
     # -- validation --------------------------------------------------------------------------
     def due(self, t: float, changed: Iterable[str] | None = None,
             events: Iterable[str] = ()) -> set[str]:
-        """The ids of the expectations due for validation at ``t``."""
+        """The ids of the expectations due for validation at ``t``.
+
+        Asking moves the reminders and the triggers on (what is due now is not due again),
+        so it is asked once per validation, as :meth:`validate` does.
+        """
         changed = None if changed is None else frozenset(changed)
         due = set(self._pending) | self._always
         if changed is None:
@@ -285,10 +291,23 @@ class ExpectationPool:
             else:  # put off since this entry was queued: move it on, no validation
                 self._queued[id] = at
                 heapq.heappush(heap, (at, id))
+        for trigger, by_key in self._triggered.items():
+            token = self._tokens.get(trigger)
+            keys = None if token is None or changed is None else trigger.changed_since(token)
+            self._tokens[trigger] = trigger.mark()
+            if keys is None:
+                for ids in by_key.values():
+                    due |= ids
+            else:
+                for k in keys:
+                    ids = by_key.get(k)
+                    if ids:
+                        due |= ids
         if self._custom:
             events_set = frozenset(events)
+            entries = self._entries
             for id in self._custom:
-                e = self.get(id)
+                e = entries[id].expectation
                 last = self._last_time.get(id, math.nan)
                 if any(h.due(last_time=last, t=t, changed=changed, events=events_set,
                              reads=e.reads) for h in e.hooks):
@@ -434,6 +453,9 @@ class ExpectationPool:
                     self._by_event.setdefault(name, set()).add(e.id)
             elif isinstance(hook, Periodic):
                 pass  # scheduled after its first validation
+            elif getattr(hook, "trigger", None) is not None:  # OnTrigger, or one like it
+                self._triggered.setdefault(hook.trigger, {}).setdefault(  # type: ignore[attr-defined]
+                    hook.key, set()).add(e.id)  # type: ignore[attr-defined]
             else:
                 self._custom.add(e.id)  # a hook of the user's own: asked at every validation
 
@@ -451,6 +473,17 @@ class ExpectationPool:
             if isinstance(hook, OnEvent):
                 for name in hook.names:
                     self._by_event.get(name, set()).discard(e.id)
+            elif getattr(hook, "trigger", None) is not None:
+                trigger, key = hook.trigger, hook.key  # type: ignore[attr-defined]
+                by_key = self._triggered.get(trigger, {})
+                ids = by_key.get(key)
+                if ids is not None:
+                    ids.discard(e.id)
+                    if not ids:
+                        del by_key[key]
+                if not by_key and trigger in self._triggered:
+                    del self._triggered[trigger]
+                    self._tokens.pop(trigger, None)
         self._leaves.pop(e.id, None)
         self._last_time.pop(e.id, None)
         self._validations.pop(e.id, None)

@@ -11,6 +11,7 @@ the stack under it changed since the pool's previous validation.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -19,11 +20,43 @@ from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
 
 from .analysis import Analysis
 
-__all__ = ["ContactsChanged", "GradedRule", "LogicalRule", "supported", "not_floating",
-           "no_interpenetration", "stack_stable", "RULES"]
+__all__ = ["ContactsChanged", "StampTrigger", "GradedRule", "LogicalRule", "supported",
+           "not_floating", "no_interpenetration", "stack_stable", "RULES"]
 
 Rule = Callable[[Analysis, str], Measurement]
 _NEVER = math.inf  # the stamp of a body never stamped: always due
+
+
+@dataclass(frozen=True, eq=False)
+class StampTrigger:
+    """The question a pool asks once per validation for all the rules of one kind (a
+    :class:`kb_expect.hooks.Trigger`): which bodies were stamped ``stamps`` after a token,
+    the contact model's revision when the pool last asked."""
+
+    analysis: Analysis
+    stamps: str
+
+    def mark(self) -> int:
+        return self.analysis.model.revision
+
+    def changed_since(self, token: Any) -> list[str]:
+        self.analysis.sync()
+        return [id for id, rev in self.analysis.stamps[self.stamps].items() if rev > token]
+
+
+_TRIGGERS: weakref.WeakKeyDictionary[Analysis, dict[str, StampTrigger]] = \
+    weakref.WeakKeyDictionary()
+
+
+def trigger_of(analysis: Analysis, stamps: str) -> StampTrigger:
+    """The one :class:`StampTrigger` of ``analysis`` for ``stamps``."""
+    triggers = _TRIGGERS.get(analysis)
+    if triggers is None:
+        triggers = _TRIGGERS[analysis] = {}
+    found = triggers.get(stamps)
+    if found is None:
+        found = triggers[stamps] = StampTrigger(analysis, stamps)
+    return found
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -32,17 +65,26 @@ class ContactsChanged:
     (``touched``: its contacts changed; ``loaded``: or its load; ``stacked``: or the stack
     under it) since the pool last validated, or when the changes are unknown.
 
-    The pool asks every such hook at every validation, so :meth:`due` is a few attribute
-    reads and one dict look-up (the analysis notices a new validation by a new ``changed``
-    object, see :meth:`~.analysis.Analysis.new_validation`)."""
+    A pool does not ask it: it asks its :attr:`trigger` once per validation for every body
+    at once (:class:`kb_expect.hooks.OnTrigger`'s protocol: ``trigger`` and ``key``).
+    Asked on its own, :meth:`due` is a few attribute reads and one dict look-up (the
+    analysis notices a new validation by a new ``changed`` object, see
+    :meth:`~.analysis.Analysis.new_validation`)."""
 
     analysis: Analysis
     subject: str
     stamps: str = "touched"
     _table: dict[str, int] = field(init=False, repr=False)
+    trigger: StampTrigger = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_table", self.analysis.stamps[self.stamps])
+        object.__setattr__(self, "trigger", trigger_of(self.analysis, self.stamps))
+
+    @property
+    def key(self) -> str:
+        """The body: what :attr:`trigger` reports."""
+        return self.subject
 
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:

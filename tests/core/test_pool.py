@@ -557,3 +557,49 @@ def test_a_leaf_changes_with_its_result_and_the_latest_evidence_is_kept_beside_i
     assert leaf is not None and leaf.validation is not None
     assert (leaf.validation.evidence, leaf.validation.time) == ("0.100 m", 2.0)
     assert pool.validation("p:cup") is leaf.validation
+
+
+class Counter:
+    """A trigger over a dict of counters: the keys whose counter rose since a token."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+        self.clock = 0
+        self.asked = 0
+
+    def bump(self, key: str) -> None:
+        self.clock += 1
+        self.counts[key] = self.clock
+
+    def mark(self) -> int:
+        return self.clock
+
+    def changed_since(self, token: Any) -> list[str]:
+        self.asked += 1
+        return [k for k, c in self.counts.items() if c > token]
+
+
+def test_a_trigger_is_asked_once_per_validation_for_all_its_expectations() -> None:
+    from kb_expect import OnTrigger
+
+    trigger = Counter()
+    recorders = {k: Recorder(f"p:{k}", hooks=(OnTrigger(trigger, k),)) for k in "abc"}
+    pool = ExpectationPool()
+    for r in recorders.values():
+        pool.add(r)
+    pool.validate({}, 0.0)                       # new: all validated
+    assert [len(r.times) for r in recorders.values()] == [1, 1, 1]
+    trigger.bump("b")
+    pool.validate({}, 1.0, changed=set())
+    assert [r.times for r in recorders.values()] == [[0.0], [0.0, 1.0], [0.0]]
+    pool.validate({}, 2.0, changed=set())        # nothing since: nothing due
+    assert recorders["b"].times == [0.0, 1.0]
+    assert trigger.asked == 2                    # once per validation, not per expectation
+    trigger.bump("a")
+    trigger.bump("c")
+    pool.validate({}, 3.0)                       # unknown changes: every expectation
+    assert [r.times[-1] for r in recorders.values()] == [3.0, 3.0, 3.0]
+    pool.remove("p:a")
+    pool.remove("p:b")
+    pool.remove("p:c")
+    assert pool._triggered == {} and pool._tokens == {}  # forgotten with its last expectation
