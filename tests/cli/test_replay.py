@@ -108,7 +108,10 @@ def test_bump_lowers_the_normality(runs: dict[str, Any]) -> None:
     lines = _lines(res)
     assert lines[0]["normality"] == 1.0
     assert lines[0]["violations"] == []
-    assert lines[-1]["normality"] is not None and lines[-1]["normality"] < 0.8
+    # every available source votes in the root's mean; geometry alone falls further
+    assert lines[-1]["normality"] is not None and lines[-1]["normality"] < 0.9
+    (geometry_only,) = runs["bump_out"]
+    assert _lines(geometry_only)[-1]["normality"] < 0.8
     last = set(lines[-1]["violations"])
     assert "geometry:fixed_in_place(table_1)" in last
     for item in FLOOR_ITEMS:
