@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from kb_expect.sources.geometry import GeometrySource
 
 from kb_expect.events import parse_event
 from kb_expect.monitor import Monitor, Snapshot
 from kb_expect.scene import SceneGraph
+from kb_expect.sources.geometry import GeometrySource
 from kb_expect.status import Status
 from kb_expect.tree import NormalityNode
 from kb_expect.world import load_world
