@@ -91,14 +91,13 @@ class ExpectationPool:
                              "its snapshots on the categories)", field="root")
         self.root._pooled = True
         self._leaves: dict[str, NormalityNode] = {}
-        self._last_time: dict[str, float] = {}
         self._validations: dict[str, Validation] = {}  # the latest of each expectation
         self._pending: set[str] = set()       # never validated since added or adapted
         self._always: set[str] = set()
         self._on_change: set[str] = set()
         self._by_read: dict[str, set[str]] = {}
         self._by_event: dict[str, set[str]] = {}
-        self._periodic: list[tuple[float, str]] = []  # heap of (time, id), see _remind
+        self._periodic: list[tuple[float, str]] = []  # heap of (time, id), see validate
         self._next_due: dict[str, float] = {}  # when each is next due by a reminder
         self._queued: dict[str, float] = {}    # the time of each one's live heap entry
         self._custom: set[str] = set()        # expectations with hooks of their own kind
@@ -308,7 +307,8 @@ class ExpectationPool:
             entries = self._entries
             for id in self._custom:
                 e = entries[id].expectation
-                last = self._last_time.get(id, math.nan)
+                done = self._validations.get(id)
+                last = math.nan if done is None else done.time
                 if any(h.due(last_time=last, t=t, changed=changed, events=events_set,
                              reads=e.reads) for h in e.hooks):
                     due.add(id)
@@ -336,17 +336,17 @@ class ExpectationPool:
             raise InputError("must be a collection of keys or names, not one string",
                              field="changed" if isinstance(changed, str) else "events")
         changed_set = None if changed is None else frozenset(changed)
-        entries, leaves, last_time, pending = self._entries, self._leaves, self._last_time, \
-            self._pending
-        remind, latest = self._remind, self._validations
+        entries, leaves, pending, latest = self._entries, self._leaves, self._pending, \
+            self._validations
+        next_due, queued, heap = self._next_due, self._queued, self._periodic
+        isfinite = math.isfinite
         for id in sorted(self.due(t, changed_set, tuple(events))):
             entry = entries.get(id)
             if entry is None:
                 continue
             e = entry.expectation
             v = e.validate(scene, t)
-            last_time[id] = t
-            latest[id] = v
+            latest[id] = v  # its time is the expectation's last validation's
             if pending:
                 pending.discard(id)
             # the next reminder: the sooner of the period's end and the expectation's hint
@@ -357,13 +357,22 @@ class ExpectationPool:
                     when = e.revalidate_at(scene, t)
                 except Exception:  # a failing hint only loses the reminder
                     when = None
-                if when is not None and math.isfinite(when) and when > t and (
+                if when is not None and isfinite(when) and when > t and (
                         soonest is None or when < soonest):
                     soonest = when
+            # Remind: make ``id`` due again at ``soonest``, exactly. The heap keeps at most
+            # one live entry per id, never later than its due time. A reminder put off (a
+            # fact seen again goes stale later) only updates ``next_due``; its earlier entry,
+            # when it pops in due(), is moved on to the new time instead of validating. So a
+            # fact seen every frame pushes nothing every frame, and nothing is early.
             if soonest is not None:
-                remind(id, soonest)
+                next_due[id] = soonest
+                q = queued.get(id)
+                if q is None or soonest < q:
+                    queued[id] = soonest
+                    heapq.heappush(heap, (soonest, id))
             else:
-                self._next_due.pop(id, None)
+                next_due.pop(id, None)
             old = leaves.get(id)
             if old is None or old.normality != v[0] or old.validation is None or \
                     old.validation.status is not v[1]:  # v: (normality, status, ...)
@@ -373,21 +382,6 @@ class ExpectationPool:
         return self.snapshot
 
     # -- internals ---------------------------------------------------------------------------
-    def _remind(self, id: str, when: float) -> None:
-        """Make ``id`` due again at ``when`` (a time after now), exactly.
-
-        The heap keeps at most one live entry per id, never later than its due time. A
-        reminder put off (a fact seen again: it goes stale later) only updates
-        ``_next_due``; its earlier entry, when it pops, is moved on to the new time instead
-        of validating. So a fact seen every frame pushes nothing every frame, and nothing is
-        validated before it is due.
-        """
-        self._next_due[id] = when
-        queued = self._queued.get(id)
-        if queued is None or when < queued:
-            self._queued[id] = when
-            heapq.heappush(self._periodic, (when, id))
-
     def _child_node(self, child: Expectation | ExpectationCategory) -> NormalityNode:
         if isinstance(child, Expectation):
             node = self._leaves.get(child.id)
@@ -485,7 +479,6 @@ class ExpectationPool:
                     del self._triggered[trigger]
                     self._tokens.pop(trigger, None)
         self._leaves.pop(e.id, None)
-        self._last_time.pop(e.id, None)
         self._validations.pop(e.id, None)
 
     def _on_tree_change(self, added: list[Expectation], removed: list[Expectation]) -> None:
