@@ -125,8 +125,11 @@ class Analysis:
             return
         bodies = self.model.bodies
         rev = self.model.revision
-        loaded = self._closure(touched, down=True)
-        stacked = self._closure(loaded, down=False)
+        if touched >= bodies.keys():  # every body (a build): no closure can add any
+            loaded = stacked = touched
+        else:
+            loaded = self._closure(touched, down=True)
+            stacked = self._closure(loaded, down=False)
         for id in touched:
             self._support.pop(id, None)
         for id in loaded:

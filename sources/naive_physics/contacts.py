@@ -1,11 +1,15 @@
-"""The incremental contact model: an fcl broadphase over the bodies and the floor, with
+"""The incremental contact model: a broadphase over the bodies and the floor, with fcl
 narrow-phase contacts, brought up to date with the scene's change log.
 
 Broadphase
-    One ``fcl.DynamicAABBTreeCollisionManager`` holds a *proxy* per body: an axis-aligned
-    ``fcl.Box`` equal to the body's world bounds grown by ``contact_tolerance`` on every side,
-    so bodies a few millimetres apart (perception noise) still meet as candidates. The floor's
-    proxy is a box of half-width ``floor_extent`` whose top face is the plane z = 0.
+    A *proxy* per body: the axis-aligned box of the body's world bounds grown by
+    ``contact_tolerance`` on every side, so bodies a few millimetres apart (perception noise)
+    still meet as candidates; the floor's proxy is a box of half-width ``floor_extent`` whose
+    top face is the plane z = 0. The proxies are rows of two numpy arrays (lower and upper
+    corners): a build sweeps them along the axis that gives the fewest candidates (sort and
+    prune, every candidate pair at once), an update compares a moved body's proxy with every
+    row. Two proxies that touch or overlap are a candidate pair (closed intervals, so the
+    candidates are never fewer than fcl's own AABB test would give).
 Narrow phase
     For each candidate pair of bodies, ``fcl.collide`` on the real geometry
     (:mod:`.fcl_shapes`, every part against every part) gives the contact points and the
@@ -22,21 +26,25 @@ Which body is below
     does not orient consistently across shape pairs.
 Updates
     :meth:`ContactModel.sync` reads ``scene.changes_since(revision)``: a ``structure`` change
-    adds and removes bodies; a ``pose:<id>`` change updates that body alone (its proxy moved
-    and its bounds recomputed in the manager, ``manager.update`` on the moved proxies only),
-    drops its old contacts and queries the manager with its proxy for the new ones. The bodies
-    *touched* by a sync, those moved and every partner they had or now have, are stamped with
-    the scene revision in :attr:`ContactModel.touched`.
+    adds and removes bodies; a ``pose:<id>`` change updates that body alone (its fcl objects
+    and its proxy row moved), drops its old contacts and compares its proxy with every row
+    for the new ones. The bodies *touched* by a sync, those moved and every partner they had
+    or now have, are stamped with the scene revision in :attr:`ContactModel.touched`. The
+    cyclic garbage collector is paused while a sync runs (the model makes many small objects
+    and no cycles; the previous state is restored after).
 
 Entities without a shape are not modelled. Everything is keyed and iterated by sorted id, so
-results never depend on the order fcl reports pairs in.
+results never depend on the order candidate pairs are found in.
 """
 
 from __future__ import annotations
 
 import functools
+import gc
 import math
 import weakref
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -52,9 +60,21 @@ from .support import Face, convex_hull
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
 
-__all__ = ["Body", "Contact", "ContactModel", "is_modelled"]
+__all__ = ["Body", "Contact", "ContactModel", "is_modelled", "overlapping", "paused_gc"]
 
-_MANY = 1 << 30  # contacts a broadphase query may report (one per candidate pair)
+
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """The cyclic garbage collector paused for the block, its previous state restored after
+    (bulk construction of many small acyclic objects: each collection would only traverse
+    them)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 class Contact(NamedTuple):
@@ -87,11 +107,11 @@ class Contact(NamedTuple):
 
 
 class Body:
-    """One modelled entity at the pose last synchronised: its fcl objects, proxy, bounds and
-    centre of mass, and (computed when first asked, until it moves) its world hull points
-    and its top and bottom faces."""
+    """One modelled entity at the pose last synchronised: its fcl objects, broadphase row,
+    bounds and centre of mass, and (computed when first asked, until it moves) its world hull
+    points and its top and bottom faces."""
 
-    __slots__ = ("id", "entity", "fixed", "mass", "objects", "locals", "proxy", "proxy_box",
+    __slots__ = ("id", "entity", "fixed", "mass", "objects", "locals", "row",
                  "lo", "hi", "com", "_hull", "_faces")
 
     id: str
@@ -100,8 +120,7 @@ class Body:
     mass: float
     objects: list[Any]
     locals: list[Pose | None]
-    proxy: Any
-    proxy_box: Any
+    row: int
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     com: tuple[float, float, float]
@@ -145,6 +164,40 @@ def is_modelled(entity: Entity) -> bool:
     return entity.shape is not None or entity.id == FLOOR_ID
 
 
+def overlapping(lo: Array, hi: Array) -> tuple[Any, Any]:
+    """The pairs ``(i, j)``, ``i < j``, of boxes (rows of ``lo`` and ``hi``, n×3) that touch
+    or overlap on all three axes, sorted by ``i`` then ``j``.
+
+    Sort and prune along the axis that gives the fewest candidates: after sorting the boxes
+    by their lower corner on that axis, box ``k``'s candidates are the boxes after it whose
+    lower corner is at most its upper one (one ``searchsorted`` for all); the other two axes
+    are then compared for every candidate at once."""
+    n = len(lo)
+    if n < 2:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    lo, hi = np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T)  # one row per axis
+    sweeps = []
+    for axis in range(3):
+        order = np.argsort(lo[axis], kind="stable")
+        ends = np.searchsorted(lo[axis][order], hi[axis][order], side="right")
+        counts = np.maximum(ends - np.arange(1, n + 1), 0)
+        sweeps.append((int(counts.sum()), axis, order, counts))
+    ranks = [s[0] for s in sweeps]
+    total, sweep, order, counts = min(sweeps, key=lambda s: s[0])
+    first = np.repeat(np.arange(n), counts)
+    second = first + 1 + np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    i, j = order[first], order[second]
+    # the other two axes, the more selective first, each on a compressed candidate list
+    for axis in sorted((x for x in range(3) if x != sweep), key=lambda x: ranks[x]):
+        lo_x, hi_x = lo[axis], hi[axis]
+        keep = (lo_x[i] <= hi_x[j]) & (lo_x[j] <= hi_x[i])
+        i, j = i[keep], j[keep]
+    a, b = np.minimum(i, j), np.maximum(i, j)
+    ranked = np.lexsort((b, a))
+    return a[ranked], b[ranked]
+
+
 class ContactModel:
     """Contacts between the bodies of one scene graph, kept up to date incrementally.
 
@@ -168,12 +221,14 @@ class ContactModel:
         """For each body, its contacts by partner id (symmetric)."""
         self.touched: dict[str, int] = {}
         """For each body, the scene revision at which its contacts last changed."""
-        self._manager: Any = None
-        self._owner: dict[int, str] = {}  # id() of a proxy's geometry -> body id
+        # the broadphase: proxy corners by row; a free row is an empty box (+inf, -inf)
+        self._lo = np.zeros((0, 3))
+        self._hi = np.zeros((0, 3))
+        self._rows: list[str | None] = []  # row -> body id
+        self._free: list[int] = []
         self._request = fcl.CollisionRequest(num_max_contacts=config.max_contacts,
                                              enable_contact=True)
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
-        self._broad_request = fcl.CollisionRequest(num_max_contacts=_MANY, enable_contact=False)
         self._result = fcl.CollisionResult()
         self._distance_result = fcl.DistanceResult()
 
@@ -184,30 +239,54 @@ class ContactModel:
         graph = self._graph()
         if graph is None or graph.revision == self.revision:
             return set()
-        if self.revision < 0:
-            touched = self._build(graph)
-        else:
-            touched = self._update(graph)
+        with paused_gc():
+            if self.revision < 0:
+                touched = self._build(graph)
+            else:
+                touched = self._update(graph)
         self.revision = graph.revision
+        revision = self.revision
+        bodies, stamps = self.bodies, self.touched
         for id in touched:
-            if id in self.bodies:
-                self.touched[id] = self.revision
+            if id in bodies:
+                stamps[id] = revision
         return touched
 
     def _build(self, graph: SceneGraph) -> set[str]:
-        fcl = self._fcl
-        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        lows, highs = [], []
         for e in sorted((e for e in graph.entities() if is_modelled(e)), key=lambda e: e.id):
-            self._add(e)
-        self._manager.registerObjects([self.bodies[id].proxy for id in sorted(self.bodies)])
-        self._manager.setup()
-        data = fcl.CollisionData(self._broad_request, fcl.CollisionResult())
-        self._manager.collide(data, fcl.defaultCollisionCallback)
-        pairs = sorted({self._pair(c) for c in data.result.contacts})
+            body = self._add(e)
+            body.row = len(self._rows)
+            self._rows.append(body.id)
+            lo, hi = self._proxy(body)
+            lows.append(lo)
+            highs.append(hi)
+        self._lo = np.array(lows, dtype=float).reshape(-1, 3)
+        self._hi = np.array(highs, dtype=float).reshape(-1, 3)
         self.contacts = {id: {} for id in self.bodies}
-        for a, b in pairs:
+        rows = self._rows
+        first, second = overlapping(self._lo, self._hi)
+        # rows follow sorted ids in a build, so the pairs come sorted by (a, b)
+        for i, j in zip(first.tolist(), second.tolist()):
+            a, b = rows[i], rows[j]
+            assert a is not None and b is not None
             self._narrow(a, b)
         return set(self.bodies)
+
+    def _candidates(self, body: Body) -> list[str]:
+        """The bodies whose proxies touch or overlap ``body``'s, itself excluded."""
+        lo, hi = self._lo, self._hi
+        r = body.row
+        a, b = lo[r], hi[r]
+        hits = np.flatnonzero((lo[:, 0] <= b[0]) & (lo[:, 1] <= b[1]) & (lo[:, 2] <= b[2]) &
+                              (hi[:, 0] >= a[0]) & (hi[:, 1] >= a[1]) & (hi[:, 2] >= a[2]))
+        rows = self._rows
+        out = []
+        for k in hits.tolist():
+            other = rows[k]
+            if k != r and other is not None:
+                out.append(other)
+        return out
 
     def _update(self, graph: SceneGraph) -> set[str]:
         changes = graph.changes_since(self.revision)
@@ -219,37 +298,31 @@ class ContactModel:
                 touched |= self._drop_contacts(id)
                 touched.add(id)
                 body = self.bodies.pop(id)
-                self._manager.unregisterObject(body.proxy)
-                del self._owner[_key(body.proxy_box)]
+                self._release(body.row)
                 del self.contacts[id]
                 self.touched.pop(id, None)
             for id in sorted(current.keys() - self.bodies.keys()):
-                self._add(current[id])
-                self._manager.registerObject(self.bodies[id].proxy)
+                body = self._add(current[id])
+                body.row = self._new_row(id)
+                self._set_row(body)
                 self.contacts[id] = {}
                 dirty.add(id)
         moved = sorted(k[5:] for k in changes if k.startswith("pose:") and
                        k[5:] in self.bodies and k[5:] not in dirty)
-        proxies = []
         for id in moved:
             entity = graph.entity(id)
             body = self.bodies[id]
             if entity is body.entity:
                 continue
             self._place(body, entity)
-            proxies.append(body.proxy)
             dirty.add(id)
-        if proxies:
-            self._manager.update(proxies)
         for id in sorted(dirty):
             touched |= self._drop_contacts(id)
-        fcl = self._fcl
         done: set[tuple[str, str]] = set()
         for id in sorted(dirty):
-            data = fcl.CollisionData(self._broad_request, fcl.CollisionResult())
-            self._manager.collide(self.bodies[id].proxy, data, fcl.defaultCollisionCallback)
-            for pair in sorted({self._pair(c) for c in data.result.contacts}):
-                if pair[0] == pair[1] or pair in done:
+            for other in sorted(self._candidates(self.bodies[id])):
+                pair = (id, other) if id <= other else (other, id)
+                if pair in done:
                     continue
                 done.add(pair)
                 contact = self._narrow(*pair)
@@ -265,12 +338,43 @@ class ContactModel:
         self.contacts[id] = {}
         return set(partners)
 
-    def _pair(self, contact: Any) -> tuple[str, str]:
-        a, b = self._owner[_key(contact.o1)], self._owner[_key(contact.o2)]
-        return (a, b) if a <= b else (b, a)
+    # -- the broadphase rows -----------------------------------------------------------------
+    def _proxy(self, body: Body) -> tuple[list[float], list[float]]:
+        """The corners of ``body``'s proxy (see the module docstring)."""
+        if body.entity is None:  # the floor: its extent, top face z = 0
+            e = self.config.floor_extent
+            return [-e, -e, -e], [e, e, 0.0]
+        t = self.config.contact_tolerance
+        (ax, ay, az), (bx, by, bz) = body.lo, body.hi
+        return [ax - t, ay - t, az - t], [bx + t, by + t, bz + t]
+
+    def _set_row(self, body: Body) -> None:
+        lo, hi = self._proxy(body)
+        self._lo[body.row] = lo
+        self._hi[body.row] = hi
+
+    def _new_row(self, id: str) -> int:
+        if self._free:
+            row = self._free.pop()
+            self._rows[row] = id
+            return row
+        row = len(self._rows)
+        self._rows.append(id)
+        if row >= len(self._lo):  # grow the arrays, free rows empty
+            grow = max(16, len(self._lo))
+            self._lo = np.concatenate([self._lo, np.full((grow, 3), math.inf)])
+            self._hi = np.concatenate([self._hi, np.full((grow, 3), -math.inf)])
+        return row
+
+    def _release(self, row: int) -> None:
+        self._rows[row] = None
+        self._lo[row] = math.inf
+        self._hi[row] = -math.inf
+        self._free.append(row)
 
     # -- bodies ------------------------------------------------------------------------------
-    def _add(self, entity: Entity) -> None:
+    def _add(self, entity: Entity) -> Body:
+        """Model ``entity`` (its broadphase row is the caller's to give)."""
         fcl = self._fcl
         body = Body()
         body.id = entity.id
@@ -282,23 +386,19 @@ class ContactModel:
             e = self.config.floor_extent
             body.entity = None
             body.objects, body.locals = [], []
-            body.proxy_box = fcl.Box(2 * e, 2 * e, e)
-            body.proxy = fcl.CollisionObject(body.proxy_box,
-                                             fcl.Transform(np.array([0.0, 0.0, -e / 2])))
             body.lo, body.hi = (-e, -e, -e), (e, e, 0.0)
             body.com = (0.0, 0.0, -math.inf)
         else:
             parts = fcl_parts(entity.shape)
             body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
             body.locals = [local for _, local in parts]
-            body.proxy_box = fcl.Box(1.0, 1.0, 1.0)
-            body.proxy = fcl.CollisionObject(body.proxy_box)
-            self._place(body, entity)
-        self._owner[_key(body.proxy_box)] = body.id
+            self._place(body, entity, row=False)
         self.bodies[body.id] = body
+        return body
 
-    def _place(self, body: Body, entity: Entity) -> None:
-        """Put a body at its entity's pose: fcl transforms, bounds, centre of mass, proxy."""
+    def _place(self, body: Body, entity: Entity, *, row: bool = True) -> None:
+        """Put a body at its entity's pose: fcl transforms, bounds, centre of mass and (with
+        ``row``) its broadphase row."""
         shape = entity.shape
         assert shape is not None
         fcl = self._fcl
@@ -306,31 +406,30 @@ class ContactModel:
         body.entity = entity
         body._hull = None
         body._faces = {}
-        x, y, z, w = pose.orientation.tolist()
-        turn = np.array([w, x, y, z])
-        for obj, local in zip(body.objects, body.locals):
-            if local is None:
-                obj.setTransform(fcl.Transform(turn, pose.position))
-            else:
-                obj.setTransform(fcl_transform(pose.compose(local)))
-        px, py, pz = pose.position.tolist()
-        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
         if pose.orientation is IDENTITY_QUATERNION:  # bounds and centre shifted, no hull
+            px, py, pz = pose.position.tolist()
+            (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
             body.lo = (ax + px, ay + py, az + pz)
             body.hi = (bx + px, by + py, bz + pz)
             body.com = (cx + px, cy + py, cz + pz)
+            turn = None
         else:
             hull = body.hull()
             lo, hi = hull.min(axis=0).tolist(), hull.max(axis=0).tolist()
             body.lo, body.hi = (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
             com = pose.transform(local_com(shape)[None, :])[0].tolist()
             body.com = (com[0], com[1], com[2])
-        grow = 2 * self.config.contact_tolerance
-        lo, hi = body.lo, body.hi
-        body.proxy_box.side = (hi[0] - lo[0] + grow, hi[1] - lo[1] + grow, hi[2] - lo[2] + grow)
-        body.proxy_box.computeLocalAABB()
-        body.proxy.setTranslation(np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2,
-                                            (lo[2] + hi[2]) / 2]))
+            x, y, z, w = pose.orientation.tolist()
+            turn = np.array([w, x, y, z])
+        for obj, local in zip(body.objects, body.locals):
+            if local is not None:
+                obj.setTransform(fcl_transform(pose.compose(local)))
+            elif turn is None:
+                obj.setTransform(fcl.Transform(pose.position))
+            else:
+                obj.setTransform(fcl.Transform(turn, pose.position))
+        if row:
+            self._set_row(body)
 
     # -- narrow phase ------------------------------------------------------------------------
     def _narrow(self, a: str, b: str) -> Contact | None:
@@ -411,10 +510,3 @@ def local_face(shape: Shape, top: bool, band: float) -> Face:
     """The top or bottom face of ``shape`` in its own frame (cached; do not change it)."""
     (_, _, low), (_, _, high), _ = shape_frame(shape)
     return _face_of(hull_of(shape), low, high, top, band)
-
-
-def _key(geometry: object) -> int:
-    """The identity of a proxy's fcl geometry: python-fcl hands the very Python object back
-    in a contact's ``o1`` / ``o2`` (a helper, as the methods' ``id`` arguments shadow the
-    built-in)."""
-    return id(geometry)
