@@ -105,6 +105,62 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return replay(args, json_lines=_wants_json(args) or args.format is None)
 
 
+_PROJECT_OPTIONS = {"samples": "--samples", "horizon": "--horizon", "seed": "--seed",
+                    "moved_distance": "--moved-distance", "moved_angle": "--moved-angle",
+                    "position_noise": "--position-noise", "yaw_noise": "--yaw-noise"}
+
+
+def cmd_project(args: argparse.Namespace) -> int:
+    """Offline physics projection of each world: what will move."""
+    import math
+
+    from .errors import InputError
+    from .project import run_projection
+    from .sources.projection.config import ProjectionConfig
+
+    if args.jobs < 1:
+        raise InputError(f"must be at least 1, got {args.jobs}", field="--jobs")
+    values: dict[str, Any] = {"samples": args.samples, "horizon": args.horizon,
+                              "seed": args.seed}
+    for name, degrees in (("moved_distance", False), ("moved_angle", True),
+                          ("position_noise", False), ("yaw_noise", True)):
+        value = getattr(args, name)
+        if value is not None:
+            values[name] = math.radians(value) if degrees else value
+    try:
+        config = ProjectionConfig(**values)
+    except InputError as exc:
+        raise InputError(exc.message,
+                         field=_PROJECT_OPTIONS.get(exc.field or "", exc.field)) from None
+    return run_projection(args.worlds, config, jobs=args.jobs,
+                          mesh_roots=args.mesh_root or (), json_lines=_wants_json(args),
+                          out=sys.stdout, err=sys.stderr)
+
+
+def _add_project(sub: Any) -> None:
+    p = sub.add_parser("project", help=cmd_project.__doc__)
+    _add_format(p)
+    p.add_argument("worlds", nargs="+", metavar="WORLD", help="world files (YAML or JSON)")
+    p.add_argument("--horizon", type=float, default=2.0,
+                   help="simulated seconds per rollout (default 2.0)")
+    p.add_argument("--samples", type=int, default=16,
+                   help="noisy rollouts per world (default 16)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the pose noise (default 0)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="worker processes (default 1); the output does not depend on it")
+    p.add_argument("--moved-distance", type=float, metavar="M",
+                   help="a body moved when it went farther than this (default 0.02 m)")
+    p.add_argument("--moved-angle", type=float, metavar="DEG",
+                   help="... or turned more than this (default 5 degrees)")
+    p.add_argument("--position-noise", type=float, metavar="M",
+                   help="standard deviation of the x/y pose noise (default 0.002 m)")
+    p.add_argument("--yaw-noise", type=float, metavar="DEG",
+                   help="standard deviation of the noise about z (default 1 degree)")
+    p.add_argument("--mesh-root", action="append", metavar="DIR",
+                   help="another folder mesh files may come from")
+    p.set_defaults(func=cmd_project)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kb-expect``."""
     parser = argparse.ArgumentParser(
@@ -141,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--mesh-root", action="append", metavar="DIR",
                        help="another folder mesh files may come from")
         p.set_defaults(func=func)
+    _add_project(sub)
     for register in _EXTRA_COMMANDS:
         register(sub)
     return parser

@@ -1,0 +1,134 @@
+"""``kb-expect project``: offline physics projection of many worlds, in parallel processes.
+
+Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
+projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line
+(SPEC §4), in the order the worlds were given, whatever finished first. With ``jobs`` > 1
+the worlds are shared out to worker processes started with the ``spawn`` method (nothing of
+the parent is inherited; each worker opens its own PyBullet client per world, so no client
+is ever shared across processes). A world's numbers depend only on the world and the
+settings: each sample draws its noise from its own seeded generator, and each world is
+simulated in a fresh PyBullet world, so the output is the same for any ``jobs``.
+
+A world that cannot be loaded, or that PyBullet cannot build (a mesh it cannot read), gives
+the line ``{"world": <file>, "error": <what>}`` and one line ``error: <file>: <what>`` on
+standard error; the other worlds go on, and the exit status is then 2.
+
+This module imports PyBullet only inside the functions that simulate.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from .display import dumps
+from .errors import InputError, KbExpectError
+from .progress import Progress
+
+__all__ = ["project_file", "run_projection"]
+
+
+@contextlib.contextmanager
+def _stdout_muted() -> Iterator[None]:
+    """Point file descriptor 1 at the null device: PyBullet writes its warnings
+    (``b3Warning[...]``) to standard output from C, where the JSON lines go."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
+
+
+def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict[str, Any]:
+    """Project one world file; the SPEC §4 line, or ``{"world": path, "error": ...}``.
+
+    ``config`` is a :class:`kb_expect.sources.projection.ProjectionConfig`. Nothing is
+    written to standard output meanwhile (see :func:`_stdout_muted`).
+    """
+    from .sources.projection.rollout import project_scene
+    from .sources.projection.world import load_pybullet
+    from .world import load_world
+
+    try:
+        scene = load_world(path, mesh_roots=[Path(p) for p in mesh_roots])
+        load_pybullet()
+        with _stdout_muted():
+            projection = project_scene(scene.entities(), config)
+    except InputError as exc:
+        return {"world": path, "error": exc.located(file=path).render()}
+    except KbExpectError as exc:
+        return {"world": path, "error": f"{path}: {exc}"}
+    return projection.to_line(scene.name)
+
+
+def _results(paths: Sequence[str], config: Any, jobs: int,
+             mesh_roots: Sequence[str], done: Callable[[], None]
+             ) -> Iterator[dict[str, Any]]:
+    """The lines of ``paths`` in input order; ``done`` is called as each world finishes."""
+    if jobs == 1 or len(paths) == 1:
+        for path in paths:
+            line = project_file(path, config, mesh_roots)
+            done()
+            yield line
+        return
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(paths)),
+                                                mp_context=context) as pool:
+        futures = [pool.submit(project_file, p, config, tuple(mesh_roots)) for p in paths]
+        finished: set[int] = set()
+        index = {f: i for i, f in enumerate(futures)}
+        next_out = 0
+        try:
+            for f in concurrent.futures.as_completed(futures):
+                finished.add(index[f])
+                done()
+                while next_out in finished:
+                    yield futures[next_out].result()
+                    next_out += 1
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _text(line: dict[str, Any]) -> str:
+    """A readable line for a terminal."""
+    if "error" in line:
+        return f"{line['world']}: error: {line['error']}"
+    moving = [f"{id} {o['p_moved']:.2f} ({o['mean_displacement']:.3f} m)"
+              for id, o in line["objects"].items() if o["p_moved"] > 0]
+    head = (f"{line['world']}: p_any_moved {line['p_any_moved']:.2f}, normality "
+            f"{line['normality']:.2f}")
+    return head + (": " + ", ".join(moving) if moving else ": nothing moves")
+
+
+def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
+                   mesh_roots: Sequence[str] = (), json_lines: bool = True,
+                   out: TextIO, err: TextIO, progress: bool | None = None) -> int:
+    """Project every world, print one line each in input order; return the exit status
+    (2 if any world failed). ``progress=None`` draws the bar only when ``err`` is a
+    terminal."""
+    errors: list[str] = []
+    with Progress(len(paths), stream=err, enabled=progress, label="project",
+                  leave=False) as bar:
+        for line in _results(list(paths), config, jobs, mesh_roots, bar.update):
+            if "error" in line:
+                errors.append(f"error: {line['error']}")
+                if not bar.enabled:  # under a bar, the errors follow once it is erased
+                    print(errors[-1], file=err, flush=True)
+            print(dumps(line) if json_lines else _text(line), file=out, flush=True)
+    if bar.enabled:
+        for message in errors:
+            print(message, file=err, flush=True)
+    return 2 if errors else 0

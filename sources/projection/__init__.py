@@ -1,0 +1,86 @@
+"""The ``projection`` knowledge source: what will move or fall, by simulating forward.
+
+Simulation-based projection (Kunze et al.; Mösenlechner & Beetz) with noisy physical
+simulation (Battaglia et al. 2013): the scene graph becomes a PyBullet world
+(:mod:`.world`), which is rolled forward ``samples`` times from the observed poses plus
+seeded noise (:mod:`.rollout`). Two expectations per movable body (:mod:`.expectations`):
+
+``projection:stays(X)`` (``probabilistic``)
+    X stays where it is, with P(stays) = 1 − p_moved; ``pvalue`` mode by default.
+``projection:ends_near(X)`` (``graded``)
+    For a body expected to move (p_moved ≥ 0.5): once it moved, how near it is to the
+    projected mean resting position (1 within 5 cm plus the projection's spread, 0 at 20 cm
+    beyond).
+
+Tree paths are ``projection/<rule>``. The projections run on the source's own background
+thread, only when the scene changed in a way that matters, and are taken up at fixed
+points so that ``replay`` is deterministic (:mod:`.projector`).
+
+Thresholds (:class:`ProjectionConfig`, all documented there): 16 samples over a 2 s horizon;
+pose noise σ = 2 mm in x and y and 1° about z; a body *moved* beyond 2 cm or 5°; time step
+1/480 s with 35 solver iterations; a rollout ends early once every body has moved slower
+than 5 mm/s and 0.05 rad/s for 0.05 s.
+
+Why these engine settings: on the upstream-labelled block stacks (``../shared/data/stacks``,
+tall 10-box stacks) the fine reference (1/1000 s, 150 iterations) agreed with every label
+we tried, while 1/120 s with 20 iterations called more than half of the stable stacks
+unstable, and even PyBullet's default (1/240 s, 50) let 2 % of them jitter apart. 1/480 s
+with 35 iterations agreed like the reference (99.3 % of 150 stable, 100 % of 150 unstable
+stacks); the early stop keeps a scene at rest cheap (a 16-sample projection of a 20-object
+table costs about as much as one plain 2 s rollout at the default settings:
+``python bench/projection.py``). ``tests/sources/projection/test_accuracy.py`` checks the
+settings against the reference on random towers.
+
+Requires the extra ``projection`` (pybullet); meshes are read through trimesh (``physics``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import ClassVar
+
+from kb_expect.expectation import Expectation, SceneView
+from kb_expect.scene import FLOOR_ID
+from kb_expect.source import KnowledgeSource, Reads
+
+from .config import ProjectionConfig
+from .expectations import EndsNearExpectation, StaysExpectation
+from .projector import Projector
+
+__all__ = ["ProjectionSource", "ProjectionConfig"]
+
+
+class ProjectionSource(KnowledgeSource):
+    """What will move, predicted by noisy physical simulation (see the module docstring).
+
+    Parameters
+    ----------
+    config:
+        The thresholds and engine settings; :class:`ProjectionConfig` by default.
+    """
+
+    name: ClassVar[str] = "projection"
+    description: ClassVar[str] = ("what will move or fall, by simulating the scene forward "
+                                  "(PyBullet, noisy rollouts)")
+    reads: ClassVar[Reads] = Reads(entity_types=frozenset({"*"}))
+    requires: ClassVar[tuple[tuple[str, str], ...]] = (("pybullet", "projection"),
+                                                        ("trimesh", "physics"))
+
+    def __init__(self, config: ProjectionConfig | None = None) -> None:
+        self.config = config or ProjectionConfig()
+        self.projector = Projector(self.config)
+
+    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
+        """Where an expectation goes in the tree: ``projection/<rule>``."""
+        return (self.name, expectation.name.split("(", 1)[0])
+
+    def generate(self, scene: SceneView) -> Iterator[Expectation]:
+        for e in sorted(scene.entities(), key=lambda e: e.id):
+            if e.id == FLOOR_ID or e.fixed or e.shape is None:
+                continue
+            yield StaysExpectation(self.name, e.id, self.projector)
+            yield EndsNearExpectation(self.name, e.id, self.projector)
+
+    def close(self) -> None:
+        """Stop the background projections (the source is not used afterwards)."""
+        self.projector.close()

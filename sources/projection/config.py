@@ -1,0 +1,131 @@
+"""Every threshold of the projection source, in one documented, frozen dataclass.
+
+The engine settings were chosen by measurement (see :mod:`kb_expect.sources.projection`):
+a time step of 1/480 s with 35 solver iterations and an early stop after 0.05 s at rest
+agrees with a fine reference (1/1000 s, 150 iterations) on random towers and with the
+upstream labels of the block stacks. Coarser steps (1/120 s with 20 iterations, even
+PyBullet's default 1/240 s with 50) let tall stacks that the reference and the labels call
+stable jitter apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from kb_expect.checks import check_number
+from kb_expect.errors import InputError
+
+__all__ = ["ProjectionConfig"]
+
+
+@dataclass(frozen=True, slots=True)
+class ProjectionConfig:
+    """How the scene is simulated forward, and when a body counts as moved.
+
+    Attributes
+    ----------
+    samples:
+        Noisy rollouts per projection (16).
+    horizon:
+        Simulated seconds per rollout (2.0), unless every body comes to rest before.
+    seed:
+        Seed of the pose noise; sample ``k`` draws from ``numpy.random.default_rng([seed,
+        k])``, so its noise depends neither on the order of the samples nor on ``--jobs``.
+    position_noise:
+        Standard deviation (m) of the Gaussian noise added to x and y of every movable
+        body's observed position (2 mm). No noise in z: a body resting on another neither
+        sinks into it nor is lifted off it.
+    yaw_noise:
+        Standard deviation (rad) of a Gaussian rotation about the world's z axis applied to
+        every movable body's observed orientation (1°).
+    moved_distance, moved_angle:
+        A body *moved* in a rollout when its final pose is more than 2 cm or 5° away from
+        its (noisy) start pose: the scene's own movement tolerances.
+    time_step:
+        Simulation step in seconds (1/480).
+    solver_iterations:
+        Iterations of Bullet's constraint solver per step (35).
+    rest_speed, rest_spin:
+        A body is at rest while its linear speed is below 5 mm/s and its angular speed below
+        0.05 rad/s.
+    rest_time:
+        A rollout stops early once every movable body has been at rest at every check for
+        the last 0.05 s of simulated time (checked every ``rest_check_steps`` steps); a
+        rollout never stops before ``rest_time`` has passed, since every body starts at rest.
+    rest_check_steps:
+        Steps between two rest checks (3, i.e. every 1/160 s).
+    default_friction:
+        Lateral friction of a body whose world file gives none (0.5, PyBullet's default).
+    floor_friction:
+        Lateral friction of the floor plane (1.0, as PyBullet's ``plane.urdf``).
+    gravity:
+        Gravity along −z in m/s² (9.8).
+    expect_move_at:
+        A body whose ``p_moved`` is at least 0.5 is *expected to move*: its
+        ``ends_near`` expectation is graded, and in ``project`` a world whose
+        ``p_any_moved`` is at least 0.5 is judged unstable.
+    end_radius, end_falloff:
+        ``ends_near`` is 1 while the body is within ``end_radius`` (5 cm) plus the spread of
+        the projected resting positions from their mean, and falls linearly to 0 over a
+        further ``end_falloff`` (20 cm).
+    stays_mode:
+        The normality mode of ``stays`` (:class:`kb_expect.probabilistic.Mode`):
+        ``pvalue`` by default, so the likelier outcome scores 1 and the less likely one its
+        probability (see :mod:`kb_expect.sources.projection.expectations`).
+    wait_for_first:
+        Whether the validation that starts the first projection of a scene waits for it
+        (default ``True``, so ``kb-expect check``, which validates once, judges the scene);
+        with ``False`` the expectations are unknown (``unready``) until the next
+        validation takes the result up.
+    """
+
+    samples: int = 16
+    horizon: float = 2.0
+    seed: int = 0
+    position_noise: float = 0.002
+    yaw_noise: float = math.radians(1.0)
+    moved_distance: float = 0.02
+    moved_angle: float = math.radians(5.0)
+    time_step: float = 1.0 / 480.0
+    solver_iterations: int = 35
+    rest_speed: float = 0.005
+    rest_spin: float = 0.05
+    rest_time: float = 0.05
+    rest_check_steps: int = 3
+    default_friction: float = 0.5
+    floor_friction: float = 1.0
+    gravity: float = 9.8
+    expect_move_at: float = 0.5
+    end_radius: float = 0.05
+    end_falloff: float = 0.20
+    stays_mode: str = "pvalue"
+    wait_for_first: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("samples", "solver_iterations", "rest_check_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InputError(f"must be a whole number of at least 1, got {value!r}",
+                                 field=name)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"must be a whole number of at least 0, got {self.seed!r}",
+                             field="seed")
+        for name in ("horizon", "time_step", "gravity"):
+            check_number(getattr(self, name), name, positive=True)
+        for name in ("position_noise", "yaw_noise", "moved_distance", "moved_angle",
+                     "rest_speed", "rest_spin", "rest_time", "default_friction",
+                     "floor_friction", "end_radius"):
+            check_number(getattr(self, name), name, minimum=0.0)
+        check_number(self.end_falloff, "end_falloff", positive=True)
+        if not 0.0 < check_number(self.expect_move_at, "expect_move_at") <= 1.0:
+            raise InputError(f"must be in (0, 1], got {self.expect_move_at!r}",
+                             field="expect_move_at")
+        if self.stays_mode not in ("raw", "pvalue", "relative"):
+            raise InputError(f"must be raw, pvalue or relative, got {self.stays_mode!r}",
+                             field="stays_mode")
+
+    @property
+    def max_steps(self) -> int:
+        """Steps of a rollout that runs the whole horizon."""
+        return max(1, round(self.horizon / self.time_step))

@@ -1,0 +1,354 @@
+"""A PyBullet world built from the scene graph: one DIRECT client, built once, reused.
+
+:class:`BulletWorld` connects its own DIRECT client and passes that client id on every call
+(no global client, never shared across processes), then builds one body per entity:
+
+* **the floor** (the scene's ``floor`` entity) is a fixed plane z = 0 with the configured
+  ``floor_friction``;
+* **fixed bodies** (mass 0) are static; a fixed mesh is loaded as a concave triangle mesh
+  (``GEOM_FORCE_CONCAVE_TRIMESH``), which Bullet supports for static bodies only;
+* **movable bodies** get their mass and lateral friction from the world file (default
+  ``default_friction``). A movable mesh must be convex in Bullet, so it becomes a compound
+  of convex hulls, one per connected piece of the mesh: one hull for a plain mesh, one per
+  part for a convex decomposition such as the ocrtoc ``collision.obj`` files;
+* **meshes reach PyBullet only as OBJ files this module writes** (into a temporary folder
+  owned by the world) from the vertices and faces trimesh read, each connected piece an
+  ``o`` group. PyBullet never parses a user's file: its own STL reader crashes the whole
+  process (a segmentation fault) on an ASCII STL that trimesh reads without trouble;
+* **parts** (SPEC ``parts``) become one compound collision shape with a frame per part;
+* an entity without a shape (a point) is left out of the simulation.
+
+The centre of mass of a box, cylinder or sphere is its centre; that of a mesh the centre of
+its vertices' bounding box; that of a compound the bounding-box-volume-weighted mean of its
+parts' centres. PyBullet's base pose is the centre-of-mass frame, so poses are converted at
+this boundary: callers always give and get the entity's own pose (SPEC §1).
+
+Sleeping is disabled on every body, because save/restore is deterministic only without it
+(bullet3 issue #3993), and overlapping pairs are kept in a deterministic order. The state
+right after building is saved once; :meth:`BulletWorld.restore` returns to it (no
+velocities, no contacts) before each rollout.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kb_expect.errors import InputError
+from kb_expect.scene import FLOOR_ID, Entity
+from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
+from kb_expect.source import require
+from kb_expect.transforms import Array, Pose, quaternion_to_matrix
+
+__all__ = ["BulletWorld", "PhysicsLoadError", "Body", "load_pybullet"]
+
+
+def load_pybullet() -> Any:
+    """Import PyBullet (extra ``projection``) without its build banner.
+
+    PyBullet prints ``pybullet build time: ...`` on standard error from C when it is first
+    imported; standard error carries the command line's ``error:`` lines and progress bar,
+    so file descriptor 2 is pointed at the null device for the import. Call it from the
+    thread that writes the output (the projector does, before its worker needs PyBullet).
+    """
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        try:
+            return require("pybullet", "projection")
+        finally:
+            os.dup2(saved, 2)
+    finally:
+        os.close(devnull)
+        os.close(saved)
+
+
+class PhysicsLoadError(InputError):
+    """Raised when PyBullet cannot build a body of the world (a mesh it cannot read, a
+    degenerate shape); the message names the entity."""
+
+
+@dataclass(frozen=True, slots=True)
+class Body:
+    """One simulated entity: its PyBullet body id and its centre-of-mass offset (in the
+    entity's frame)."""
+
+    id: str
+    uid: int
+    movable: bool
+    com: Array
+
+
+def _com_of(shape: Shape) -> Array:
+    """The centre of mass of ``shape`` in its own frame (see the module docstring)."""
+    if isinstance(shape, Mesh):
+        lo, hi = local_bounds(shape)
+        return np.asarray((lo + hi) / 2.0, dtype=float)
+    if isinstance(shape, Compound):
+        centres, weights = [], []
+        for part, pose in shape.parts:
+            lo, hi = local_bounds(part)
+            centres.append(pose.transform(((lo + hi) / 2.0)[None, :])[0])
+            weights.append(float(np.prod(hi - lo)))
+        return np.average(np.array(centres), axis=0, weights=np.array(weights))
+    return np.zeros(3)
+
+
+class BulletWorld:
+    """The scene's bodies in a private PyBullet DIRECT client (see the module docstring).
+
+    Use it as a context manager, or call :meth:`close`: the client is disconnected then.
+
+    Parameters
+    ----------
+    entities:
+        The scene's entities (the one with id ``floor`` becomes the floor plane).
+    time_step, solver_iterations, gravity:
+        The engine's settings.
+    default_friction, floor_friction:
+        Lateral frictions of bodies that give none, and of the floor.
+
+    Raises
+    ------
+    PhysicsLoadError
+        When PyBullet cannot build a body; the client is closed again.
+    """
+
+    def __init__(self, entities: Iterable[Entity], *, time_step: float,
+                 solver_iterations: int, gravity: float = 9.8,
+                 default_friction: float = 0.5, floor_friction: float = 1.0) -> None:
+        self.pb: Any = load_pybullet()
+        pb = self.pb
+        self.client: int = pb.connect(pb.DIRECT)
+        if self.client < 0:
+            raise PhysicsLoadError("PyBullet could not start a DIRECT client")
+        self.bodies: dict[str, Body] = {}
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._objs: dict[int, tuple[Mesh, str]] = {}
+        try:
+            pb.setPhysicsEngineParameter(fixedTimeStep=time_step,
+                                         numSolverIterations=solver_iterations,
+                                         numSubSteps=0, deterministicOverlappingPairs=1,
+                                         physicsClientId=self.client)
+            pb.setGravity(0.0, 0.0, -gravity, physicsClientId=self.client)
+            for e in sorted(entities, key=lambda e: e.id):
+                self._add(e, default_friction, floor_friction)
+            self.movable: tuple[str, ...] = tuple(i for i, b in self.bodies.items()
+                                                  if b.movable)
+            self._state: int = pb.saveState(physicsClientId=self.client)
+        except BaseException:
+            self.close()
+            raise
+        finally:  # PyBullet has read the files
+            if self._tmp is not None:
+                self._tmp.cleanup()
+                self._tmp = None
+
+    # -- building ----------------------------------------------------------------------------
+    def _call(self, entity: str, what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            result = fn(*args, physicsClientId=self.client, **kwargs)
+        except self.pb.error as exc:
+            raise PhysicsLoadError(f"entity {entity!r}: PyBullet cannot {what} ({exc})") \
+                from None
+        if isinstance(result, int) and result < 0:
+            raise PhysicsLoadError(f"entity {entity!r}: PyBullet cannot {what}")
+        return result
+
+    def _obj(self, entity: str, mesh: Mesh) -> str:
+        """The OBJ file PyBullet reads for ``mesh`` (written once per mesh)."""
+        key = id(mesh)
+        if key in self._objs:
+            return self._objs[key][1]
+        if len(mesh.faces) == 0:
+            raise PhysicsLoadError(f"entity {entity!r}: mesh {str(mesh.file)!r} has no faces")
+        if self._tmp is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="kb-expect-projection-")
+        path = Path(self._tmp.name) / f"mesh_{len(self._objs)}.obj"
+        path.write_text(_obj_text(mesh.vertices, mesh.faces), encoding="ascii")
+        self._objs[key] = (mesh, str(path))  # the mesh is kept, so its id stays unique
+        return str(path)
+
+    def _shape(self, entity: Entity) -> int:
+        pb, shape = self.pb, entity.shape
+        concave = entity.fixed
+        if isinstance(shape, Compound):
+            kinds, radii, halves, lengths, files, scales, flags, poss, orns = (
+                [] for _ in range(9))
+            for part, pose in shape.parts:
+                kind, radius, half, length = _primitive(pb, part, entity.id)
+                file = self._obj(entity.id, part) if isinstance(part, Mesh) else ""
+                kinds.append(kind)
+                radii.append(radius)
+                halves.append(half)
+                lengths.append(length)
+                files.append(file)
+                scales.append([1.0] * 3)
+                flags.append(pb.GEOM_FORCE_CONCAVE_TRIMESH
+                             if concave and isinstance(part, Mesh) else 0)
+                poss.append(pose.position.tolist())
+                orns.append(pose.orientation.tolist())
+            return int(self._call(entity.id, "build its parts",
+                                  pb.createCollisionShapeArray, shapeTypes=kinds,
+                                  radii=radii, halfExtents=halves, lengths=lengths,
+                                  fileNames=files, meshScales=scales, flags=flags,
+                                  collisionFramePositions=poss,
+                                  collisionFrameOrientations=orns))
+        assert shape is not None
+        kind, radius, half, length = _primitive(pb, shape, entity.id)
+        if isinstance(shape, Mesh):
+            return int(self._call(entity.id, f"load the mesh {str(shape.file)!r}",
+                                  pb.createCollisionShape, pb.GEOM_MESH,
+                                  fileName=self._obj(entity.id, shape),
+                                  flags=pb.GEOM_FORCE_CONCAVE_TRIMESH if concave else 0))
+        return int(self._call(entity.id, f"build its {shape.kind}", pb.createCollisionShape,
+                              kind, radius=radius, halfExtents=half, height=length))
+
+    def _add(self, entity: Entity, default_friction: float, floor_friction: float) -> None:
+        pb = self.pb
+        if entity.id == FLOOR_ID and entity.shape is None:
+            plane = self._call(entity.id, "build the floor", pb.createCollisionShape,
+                               pb.GEOM_PLANE, planeNormal=[0.0, 0.0, 1.0])
+            uid = self._call(entity.id, "build the floor", pb.createMultiBody, 0.0, plane)
+            friction = floor_friction
+            body = Body(entity.id, int(uid), False, np.zeros(3))
+        elif entity.shape is None:
+            return
+        else:
+            com = _com_of(entity.shape)
+            shape = self._shape(entity)
+            position, orientation = _com_pose(entity.pose, com)
+            uid = self._call(entity.id, "create its body", pb.createMultiBody,
+                             float(entity.mass), shape, basePosition=position,
+                             baseOrientation=orientation,
+                             baseInertialFramePosition=com.tolist())
+            friction = default_friction if entity.friction is None else entity.friction
+            body = Body(entity.id, int(uid), not entity.fixed, com)
+        self._call(entity.id, "set its dynamics", pb.changeDynamics, body.uid, -1,
+                   lateralFriction=float(friction),
+                   activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
+        self.bodies[entity.id] = body
+
+    # -- using -------------------------------------------------------------------------------
+    def restore(self) -> None:
+        """Return to the state saved right after building (no velocities, no contacts)."""
+        self.pb.restoreState(stateId=self._state, physicsClientId=self.client)
+
+    def place(self, poses: Mapping[str, Pose]) -> None:
+        """Put the named movable bodies at these entity poses, at rest."""
+        pb, client = self.pb, self.client
+        for id, pose in poses.items():
+            body = self.bodies[id]
+            position, orientation = _com_pose(pose, body.com)
+            pb.resetBasePositionAndOrientation(body.uid, position, orientation,
+                                               physicsClientId=client)
+            pb.resetBaseVelocity(body.uid, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                 physicsClientId=client)
+
+    def step(self) -> None:
+        """One simulation step."""
+        self.pb.stepSimulation(physicsClientId=self.client)
+
+    def at_rest(self, speed: float, spin: float) -> bool:
+        """Whether every movable body moves slower than ``speed`` m/s and turns slower than
+        ``spin`` rad/s."""
+        pb, client = self.pb, self.client
+        s2, w2 = speed * speed, spin * spin
+        for id in self.movable:
+            (vx, vy, vz), (wx, wy, wz) = pb.getBaseVelocity(self.bodies[id].uid,
+                                                             physicsClientId=client)
+            if vx * vx + vy * vy + vz * vz >= s2 or wx * wx + wy * wy + wz * wz >= w2:
+                return False
+        return True
+
+    def poses(self, ids: Iterable[str]) -> dict[str, Pose]:
+        """The current entity poses of the named bodies."""
+        pb, client = self.pb, self.client
+        out = {}
+        for id in ids:
+            body = self.bodies[id]
+            position, orientation = pb.getBasePositionAndOrientation(body.uid,
+                                                                     physicsClientId=client)
+            q = np.array(orientation, dtype=float)
+            q = q / np.linalg.norm(q)
+            if q[3] < 0:
+                q = -q
+            p = np.array(position, dtype=float) - quaternion_to_matrix(q) @ body.com
+            out[id] = Pose(p, q)
+        return out
+
+    def close(self) -> None:
+        """Disconnect the client (closing twice does nothing)."""
+        client, self.client = getattr(self, "client", -1), -1
+        if client >= 0:
+            try:
+                self.pb.disconnect(physicsClientId=client)
+            except self.pb.error:
+                pass
+
+    def __enter__(self) -> BulletWorld:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _com_pose(pose: Pose, com: Array) -> tuple[list[float], list[float]]:
+    """PyBullet's base pose (the centre-of-mass frame) of an entity at ``pose``."""
+    position = pose.position + quaternion_to_matrix(pose.orientation) @ com \
+        if com.any() else pose.position
+    return [float(x) for x in position], [float(x) for x in pose.orientation]
+
+
+def _primitive(pb: Any, shape: Shape, entity: str) -> tuple[int, float, list[float], float]:
+    """(type, radius, half extents, length) of one non-compound shape."""
+    if isinstance(shape, Box):
+        return pb.GEOM_BOX, 0.0, [s / 2.0 for s in shape.size], 0.0
+    if isinstance(shape, Cylinder):
+        return pb.GEOM_CYLINDER, shape.radius, [0.0] * 3, shape.height
+    if isinstance(shape, Sphere):
+        return pb.GEOM_SPHERE, shape.radius, [0.0] * 3, 0.0
+    if isinstance(shape, Mesh):
+        return pb.GEOM_MESH, 0.0, [0.0] * 3, 0.0
+    raise PhysicsLoadError(f"entity {entity!r}: a {shape.kind!r} shape cannot be simulated")
+
+
+def _pieces(n_vertices: int, faces: NDArray[np.int64]) -> list[NDArray[np.int64]]:
+    """The faces grouped by connected piece (faces sharing a vertex are connected)."""
+    parent = np.arange(n_vertices)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for a, b, c in faces.tolist():
+        ra, rb, rc = root(a), root(b), root(c)
+        parent[rb] = ra
+        parent[root(rc)] = ra
+    labels = np.array([root(int(f[0])) for f in faces])
+    return [faces[labels == label] for label in dict.fromkeys(labels.tolist())]
+
+
+def _obj_text(vertices: Array, faces: NDArray[np.int64]) -> str:
+    """A Wavefront OBJ of the mesh, one ``o`` group per connected piece."""
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices.tolist()]
+    for k, piece in enumerate(_pieces(len(vertices), faces)):
+        lines.append(f"o piece_{k}")
+        lines.extend(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in piece.tolist())
+    return "\n".join(lines) + "\n"
