@@ -29,27 +29,40 @@ What changed (:attr:`Analysis.stamps`, :meth:`Analysis.new_validation`)
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from kb_expect.errors import SourceError
 from kb_expect.expectation import SceneView
 from kb_expect.scene import FLOOR_ID, SceneGraph
+from kb_expect.shapes import Shape
+from kb_expect.transforms import IDENTITY_QUATERNION
 
-from .contacts import Body, Contact, ContactModel
-from .support import Face, Point, centroid, convex_hull, grade, margin, shared, split
+from .contacts import Body, Contact, ContactModel, local_face, paused_gc
+from .fcl_shapes import shape_frame
+from .support import (
+    Face,
+    Point,
+    centroid,
+    convex_hull,
+    grade,
+    margin,
+    rectangle_margin,
+    shared,
+    split,
+)
 
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
 
-__all__ = ["Analysis", "Support", "Load", "graph_of"]
+__all__ = ["Analysis", "Support", "Load", "graph_of", "own_margin"]
 
 
-@dataclass(frozen=True, slots=True)
-class Support:
-    """How a body is supported (see the module docstring)."""
+class Support(NamedTuple):
+    """How a body is supported (see the module docstring); a named tuple, as one is made per
+    body and sync."""
 
     id: str
     carriers: tuple[str, ...]
@@ -73,14 +86,26 @@ class Support:
         return ()
 
 
-@dataclass(frozen=True, slots=True)
-class Load:
+class Load(NamedTuple):
     """The mass a body bears, itself included, and the point (x, y) it acts at."""
 
     mass: float
     at: Point
     above: tuple[str, ...]
     """The bodies whose weight it bears, sorted."""
+
+
+@functools.lru_cache(maxsize=4096)
+def own_margin(shape: Shape, band: float) -> float:
+    """The margin of a shape's centre of mass over its own bottom face (the face of the hull
+    points within ``band`` of its lowest), in its own frame (cached): for a body that is not
+    turned and stands on its whole bottom face, its margin, without the rounding of world
+    coordinates."""
+    face = local_face(shape, False, band)
+    cx, cy, _ = shape_frame(shape)[2]
+    if face.rectangle:
+        return rectangle_margin((cx, cy), face.lo, face.hi)
+    return margin((cx, cy), face.points)
 
 
 def graph_of(scene: SceneGraph | SceneView) -> SceneGraph:
@@ -142,6 +167,14 @@ class Analysis:
                     stamps[id] = rev
                 else:
                     stamps.pop(id, None)
+        # every movable body whose load may have changed is graded now, in one pass with the
+        # garbage collector paused (its ``supported`` is due; the support and loads under it
+        # are worked out on the way and cached)
+        with paused_gc():
+            for id in loaded:
+                body = bodies.get(id)
+                if body is not None and not body.fixed:
+                    self.load_grade(id)
 
     def _closure(self, start: set[str], *, down: bool) -> set[str]:
         """``start`` and every movable body below (``down``) or above it, recursively."""
@@ -183,12 +216,27 @@ class Analysis:
         if hit is not None:
             return hit
         model = self.model
+        contacts = model.contacts[id]
+        result = None
+        if len(contacts) == 1:  # the common case first: a body standing on one carrier
+            for other, c in contacts.items():
+                if c.below == other:
+                    result = self._standing(model.bodies[id], model.bodies[other], c)
+        if result is None:
+            result = self._support_of(id)
+        self._support[id] = result
+        return result
+
+    def _support_of(self, id: str) -> Support:
+        """:meth:`support`, computed for any body (uncached)."""
+        model = self.model
         body = model.bodies[id]
         cfg = self.config
         patches: list[tuple[str, tuple[Point, ...]]] = []
         from_below: list[str] = []
-        for other in sorted(model.contacts[id]):
-            c = model.contacts[id][other]
+        contacts = model.contacts[id]
+        for other in sorted(contacts):
+            c = contacts[other]
             partner = model.bodies[other]
             if c.below == other:
                 from_below.append(other)
@@ -203,10 +251,37 @@ class Analysis:
         polygon = list(patches[0][1]) if len(patches) == 1 else \
             convex_hull(p for _, pts in patches for p in pts)
         com = (body.com[0], body.com[1])
-        result = Support(id, tuple(k for k, _ in patches), tuple(from_below), tuple(patches),
-                         tuple(polygon), com, margin(com, polygon))
-        self._support[id] = result
-        return result
+        return Support(id, tuple(k for k, _ in patches), tuple(from_below), tuple(patches),
+                       tuple(polygon), com, margin(com, polygon))
+
+    def _standing(self, body: Body, carrier: Body, c: Contact) -> Support | None:
+        """:meth:`_support_of` for a body that is not turned and has one contact, from below,
+        at its bottom face, on the floor or inside the top face of a carrier whose top is an
+        axis-aligned rectangle (a box not turned): its bottom face, shifted from its shape's,
+        is the patch and the polygon, and the margin of its centre of mass is the one in its
+        shape's own frame (:func:`own_margin`, cached per shape). ``None`` for any other
+        case."""
+        entity = body.entity
+        if entity is None or entity.shape is None or \
+                entity.pose.orientation is not IDENTITY_QUATERNION:
+            return None
+        band = self.config.support_band
+        if abs(c.height - body.lo[2]) > band:
+            return None
+        face = local_face(entity.shape, False, band)
+        x, y, _ = entity.pose.position.tolist()
+        lx, ly, hx, hy = face.lo[0] + x, face.lo[1] + y, face.hi[0] + x, face.hi[1] + y
+        if carrier.id != FLOOR_ID:
+            if abs(c.height - carrier.hi[2]) > band:
+                return None
+            top = carrier.face(top=True, band=band)
+            if not (top.rectangle and top.lo[0] <= lx and top.lo[1] <= ly and hx <= top.hi[0]
+                    and hy <= top.hi[1]):
+                return None
+        points = tuple([(px + x, py + y) for px, py in face.points])
+        ids = (carrier.id,)
+        return Support(body.id, ids, ids, ((carrier.id, points),), points,
+                       (body.com[0], body.com[1]), own_margin(entity.shape, band))
 
     def _face(self, body: Body, height: float, *, top: bool) -> Face:
         """The body's face at a contact of ``height``: its top (``top``) or bottom face when

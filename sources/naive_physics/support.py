@@ -37,8 +37,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["Point", "Face", "convex_hull", "clip", "shared", "margin", "grade", "centroid",
-           "split"]
+__all__ = ["Point", "Face", "convex_hull", "clip", "shared", "margin", "rectangle_margin",
+           "grade", "centroid", "split"]
 
 Point = tuple[float, float]
 
@@ -177,6 +177,17 @@ def margin(point: Point, hull: Sequence[Point]) -> float:
         if d < inside:
             inside = d
     return inside
+
+
+def rectangle_margin(point: Point, lo: Point, hi: Point) -> float:
+    """:func:`margin` of ``point`` to the axis-aligned rectangle from ``lo`` to ``hi`` (with a
+    positive area): the same distance (to rounding) from four differences instead of a walk
+    round the corners."""
+    px, py = point
+    inside = min(px - lo[0], hi[0] - px, py - lo[1], hi[1] - py)
+    if inside >= 0.0:
+        return inside
+    return -math.hypot(max(lo[0] - px, 0.0, px - hi[0]), max(lo[1] - py, 0.0, py - hi[1]))
 
 
 def grade(m: float, *, full: float) -> float:

@@ -1,5 +1,7 @@
 """The shortcuts the naive-physics source takes for speed, each checked against the plain
-computation it replaces: the numpy broadphase against every pair of boxes."""
+computation it replaces: the numpy broadphase against every pair of boxes; the support of a
+body standing unturned on one carrier against the general support; the rectangle margin and
+a shape's own margin against the polygon margin."""
 
 from __future__ import annotations
 
@@ -7,8 +9,23 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from kb_expect.sources.naive_physics.contacts import overlapping
+from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
+from kb_expect.shapes import Box, Cylinder, Shape, Sphere, local_bounds
+from kb_expect.transforms import Pose
+
+pytest.importorskip("fcl")
+
+from kb_expect.sources.naive_physics import NaivePhysicsSource  # noqa: E402
+from kb_expect.sources.naive_physics.analysis import own_margin  # noqa: E402
+from kb_expect.sources.naive_physics.contacts import local_face, overlapping  # noqa: E402
+from kb_expect.sources.naive_physics.support import (  # noqa: E402
+    convex_hull,
+    margin,
+    rectangle_margin,
+)
 
 
 def brute_pairs(lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int]]:
@@ -27,3 +44,101 @@ def test_the_broadphase_finds_every_touching_or_overlapping_pair(seed: int) -> N
         lo[0], hi[0] = (-1000.0, -1000.0, -1000.0), (1000.0, 1000.0, 0.0)
     a, b = overlapping(lo, hi)
     assert list(zip(a.tolist(), b.tolist())) == brute_pairs(lo, hi)
+
+
+# -- support: the standing shortcut against the general computation --------------------------
+
+def random_scene(seed: int) -> SceneGraph:
+    """Unturned boxes, cylinders and spheres on an unturned table (some over its edge, some
+    hovering or sunk by a few mm), a few stacked on others, one on the floor."""
+    rng = np.random.default_rng(seed)
+    scene = SceneGraph(f"random_{seed}")
+    size = (float(rng.uniform(0.3, 1.5)), float(rng.uniform(0.3, 1.0)), 0.05)
+    scene.add_entity(Entity("table", "Table", Pose(np.array([0.0, 0.0, 0.725])), Box(size),
+                            0.0))
+    top = 0.75
+    for i in range(int(rng.integers(3, 12))):
+        kind = int(rng.integers(0, 3))
+        shape: Shape
+        if kind == 0:
+            shape = Box(tuple(float(v) for v in rng.uniform(0.02, 0.3, size=3)))
+        elif kind == 1:
+            shape = Cylinder(float(rng.uniform(0.01, 0.1)), float(rng.uniform(0.02, 0.3)))
+        else:
+            shape = Sphere(float(rng.uniform(0.01, 0.1)))
+        lo, hi = local_bounds(shape)
+        x = float(rng.uniform(-size[0] / 2 - 0.05, size[0] / 2 + 0.05))
+        y = float(rng.uniform(-size[1] / 2 - 0.05, size[1] / 2 + 0.05))
+        base = 0.0 if i == 0 else top
+        z = base - float(lo[2]) + float(rng.uniform(-0.003, 0.003))
+        scene.add_entity(Entity(f"obj_{i:02d}", "Thing", Pose(np.array([x, y, z])), shape,
+                                float(rng.uniform(0.05, 1.0))))
+        if kind == 0 and rng.random() < 0.5:  # a box on top of it
+            cap = Box(tuple(float(v) for v in rng.uniform(0.02, 0.2, size=3)))
+            clo, _ = local_bounds(cap)
+            cz = z + float(hi[2]) - float(clo[2]) + float(rng.uniform(-0.002, 0.002))
+            scene.add_entity(Entity(f"obj_{i:02d}_top", "Thing",
+                                    Pose(np.array([x + float(rng.uniform(-0.1, 0.1)),
+                                                   y + float(rng.uniform(-0.1, 0.1)), cz])),
+                                    cap, float(rng.uniform(0.05, 1.0))))
+    return scene
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_standing_shortcut_equals_the_general_support(seed: int) -> None:
+    scene = random_scene(seed)
+    analysis = NaivePhysicsSource().analysis(scene)
+    model = analysis.model
+    for id, body in sorted(model.bodies.items()):
+        if id == FLOOR_ID or body.fixed or len(model.contacts[id]) != 1:
+            continue
+        ((other, c),) = model.contacts[id].items()
+        if c.below != other:
+            continue
+        fast = analysis._standing(body, model.bodies[other], c)
+        slow = analysis._support_of(id)
+        if fast is None:
+            continue
+        assert analysis.support(id) == fast
+        assert (fast.id, fast.carriers, fast.from_below, fast.com) == \
+            (slow.id, slow.carriers, slow.from_below, slow.com)
+        assert fast.patches == slow.patches and fast.polygon == slow.polygon
+        assert fast.margin == pytest.approx(slow.margin, rel=1e-12, abs=1e-12)
+
+
+def test_the_shortcut_is_taken_for_the_common_case() -> None:
+    taken = 0
+    for seed in range(20):
+        analysis = NaivePhysicsSource().analysis(random_scene(seed))
+        model = analysis.model
+        for id, body in model.bodies.items():
+            contacts = model.contacts[id]
+            if id != FLOOR_ID and not body.fixed and len(contacts) == 1:
+                ((other, c),) = contacts.items()
+                if c.below == other:
+                    taken += analysis._standing(body, model.bodies[other], c) is not None
+    assert taken >= 40
+
+
+rect_coord = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
+
+
+@given(rect_coord, rect_coord, st.floats(0.001, 3.0), st.floats(0.001, 3.0), rect_coord,
+       rect_coord)
+def test_the_rectangle_margin_equals_the_polygon_margin(x: float, y: float, w: float, h: float,
+                                                        px: float, py: float) -> None:
+    corners = convex_hull([(x, y), (x + w, y), (x + w, y + h), (x, y + h)])
+    lo, hi = (min(p[0] for p in corners), min(p[1] for p in corners)), \
+        (max(p[0] for p in corners), max(p[1] for p in corners))
+    assert rectangle_margin((px, py), lo, hi) == \
+        pytest.approx(margin((px, py), corners), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("shape", [Box((0.1, 0.2, 0.3)), Cylinder(0.04, 0.1), Sphere(0.05),
+                                   Box((1.2, 0.8, 0.05))])
+def test_a_shapes_own_margin_is_its_margin_anywhere(shape: Shape) -> None:
+    face = local_face(shape, False, 0.005)
+    rng = np.random.default_rng(3)
+    for x, y in rng.uniform(-500.0, 500.0, size=(50, 2)).tolist():
+        world = [(px + x, py + y) for px, py in face.points]
+        assert own_margin(shape, 0.005) == pytest.approx(margin((x, y), world), abs=1e-9)
