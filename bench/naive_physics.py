@@ -4,21 +4,24 @@ Scenes of N movable objects (boxes, cylinders, spheres, and boxes stacked on box
 on fixed tables, ten to a table, each resting within ±1.5 mm of the table top (perception
 noise: some touch, some sink in a little, some hover).
 
-*Full check*: a fresh source builds its contact model (fcl broadphase over all bodies and the
-floor, narrow phase on every candidate pair) and measures every rule for every body (what
+*Full check*: a fresh source builds its contact model (broadphase over all bodies and the
+floor, fcl narrow phase on every candidate pair) and measures every rule for every body (what
 validating each expectation does). Making the expectation objects (``generate``, done when
 bodies come or go) is timed apart as ``generate_ms``. *Incremental check*: after 1 % of the
-objects moved (a few cm on their table), the hooks of all expectations are asked which are
-due, as the pool asks them, and those are validated (the contact model updates the moved
-bodies only). *Pool*: the same step through an :class:`kb_expect.ExpectationPool`, tree
-recombination included. *Raw fcl*: in the same run, the same objects in a bare
-``DynamicAABBTreeCollisionManager`` (register, setup, then ``collide`` with fcl's default
+objects moved (a few cm on their table), an :class:`kb_expect.ExpectationPool` holding every
+expectation validates with the scene's changes (``pool.validate(view, t, changed=...)``, the
+monitor's path: the hooks asked, the due expectations validated, the tree recombined;
+``pool_incremental_ms``). The same step at the source level, without a pool (the hooks of all
+expectations asked in a plain loop and the due ones validated; the contact model updates the
+moved bodies only), is ``incremental_ms``. *Raw fcl*: in the same run, the same objects in a
+bare ``DynamicAABBTreeCollisionManager`` (register, setup, then ``collide`` with fcl's default
 callback and contacts on).
 
 Run: ``python bench/naive_physics.py [--sizes 100,1000,5000] [--repeat R] [--quick]``;
 prints one JSON line. ``scaling_1000_vs_100`` is full(1000) / full(100) (linear: 10);
-``incremental_speedup`` is full / incremental and ``overhead_vs_raw_fcl`` full / raw, both
-at the largest size. Targets (issue 4): ≤ 12, ≥ 10, ≤ 3.
+``incremental_speedup`` is full / pool incremental (``incremental_speedup_source``: full /
+source-level incremental) and ``overhead_vs_raw_fcl`` full / raw, all at the largest size.
+Targets (issue 4): ≤ 12, ≥ 10, ≤ 3.
 """
 
 from __future__ import annotations
@@ -177,13 +180,15 @@ def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
         pool.validate(pool_view, t, changed=pool_changed)
         pool_times.append(time.perf_counter() - t0)
     incremental = statistics.median(step_times)
+    pool_incremental = statistics.median(pool_times)
     return {"objects": n, "expectations": expectations, "full_ms": round(1000 * full, 2),
             "generate_ms": round(1000 * generate, 2),
             "incremental_ms": round(1000 * incremental, 3),
-            "pool_incremental_ms": round(1000 * statistics.median(pool_times), 3),
+            "pool_incremental_ms": round(1000 * pool_incremental, 3),
             "raw_fcl_ms": round(1000 * raw, 2), "moved": k,
             "revalidated": int(statistics.median(due_counts)),
-            "incremental_speedup": round(full / incremental, 1),
+            "incremental_speedup": round(full / pool_incremental, 1),
+            "incremental_speedup_source": round(full / incremental, 1),
             "overhead_vs_raw_fcl": round(full / raw, 2)}
 
 
@@ -206,6 +211,7 @@ def main() -> None:
         "scaling_1000_vs_100": round(by_size[1000]["full_ms"] / by_size[100]["full_ms"], 2)
         if 100 in by_size and 1000 in by_size else None,
         "incremental_speedup": largest["incremental_speedup"],
+        "incremental_speedup_source": largest["incremental_speedup_source"],
         "overhead_vs_raw_fcl": largest["overhead_vs_raw_fcl"],
         "largest": largest["objects"],
         "sizes": rows,

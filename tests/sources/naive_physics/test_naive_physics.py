@@ -583,11 +583,15 @@ def test_the_benchmark_runs(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert set(out) >= {"scaling_1000_vs_100", "incremental_speedup", "overhead_vs_raw_fcl"}
+    assert set(out) >= {"scaling_1000_vs_100", "incremental_speedup",
+                        "incremental_speedup_source", "overhead_vs_raw_fcl"}
     assert out["largest"] == 100
     row = out["sizes"][-1]
     assert row["objects"] == 100 and row["expectations"] == 400 and row["moved"] == 1
     assert row["full_ms"] > 0 and row["raw_fcl_ms"] > 0
+    # the headline speedup is the pool path's (to the rounding of the printed times)
+    assert row["incremental_speedup"] == pytest.approx(
+        row["full_ms"] / row["pool_incremental_ms"], rel=0.05, abs=0.2)
 
 
 @pytest.mark.parametrize("x,expected", [(1.55, 1.0), (1.62, 0.0)])
