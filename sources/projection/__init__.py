@@ -12,9 +12,10 @@ seeded noise (:mod:`.rollout`). Two expectations per movable body (:mod:`.expect
     projected mean resting position (1 within 5 cm plus the projection's spread, 0 at 20 cm
     beyond).
 
-Tree paths are ``projection/<rule>``. The projections run on the source's own background
-thread, only when the scene changed in a way that matters, and are taken up at fixed
-points so that ``replay`` is deterministic (:mod:`.projector`).
+Tree paths are ``projection/<rule>``. The projections run in the source's own background
+worker (a process by default: PyBullet holds the GIL), only when the scene changed in a
+way that matters, and are taken up at fixed points so that ``replay`` is deterministic
+(:mod:`.projector`).
 
 Thresholds (:class:`ProjectionConfig`, all documented there): 16 samples over a 2 s horizon;
 pose noise σ = 2 mm in x and y and 1° about z; a body *moved* beyond 2 cm or 5°; time step

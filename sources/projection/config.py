@@ -78,6 +78,11 @@ class ProjectionConfig:
         (default ``True``, so ``kb-expect check``, which validates once, judges the scene);
         with ``False`` the expectations are unknown (``unready``) until the next
         validation takes the result up.
+    background:
+        Where the monitor's projections run: ``"process"`` (default), one worker process
+        of the source's own, started with ``spawn`` at its first projection, so the
+        monitor keeps its core; or ``"thread"``, a worker thread in the monitor's process,
+        which shares the interpreter (PyBullet holds the GIL while it steps).
     """
 
     samples: int = 16
@@ -101,6 +106,7 @@ class ProjectionConfig:
     end_falloff: float = 0.20
     stays_mode: str = "pvalue"
     wait_for_first: bool = True
+    background: str = "process"
 
     def __post_init__(self) -> None:
         for name in ("samples", "solver_iterations", "rest_check_steps"):
@@ -121,6 +127,9 @@ class ProjectionConfig:
         if not 0.0 < check_number(self.expect_move_at, "expect_move_at") <= 1.0:
             raise InputError(f"must be in (0, 1], got {self.expect_move_at!r}",
                              field="expect_move_at")
+        if self.background not in ("process", "thread"):
+            raise InputError(f"must be process or thread, got {self.background!r}",
+                             field="background")
         if self.stays_mode not in ("raw", "pvalue", "relative"):
             raise InputError(f"must be raw, pvalue or relative, got {self.stays_mode!r}",
                              field="stays_mode")

@@ -8,10 +8,14 @@ and serves all of its expectations. Its policy:
   since the current projection started, or when a movable body is more than the moved
   tolerance (2 cm / 5°) away from the pose the current projection started from. Never on
   every tick: a scene at rest is projected once.
-* **Where.** In the background, on the source's own single worker thread
-  (``ThreadPoolExecutor(max_workers=1)``), which keeps one PyBullet world and rebuilds it
-  only when the structure changed. The job reads a snapshot of the entity records taken
-  at the validation that started it (records are immutable), never the live scene.
+* **Where.** In the background, in the source's own single worker: a process by default
+  (``background="process"``: ``ProcessPoolExecutor(max_workers=1)`` with ``spawn``, started
+  at the first projection that runs in the background), or a thread
+  (``background="thread"``). The worker keeps one PyBullet world and rebuilds it only when
+  the structure changed. The job gets a snapshot of the entity records taken at the
+  validation that started it (records are immutable), never the live scene. A first
+  projection that is waited for anyway (``wait_for_first``) is computed in the calling
+  thread, so ``kb-expect check`` starts no worker.
 * **When a result is taken up.** Deterministically: a projection started at validation k
   is joined (waiting for it if it has not finished) at the next validation in which any of
   the source's expectations is validated, and the source's expectations are due at that
@@ -23,25 +27,34 @@ and serves all of its expectations. Its policy:
   has just fallen is judged against the projection made before it fell, and a new
   projection, started from where it lies now, is taken up at the next validation.
 
-PyBullet does not release the GIL while it steps, so the background thread shares the
-interpreter with the monitor (it runs between the monitor's bytecodes, in slices of the
-interpreter's switch interval): it keeps the monitor responsive, not faster. The job runs
-only when the scene changed in a way that matters, which is what keeps its cost low.
+Why a process: PyBullet does not release the GIL while it steps, so a worker thread shares
+the interpreter with the monitor. Measured on this 2-core machine (a 64-sample projection
+of the 20-object table of ``bench/projection.py``, the main thread counting meanwhile): with
+a thread the main thread ran at 29-50 % of its speed, with the worker process at 100 %.
+The process costs about 1.1 s more to start, once. Like every ``spawn`` worker, it
+re-imports the main module: a script that drives a monitor must guard its entry point with
+``if __name__ == "__main__":``. A worker process that dies (a crash inside PyBullet) makes
+the source's expectations unknown (``failed``), and the next projection starts a new one.
 
-A projection that fails (PyBullet cannot build a body) is reported by every expectation of
-the source as unknown with status ``failed`` and the reason, until the structure changes.
+A projection that fails (PyBullet cannot build a body, or the worker process died) is
+reported by every expectation of the source as unknown with status ``failed`` and the
+reason; it is tried again under the same rules (the structure changed, a body moved).
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-from collections.abc import Sequence
+import hashlib
+import multiprocessing
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from kb_expect.errors import KbExpectError
 from kb_expect.expectation import SceneView
 from kb_expect.scene import Entity
+from kb_expect.shapes import Compound, Mesh, Shape
+from kb_expect.transforms import Pose
 
 from .config import ProjectionConfig
 from .rollout import Projection, project
@@ -53,18 +66,68 @@ __all__ = ["Projector", "ProjectionDue", "Taken"]
 @dataclass(frozen=True, slots=True)
 class Taken:
     """A projection as the expectations see it: the result (or why there is none), the
-    scene time and revision at which it was started, and its sequence number."""
+    scene time and revision at which it was started, the poses of the movable bodies it
+    started from, and its sequence number."""
 
     projection: Projection | None
     failure: str | None
     started_at: float
     revision: int
     number: int
+    start: Mapping[str, Pose]
+
+
+def _shape_key(shape: Shape | None) -> Any:
+    """A value that is equal for equal shapes, also across processes (a mesh by its file,
+    scale and vertices; boxes, cylinders and spheres are values already)."""
+    if isinstance(shape, Mesh):
+        return ("mesh", str(shape.file), shape.scale, shape.vertices.shape,
+                hashlib.sha1(shape.vertices.tobytes() + shape.faces.tobytes()).hexdigest())
+    if isinstance(shape, Compound):
+        return ("parts", tuple((_shape_key(part), pose.position.tobytes(),
+                                pose.orientation.tobytes()) for part, pose in shape.parts))
+    return shape
 
 
 def _structure(entities: Sequence[Entity]) -> tuple[Any, ...]:
     """What the PyBullet world is built from, apart from the poses."""
-    return tuple((e.id, e.shape, e.mass, e.friction) for e in entities)
+    return tuple((e.id, _shape_key(e.shape), e.mass, e.friction) for e in entities)
+
+
+class _WorldCache:
+    """One PyBullet world, rebuilt only when the structure it is asked for changes."""
+
+    def __init__(self) -> None:
+        self.world: BulletWorld | None = None
+        self.key: tuple[Any, ...] | None = None
+
+    def project(self, entities: Sequence[Entity], cfg: ProjectionConfig) -> Projection:
+        key = _structure(entities)
+        if self.world is None or key != self.key:
+            self.close()
+            self.world = BulletWorld(entities, time_step=cfg.time_step,
+                                     solver_iterations=cfg.solver_iterations,
+                                     gravity=cfg.gravity,
+                                     default_friction=cfg.default_friction,
+                                     floor_friction=cfg.floor_friction)
+            self.key = key
+        world = self.world
+        return project(world, {e.id: e.pose for e in entities if e.id in world.bodies}, cfg)
+
+    def close(self) -> None:
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+
+
+_PROCESS_CACHE = _WorldCache()
+"""The world of a projector's worker process (each projector has a process of its own)."""
+
+
+def _project_in_process(entities: Sequence[Entity], cfg: ProjectionConfig) -> Projection:
+    """The job of a projector's worker process."""
+    load_pybullet()
+    return _PROCESS_CACHE.project(entities, cfg)
 
 
 class Projector:
@@ -72,31 +135,26 @@ class Projector:
 
     def __init__(self, config: ProjectionConfig) -> None:
         self.config = config
-        self._executor: concurrent.futures.ThreadPoolExecutor | None = None
-        self._world: BulletWorld | None = None       # touched by the worker thread only
-        self._built_for: tuple[Any, ...] | None = None
-        self._pending: tuple[concurrent.futures.Future[Projection], float, int] | None = None
+        self._executor: concurrent.futures.Executor | None = None
+        self._cache = _WorldCache()                   # used by the worker thread only
+        self._pending: tuple[concurrent.futures.Future[Projection], float, int,
+                             Mapping[str, Pose]] | None = None
         self._current: Taken | None = None
         self._taken_at = float("-inf")                 # scene time a result was taken up
         self._stepped: tuple[int, float] | None = None  # (revision, t) of the last step
         self._count = 0
 
-    # -- the worker's side -------------------------------------------------------------------
-    def _run(self, entities: Sequence[Entity]) -> Projection:
-        cfg = self.config
-        key = _structure(entities)
-        if self._world is None or key != self._built_for:
-            if self._world is not None:
-                self._world.close()
-                self._world = None
-            self._world = BulletWorld(entities, time_step=cfg.time_step,
-                                      solver_iterations=cfg.solver_iterations,
-                                      gravity=cfg.gravity,
-                                      default_friction=cfg.default_friction,
-                                      floor_friction=cfg.floor_friction)
-            self._built_for = key
-        world = self._world
-        return project(world, {e.id: e.pose for e in entities if e.id in world.bodies}, cfg)
+    def _submit(self, entities: list[Entity]) -> concurrent.futures.Future[Projection]:
+        if self.config.background == "process":
+            if self._executor is None:
+                self._executor = concurrent.futures.ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+            return self._executor.submit(_project_in_process, entities, self.config)
+        if self._executor is None:
+            load_pybullet()  # here, not in the worker: see load_pybullet
+            self._executor = concurrent.futures.ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix="kb-expect:projection")
+        return self._executor.submit(self._cache.project, entities, self.config)
 
     # -- the monitor's side ------------------------------------------------------------------
     @property
@@ -111,13 +169,18 @@ class Projector:
 
     def _take(self) -> None:
         assert self._pending is not None
-        future, started_at, revision = self._pending
+        future, started_at, revision, start = self._pending
         self._pending = None
         self._count += 1
         try:
-            self._current = Taken(future.result(), None, started_at, revision, self._count)
+            self._current = Taken(future.result(), None, started_at, revision, self._count,
+                                  start)
         except KbExpectError as exc:
-            self._current = Taken(None, str(exc), started_at, revision, self._count)
+            self._current = Taken(None, str(exc), started_at, revision, self._count, start)
+        except concurrent.futures.BrokenExecutor as exc:  # the worker process died
+            self._executor = None
+            self._current = Taken(None, f"the projection's worker process died ({exc})",
+                                  started_at, revision, self._count, start)
 
     def _needs_projection(self, scene: SceneView) -> bool:
         current = self._current
@@ -125,10 +188,8 @@ class Projector:
             return True
         if "structure" in scene.changes_since(current.revision):
             return True
-        if current.projection is None:
-            return False  # a failed world is tried again when its structure changes
-        cfg = self.config
-        for id, start in current.projection.start.items():
+        cfg = self.config  # a failed projection, too, is tried again once something moved
+        for id, start in current.start.items():
             d, a = start.distance(scene.entity(id).pose)
             if d > cfg.moved_distance or a > cfg.moved_angle:
                 return True
@@ -148,28 +209,28 @@ class Projector:
         if self._needs_projection(scene):
             entities = [e for e in scene.entities() if e.shape is not None or e.id == "floor"]
             entities.sort(key=lambda e: e.id)
-            if self._executor is None:
-                load_pybullet()  # here, not in the worker: see load_pybullet
-                self._executor = concurrent.futures.ThreadPoolExecutor(
-                    max_workers=1, thread_name_prefix="kb-expect:projection")
-            future = self._executor.submit(self._run, entities)
-            self._pending = (future, t, scene.revision)
+            start = {e.id: e.pose for e in entities if e.mass > 0}
             if self._current is None and self.config.wait_for_first:
-                self._take()
+                self._count += 1  # waited for at once: computed here, no worker needed
+                try:
+                    load_pybullet()
+                    self._current = Taken(self._cache.project(entities, self.config), None,
+                                          t, scene.revision, self._count, start)
+                except KbExpectError as exc:
+                    self._current = Taken(None, str(exc), t, scene.revision, self._count,
+                                          start)
                 self._taken_at = t
+            else:
+                self._pending = (self._submit(entities), t, scene.revision, start)
         return self._current
 
     def close(self) -> None:
-        """Stop the worker thread (after the job it runs) and close its PyBullet world."""
+        """Stop the worker (after the job it runs); its PyBullet world closes with it."""
         if self._executor is not None:
-            self._executor.submit(self._close_world)
+            if isinstance(self._executor, concurrent.futures.ThreadPoolExecutor):
+                self._executor.submit(self._cache.close)
             self._executor.shutdown(wait=True)
             self._executor = None
-
-    def _close_world(self) -> None:
-        if self._world is not None:
-            self._world.close()
-            self._world = None
 
 
 class ProjectionDue:

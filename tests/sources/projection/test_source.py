@@ -96,9 +96,11 @@ def test_a_fall_that_matches_the_projection_is_told_from_one_that_does_not(
     assert ends.validation is not None and "[2.500, 1.000, 0.050]" in ends.validation.evidence
 
 
+@pytest.mark.parametrize("background", ["process", "thread"])
 def test_projection_runs_only_when_the_scene_changed_in_a_way_that_matters(
-        tmp_path: Path) -> None:
-    m, source = monitor(tmp_path)
+        tmp_path: Path, background: str) -> None:
+    m, source = monitor(tmp_path, ProjectionConfig(samples=4, horizon=1.5,
+                                                   background=background))
     m.validate()
     projector = source.projector
     first = projector.step(m.view, m.scene.time)
@@ -118,7 +120,9 @@ def test_projection_runs_only_when_the_scene_changed_in_a_way_that_matters(
     assert not projector.pending
     taken = projector.step(m.view, m.scene.time)
     assert taken is not None and taken.number == 2 and taken.started_at == 5.0
+    assert taken.projection is not None and taken.projection.p_moved["cup_rest"] == 0.0
     assert leaf(snap.tree, "projection:stays(cup_rest)").normality == 1.0
+    source.close()
 
 
 def test_without_waiting_the_first_result_comes_a_validation_later(tmp_path: Path) -> None:
@@ -167,3 +171,24 @@ def test_replay_is_deterministic(tmp_path: Path) -> None:
     out = [json.loads(line) for line in runs[0].stdout.splitlines()]
     assert out[0]["violations"] == ["projection:stays(cup_float)"]
     assert "projection:stays(cup_rest)" in out[-2]["violations"]  # it moved unexpectedly
+
+
+def test_a_worker_process_that_dies_leaves_the_monitor_running(tmp_path: Path) -> None:
+    import signal
+
+    m, source = monitor(tmp_path, ProjectionConfig(samples=2, horizon=1.0,
+                                                   wait_for_first=False))
+    m.validate()  # starts the first projection in the worker process ...
+    executor = source.projector._executor
+    assert executor is not None
+    for process in list(executor._processes.values()):  # type: ignore[attr-defined]
+        os.kill(process.pid, signal.SIGKILL)  # ... which dies, as in a crash inside PyBullet
+    node = leaf(m.validate(0.5).tree, "projection:stays(cup_rest)")
+    assert node.normality is None and node.validation is not None
+    assert node.validation.status is Status.FAILED
+    assert "worker process died" in node.validation.evidence
+    feed(m, {"t": 1.0, "pose": {"cup_rest": {"position": [1.4, 1.0, TABLE_TOP + 0.05]}}})
+    m.validate()  # the structure is the same, but a body moved: a new worker projects
+    node = leaf(m.validate(1.5).tree, "projection:stays(cup_rest)")
+    assert node.normality == 1.0
+    source.close()
