@@ -69,6 +69,13 @@ class ProjectionConfig:
         ``ends_near`` is 1 while the body is within ``end_radius`` (5 cm) plus the spread of
         the projected resting positions from their mean, and falls linearly to 0 over a
         further ``end_falloff`` (20 cm).
+    settle_distance, settle_angle:
+        ``ends_near`` grades a body only once it is at rest as far as perception can tell:
+        seen twice in a row within 1 cm and 3° (a pose, or a sighting without a new pose).
+    settle_time:
+        ... or not seen again for 1 s after its latest observation (perception that reports
+        changes only). A body that moved beyond the moved tolerance is re-projected only
+        once it has settled.
     stays_mode:
         The normality mode of ``stays`` (:class:`kb_expect.probabilistic.Mode`):
         ``pvalue`` by default, so the likelier outcome scores 1 and the less likely one its
@@ -104,6 +111,9 @@ class ProjectionConfig:
     expect_move_at: float = 0.5
     end_radius: float = 0.05
     end_falloff: float = 0.20
+    settle_distance: float = 0.01
+    settle_angle: float = math.radians(3.0)
+    settle_time: float = 1.0
     stays_mode: str = "pvalue"
     wait_for_first: bool = True
     background: str = "process"
@@ -121,7 +131,8 @@ class ProjectionConfig:
             check_number(getattr(self, name), name, positive=True)
         for name in ("position_noise", "yaw_noise", "moved_distance", "moved_angle",
                      "rest_speed", "rest_spin", "rest_time", "default_friction",
-                     "floor_friction", "end_radius"):
+                     "floor_friction", "end_radius", "settle_distance", "settle_angle",
+                     "settle_time"):
             check_number(getattr(self, name), name, minimum=0.0)
         check_number(self.end_falloff, "end_falloff", positive=True)
         if not 0.0 < check_number(self.expect_move_at, "expect_move_at") <= 1.0:

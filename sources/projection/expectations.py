@@ -18,11 +18,15 @@
     r = ``end_radius`` (5 cm) plus the spread of the projected resting positions, then
     linearly down to 0 at r + ``end_falloff`` (20 cm). The evidence names both positions.
     So a fall that matches the projection (high) is told apart from one that does not
-    (low). It is unknown (``unready``) while X has not moved, and for a body the projection
-    does not expect to move. It grades every observation after the move, so a frame caught
-    in mid-fall grades lower than the frame at rest.
+    (low). It waits until X has come to rest as far as perception can tell: seen twice in a
+    row within ``settle_distance`` / ``settle_angle`` (1 cm, 3°), by a new pose or by a
+    sighting (``seen``) alone, or not seen again for ``settle_time`` (1 s, when it is
+    revalidated by itself), so a frame caught in mid-fall is not graded. It is unknown
+    (``unready``) while X has not moved, while it is still moving, and for a body the
+    projection does not expect to move.
 
-Both read ``pose:X`` (hook :class:`~kb_expect.hooks.OnChange`) and follow the projector
+Both read ``pose:X`` (``ends_near`` also ``seen:X``; hook :class:`~kb_expect.hooks.OnChange`)
+and follow the projector
 (:class:`~kb_expect.sources.projection.projector.ProjectionDue`). While no projection
 exists they are unknown (``unready``); when the projection failed, ``failed``.
 """
@@ -48,8 +52,10 @@ class _Projected(Expectation):
 
     __slots__ = ("subject", "projector")
 
-    def __init__(self, id: str, statement: str, subject: str, projector: Projector) -> None:
-        super().__init__(id, statement, subjects=(subject,), reads=(f"pose:{subject}",),
+    def __init__(self, id: str, statement: str, subject: str, projector: Projector,
+                 reads: tuple[str, ...] = ()) -> None:
+        super().__init__(id, statement, subjects=(subject,),
+                         reads=(f"pose:{subject}", *reads),
                          hooks=(OnChange(), ProjectionDue(projector)))
         self.subject = subject
         self.projector = projector
@@ -108,10 +114,14 @@ class EndsNearExpectation(_Projected):
     type = "graded"
     __slots__ = ()
 
+    def revalidate_at(self, scene: SceneView, t: float) -> float | None:
+        """While the subject is moving: when it counts as settled if it is not seen again."""
+        return self.projector.settles_at(self.subject)
+
     def __init__(self, source: str, subject: str, projector: Projector) -> None:
         super().__init__(f"{source}:ends_near({subject})",
                          f"if {subject} moves, it ends where the projection expects it",
-                         subject, projector)
+                         subject, projector, reads=(f"seen:{subject}",))
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         taken = self._taken(scene, t)
@@ -128,6 +138,9 @@ class EndsNearExpectation(_Projected):
         if not moved:
             return Unknown(f"{self.subject} has not moved yet (p_moved {p:.3g})",
                            Status.UNREADY)
+        if not self.projector.settled(self.subject, t):
+            return Unknown(f"{self.subject} is still moving: it has not been seen twice at "
+                           "the same place yet", Status.UNREADY)
         end = projection.expected_end[self.subject]
         here = scene.entity(self.subject).pose.position
         d = float(((here - end) ** 2).sum() ** 0.5)

@@ -6,8 +6,10 @@ and serves all of its expectations. Its policy:
 * **When to project.** At a validation, the projector starts a new projection when there is
   none yet, when the scene's structure changed (``structure``: something added or removed)
   since the current projection started, or when a movable body is more than the moved
-  tolerance (2 cm / 5°) away from the pose the current projection started from. Never on
-  every tick: a scene at rest is projected once.
+  tolerance (2 cm / 5°) away from the pose the current projection started from *and has
+  settled there* (:meth:`Projector.settled`: seen twice in a row within 1 cm / 3°, or not
+  seen again for ``settle_time``, 1 s). Never on every tick: a scene at rest is projected
+  once, and a body being carried or falling is not re-projected at every frame.
 * **Where.** In the background, in the source's own single worker: a process by default
   (``background="process"``: ``ProcessPoolExecutor(max_workers=1)`` with ``spawn``, started
   at the first projection that runs in the background), or a thread
@@ -24,8 +26,9 @@ and serves all of its expectations. Its policy:
   projection of a scene is waited for at once when ``wait_for_first`` is set (the default);
   otherwise the expectations are unknown (``unready``) until the next validation.
 * **Validations in between** are judged against the current projection: an object that
-  has just fallen is judged against the projection made before it fell, and a new
-  projection, started from where it lies now, is taken up at the next validation.
+  has fallen is judged against the projection made before it fell (``stays`` at once,
+  ``ends_near`` once it has settled), and a new projection, started from where it has
+  settled, is taken up at the validation after that.
 
 Why a process: PyBullet does not release the GIL while it steps, so a worker thread shares
 the interpreter with the monitor. Measured on this 2-core machine (a 64-sample projection
@@ -143,6 +146,8 @@ class Projector:
         self._taken_at = float("-inf")                 # scene time a result was taken up
         self._stepped: tuple[int, float] | None = None  # (revision, t) of the last step
         self._count = 0
+        self._seen: dict[str, tuple[float, Pose]] = {}  # id -> (last_seen, pose) observed
+        self._settled: dict[str, bool] = {}
 
     def _submit(self, entities: list[Entity]) -> concurrent.futures.Future[Projection]:
         if self.config.background == "process":
@@ -182,7 +187,38 @@ class Projector:
             self._current = Taken(None, f"the projection's worker process died ({exc})",
                                   started_at, revision, self._count, start)
 
-    def _needs_projection(self, scene: SceneView) -> bool:
+    def settled(self, id: str, t: float) -> bool:
+        """Whether body ``id`` is at rest as far as perception can tell at time ``t``: its
+        latest observation was within ``settle_distance`` / ``settle_angle`` of the one
+        before (a body seen once is settled), or it was made ``settle_time`` ago or more
+        with no news since."""
+        seen = self._seen.get(id)
+        return seen is None or self._settled[id] or t - seen[0] >= self.config.settle_time
+
+    def settles_at(self, id: str) -> float | None:
+        """When body ``id``, moving now, counts as settled unless seen again (``None`` when
+        it is settled already)."""
+        seen = self._seen.get(id)
+        if seen is None or self._settled[id]:
+            return None
+        return seen[0] + self.config.settle_time
+
+    def _observe(self, scene: SceneView) -> None:
+        cfg = self.config
+        for e in scene.entities():
+            if e.mass == 0 or e.shape is None:
+                continue
+            seen = self._seen.get(e.id)
+            if seen is None:
+                self._settled[e.id] = True
+            elif seen[0] != e.last_seen:
+                d, a = seen[1].distance(e.pose)
+                self._settled[e.id] = d <= cfg.settle_distance and a <= cfg.settle_angle
+            else:
+                continue
+            self._seen[e.id] = (e.last_seen, e.pose)
+
+    def _needs_projection(self, scene: SceneView, t: float) -> bool:
         current = self._current
         if current is None:
             return True
@@ -191,7 +227,7 @@ class Projector:
         cfg = self.config  # a failed projection, too, is tried again once something moved
         for id, start in current.start.items():
             d, a = start.distance(scene.entity(id).pose)
-            if d > cfg.moved_distance or a > cfg.moved_angle:
+            if (d > cfg.moved_distance or a > cfg.moved_angle) and self.settled(id, t):
                 return True
         return False
 
@@ -203,10 +239,11 @@ class Projector:
         if key == self._stepped:
             return self._current
         self._stepped = key
+        self._observe(scene)
         if self._pending is not None:
             self._take()
             self._taken_at = t
-        if self._needs_projection(scene):
+        if self._needs_projection(scene, t):
             entities = [e for e in scene.entities() if e.shape is not None or e.id == "floor"]
             entities.sort(key=lambda e: e.id)
             start = {e.id: e.pose for e in entities if e.mass > 0}

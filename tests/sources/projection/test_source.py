@@ -83,6 +83,11 @@ def test_a_fall_that_matches_the_projection_is_told_from_one_that_does_not(
         assert abs(end[2] - (TABLE_TOP + 0.05)) < 0.03  # it lands on the table
         seen = end if case == "as projected" else np.array([2.5, 1.0, 0.05])  # on the floor
         feed(m, {"t": 1.0, "pose": {"cup_float": {"position": seen.tolist()}}})
+        m.validate()
+        moving = m.pool.validation("projection:ends_near(cup_float)")  # the latest one
+        assert moving is not None and moving.normality is None and moving.time == 1.0
+        assert "still moving" in moving.evidence  # seen once there: not yet
+        feed(m, {"t": 1.2, "seen": ["cup_float"]})  # seen again at the same place: at rest
         snap = m.validate()
         results[case] = (leaf(snap.tree, "projection:stays(cup_float)"),
                          leaf(snap.tree, "projection:ends_near(cup_float)"))
@@ -113,15 +118,34 @@ def test_projection_runs_only_when_the_scene_changed_in_a_way_that_matters(
     assert projector.step(m.view, m.scene.time) is first
     assert leaf(snap.tree, "projection:stays(cup_rest)").normality == 1.0
     feed(m, {"t": 5.0, "pose": {"cup_rest": {"position": [1.4, 1.0, TABLE_TOP + 0.05]}}})
-    snap = m.validate()  # 10 cm: judged against the old projection, a new one is started
-    assert projector.pending
+    snap = m.validate()  # 10 cm: judged against the old projection; it may still be moving
+    assert not projector.pending
     assert leaf(snap.tree, "projection:stays(cup_rest)").normality == 0.0
+    feed(m, {"t": 5.5, "seen": ["cup_rest"]})
+    m.validate()  # seen again at the same place: settled, so a new projection is started
+    assert projector.pending
     snap = m.validate(6.0)  # ... and taken up at the next validation, from where it is now
     assert not projector.pending
     taken = projector.step(m.view, m.scene.time)
-    assert taken is not None and taken.number == 2 and taken.started_at == 5.0
+    assert taken is not None and taken.number == 2 and taken.started_at == 5.5
     assert taken.projection is not None and taken.projection.p_moved["cup_rest"] == 0.0
     assert leaf(snap.tree, "projection:stays(cup_rest)").normality == 1.0
+    source.close()
+
+
+def test_a_body_not_seen_again_counts_as_settled_after_a_second(tmp_path: Path) -> None:
+    m, source = monitor(tmp_path, ProjectionConfig(samples=2, horizon=1.0,
+                                                   background="thread"))
+    m.validate()
+    feed(m, {"t": 1.0, "pose": {"cup_rest": {"position": [1.4, 1.0, TABLE_TOP + 0.05]}}})
+    m.validate()
+    m.validate(1.5)  # no news for 0.5 s: maybe still moving
+    assert not source.projector.pending
+    m.validate(2.0)  # no news for 1 s (ends_near asked to be revalidated now): settled
+    assert source.projector.pending
+    m.validate(2.5)
+    taken = source.projector.step(m.view, m.scene.time)
+    assert taken is not None and taken.number == 2 and taken.started_at == 2.0
     source.close()
 
 
@@ -188,7 +212,9 @@ def test_a_worker_process_that_dies_leaves_the_monitor_running(tmp_path: Path) -
     assert node.validation.status is Status.FAILED
     assert "worker process died" in node.validation.evidence
     feed(m, {"t": 1.0, "pose": {"cup_rest": {"position": [1.4, 1.0, TABLE_TOP + 0.05]}}})
-    m.validate()  # the structure is the same, but a body moved: a new worker projects
+    m.validate()
+    feed(m, {"t": 1.2, "seen": ["cup_rest"]})
+    m.validate()  # the structure is the same, but a body moved and settled: a new worker
     node = leaf(m.validate(1.5).tree, "projection:stays(cup_rest)")
     assert node.normality == 1.0
     source.close()
