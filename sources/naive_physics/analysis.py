@@ -25,6 +25,14 @@ What changed (:attr:`Analysis.stamps`, :meth:`Analysis.new_validation`)
     Each sync stamps with the scene revision the bodies whose contacts changed (moved, or a
     partner moved, came or went), those whose load may have changed (every movable body under
     one of those, recursively), and those with such a body somewhere under them.
+Cost
+    A sync grades at once every movable body whose load may have changed (their
+    ``supported`` is due; support and loads are worked out on the way and cached), with the
+    cyclic garbage collector paused for the contacts and the grades. A body standing unturned
+    on one carrier, at its bottom face and inside the carrier's rectangular top (a box not
+    turned) or on the floor, takes a shortcut (:meth:`Analysis._standing`): its shape's
+    bottom face shifted is its patch and polygon, and its margin the one of its shape's own
+    frame (:func:`own_margin`); the tests check it against the general computation.
 """
 
 from __future__ import annotations
@@ -145,6 +153,13 @@ class Analysis:
     def sync(self) -> None:
         """Bring the contacts up to the graph's revision, forget what they touched, and stamp
         the bodies whose verdicts may have changed (see :attr:`stamps`)."""
+        graph = self._graph()
+        if graph is None or graph.revision == self.model.revision:
+            return
+        with paused_gc():  # one pause for the contacts and the grades
+            self._sync()
+
+    def _sync(self) -> None:
         touched = self.model.sync()
         if not touched:
             return
@@ -170,11 +185,10 @@ class Analysis:
         # every movable body whose load may have changed is graded now, in one pass with the
         # garbage collector paused (its ``supported`` is due; the support and loads under it
         # are worked out on the way and cached)
-        with paused_gc():
-            for id in loaded:
-                body = bodies.get(id)
-                if body is not None and not body.fixed:
-                    self.load_grade(id)
+        for id in loaded:
+            body = bodies.get(id)
+            if body is not None and not body.fixed:
+                self.load_grade(id)
 
     def _closure(self, start: set[str], *, down: bool) -> set[str]:
         """``start`` and every movable body below (``down``) or above it, recursively."""
@@ -311,8 +325,11 @@ class Analysis:
     # -- loads -------------------------------------------------------------------------------
     def carried(self, id: str) -> list[str]:
         """The bodies ``id`` carries from below, sorted."""
-        return sorted(other for other, c in self.model.contacts.get(id, {}).items()
-                      if c.below == id)
+        found = [other for other, c in self.model.contacts.get(id, {}).items()
+                 if c.below == id]
+        if len(found) > 1:
+            found.sort()
+        return found
 
     def load(self, id: str) -> Load:
         """The load body ``id`` bears (cached until something above it changes)."""
@@ -351,9 +368,10 @@ class Analysis:
     def beneath(self, id: str) -> list[str]:
         """The movable bodies under body ``id``, recursively, sorted."""
         bodies = self.model.bodies
-        if all(bodies[c].fixed for c in self.support(id).from_below):
-            return []
-        return sorted(self._closure({id}, down=True) - {id})
+        for c in self.support(id).from_below:
+            if not bodies[c].fixed:
+                return sorted(self._closure({id}, down=True) - {id})
+        return []
 
     def load_grade(self, id: str) -> tuple[float, float, float]:
         """``(normality, margin, full margin)`` of body ``id``'s load over its support
@@ -377,8 +395,9 @@ class Analysis:
     def deepest(self, id: str) -> tuple[float, str | None]:
         """The deepest penetration of body ``id`` into another, and which."""
         best, who = 0.0, None
-        for other in sorted(self.model.contacts.get(id, {})):
-            depth = self.model.contacts[id][other].depth
+        contacts = self.model.contacts.get(id, {})
+        for other in sorted(contacts) if len(contacts) > 1 else contacts:
+            depth = contacts[other].depth
             if depth > best:
                 best, who = depth, other
         return best, who

@@ -62,6 +62,11 @@ if TYPE_CHECKING:
 
 __all__ = ["Body", "Contact", "ContactModel", "is_modelled", "overlapping", "paused_gc"]
 
+_APART = 1e-5
+"""Bounds further apart than this (m) on some axis cannot collide: far above fcl's solver
+tolerances (1e-6 and less), so the collision query is skipped and only the gap measured."""
+_tuple_new = tuple.__new__  # a named tuple made without its Python-level __new__
+
 
 @contextmanager
 def paused_gc() -> Iterator[None]:
@@ -111,7 +116,7 @@ class Body:
     bounds and centre of mass, and (computed when first asked, until it moves) its world hull
     points and its top and bottom faces."""
 
-    __slots__ = ("id", "entity", "fixed", "mass", "objects", "locals", "row",
+    __slots__ = ("id", "entity", "fixed", "mass", "objects", "parts", "row",
                  "lo", "hi", "com", "_hull", "_faces")
 
     id: str
@@ -119,13 +124,14 @@ class Body:
     fixed: bool
     mass: float
     objects: list[Any]
-    locals: list[Pose | None]
+    parts: tuple[tuple[Any, Pose | None], ...]
+    """The shape's fcl parts (:func:`.fcl_shapes.fcl_parts`), one per object."""
     row: int
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     com: tuple[float, float, float]
     _hull: Array | None
-    _faces: dict[tuple[bool, float], Face]
+    _faces: dict[tuple[bool, float], Face] | None
 
     def hull(self) -> Array:
         """The shape's hull points in the world (n×3, read-only; none for the floor)."""
@@ -141,7 +147,10 @@ class Body:
         """The 2-D hull of the hull points within ``band`` of the body's top (``top``) or
         bottom."""
         key = (top, band)
-        found = self._faces.get(key)
+        faces = self._faces
+        if faces is None:
+            faces = self._faces = {}
+        found = faces.get(key)
         if found is None:
             entity = self.entity
             if entity is not None and entity.shape is not None and \
@@ -150,7 +159,7 @@ class Body:
                 found = local_face(entity.shape, top, band).moved(x, y)
             else:
                 found = _face_of(self.hull(), self.lo[2], self.hi[2], top, band)
-            self._faces[key] = found
+            faces[key] = found
         return found
 
     def band(self, height: float, band: float) -> Face:
@@ -380,18 +389,17 @@ class ContactModel:
         body.id = entity.id
         body.fixed = entity.fixed
         body.mass = float(entity.mass)
-        body._faces = {}
+        body._faces = None
         body._hull = None
         if entity.shape is None:  # the floor: z <= 0
             e = self.config.floor_extent
             body.entity = None
-            body.objects, body.locals = [], []
+            body.objects, body.parts = [], ()
             body.lo, body.hi = (-e, -e, -e), (e, e, 0.0)
             body.com = (0.0, 0.0, -math.inf)
         else:
-            parts = fcl_parts(entity.shape)
+            body.parts = parts = fcl_parts(entity.shape)
             body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
-            body.locals = [local for _, local in parts]
             self._place(body, entity, row=False)
         self.bodies[body.id] = body
         return body
@@ -405,7 +413,7 @@ class ContactModel:
         pose = entity.pose
         body.entity = entity
         body._hull = None
-        body._faces = {}
+        body._faces = None
         if pose.orientation is IDENTITY_QUATERNION:  # bounds and centre shifted, no hull
             px, py, pz = pose.position.tolist()
             (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
@@ -421,7 +429,7 @@ class ContactModel:
             body.com = (com[0], com[1], com[2])
             x, y, z, w = pose.orientation.tolist()
             turn = np.array([w, x, y, z])
-        for obj, local in zip(body.objects, body.locals):
+        for obj, (_, local) in zip(body.objects, body.parts):
             if local is not None:
                 obj.setTransform(fcl_transform(pose.compose(local)))
             elif turn is None:
@@ -458,45 +466,54 @@ class ContactModel:
         cfg = self.config
         points: list[tuple[float, float, float]] = []
         depth = 0.0
-        result = self._result  # one result object, emptied before each query
-        for oa in A.objects:
-            for ob in B.objects:
-                result.contacts.clear()
-                result.is_collision = False
-                fcl.collide(oa, ob, self._request, result)
-                for c in result.contacts:
-                    points.append(tuple(c.pos.tolist()))
-                    depth = max(depth, float(c.penetration_depth))
+        (ax, ay, az), (bx, by, bz) = A.lo, A.hi
+        (cx, cy, cz), (dx, dy, dz) = B.lo, B.hi
+        # bounds further apart than any solver tolerance: no collision, only a gap to measure
+        if not (ax - dx > _APART or cx - bx > _APART or ay - dy > _APART or
+                cy - by > _APART or az - dz > _APART or cz - bz > _APART):
+            result, request, collide = self._result, self._request, fcl.collide
+            found = result.contacts  # one result object, emptied before each query
+            for oa in A.objects:
+                for ob in B.objects:
+                    found.clear()
+                    result.is_collision = False
+                    collide(oa, ob, request, result)
+                    for c in found:
+                        points.append(tuple(c.pos.tolist()))
+                        d = float(c.penetration_depth)
+                        if d > depth:
+                            depth = d
         gap = 0.0
         if not points:
             gap = math.inf
-            found = self._distance_result
+            nearest, request, distance = self._distance_result, self._distance_request, \
+                fcl.distance
             for oa in A.objects:
                 for ob in B.objects:
-                    found.min_distance = math.inf
-                    d = fcl.distance(oa, ob, self._distance_request, found)
+                    nearest.min_distance = math.inf
+                    d = distance(oa, ob, request, nearest)
                     if d <= 0:  # an exact touch: fcl reports no distance and no points
                         gap, points = 0.0, []
                         break
                     if d < gap:
                         gap = d
-                        points = [tuple(p.tolist()) for p in found.nearest_points]
+                        points = [tuple(p.tolist()) for p in nearest.nearest_points]
                 if gap == 0.0:
                     break
             if gap > cfg.contact_tolerance:
                 return None
         if points:
-            height = sum(p[2] for p in points) / len(points)
+            height = sum([p[2] for p in points]) / len(points)
         else:  # the middle of the overlapping height range
             tol = cfg.contact_tolerance
-            height = (max(A.lo[2], B.lo[2]) - tol + min(A.hi[2], B.hi[2]) + tol) / 2.0
+            height = (max(az, cz) - tol + min(bz, dz) + tol) / 2.0
         eps = cfg.height_eps
         below = None
         if A.com[2] + eps < height < B.com[2] - eps:
             below = A.id
         elif B.com[2] + eps < height < A.com[2] - eps:
             below = B.id
-        return Contact(A.id, B.id, gap, depth, tuple(points), height, below)
+        return _tuple_new(Contact, (A.id, B.id, gap, depth, tuple(points), height, below))
 
 
 def _face_of(hull: Array, low: float, high: float, top: bool, band: float) -> Face:

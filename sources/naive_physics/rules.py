@@ -119,6 +119,9 @@ class LogicalRule(GradedRule):
     __slots__ = ()
 
 
+_measurement = tuple.__new__  # Measurement(n, text), made without its Python-level __new__
+
+
 def _names(ids: tuple[str, ...] | list[str]) -> str:
     return ", ".join(ids) if ids else "nothing"
 
@@ -142,17 +145,18 @@ def supported(a: Analysis, id: str) -> Measurement:
     normality, m, full = a.load_grade(id)
     above = a.load(id).above
     what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
-    return Measurement(normality,
-                       f"centre of mass{what} {_position(m)} ({len(s.polygon)} corners, "
-                       f"carried by {_names(s.carriers)}; normality 1 from {full:.3g} m inside)")
+    return _measurement(Measurement, (
+        normality, f"centre of mass{what} {_position(m)} ({len(s.polygon)} corners, carried "
+                   f"by {', '.join(s.carriers)}; normality 1 from {full:.3g} m inside)"))
 
 
 def not_floating(a: Analysis, id: str) -> Measurement:
     """``not_floating(X)``: X touches something."""
     contacts = a.model.contacts.get(id, {})
     if contacts:
-        gap = max(c.distance for c in contacts.values())
-        return Measurement(1.0, f"touches {_names(sorted(contacts))} (largest gap {gap:.3f} m)")
+        gap = max([c.distance for c in contacts.values()])
+        return _measurement(Measurement, (1.0, f"touches {', '.join(sorted(contacts))} "
+                                               f"(largest gap {gap:.3f} m)"))
     return Measurement(0.0, f"touches nothing within {a.config.contact_tolerance:g} m")
 
 
@@ -161,7 +165,7 @@ def no_interpenetration(a: Analysis, id: str) -> Measurement:
     depth, other = a.deepest(id)
     tol = a.config.penetration_tolerance
     if other is None:
-        return Measurement(1.0, f"penetrates nothing (tolerance {tol:g} m)")
+        return _measurement(Measurement, (1.0, f"penetrates nothing (tolerance {tol:g} m)"))
     return Measurement(1.0 if depth <= tol else 0.0,
                        f"deepest penetration {depth:.4f} m, into {other} (tolerance {tol:g} m)")
 
@@ -172,7 +176,7 @@ def stack_stable(a: Analysis, id: str) -> Measurement:
     fixed bodies (or the floor) only."""
     under = a.beneath(id)
     if not under:
-        return Measurement(1.0, "stands on fixed bodies only")
+        return _measurement(Measurement, (1.0, "stands on fixed bodies only"))
     worst = min(under, key=lambda u: (a.load_grade(u)[0], u))
     normality, m, full = a.load_grade(worst)
     if not a.support(worst).carriers:
