@@ -11,7 +11,9 @@ Prints one JSON line with
 ``jobs2_speedup``
     The wall time of ``kb-expect project`` on 200 stacks (100 of each class) with
     ``--jobs 1`` divided by that with ``--jobs 2`` (the same lines are checked to come
-    out). Target ≥ 1.7. It depends on the machine being otherwise idle.
+    out). Both run in worker processes (``--jobs 1`` in one). Target ≥ 1.7. It depends on
+    the machine being otherwise idle: the one-minute load average before and after is
+    printed beside it.
 ``stacks_agreement``
     The agreement with the upstream labels over the first ``--per-class`` (300) stacks of
     each class, per class, with the confusion matrix (rows: label, columns: projection).
@@ -153,8 +155,10 @@ def main() -> None:
         agree = agreement(lines, labels)
         subset = [p for p, label in written if label == "stable"][:100] + \
             [p for p, label in written if label == "unstable"][:100]
+        load_before = os.getloadavg()[0]
         t1, out1 = run_project(subset, SPEEDUP_OPTIONS, jobs=1)
         t2, out2 = run_project(subset, SPEEDUP_OPTIONS, jobs=2)
+        load_after = os.getloadavg()[0]
         if out1 != out2:
             raise SystemExit("--jobs 1 and --jobs 2 printed different lines")
     print(json.dumps({
@@ -163,7 +167,8 @@ def main() -> None:
         "stacks_agreement": agree,
         "tabletop": table,
         "jobs": {"stacks": len(subset), "options": SPEEDUP_OPTIONS, "jobs1_s": round(t1, 2),
-                 "jobs2_s": round(t2, 2), "cpus": os.cpu_count()},
+                 "jobs2_s": round(t2, 2), "cpus": os.cpu_count(),
+                 "load_average_1min": [round(load_before, 2), round(load_after, 2)]},
         "stacks_run_s": round(t_stacks, 2),
     }))
 

@@ -2,16 +2,18 @@
 
 Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
 projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line
-(SPEC §4), in the order the worlds were given, whatever finished first. With ``jobs`` > 1
-the worlds are shared out to worker processes started with the ``spawn`` method (nothing of
-the parent is inherited; each worker opens its own PyBullet client per world, so no client
-is ever shared across processes). A world's numbers depend only on the world and the
+(SPEC §4), in the order the worlds were given, whatever finished first. The worlds are
+shared out to ``jobs`` worker processes started with the ``spawn`` method (nothing of the
+parent is inherited; each worker opens its own PyBullet client per world, so no client is
+ever shared across processes), also for ``jobs`` = 1, so that a crash inside PyBullet
+takes down a worker, never the command. A world's numbers depend only on the world and the
 settings: each sample draws its noise from its own seeded generator, and each world is
 simulated in a fresh PyBullet world, so the output is the same for any ``jobs``.
 
-A world that cannot be loaded, or that PyBullet cannot build (a mesh it cannot read), gives
-the line ``{"world": <file>, "error": <what>}`` and one line ``error: <file>: <what>`` on
-standard error; the other worlds go on, and the exit status is then 2.
+A world that cannot be loaded, that PyBullet cannot build (a mesh it cannot read), or that
+crashes its worker process, gives the line ``{"world": <file>, "error": <what>}`` and one
+line ``error: <file>: <what>`` on standard error; the other worlds go on, and the exit
+status is then 2.
 
 This module imports PyBullet only inside the functions that simulate.
 """
@@ -72,34 +74,64 @@ def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict
     return projection.to_line(scene.name)
 
 
-def _results(paths: Sequence[str], config: Any, jobs: int,
-             mesh_roots: Sequence[str], done: Callable[[], None]
+Task = Callable[[str, Any, Sequence[str]], dict[str, Any]]
+"""What a worker does with one world: :func:`project_file`'s signature."""
+
+
+def _crashed(path: str) -> dict[str, Any]:
+    return {"world": path, "error": f"{path}: the worker process died while projecting it "
+                                    "(PyBullet crashed on this world)"}
+
+
+def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
+              task: Task) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(index, line) for every world, as they finish, from ``jobs`` worker processes.
+
+    A world that crashes its worker (a segmentation fault inside PyBullet) breaks the
+    pool, and every world not finished then fails with it. Those are run again, one
+    worker at a time: in a pool of one worker the worlds run in order, so the first that
+    fails is the one that crashed it. It gets an error line; the others go on.
+    """
+    context = multiprocessing.get_context("spawn")
+    todo = list(range(len(paths)))
+    workers = min(jobs, len(todo))
+    while todo:
+        broken: list[int] = []
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers,
+                                                    mp_context=context) as pool:
+            futures = {pool.submit(task, paths[i], config, tuple(mesh_roots)): i
+                       for i in todo}
+            try:
+                for f in concurrent.futures.as_completed(futures):
+                    try:
+                        line = f.result()
+                    except concurrent.futures.process.BrokenProcessPool:
+                        broken.append(futures[f])
+                        continue
+                    yield futures[f], line
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+        broken.sort()
+        if broken and workers == 1:
+            yield broken[0], _crashed(paths[broken[0]])
+            broken = broken[1:]
+        todo, workers = broken, 1
+
+
+def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
+             done: Callable[[], None], task: Task = project_file
              ) -> Iterator[dict[str, Any]]:
     """The lines of ``paths`` in input order; ``done`` is called as each world finishes."""
-    if jobs == 1 or len(paths) == 1:
-        for path in paths:
-            line = project_file(path, config, mesh_roots)
-            done()
-            yield line
-        return
-    context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(paths)),
-                                                mp_context=context) as pool:
-        futures = [pool.submit(project_file, p, config, tuple(mesh_roots)) for p in paths]
-        finished: set[int] = set()
-        index = {f: i for i, f in enumerate(futures)}
-        next_out = 0
-        try:
-            for f in concurrent.futures.as_completed(futures):
-                finished.add(index[f])
-                done()
-                while next_out in finished:
-                    yield futures[next_out].result()
-                    next_out += 1
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    ready: dict[int, dict[str, Any]] = {}
+    next_out = 0
+    for i, line in _finished(paths, config, jobs, mesh_roots, task):
+        ready[i] = line
+        done()
+        while next_out in ready:
+            yield ready.pop(next_out)
+            next_out += 1
 
 
 def _text(line: dict[str, Any]) -> str:

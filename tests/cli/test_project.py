@@ -139,3 +139,32 @@ def test_the_core_imports_no_pybullet() -> None:
                           timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
+
+
+CRASHY = '''
+import os, signal
+from kb_expect.project import project_file
+
+def task(path, config, mesh_roots):
+    if path.endswith("crash.json"):  # as PyBullet does on a file it cannot read
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return project_file(path, config, mesh_roots)
+'''
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_world_that_crashes_its_worker_is_reported_and_the_others_go_on(
+        tmp_path: Path, worlds: list[Path], monkeypatch: pytest.MonkeyPatch, jobs: int) -> None:
+    from kb_expect.project import _results
+
+    (tmp_path / "crashy_task.py").write_text(CRASHY, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))  # the spawned workers inherit sys.path
+    import crashy_task  # type: ignore[import-not-found]
+
+    crash = _world(tmp_path, "crash", [_box("box_1", [0.0, 0.0, 0.05])])
+    paths = [str(worlds[0]), str(crash), str(worlds[1]), str(worlds[3])]
+    config = ProjectionConfig(samples=1, horizon=0.3)
+    lines = list(_results(paths, config, jobs, (), lambda: None, task=crashy_task.task))
+    assert [line["world"] for line in lines] == ["floating", str(crash), "resting", "leaning"]
+    assert "worker process died" in lines[1]["error"]
+    assert all("objects" in lines[i] for i in (0, 2, 3))
