@@ -5,8 +5,9 @@ and serves all of its expectations. Its policy:
 
 * **When to project.** At a validation, the projector starts a new projection when there is
   none yet, when the scene's structure changed (``structure``: something added or removed)
-  since the current projection started, or when a movable body is more than the moved
-  tolerance (2 cm / 5°) away from the pose the current projection started from *and has
+  since the current projection started, or when a body (a movable one, or a fixed one that
+  was bumped) is more than the moved tolerance (2 cm / 5°) away from the pose the current
+  projection started from *and has
   settled there* (:meth:`Projector.settled`: seen twice in a row within 1 cm / 3°, or not
   seen again for ``settle_time``, 1 s). Never on every tick: a scene at rest is projected
   once, and a body being carried or falling is not re-projected at every frame.
@@ -246,7 +247,7 @@ class Projector:
         if self._needs_projection(scene, t):
             entities = [e for e in scene.entities() if e.shape is not None or e.id == "floor"]
             entities.sort(key=lambda e: e.id)
-            start = {e.id: e.pose for e in entities if e.mass > 0}
+            start = {e.id: e.pose for e in entities if e.shape is not None}
             if self._current is None and self.config.wait_for_first:
                 self._count += 1  # waited for at once: computed here, no worker needed
                 try:

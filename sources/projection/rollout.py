@@ -94,11 +94,14 @@ def _noisy(poses: Mapping[str, Pose], ids: tuple[str, ...], config: ProjectionCo
     return out
 
 
-def rollout(world: BulletWorld, start: Mapping[str, Pose],
-            config: ProjectionConfig) -> tuple[dict[str, Pose], int]:
-    """Run one rollout from ``start`` (the movable bodies' poses); return the final poses
-    and the number of steps taken."""
+def rollout(world: BulletWorld, start: Mapping[str, Pose], config: ProjectionConfig,
+            fixed: Mapping[str, Pose] | None = None) -> tuple[dict[str, Pose], int]:
+    """Run one rollout from ``start`` (the movable bodies' poses; fixed bodies at
+    ``fixed``, or where they were built); return the movable bodies' final poses and the
+    number of steps taken."""
     world.restore()
+    if fixed:
+        world.place(fixed)
     world.place(start)
     max_steps, every = config.max_steps, config.rest_check_steps
     rest_steps = max(1, math.ceil(config.rest_time / config.time_step))
@@ -120,9 +123,12 @@ def rollout(world: BulletWorld, start: Mapping[str, Pose],
 
 def project(world: BulletWorld, observed: Mapping[str, Pose],
             config: ProjectionConfig) -> Projection:
-    """Project ``world`` forward from the ``observed`` poses of its movable bodies (see the
-    module docstring); bodies not in ``observed`` keep the pose they were built with."""
+    """Project ``world`` forward from the ``observed`` poses of its bodies (see the module
+    docstring): movable bodies with noise, fixed ones (a table that was bumped) without.
+    Bodies not in ``observed`` keep the pose they were built with."""
     ids = tuple(sorted(i for i in world.movable if i in observed))
+    fixed = {i: observed[i] for i in sorted(observed)
+             if i in world.bodies and i not in world.movable}
     n = config.samples
     moved = np.zeros((n, len(ids)), dtype=bool)
     distance = np.zeros((n, len(ids)))
@@ -130,7 +136,7 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
     steps = 0
     for k in range(n):
         start = _noisy(observed, ids, config, k)
-        end, taken = rollout(world, start, config)
+        end, taken = rollout(world, start, config, fixed)
         steps += taken
         for j, id in enumerate(ids):
             d, a = start[id].distance(end[id])

@@ -133,6 +133,21 @@ def test_projection_runs_only_when_the_scene_changed_in_a_way_that_matters(
     source.close()
 
 
+def test_a_bumped_table_is_projected_where_it_is_now(tmp_path: Path) -> None:
+    m, source = monitor(tmp_path, ProjectionConfig(samples=2, horizon=1.0,
+                                                   background="thread"))
+    assert leaf(m.validate().tree, "projection:stays(cup_rest)").normality == 1.0
+    # the table (fixed) is pushed 45 cm: its edge is now at x = 1.15, the cup at 1.3
+    feed(m, {"t": 1.0, "pose": {"table_1": {"position": [0.55, 1.0, 0.725]}}})
+    m.validate()
+    assert source.projector.pending
+    m.validate(1.5)
+    taken = source.projector.step(m.view, m.scene.time)
+    assert taken is not None and taken.projection is not None
+    assert taken.projection.p_moved["cup_rest"] == 1.0  # nothing under it any more
+    source.close()
+
+
 def test_a_body_not_seen_again_counts_as_settled_after_a_second(tmp_path: Path) -> None:
     m, source = monitor(tmp_path, ProjectionConfig(samples=2, horizon=1.0,
                                                    background="thread"))
