@@ -68,23 +68,73 @@ if TYPE_CHECKING:
 __all__ = ["Analysis", "Support", "Load", "graph_of", "own_margin"]
 
 
-class Support(NamedTuple):
-    """How a body is supported (see the module docstring); a named tuple, as one is made per
-    body and sync."""
+class Support:
+    """How a body is supported (see the module docstring); read-only by convention.
+
+    For a body that takes the standing shortcut (:meth:`Analysis._standing`) its one patch,
+    which is also its polygon, is its shape's bottom face shifted, made when first read (most
+    checks need only the margin and the number of corners)."""
+
+    __slots__ = ("id", "carriers", "from_below", "com", "margin", "_patches", "_polygon",
+                 "_shifted")
 
     id: str
     carriers: tuple[str, ...]
     """Every carrier, sorted: the relation ``supported_by``."""
     from_below: tuple[str, ...]
     """The carriers from below, sorted."""
-    patches: tuple[tuple[str, tuple[Point, ...]], ...]
-    """Each carrier's support points, by carrier id."""
-    polygon: tuple[Point, ...]
-    """The support polygon (counter-clockwise; fewer than 3 points when degenerate)."""
     com: tuple[float, float]
     """The centre of mass projected on the ground plane."""
     margin: float
-    """Signed distance of ``com`` to ``polygon`` in metres (positive inside)."""
+    """Signed distance of ``com`` to :attr:`polygon` in metres (positive inside)."""
+    _patches: tuple[tuple[str, tuple[Point, ...]], ...] | None
+    _polygon: tuple[Point, ...] | None
+    _shifted: tuple[Sequence[Point], float, float] | None
+
+    def __init__(self, id: str, carriers: tuple[str, ...], from_below: tuple[str, ...],
+                 patches: tuple[tuple[str, tuple[Point, ...]], ...],
+                 polygon: tuple[Point, ...], com: tuple[float, float], margin: float) -> None:
+        self.id, self.carriers, self.from_below = id, carriers, from_below
+        self._patches, self._polygon, self._shifted = patches, polygon, None
+        self.com, self.margin = com, margin
+
+    @classmethod
+    def shifted(cls, id: str, carrier: str, face: Sequence[Point], dx: float, dy: float,
+                com: tuple[float, float], margin: float) -> Support:
+        """One carrier from below whose patch and polygon are ``face`` shifted by
+        ``(dx, dy)``, made when first read."""
+        s = cls.__new__(cls)
+        s.id = id
+        s.carriers = s.from_below = (carrier,)
+        s._patches = s._polygon = None
+        s._shifted = (face, dx, dy)
+        s.com, s.margin = com, margin
+        return s
+
+    @property
+    def polygon(self) -> tuple[Point, ...]:
+        """The support polygon (counter-clockwise; fewer than 3 points when degenerate)."""
+        found = self._polygon
+        if found is None:
+            assert self._shifted is not None
+            face, dx, dy = self._shifted
+            found = self._polygon = tuple([(px + dx, py + dy) for px, py in face])
+        return found
+
+    @property
+    def patches(self) -> tuple[tuple[str, tuple[Point, ...]], ...]:
+        """Each carrier's support points, by carrier id."""
+        found = self._patches
+        if found is None:
+            found = self._patches = ((self.carriers[0], self.polygon),)
+        return found
+
+    @property
+    def corners(self) -> int:
+        """The number of corners of :attr:`polygon` (without making it)."""
+        if self._polygon is None and self._shifted is not None:
+            return len(self._shifted[0])
+        return len(self.polygon)
 
     def patch(self, carrier: str) -> tuple[Point, ...]:
         """The support points ``carrier`` gives."""
@@ -92,6 +142,23 @@ class Support(NamedTuple):
             if id == carrier:
                 return points
         return ()
+
+    def _fields(self) -> tuple[object, ...]:
+        return (self.id, self.carriers, self.from_below, self.patches, self.polygon, self.com,
+                self.margin)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Support):
+            return NotImplemented
+        return self is other or self._fields() == other._fields()
+
+    def __hash__(self) -> int:
+        return hash(self._fields())
+
+    def __repr__(self) -> str:
+        return (f"Support(id={self.id!r}, carriers={self.carriers!r}, "
+                f"from_below={self.from_below!r}, patches={self.patches!r}, "
+                f"polygon={self.polygon!r}, com={self.com!r}, margin={self.margin!r})")
 
 
 class Load(NamedTuple):
@@ -229,17 +296,37 @@ class Analysis:
         hit = self._support.get(id)
         if hit is not None:
             return hit
-        model = self.model
-        contacts = model.contacts[id]
         result = None
-        if len(contacts) == 1:  # the common case first: a body standing on one carrier
-            for other, c in contacts.items():
-                if c.below == other:
-                    result = self._standing(model.bodies[id], model.bodies[other], c)
+        alone = self.sole_carrier(id)
+        if alone is not None:  # the common case first: a body standing on one carrier
+            bodies, carrier = self.model.bodies, alone.below
+            assert carrier is not None
+            result = self._standing(bodies[id], bodies[carrier], alone)
         if result is None:
             result = self._support_of(id)
         self._support[id] = result
         return result
+
+    def sole_carrier(self, id: str) -> Contact | None:
+        """The contact of body ``id`` with its one carrier when that is the only partner that
+        gives it a patch (no other carrier from below, no fixed body it leans on; the bodies it
+        carries give none), else ``None``."""
+        model = self.model
+        found = None
+        fixed = None
+        for other, c in model.contacts[id].items():
+            if c.below == other:
+                if found is not None:
+                    return None
+                found = c
+            elif c.below != id:
+                if fixed is None:
+                    fixed = model.bodies[id].fixed
+                partner = model.bodies[other]
+                if partner.fixed and not fixed and \
+                        c.height > partner.lo[2] + self.config.support_band:
+                    return None  # a side patch
+        return found
 
     def _support_of(self, id: str) -> Support:
         """:meth:`support`, computed for any body (uncached)."""
@@ -269,12 +356,12 @@ class Analysis:
                        tuple(polygon), com, margin(com, polygon))
 
     def _standing(self, body: Body, carrier: Body, c: Contact) -> Support | None:
-        """:meth:`_support_of` for a body that is not turned and has one contact, from below,
-        at its bottom face, on the floor or inside the top face of a carrier whose top is an
-        axis-aligned rectangle (a box not turned): its bottom face, shifted from its shape's,
-        is the patch and the polygon, and the margin of its centre of mass is the one in its
-        shape's own frame (:func:`own_margin`, cached per shape). ``None`` for any other
-        case."""
+        """:meth:`_support_of` for a body that is not turned and has one carrier
+        (:meth:`sole_carrier`), from below, at its bottom face, on the floor or inside the top
+        face of a carrier whose top is an axis-aligned rectangle (a box not turned): its
+        bottom face, shifted from its shape's, is the patch and the polygon, and the margin of
+        its centre of mass is the one in its shape's own frame (:func:`own_margin`, cached per
+        shape). ``None`` for any other case."""
         entity = body.entity
         if entity is None or entity.shape is None or \
                 entity.pose.orientation is not IDENTITY_QUATERNION:
@@ -292,10 +379,8 @@ class Analysis:
             if not (top.rectangle and top.lo[0] <= lx and top.lo[1] <= ly and hx <= top.hi[0]
                     and hy <= top.hi[1]):
                 return None
-        points = tuple([(px + x, py + y) for px, py in face.points])
-        ids = (carrier.id,)
-        return Support(body.id, ids, ids, ((carrier.id, points),), points,
-                       (body.com[0], body.com[1]), own_margin(entity.shape, band))
+        return Support.shifted(body.id, carrier.id, face.points, x, y,
+                               (body.com[0], body.com[1]), own_margin(entity.shape, band))
 
     def _face(self, body: Body, height: float, *, top: bool) -> Face:
         """The body's face at a contact of ``height``: its top (``top``) or bottom face when

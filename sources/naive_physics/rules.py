@@ -146,7 +146,7 @@ def supported(a: Analysis, id: str) -> Measurement:
     above = a.load(id).above
     what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
     return _measurement(Measurement, (
-        normality, f"centre of mass{what} {_position(m)} ({len(s.polygon)} corners, carried "
+        normality, f"centre of mass{what} {_position(m)} ({s.corners} corners, carried "
                    f"by {', '.join(s.carriers)}; normality 1 from {full:.3g} m inside)"))
 
 

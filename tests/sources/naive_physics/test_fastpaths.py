@@ -90,15 +90,15 @@ def test_the_standing_shortcut_equals_the_general_support(seed: int) -> None:
     analysis = NaivePhysicsSource().analysis(scene)
     model = analysis.model
     for id, body in sorted(model.bodies.items()):
-        if id == FLOOR_ID or body.fixed or len(model.contacts[id]) != 1:
+        c = analysis.sole_carrier(id)
+        if id == FLOOR_ID or body.fixed or c is None:
             continue
-        ((other, c),) = model.contacts[id].items()
-        if c.below != other:
-            continue
-        fast = analysis._standing(body, model.bodies[other], c)
+        assert c.below is not None
+        fast = analysis._standing(body, model.bodies[c.below], c)
         slow = analysis._support_of(id)
         if fast is None:
             continue
+        assert fast.corners == len(slow.polygon) == slow.corners  # before and after made
         assert analysis.support(id) == fast
         assert (fast.id, fast.carriers, fast.from_below, fast.com) == \
             (slow.id, slow.carriers, slow.from_below, slow.com)
@@ -107,17 +107,16 @@ def test_the_standing_shortcut_equals_the_general_support(seed: int) -> None:
 
 
 def test_the_shortcut_is_taken_for_the_common_case() -> None:
-    taken = 0
+    taken = carrying = 0
     for seed in range(20):
         analysis = NaivePhysicsSource().analysis(random_scene(seed))
         model = analysis.model
         for id, body in model.bodies.items():
-            contacts = model.contacts[id]
-            if id != FLOOR_ID and not body.fixed and len(contacts) == 1:
-                ((other, c),) = contacts.items()
-                if c.below == other:
-                    taken += analysis._standing(body, model.bodies[other], c) is not None
-    assert taken >= 40
+            c = analysis.sole_carrier(id)
+            if id != FLOOR_ID and not body.fixed and c is not None and c.below is not None:
+                taken += analysis._standing(body, model.bodies[c.below], c) is not None
+                carrying += any(d.below == id for d in model.contacts[id].values())
+    assert taken >= 40 and carrying >= 5  # some carry others and still take it
 
 
 rect_coord = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
@@ -142,3 +141,39 @@ def test_a_shapes_own_margin_is_its_margin_anywhere(shape: Shape) -> None:
     for x, y in rng.uniform(-500.0, 500.0, size=(50, 2)).tolist():
         world = [(px + x, py + y) for px, py in face.points]
         assert own_margin(shape, 0.005) == pytest.approx(margin((x, y), world), abs=1e-9)
+
+
+# -- the broadphase rows under updates: an incremental model equals a fresh one --------------
+
+def test_an_updated_model_equals_a_fresh_one_through_moves_additions_and_removals() -> None:
+    from kb_expect.sources.naive_physics.contacts import ContactModel
+
+    rng = np.random.default_rng(11)
+    scene = random_scene(5)
+    config = NaivePhysicsSource().config
+    model = ContactModel(scene, config)
+    model.sync()
+    made = 0
+    for step in range(40):
+        t = float(step + 1)
+        movable = sorted(e.id for e in scene.entities() if e.shape is not None and not e.fixed)
+        roll = rng.random()
+        if roll < 0.2 or len(movable) < 3:  # a new body, somewhere on the table
+            made += 1
+            scene.add_entity(Entity(f"new_{made:02d}", "Thing",
+                                    Pose(np.array([float(rng.uniform(-0.3, 0.3)),
+                                                   float(rng.uniform(-0.2, 0.2)),
+                                                   0.75 + float(rng.uniform(0.0, 0.05))])),
+                                    Box((0.05, 0.05, 0.05)), 0.1))
+        elif roll < 0.35:
+            scene.remove(str(rng.choice(movable)))
+        else:
+            for id in rng.choice(movable, size=min(3, len(movable)), replace=False):
+                p = scene.entity(str(id)).pose.position
+                scene.set_pose(str(id), Pose(p + rng.normal(0.0, 0.02, 3)), t)
+        model.sync()
+        fresh = ContactModel(scene, config)
+        fresh.sync()
+        assert model.contacts == fresh.contacts, step
+        assert {id: (b.lo, b.hi, b.com) for id, b in model.bodies.items()} == \
+            {id: (b.lo, b.hi, b.com) for id, b in fresh.bodies.items()}
