@@ -257,6 +257,8 @@ class Projector:
                 except KbExpectError as exc:
                     self._current = Taken(None, str(exc), t, scene.revision, self._count,
                                           start)
+                if self.config.background == "process":
+                    self._cache.close()  # the worker process keeps its own world
                 self._taken_at = t
             else:
                 self._pending = (self._submit(entities), t, scene.revision, start)
