@@ -8,7 +8,8 @@ Each of the ``samples`` rollouts
    ``numpy.random.default_rng([seed, sample])``: Gaussian x/y offsets (σ =
    ``position_noise``) and a Gaussian turn about z (σ = ``yaw_noise``), drawn for the
    movable bodies in the order of their sorted ids, so a sample's noise does not depend on
-   the order of the samples, on ``--jobs`` or on dict order;
+   the order of the samples, on ``--jobs`` or on dict order; fixed bodies go to their
+   observed poses without noise (a bumped table is simulated where it is now);
 3. steps until the horizon, or until every body has been at rest for ``rest_time``;
 4. compares each body's final pose with its (noisy) start pose: it *moved* when it went
    more than ``moved_distance`` or turned more than ``moved_angle``.

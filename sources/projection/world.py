@@ -153,6 +153,7 @@ class BulletWorld:
             self.close()
             raise
         finally:  # PyBullet has read the files
+            self._objs.clear()
             if self._tmp is not None:
                 self._tmp.cleanup()
                 self._tmp = None
