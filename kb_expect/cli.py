@@ -114,6 +114,7 @@ def cmd_project(args: argparse.Namespace) -> int:
     """Offline physics projection of each world: what will move."""
     import math
 
+    from .checks import check_number
     from .errors import InputError
     from .project import run_projection
     from .sources.projection.config import ProjectionConfig
@@ -126,6 +127,7 @@ def cmd_project(args: argparse.Namespace) -> int:
                           ("position_noise", False), ("yaw_noise", True)):
         value = getattr(args, name)
         if value is not None:
+            check_number(value, _PROJECT_OPTIONS[name], minimum=0.0)  # as the user wrote it
             values[name] = math.radians(value) if degrees else value
     try:
         config = ProjectionConfig(**values)
