@@ -26,11 +26,12 @@ Why these engine settings: on the upstream-labelled block stacks (``../shared/da
 tall 10-box stacks) the fine reference (1/1000 s, 150 iterations) agreed with every label
 we tried, while 1/120 s with 20 iterations called more than half of the stable stacks
 unstable, and even PyBullet's default (1/240 s, 50) let 2 % of them jitter apart. 1/480 s
-with 35 iterations agreed like the reference (99.3 % of 150 stable, 100 % of 150 unstable
-stacks); the early stop keeps a scene at rest cheap (a 16-sample projection of a 20-object
-table costs about as much as one plain 2 s rollout at the default settings:
-``python bench/projection.py``). ``tests/sources/projection/test_accuracy.py`` checks the
-settings against the reference on random towers.
+with 35 iterations agreed like the reference (``python bench/projection.py``: 299 of 300
+stable and 300 of 300 unstable stacks, noise off, one sample, the upstream criterion); the
+early stop keeps a scene at rest cheap (a 16-sample projection of a 20-object table took
+0.93-1.07 times as long as one plain 2 s rollout at PyBullet's defaults).
+``tests/sources/projection/test_accuracy.py`` checks the settings against the reference on
+random towers.
 
 Requires the extra ``projection`` (pybullet); meshes are read through trimesh (``physics``).
 """
