@@ -234,21 +234,27 @@ class Analysis:
         rev = self.model.revision
         if touched >= bodies.keys():  # every body (a build): no closure can add any
             loaded = stacked = touched
+            self._support.clear()
+            self._load.clear()
+            self._grade.clear()
+            for name in ("loaded", "stacked"):
+                self.stamps[name].clear()
+                self.stamps[name].update(dict.fromkeys(bodies, rev))
         else:
             loaded = self._closure(touched, down=True)
             stacked = self._closure(loaded, down=False)
-        for id in touched:
-            self._support.pop(id, None)
-        for id in loaded:
-            self._load.pop(id, None)
-            self._grade.pop(id, None)
-        for name, ids in (("loaded", loaded), ("stacked", stacked)):
-            stamps = self.stamps[name]
-            for id in ids:
-                if id in bodies:
-                    stamps[id] = rev
-                else:
-                    stamps.pop(id, None)
+            for id in touched:
+                self._support.pop(id, None)
+            for id in loaded:
+                self._load.pop(id, None)
+                self._grade.pop(id, None)
+            for name, ids in (("loaded", loaded), ("stacked", stacked)):
+                stamps = self.stamps[name]
+                for id in ids:
+                    if id in bodies:
+                        stamps[id] = rev
+                    else:
+                        stamps.pop(id, None)
         # every movable body whose load may have changed is graded now, in one pass with the
         # garbage collector paused (its ``supported`` is due; the support and loads under it
         # are worked out on the way and cached)

@@ -273,13 +273,19 @@ class ContactModel:
         self._lo = np.array(lows, dtype=float).reshape(-1, 3)
         self._hi = np.array(highs, dtype=float).reshape(-1, 3)
         self.contacts = {id: {} for id in self.bodies}
-        rows = self._rows
         first, second = overlapping(self._lo, self._hi)
         # rows follow sorted ids in a build, so the pairs come sorted by (a, b)
+        by_row = [self.bodies[id] for id in self._rows if id is not None]
+        contacts = self.contacts
         for i, j in zip(first.tolist(), second.tolist()):
-            a, b = rows[i], rows[j]
-            assert a is not None and b is not None
-            self._narrow(a, b)
+            A, B = by_row[i], by_row[j]
+            if A.entity is None or B.entity is None:
+                self._narrow(A.id, B.id)
+                continue
+            contact = self._body_contact(A, B)
+            if contact is not None:
+                contacts[A.id][B.id] = contact
+                contacts[B.id][A.id] = contact
         return set(self.bodies)
 
     def _candidates(self, body: Body) -> list[str]:
@@ -398,9 +404,21 @@ class ContactModel:
             body.lo, body.hi = (-e, -e, -e), (e, e, 0.0)
             body.com = (0.0, 0.0, -math.inf)
         else:
-            body.parts = parts = fcl_parts(entity.shape)
-            body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
-            self._place(body, entity, row=False)
+            shape = entity.shape
+            body.parts = parts = fcl_parts(shape)
+            pose = entity.pose
+            if pose.orientation is IDENTITY_QUATERNION and len(parts) == 1 and \
+                    parts[0][1] is None:  # one part, not turned: _place, in fewer steps
+                body.entity = entity
+                px, py, pz = pose.position.tolist()
+                (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
+                body.lo = (ax + px, ay + py, az + pz)
+                body.hi = (bx + px, by + py, bz + pz)
+                body.com = (cx + px, cy + py, cz + pz)
+                body.objects = [fcl.CollisionObject(parts[0][0], fcl.Transform(pose.position))]
+            else:
+                body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
+                self._place(body, entity, row=False)
         self.bodies[body.id] = body
         return body
 
