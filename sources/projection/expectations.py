@@ -56,7 +56,7 @@ class _Projected(Expectation):
                  reads: tuple[str, ...] = ()) -> None:
         super().__init__(id, statement, subjects=(subject,),
                          reads=(f"pose:{subject}", *reads),
-                         hooks=(OnChange(), ProjectionDue(projector)))
+                         hooks=(OnChange(), ProjectionDue(projector, subject)))
         self.subject = subject
         self.projector = projector
 

@@ -50,7 +50,7 @@ from __future__ import annotations
 import concurrent.futures
 import hashlib
 import multiprocessing
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,6 +149,9 @@ class Projector:
         self._count = 0
         self._seen: dict[str, tuple[float, Pose]] = {}  # id -> (last_seen, pose) observed
         self._settled: dict[str, bool] = {}
+        self._moving: set[str] = set()  # beyond the tolerance, not settled yet
+        self._revision = -1             # the scene's revision at the last step
+        self._epoch = 0                 # bumped when a projection is started or taken up
 
     def _submit(self, entities: list[Entity]) -> concurrent.futures.Future[Projection]:
         if self.config.background == "process":
@@ -168,6 +171,16 @@ class Projector:
         """Whether a projection was started and not yet taken up."""
         return self._pending is not None
 
+    # -- as a trigger of the pool (kb_expect.hooks.Trigger) ----------------------------------
+    def mark(self) -> Hashable:
+        """A token for the projections seen so far (started or taken up)."""
+        return self._epoch
+
+    def changed_since(self, token: Hashable) -> Collection[Hashable] | None:
+        """Every expectation of the source is due (``None``) while a projection waits to be
+        taken up or when one was started or taken up after ``token``; none otherwise."""
+        return None if self._pending is not None or token != self._epoch else ()
+
     def due_since(self, last_time: float) -> bool:
         """Whether an expectation last validated at ``last_time`` must be validated again:
         a projection waits to be taken up, or one was taken up since."""
@@ -175,6 +188,7 @@ class Projector:
 
     def _take(self) -> None:
         assert self._pending is not None
+        self._epoch += 1
         future, started_at, revision, start = self._pending
         self._pending = None
         self._count += 1
@@ -204,33 +218,47 @@ class Projector:
             return None
         return seen[0] + self.config.settle_time
 
-    def _observe(self, scene: SceneView) -> None:
+    def _observe(self, scene: SceneView, ids: Iterable[str]) -> None:
+        """Note the latest observations of the movable bodies among ``ids``."""
         cfg = self.config
-        for e in scene.entities():
+        for id in ids:
+            if id not in scene or scene.kind(id) != "entity":
+                continue
+            e = scene.entity(id)
             if e.mass == 0 or e.shape is None:
                 continue
-            seen = self._seen.get(e.id)
+            seen = self._seen.get(id)
             if seen is None:
-                self._settled[e.id] = True
+                self._settled[id] = True
             elif seen[0] != e.last_seen:
                 d, a = seen[1].distance(e.pose)
-                self._settled[e.id] = d <= cfg.settle_distance and a <= cfg.settle_angle
+                self._settled[id] = d <= cfg.settle_distance and a <= cfg.settle_angle
             else:
                 continue
-            self._seen[e.id] = (e.last_seen, e.pose)
+            self._seen[id] = (e.last_seen, e.pose)
 
-    def _needs_projection(self, scene: SceneView, t: float) -> bool:
+    def _needs_projection(self, scene: SceneView, t: float, structure: bool,
+                          ids: Iterable[str]) -> bool:
+        """Whether to start a projection: none yet, the structure changed, or a body among
+        ``ids`` (those observed since the last step) or among those still moving moved
+        beyond the tolerance from the current projection's start and has settled."""
         current = self._current
-        if current is None:
-            return True
-        if "structure" in scene.changes_since(current.revision):
+        if current is None or structure:
             return True
         cfg = self.config  # a failed projection, too, is tried again once something moved
-        for id, start in current.start.items():
-            d, a = start.distance(scene.entity(id).pose)
-            if (d > cfg.moved_distance or a > cfg.moved_angle) and self.settled(id, t):
-                return True
-        return False
+        start = current.start
+        due = False
+        for id in sorted({*ids, *self._moving}):
+            if id not in start:
+                continue
+            d, a = start[id].distance(scene.entity(id).pose)
+            if d <= cfg.moved_distance and a <= cfg.moved_angle:
+                self._moving.discard(id)
+            elif self.settled(id, t):
+                due = True
+            else:
+                self._moving.add(id)
+        return due
 
     def step(self, scene: SceneView, t: float) -> Taken | None:
         """The projection the expectations judge by at this validation (``None`` while
@@ -240,11 +268,19 @@ class Projector:
         if key == self._stepped:
             return self._current
         self._stepped = key
-        self._observe(scene)
+        changed = scene.changes_since(self._revision)  # costs what changed, not the scene
+        self._revision = scene.revision
+        structure = "structure" in changed
+        if structure:
+            ids: set[str] = {e.id for e in scene.entities()}
+        else:
+            ids = {k.split(":", 1)[1] for k in changed if k.startswith(("pose:", "seen:"))}
+        self._observe(scene, ids)
         if self._pending is not None:
             self._take()
             self._taken_at = t
-        if self._needs_projection(scene, t):
+        if self._needs_projection(scene, t, structure, ids):
+            self._moving.clear()
             entities = [e for e in scene.entities() if e.shape is not None or e.id == "floor"]
             entities.sort(key=lambda e: e.id)
             start = {e.id: e.pose for e in entities if e.shape is not None}
@@ -262,6 +298,7 @@ class Projector:
                 self._taken_at = t
             else:
                 self._pending = (self._submit(entities), t, scene.revision, start)
+            self._epoch += 1
         return self._current
 
     def close(self) -> None:
@@ -276,13 +313,19 @@ class Projector:
 class ProjectionDue:
     """A hook: due when the projector has a projection to take up, or took one up since the
     expectation was last validated, so the expectations follow the projection even when
-    their own poses did not change."""
+    their own poses did not change.
 
-    __slots__ = ("projector",)
+    In a pool it is asked through its ``trigger`` (the projector, a
+    :class:`kb_expect.hooks.Trigger`), once per validation for all of the source's
+    expectations, not one by one.
+    """
 
-    def __init__(self, projector: Projector) -> None:
-        self.projector = projector
+    __slots__ = ("trigger", "key")
+
+    def __init__(self, projector: Projector, key: str) -> None:
+        self.trigger = projector
+        self.key = key
 
     def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
             events: frozenset[str], reads: frozenset[str]) -> bool:
-        return self.projector.due_since(last_time)
+        return self.trigger.due_since(last_time)
