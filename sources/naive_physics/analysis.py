@@ -67,6 +67,8 @@ if TYPE_CHECKING:
 
 __all__ = ["Analysis", "Support", "Load", "graph_of", "own_margin"]
 
+_tuple_new = tuple.__new__  # a named tuple made without its Python-level __new__
+
 
 class Support:
     """How a body is supported (see the module docstring); read-only by convention.
@@ -430,8 +432,14 @@ class Analysis:
         body = self.model.bodies[id]
         mass = body.mass
         mx, my = mass * body.com[0], mass * body.com[1]
+        carried = self.carried(id)
+        if not carried:  # carrying nothing: itself alone
+            result = _tuple_new(Load, (mass, (mx / mass, my / mass) if mass > 0 else
+                                       (body.com[0], body.com[1]), ()))
+            self._load[id] = result
+            return result
         above: set[str] = set()
-        for other in self.carried(id):
+        for other in carried:
             share, at = self.share(other, id)
             mass += share
             mx += share * at[0]
