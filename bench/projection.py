@@ -12,8 +12,9 @@ Prints one JSON line with
     The wall time of ``kb-expect project`` on 200 stacks (100 of each class) with
     ``--jobs 1`` divided by that with ``--jobs 2`` (the same lines are checked to come
     out). Both run in worker processes (``--jobs 1`` in one). Target ≥ 1.7. It depends on
-    the machine being otherwise idle: the one-minute load average before and after is
-    printed beside it.
+    the machine being otherwise idle: the one-minute load average before and after, the CPU
+    time of both runs (their ratio is the cost of the parallelism) and the cores each run
+    got (CPU time / wall time) are printed beside it.
 ``stacks_agreement``
     The agreement with the upstream labels over the first ``--per-class`` (300) stacks of
     each class, per class, with the confusion matrix (rows: label, columns: projection).
@@ -32,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -112,16 +114,21 @@ def time_tabletop(path: Path, repeat: int) -> dict[str, float]:
             "ratio": round(p / r, 3), "tabletop_p_any_moved": p_any}
 
 
-def run_project(files: list[Path], options: list[str], jobs: int) -> tuple[float, list[str]]:
-    """Run ``kb-expect project`` on ``files``; (wall time, output lines)."""
+def run_project(files: list[Path], options: list[str], jobs: int
+                ) -> tuple[float, list[str], float]:
+    """Run ``kb-expect project`` on ``files``; (wall time, output lines, CPU time of the
+    command and its workers)."""
     command = [sys.executable, "-m", "kb_expect", "project", *map(str, files), *options,
                "--jobs", str(jobs), "--format", "json"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(command, capture_output=True, text=True, check=False)
     elapsed = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise SystemExit(f"kb-expect project failed ({proc.returncode}): {proc.stderr}")
-    return elapsed, proc.stdout.splitlines()
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return elapsed, proc.stdout.splitlines(), cpu
 
 
 def agreement(lines: list[str], labels: list[str]) -> dict[str, object]:
@@ -151,13 +158,13 @@ def main() -> None:
         written = write_worlds(folder / "stacks", args.data, args.per_class)
         files = [p for p, _ in written]
         labels = [label for _, label in written]
-        t_stacks, lines = run_project(files, STACK_OPTIONS, jobs=2)
+        t_stacks, lines, _ = run_project(files, STACK_OPTIONS, jobs=2)
         agree = agreement(lines, labels)
         subset = [p for p, label in written if label == "stable"][:100] + \
             [p for p, label in written if label == "unstable"][:100]
         load_before = os.getloadavg()[0]
-        t1, out1 = run_project(subset, SPEEDUP_OPTIONS, jobs=1)
-        t2, out2 = run_project(subset, SPEEDUP_OPTIONS, jobs=2)
+        t1, out1, cpu1 = run_project(subset, SPEEDUP_OPTIONS, jobs=1)
+        t2, out2, cpu2 = run_project(subset, SPEEDUP_OPTIONS, jobs=2)
         load_after = os.getloadavg()[0]
         if out1 != out2:
             raise SystemExit("--jobs 1 and --jobs 2 printed different lines")
@@ -168,6 +175,8 @@ def main() -> None:
         "tabletop": table,
         "jobs": {"stacks": len(subset), "options": SPEEDUP_OPTIONS, "jobs1_s": round(t1, 2),
                  "jobs2_s": round(t2, 2), "cpus": os.cpu_count(),
+                 "cpu_s": [round(cpu1, 2), round(cpu2, 2)],
+                 "cores_used": [round(cpu1 / t1, 2), round(cpu2 / t2, 2)],
                  "load_average_1min": [round(load_before, 2), round(load_after, 2)]},
         "stacks_run_s": round(t_stacks, 2),
     }))
