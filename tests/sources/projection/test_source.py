@@ -233,3 +233,12 @@ def test_a_worker_process_that_dies_leaves_the_monitor_running(tmp_path: Path) -
     node = leaf(m.validate(1.5).tree, "projection:stays(cup_rest)")
     assert node.normality == 1.0
     source.close()
+
+
+def test_the_source_is_registered_and_available(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sources", "--format", "json"]) == 0
+    infos = {s["name"]: s for s in json.loads(capsys.readouterr().out)["sources"]}
+    info = infos["projection"]
+    assert info["available"] is True and info["reason"] is None
+    assert info["target"] == "kb_expect.sources.projection:ProjectionSource"
+    assert info["reads"]["entity_types"] == ["*"]
