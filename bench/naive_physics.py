@@ -15,7 +15,8 @@ monitor's path: the hooks asked, the due expectations validated, the tree recomb
 expectations asked in a plain loop and the due ones validated; the contact model updates the
 moved bodies only), is ``incremental_ms``. *Raw fcl*: in the same run, the same objects in a
 bare ``DynamicAABBTreeCollisionManager`` (register, setup, then ``collide`` with fcl's default
-callback and contacts on).
+callback and contacts on). Raw and full are timed in turn, run after run, so a change in the
+machine's load between runs weighs on both (medians of each).
 
 Run: ``python bench/naive_physics.py [--sizes 100,1000,5000] [--repeat R] [--quick]``;
 prints one JSON line. ``scaling_1000_vs_100`` is full(1000) / full(100) (linear: 10);
@@ -94,6 +95,22 @@ def timed(fn: Callable[[], Any], repeat: int, least: float = 0.5) -> float:
     return statistics.median(times)
 
 
+def timed_pair(first: Callable[[], Any], second: Callable[[], Any], repeat: int,
+               least: float = 0.5) -> tuple[float, float]:
+    """Median wall times of ``first`` and ``second``, run in turn (as :func:`timed`, each
+    from a collected heap), so that a change in the machine's load between runs weighs on
+    both and their ratio."""
+    a: list[float] = []
+    b: list[float] = []
+    while len(a) < repeat or sum(a) + sum(b) < least:
+        for fn, times in ((first, a), (second, b)):
+            gc.collect()
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    return statistics.median(a), statistics.median(b)
+
+
 def full_check(scene: SceneGraph) -> int:
     """A fresh source: its contact model, and every rule measured for every movable body."""
     analysis = NaivePhysicsSource().analysis(scene)
@@ -133,8 +150,8 @@ def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
     scene, ids, places = build_scene(n)
     max_contacts = NaivePhysicsSource().config.max_contacts
     raw_fcl(scene, max_contacts)  # warm: the import, the shapes' fcl geometry
-    raw = timed(lambda: raw_fcl(scene, max_contacts), repeat, least)
-    full = timed(lambda: full_check(scene), repeat, least)
+    raw, full = timed_pair(lambda: raw_fcl(scene, max_contacts), lambda: full_check(scene),
+                           repeat, 2 * least)
     expectations = full_check(scene)
     generate = timed(lambda: list(NaivePhysicsSource().generate(scene.view())), 1, 0.0)
 
