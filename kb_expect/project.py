@@ -21,10 +21,7 @@ This module imports PyBullet only inside the functions that simulate.
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
 import multiprocessing
-import os
-import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
@@ -36,36 +33,21 @@ from .progress import Progress
 __all__ = ["project_file", "run_projection"]
 
 
-@contextlib.contextmanager
-def _stdout_muted() -> Iterator[None]:
-    """Point file descriptor 1 at the null device: PyBullet writes its warnings
-    (``b3Warning[...]``) to standard output from C, where the JSON lines go."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(devnull)
-        os.close(saved)
-
-
 def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict[str, Any]:
     """Project one world file; the SPEC §4 line, or ``{"world": path, "error": ...}``.
 
-    ``config`` is a :class:`kb_expect.sources.projection.ProjectionConfig`. Nothing is
-    written to standard output meanwhile (see :func:`_stdout_muted`).
+    ``config`` is a :class:`kb_expect.sources.projection.ProjectionConfig`. PyBullet's
+    warnings are kept off standard output meanwhile (see
+    :func:`kb_expect.sources.projection.world.stdout_muted`).
     """
     from .sources.projection.rollout import project_scene
-    from .sources.projection.world import load_pybullet
+    from .sources.projection.world import load_pybullet, stdout_muted
     from .world import load_world
 
     try:
         scene = load_world(path, mesh_roots=[Path(p) for p in mesh_roots])
         load_pybullet()
-        with _stdout_muted():
+        with stdout_muted():
             projection = project_scene(scene.entities(), config)
     except InputError as exc:
         return {"world": path, "error": exc.located(file=path).render()}

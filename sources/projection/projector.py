@@ -50,6 +50,7 @@ from __future__ import annotations
 import concurrent.futures
 import hashlib
 import multiprocessing
+import os
 from collections.abc import Collection, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -62,7 +63,7 @@ from kb_expect.transforms import Pose
 
 from .config import ProjectionConfig
 from .rollout import Projection, project
-from .world import BulletWorld, load_pybullet
+from .world import BulletWorld, load_pybullet, stdout_muted
 
 __all__ = ["Projector", "ProjectionDue", "Taken"]
 
@@ -104,6 +105,7 @@ class _WorldCache:
     def __init__(self) -> None:
         self.world: BulletWorld | None = None
         self.key: tuple[Any, ...] | None = None
+        self.muted = False  # a worker process's standard output points at the null device
 
     def project(self, entities: Sequence[Entity], cfg: ProjectionConfig) -> Projection:
         key = _structure(entities)
@@ -129,7 +131,14 @@ _PROCESS_CACHE = _WorldCache()
 
 
 def _project_in_process(entities: Sequence[Entity], cfg: ProjectionConfig) -> Projection:
-    """The job of a projector's worker process."""
+    """The job of a projector's worker process. The worker writes nothing of its own, so
+    its standard output goes to the null device: PyBullet's C warnings (``b3Warning``)
+    would land among the monitor's output lines."""
+    if not _PROCESS_CACHE.muted:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+        _PROCESS_CACHE.muted = True
     load_pybullet()
     return _PROCESS_CACHE.project(entities, cfg)
 
@@ -288,8 +297,10 @@ class Projector:
                 self._count += 1  # waited for at once: computed here, no worker needed
                 try:
                     load_pybullet()
-                    self._current = Taken(self._cache.project(entities, self.config), None,
-                                          t, scene.revision, self._count, start)
+                    with stdout_muted():  # no worker runs yet: nothing else can print
+                        projection = self._cache.project(entities, self.config)
+                    self._current = Taken(projection, None, t, scene.revision, self._count,
+                                          start)
                 except KbExpectError as exc:
                     self._current = Taken(None, str(exc), t, scene.revision, self._count,
                                           start)

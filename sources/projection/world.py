@@ -31,10 +31,11 @@ velocities, no contacts) before each rollout.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -49,7 +50,25 @@ from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local
 from kb_expect.source import require
 from kb_expect.transforms import Array, Pose, quaternion_to_matrix
 
-__all__ = ["BulletWorld", "PhysicsLoadError", "Body", "load_pybullet"]
+__all__ = ["BulletWorld", "PhysicsLoadError", "Body", "load_pybullet", "stdout_muted"]
+
+
+@contextlib.contextmanager
+def stdout_muted() -> Iterator[None]:
+    """Point file descriptor 1 at the null device for a while: PyBullet writes its warnings
+    (``b3Warning[...]``, when a body cannot be built) to standard output from C, where
+    JSON lines go. Only for code that nothing else prints from meanwhile (it acts on the
+    whole process)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
 
 
 def load_pybullet() -> Any:
