@@ -40,7 +40,7 @@ from __future__ import annotations
 import functools
 import weakref
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from kb_expect.errors import SourceError
 from kb_expect.expectation import SceneView
@@ -212,6 +212,9 @@ class Analysis:
         """For each body, the scene revision at which, ``touched``: its contacts changed;
         ``loaded``: its load may have (it, or a movable body it carries, recursively, was
         touched); ``stacked``: a movable body under it, recursively, was loaded."""
+        self.triggers: dict[str, Any] = {}
+        """The pool's batch questions about :attr:`stamps`, one per kind
+        (:func:`.rules.trigger_of`): kept here, so they live and die with the analysis."""
         self.hook_changed: object = None
         """The ``changed`` object of the pool's current validation."""
         self.hook_since = -1

@@ -2,14 +2,11 @@
 narrow-phase contacts, brought up to date with the scene's change log.
 
 Broadphase
-    A *proxy* per body: the axis-aligned box of the body's world bounds grown by
-    ``contact_tolerance`` on every side, so bodies a few millimetres apart (perception noise)
-    still meet as candidates; the floor's proxy is a box of half-width ``floor_extent`` whose
-    top face is the plane z = 0. The proxies are rows of two numpy arrays (lower and upper
-    corners): a build sweeps them along the axis that gives the fewest candidates (sort and
-    prune, every candidate pair at once), an update compares a moved body's proxy with every
-    row. Two proxies that touch or overlap are a candidate pair (closed intervals, so the
-    candidates are never fewer than fcl's own AABB test would give).
+    An fcl ``DynamicAABBTreeCollisionManager`` of *proxies* (:mod:`.broadphase`): per body,
+    a box of the body's world bounds grown by ``contact_tolerance`` on every side, so bodies
+    a few millimetres apart (perception noise) still meet as candidates; the floor's proxy
+    is a box of half-width ``floor_extent`` whose top face is the plane z = 0. Two proxies
+    that overlap are a candidate pair.
 Narrow phase
     For each candidate pair of bodies, ``fcl.collide`` on the real geometry
     (:mod:`.fcl_shapes`, every part against every part) gives the contact points and the
@@ -27,9 +24,10 @@ Which body is below
 Updates
     :meth:`ContactModel.sync` reads ``scene.changes_since(revision)``: a ``structure`` change
     adds and removes bodies; a ``pose:<id>`` change updates that body alone (its fcl objects
-    and its proxy row moved), drops its old contacts and compares its proxy with every row
-    for the new ones. The bodies *touched* by a sync, those moved and every partner they had
-    or now have, are stamped with the scene revision in :attr:`ContactModel.touched`. The
+    and its proxy moved, the manager updating that proxy alone), drops its old contacts and
+    asks the manager for its proxy's partners. The bodies *touched* by a sync, those moved
+    and every partner they had or now have, are stamped with the scene revision in
+    :attr:`ContactModel.touched`. The
     cyclic garbage collector is paused while a sync runs (the model makes many small objects
     and no cycles; the previous state is restored after).
 
@@ -54,13 +52,14 @@ from kb_expect.shapes import Shape, hull_of
 from kb_expect.source import require
 from kb_expect.transforms import IDENTITY_QUATERNION, Array, Pose
 
+from .broadphase import Broadphase
 from .fcl_shapes import fcl_parts, fcl_transform, local_com, shape_frame
 from .support import Face, convex_hull
 
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
 
-__all__ = ["Body", "Contact", "ContactModel", "is_modelled", "overlapping", "paused_gc"]
+__all__ = ["Body", "Contact", "ContactModel", "is_modelled", "paused_gc"]
 
 _APART = 1e-5
 """Bounds further apart than this (m) on some axis cannot collide: far above fcl's solver
@@ -112,11 +111,11 @@ class Contact(NamedTuple):
 
 
 class Body:
-    """One modelled entity at the pose last synchronised: its fcl objects, broadphase row,
-    bounds and centre of mass, and (computed when first asked, until it moves) its world hull
-    points and its top and bottom faces."""
+    """One modelled entity at the pose last synchronised: its fcl objects, bounds and centre
+    of mass, and (computed when first asked, until it moves) its world hull points and its
+    top and bottom faces."""
 
-    __slots__ = ("id", "entity", "fixed", "mass", "objects", "parts", "row",
+    __slots__ = ("id", "entity", "fixed", "mass", "objects", "parts",
                  "lo", "hi", "com", "_hull", "_faces")
 
     id: str
@@ -126,7 +125,6 @@ class Body:
     objects: list[Any]
     parts: tuple[tuple[Any, Pose | None], ...]
     """The shape's fcl parts (:func:`.fcl_shapes.fcl_parts`), one per object."""
-    row: int
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     com: tuple[float, float, float]
@@ -173,40 +171,6 @@ def is_modelled(entity: Entity) -> bool:
     return entity.shape is not None or entity.id == FLOOR_ID
 
 
-def overlapping(lo: Array, hi: Array) -> tuple[Any, Any]:
-    """The pairs ``(i, j)``, ``i < j``, of boxes (rows of ``lo`` and ``hi``, n×3) that touch
-    or overlap on all three axes, sorted by ``i`` then ``j``.
-
-    Sort and prune along the axis that gives the fewest candidates: after sorting the boxes
-    by their lower corner on that axis, box ``k``'s candidates are the boxes after it whose
-    lower corner is at most its upper one (one ``searchsorted`` for all); the other two axes
-    are then compared for every candidate at once."""
-    n = len(lo)
-    if n < 2:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty
-    lo, hi = np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T)  # one row per axis
-    sweeps = []
-    for axis in range(3):
-        order = np.argsort(lo[axis], kind="stable")
-        ends = np.searchsorted(lo[axis][order], hi[axis][order], side="right")
-        counts = np.maximum(ends - np.arange(1, n + 1), 0)
-        sweeps.append((int(counts.sum()), axis, order, counts))
-    ranks = [s[0] for s in sweeps]
-    total, sweep, order, counts = min(sweeps, key=lambda s: s[0])
-    first = np.repeat(np.arange(n), counts)
-    second = first + 1 + np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    i, j = order[first], order[second]
-    # the other two axes, the more selective first, each on a compressed candidate list
-    for axis in sorted((x for x in range(3) if x != sweep), key=lambda x: ranks[x]):
-        lo_x, hi_x = lo[axis], hi[axis]
-        keep = (lo_x[i] <= hi_x[j]) & (lo_x[j] <= hi_x[i])
-        i, j = i[keep], j[keep]
-    a, b = np.minimum(i, j), np.maximum(i, j)
-    ranked = np.lexsort((b, a))
-    return a[ranked], b[ranked]
-
-
 class ContactModel:
     """Contacts between the bodies of one scene graph, kept up to date incrementally.
 
@@ -230,11 +194,7 @@ class ContactModel:
         """For each body, its contacts by partner id (symmetric)."""
         self.touched: dict[str, int] = {}
         """For each body, the scene revision at which its contacts last changed."""
-        # the broadphase: proxy corners by row; a free row is an empty box (+inf, -inf)
-        self._lo = np.zeros((0, 3))
-        self._hi = np.zeros((0, 3))
-        self._rows: list[str | None] = []  # row -> body id
-        self._free: list[int] = []
+        self._broad = Broadphase(fcl)
         self._request = fcl.CollisionRequest(num_max_contacts=config.max_contacts,
                                              enable_contact=True)
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
@@ -262,23 +222,13 @@ class ContactModel:
         return touched
 
     def _build(self, graph: SceneGraph) -> set[str]:
-        lows, highs = [], []
+        corners = {}
         for e in sorted((e for e in graph.entities() if is_modelled(e)), key=lambda e: e.id):
-            body = self._add(e)
-            body.row = len(self._rows)
-            self._rows.append(body.id)
-            lo, hi = self._proxy(body)
-            lows.append(lo)
-            highs.append(hi)
-        self._lo = np.array(lows, dtype=float).reshape(-1, 3)
-        self._hi = np.array(highs, dtype=float).reshape(-1, 3)
+            corners[e.id] = self._proxy(self._add(e))
         self.contacts = {id: {} for id in self.bodies}
-        first, second = overlapping(self._lo, self._hi)
-        # rows follow sorted ids in a build, so the pairs come sorted by (a, b)
-        by_row = [self.bodies[id] for id in self._rows if id is not None]
-        contacts = self.contacts
-        for i, j in zip(first.tolist(), second.tolist()):
-            A, B = by_row[i], by_row[j]
+        bodies, contacts = self.bodies, self.contacts
+        for a, b in self._broad.build(corners):  # sorted by (a, b)
+            A, B = bodies[a], bodies[b]
             if A.entity is None or B.entity is None:
                 self._narrow(A.id, B.id)
                 continue
@@ -287,21 +237,6 @@ class ContactModel:
                 contacts[A.id][B.id] = contact
                 contacts[B.id][A.id] = contact
         return set(self.bodies)
-
-    def _candidates(self, body: Body) -> list[str]:
-        """The bodies whose proxies touch or overlap ``body``'s, itself excluded."""
-        lo, hi = self._lo, self._hi
-        r = body.row
-        a, b = lo[r], hi[r]
-        hits = np.flatnonzero((lo[:, 0] <= b[0]) & (lo[:, 1] <= b[1]) & (lo[:, 2] <= b[2]) &
-                              (hi[:, 0] >= a[0]) & (hi[:, 1] >= a[1]) & (hi[:, 2] >= a[2]))
-        rows = self._rows
-        out = []
-        for k in hits.tolist():
-            other = rows[k]
-            if k != r and other is not None:
-                out.append(other)
-        return out
 
     def _update(self, graph: SceneGraph) -> set[str]:
         changes = graph.changes_since(self.revision)
@@ -312,30 +247,31 @@ class ContactModel:
             for id in sorted(self.bodies.keys() - current.keys()):
                 touched |= self._drop_contacts(id)
                 touched.add(id)
-                body = self.bodies.pop(id)
-                self._release(body.row)
+                self.bodies.pop(id)
+                self._broad.remove(id)
                 del self.contacts[id]
                 self.touched.pop(id, None)
             for id in sorted(current.keys() - self.bodies.keys()):
-                body = self._add(current[id])
-                body.row = self._new_row(id)
-                self._set_row(body)
+                self._broad.add(id, self._proxy(self._add(current[id])))
                 self.contacts[id] = {}
                 dirty.add(id)
         moved = sorted(k[5:] for k in changes if k.startswith("pose:") and
                        k[5:] in self.bodies and k[5:] not in dirty)
+        proxies = {}
         for id in moved:
             entity = graph.entity(id)
             body = self.bodies[id]
             if entity is body.entity:
                 continue
             self._place(body, entity)
+            proxies[id] = self._proxy(body)
             dirty.add(id)
+        self._broad.move(proxies)
         for id in sorted(dirty):
             touched |= self._drop_contacts(id)
         done: set[tuple[str, str]] = set()
         for id in sorted(dirty):
-            for other in sorted(self._candidates(self.bodies[id])):
+            for other in self._broad.partners(id):
                 pair = (id, other) if id <= other else (other, id)
                 if pair in done:
                     continue
@@ -353,43 +289,19 @@ class ContactModel:
         self.contacts[id] = {}
         return set(partners)
 
-    # -- the broadphase rows -----------------------------------------------------------------
-    def _proxy(self, body: Body) -> tuple[list[float], list[float]]:
+    # -- the broadphase -----------------------------------------------------------------------
+    def _proxy(self, body: Body) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """The corners of ``body``'s proxy (see the module docstring)."""
         if body.entity is None:  # the floor: its extent, top face z = 0
             e = self.config.floor_extent
-            return [-e, -e, -e], [e, e, 0.0]
+            return (-e, -e, -e), (e, e, 0.0)
         t = self.config.contact_tolerance
         (ax, ay, az), (bx, by, bz) = body.lo, body.hi
-        return [ax - t, ay - t, az - t], [bx + t, by + t, bz + t]
-
-    def _set_row(self, body: Body) -> None:
-        lo, hi = self._proxy(body)
-        self._lo[body.row] = lo
-        self._hi[body.row] = hi
-
-    def _new_row(self, id: str) -> int:
-        if self._free:
-            row = self._free.pop()
-            self._rows[row] = id
-            return row
-        row = len(self._rows)
-        self._rows.append(id)
-        if row >= len(self._lo):  # grow the arrays, free rows empty
-            grow = max(16, len(self._lo))
-            self._lo = np.concatenate([self._lo, np.full((grow, 3), math.inf)])
-            self._hi = np.concatenate([self._hi, np.full((grow, 3), -math.inf)])
-        return row
-
-    def _release(self, row: int) -> None:
-        self._rows[row] = None
-        self._lo[row] = math.inf
-        self._hi[row] = -math.inf
-        self._free.append(row)
+        return (ax - t, ay - t, az - t), (bx + t, by + t, bz + t)
 
     # -- bodies ------------------------------------------------------------------------------
     def _add(self, entity: Entity) -> Body:
-        """Model ``entity`` (its broadphase row is the caller's to give)."""
+        """Model ``entity`` (its proxy is the caller's to register)."""
         fcl = self._fcl
         body = Body()
         body.id = entity.id
@@ -418,13 +330,13 @@ class ContactModel:
                 body.objects = [fcl.CollisionObject(parts[0][0], fcl.Transform(pose.position))]
             else:
                 body.objects = [fcl.CollisionObject(geom) for geom, _ in parts]
-                self._place(body, entity, row=False)
+                self._place(body, entity)
         self.bodies[body.id] = body
         return body
 
-    def _place(self, body: Body, entity: Entity, *, row: bool = True) -> None:
-        """Put a body at its entity's pose: fcl transforms, bounds, centre of mass and (with
-        ``row``) its broadphase row."""
+    def _place(self, body: Body, entity: Entity) -> None:
+        """Put a body at its entity's pose: fcl transforms, bounds and centre of mass (its
+        proxy is the caller's to move)."""
         shape = entity.shape
         assert shape is not None
         fcl = self._fcl
@@ -454,8 +366,6 @@ class ContactModel:
                 obj.setTransform(fcl.Transform(pose.position))
             else:
                 obj.setTransform(fcl.Transform(turn, pose.position))
-        if row:
-            self._set_row(body)
 
     # -- narrow phase ------------------------------------------------------------------------
     def _narrow(self, a: str, b: str) -> Contact | None:

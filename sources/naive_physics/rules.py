@@ -11,7 +11,6 @@ the stack under it changed since the pool's previous validation.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -44,19 +43,12 @@ class StampTrigger:
         return [id for id, rev in self.analysis.stamps[self.stamps].items() if rev > token]
 
 
-_TRIGGERS: weakref.WeakKeyDictionary[Analysis, dict[str, StampTrigger]] = \
-    weakref.WeakKeyDictionary()
-
-
 def trigger_of(analysis: Analysis, stamps: str) -> StampTrigger:
-    """The one :class:`StampTrigger` of ``analysis`` for ``stamps``."""
-    triggers = _TRIGGERS.get(analysis)
-    if triggers is None:
-        triggers = _TRIGGERS[analysis] = {}
-    found = triggers.get(stamps)
+    """The one :class:`StampTrigger` of ``analysis`` for ``stamps`` (kept on the analysis)."""
+    found = analysis.triggers.get(stamps)
     if found is None:
-        found = triggers[stamps] = StampTrigger(analysis, stamps)
-    return found
+        found = analysis.triggers[stamps] = StampTrigger(analysis, stamps)
+    return found  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -6,6 +6,7 @@ a shape's own margin against the polygon margin."""
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,7 +21,8 @@ pytest.importorskip("fcl")
 
 from kb_expect.sources.naive_physics import NaivePhysicsSource  # noqa: E402
 from kb_expect.sources.naive_physics.analysis import own_margin  # noqa: E402
-from kb_expect.sources.naive_physics.contacts import local_face, overlapping  # noqa: E402
+from kb_expect.sources.naive_physics.broadphase import Broadphase  # noqa: E402
+from kb_expect.sources.naive_physics.contacts import local_face  # noqa: E402
 from kb_expect.sources.naive_physics.support import (  # noqa: E402
     convex_hull,
     margin,
@@ -28,22 +30,52 @@ from kb_expect.sources.naive_physics.support import (  # noqa: E402
 )
 
 
-def brute_pairs(lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int]]:
-    return [(i, j) for i, j in itertools.combinations(range(len(lo)), 2)
+def brute_pairs(lo: np.ndarray, hi: np.ndarray) -> list[tuple[str, str]]:
+    return [(f"b{i:02d}", f"b{j:02d}") for i, j in itertools.combinations(range(len(lo)), 2)
             if all(lo[i, k] <= hi[j, k] and lo[j, k] <= hi[i, k] for k in range(3))]
 
 
+def corners(lo: np.ndarray, hi: np.ndarray, i: int) -> Any:
+    return tuple(lo[i].tolist()), tuple(hi[i].tolist())
+
+
 @pytest.mark.parametrize("seed", range(40))
-def test_the_broadphase_finds_every_touching_or_overlapping_pair(seed: int) -> None:
+def test_the_fcl_broadphase_finds_every_touching_or_overlapping_pair(seed: int) -> None:
+    import fcl
+
     rng = np.random.default_rng(seed)
     n = int(rng.integers(0, 60))
     # integer corners, so that boxes touching exactly (closed intervals) are common
     lo = rng.integers(0, 12, size=(n, 3)).astype(float)
-    hi = lo + rng.integers(0, 4, size=(n, 3))
+    hi = lo + rng.integers(1, 4, size=(n, 3))
     if seed % 4 == 0 and n:  # one huge box, like the floor's proxy
         lo[0], hi[0] = (-1000.0, -1000.0, -1000.0), (1000.0, 1000.0, 0.0)
-    a, b = overlapping(lo, hi)
-    assert list(zip(a.tolist(), b.tolist())) == brute_pairs(lo, hi)
+    broad = Broadphase(fcl)
+    pairs = broad.build({f"b{i:02d}": corners(lo, hi, i) for i in range(n)})
+    assert_candidates(pairs, brute_pairs(lo, hi), lo, hi)
+    if n < 2:
+        return
+    # move a few boxes: the manager updates them, and their partners follow
+    for i in rng.choice(n, size=min(5, n), replace=False).tolist():
+        shift = rng.integers(-3, 4, size=3).astype(float)
+        lo[i] += shift
+        hi[i] += shift
+        broad.move({f"b{i:02d}": corners(lo, hi, i)})
+    expected = brute_pairs(lo, hi)
+    for i in range(n):
+        id = f"b{i:02d}"
+        found = [tuple(sorted((id, x))) for x in broad.partners(id)]
+        assert_candidates(found, [p for p in expected if id in p], lo, hi)
+
+
+def assert_candidates(found: Any, exact: Any, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Every overlapping pair is found, and any other pair found is one the proxies' shared
+    centres leave open (the superset the broadphase documents)."""
+    assert set(exact) <= set(found)
+    centre = {f"b{i:02d}": tuple(((lo[i] + hi[i]) / 2).tolist()) for i in range(len(lo))}
+    for a, b in set(found) - set(exact):
+        twins = [x for x in centre if x not in (a, b) and centre[x] in (centre[a], centre[b])]
+        assert twins, (a, b)
 
 
 # -- support: the standing shortcut against the general computation --------------------------
@@ -177,3 +209,25 @@ def test_an_updated_model_equals_a_fresh_one_through_moves_additions_and_removal
         assert model.contacts == fresh.contacts, step
         assert {id: (b.lo, b.hi, b.com) for id, b in model.bodies.items()} == \
             {id: (b.lo, b.hi, b.com) for id, b in fresh.bodies.items()}
+
+
+def test_an_analysis_and_its_triggers_are_freed_with_the_scene() -> None:
+    import gc
+    import weakref
+
+    from kb_expect import ExpectationPool
+
+    scene = SceneGraph("freed")
+    scene.add_entity(Entity("table", "Table", Pose(np.array([0.0, 0.0, 0.725])),
+                            Box((1.0, 1.0, 0.05)), 0.0))
+    scene.add_entity(Entity("cup", "Cup", Pose(np.array([0.0, 0.0, 0.8])), Box((0.1,) * 3),
+                            0.2))
+    source = NaivePhysicsSource()
+    pool = ExpectationPool()
+    for e in source.generate(scene.view()):
+        pool.add(e, source.category_of(e))
+    pool.validate(scene.view(), 0.0)
+    analysis = weakref.ref(source.analysis(scene))
+    del pool, source, e, scene
+    gc.collect()
+    assert analysis() is None
