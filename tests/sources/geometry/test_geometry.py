@@ -6,21 +6,18 @@ Each test builds a real world file, runs a :class:`kb_expect.monitor.Monitor` wi
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from kb_expect.events import parse_event
+from kb_expect import testing
 from kb_expect.monitor import Monitor, Snapshot
 from kb_expect.scene import SceneGraph
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.status import Status
-from kb_expect.tree import NormalityNode
-from kb_expect.world import load_world
+from kb_expect.testing import leaf, step
 
 ROOT = Path(__file__).resolve().parents[3]
 WORLDS = ROOT / "worlds"
@@ -67,21 +64,7 @@ def kitchen_world(tmp_path: Path, *, cup_z: float = 0.80, context: str = "{phase
 
 
 def start(path: Path) -> tuple[SceneGraph, Monitor, Snapshot]:
-    scene = load_world(path)
-    monitor = Monitor(scene, [GeometrySource()])
-    return scene, monitor, monitor.validate()
-
-
-def step(monitor: Monitor, event: dict[str, Any]) -> Snapshot:
-    monitor.feed(parse_event(json.dumps(event), monitor.scene))
-    return monitor.validate()
-
-
-def leaf(snap: Snapshot, id: str) -> NormalityNode:
-    node = snap.tree.find(id)
-    assert node is not None, f"no expectation {id} in the tree"
-    assert node.is_leaf
-    return node
+    return testing.start(path, GeometrySource())
 
 
 def ids(snap: Snapshot) -> set[str]:

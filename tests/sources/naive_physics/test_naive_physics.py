@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from kb_expect import testing
 from kb_expect.events import parse_event
 from kb_expect.monitor import Monitor, Snapshot
 from kb_expect.scene import FLOOR_ID, SceneGraph
@@ -26,8 +27,8 @@ from kb_expect.shapes import load_mesh
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.naive_physics import NaivePhysicsSource
 from kb_expect.status import Status
+from kb_expect.testing import leaf, step
 from kb_expect.transforms import quaternion_to_matrix
-from kb_expect.tree import NormalityNode
 from kb_expect.world import load_world
 
 pytest.importorskip("fcl")
@@ -72,21 +73,7 @@ def write_world(tmp_path: Path, bodies: list[dict[str, Any]], *, regions: str = 
 
 def start(path: Path, *sources: Any, mesh_roots: tuple[Path, ...] = ()
           ) -> tuple[SceneGraph, Monitor, Snapshot]:
-    scene = load_world(path, mesh_roots=mesh_roots)
-    monitor = Monitor(scene, list(sources) or [NaivePhysicsSource()])
-    return scene, monitor, monitor.validate()
-
-
-def step(monitor: Monitor, event: dict[str, Any]) -> Snapshot:
-    monitor.feed(parse_event(json.dumps(event), monitor.scene))
-    return monitor.validate()
-
-
-def leaf(snap: Snapshot, id: str) -> NormalityNode:
-    node = snap.tree.find(id)
-    assert node is not None, f"no expectation {id} in the tree"
-    assert node.is_leaf
-    return node
+    return testing.start(path, *(sources or (NaivePhysicsSource(),)), mesh_roots=mesh_roots)
 
 
 def value(snap: Snapshot, rule: str, id: str) -> float | None:

@@ -1,0 +1,57 @@
+"""Helpers for testing a knowledge source against a world, step by step.
+
+A source's tests usually load a world, run a monitor with the source, feed it events and
+look at leaves of the snapshots. These three functions are that loop, for the built-in
+sources' tests and for anyone writing a source of their own.
+
+Examples
+--------
+>>> from pathlib import Path
+>>> from kb_expect.sources.geometry import GeometrySource
+>>> world = Path(__file__).parents[1] / "worlds" / "breakfast.yaml"
+>>> scene, monitor, first = start(world, GeometrySource())
+>>> first.normality
+1.0
+>>> snap = step(monitor, {"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 0.0]}}})
+>>> leaf(snap, "geometry:not_on_floor(fork_1)").normality
+0.0
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .events import parse_event
+from .monitor import Monitor, Snapshot
+from .scene import SceneGraph
+from .source import KnowledgeSource
+from .tree import NormalityNode
+from .world import load_world
+
+__all__ = ["start", "step", "leaf"]
+
+
+def start(path: str | Path, *sources: KnowledgeSource,
+          mesh_roots: Sequence[Path] = ()) -> tuple[SceneGraph, Monitor, Snapshot]:
+    """Load the world at ``path``, watch it with ``sources``, and validate once: the scene,
+    the monitor and the first snapshot."""
+    scene = load_world(path, mesh_roots=tuple(mesh_roots))
+    monitor = Monitor(scene, list(sources))
+    return scene, monitor, monitor.validate()
+
+
+def step(monitor: Monitor, event: Mapping[str, Any]) -> Snapshot:
+    """Feed one event (a SPEC §3 line, as a mapping) to ``monitor`` and validate."""
+    monitor.feed(parse_event(json.dumps(event), monitor.scene))
+    return monitor.validate()
+
+
+def leaf(snap: Snapshot, id: str) -> NormalityNode:
+    """The leaf of expectation ``id`` in ``snap``'s tree; AssertionError if there is none."""
+    node = snap.tree.find(id)
+    assert node is not None, f"no expectation {id} in the tree"
+    assert node.is_leaf, f"{id} is a category, not an expectation"
+    return node
