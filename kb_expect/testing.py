@@ -19,8 +19,11 @@ Examples
 
 from __future__ import annotations
 
+import ast
 import json
-from collections.abc import Mapping, Sequence
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +34,7 @@ from .source import KnowledgeSource
 from .tree import NormalityNode
 from .world import load_world
 
-__all__ = ["start", "step", "leaf"]
+__all__ = ["start", "step", "leaf", "modules_loaded"]
 
 
 def start(path: str | Path, *sources: KnowledgeSource,
@@ -55,3 +58,22 @@ def leaf(snap: Snapshot, id: str) -> NormalityNode:
     assert node is not None, f"no expectation {id} in the tree"
     assert node.is_leaf, f"{id} is a category, not an expectation"
     return node
+
+
+def modules_loaded(code: str, roots: Iterable[str]) -> list[str]:
+    """The modules under ``roots`` (top-level names: ``fcl``, ``pybullet``) that a fresh
+    interpreter has loaded after running ``code``: how to check that importing something
+    pulls in no heavy optional library.
+
+    >>> modules_loaded("import json", ["json"])[:1]
+    ['json']
+    >>> modules_loaded("import kb_expect", ["fcl", "pybullet"])
+    []
+    """
+    probe = (f"{code}\nimport sys\n"
+             f"print(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(roots)!r}))")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120)
+    if proc.returncode != 0:
+        raise AssertionError(f"the probe failed: {proc.stderr.strip()}")
+    return ast.literal_eval(proc.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]

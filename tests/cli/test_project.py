@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from kb_expect.cli import main
+from kb_expect.testing import modules_loaded
 
 pytest.importorskip("pybullet")
 pytest.importorskip("trimesh")
@@ -133,12 +134,8 @@ def test_the_progress_bar_goes_to_a_terminal_only(worlds: list[Path]) -> None:
 
 
 def test_the_core_imports_no_pybullet() -> None:
-    code = ("import sys, kb_expect, kb_expect.cli, kb_expect.project, "
-            "kb_expect.sources.projection; print('pybullet' in sys.modules)")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "False"
+    code = "import kb_expect, kb_expect.cli, kb_expect.project, kb_expect.sources.projection"
+    assert modules_loaded(code, ["pybullet"]) == []
 
 
 CRASHY = '''

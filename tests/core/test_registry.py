@@ -20,6 +20,7 @@ import pytest
 import kb_expect
 from kb_expect import InputError, KnowledgeSource, SourceError, SourceRegistry, UnknownSourceError
 from kb_expect.status import Status
+from kb_expect.testing import modules_loaded
 
 FAKE_SOURCE = '''
 from kb_expect import KnowledgeSource, LogicalExpectation, Reads
@@ -275,26 +276,14 @@ HEAVY = ("fcl", "pybullet", "rdflib", "trimesh", "matplotlib", "scipy")
 
 
 def test_importing_the_core_loads_no_heavy_library() -> None:
-    code = textwrap.dedent(f"""
-        import sys
-        import kb_expect, kb_expect.cli, kb_expect.registry, kb_expect.display
-        kb_expect.SourceRegistry().names()
-        heavy = {HEAVY!r}
-        print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))
-    """)
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "[]"
+    code = ("import kb_expect, kb_expect.cli, kb_expect.registry, kb_expect.display\n"
+            "kb_expect.SourceRegistry().names()")
+    assert modules_loaded(code, HEAVY) == []
 
 
 def test_the_import_probe_can_see_a_loaded_module() -> None:
     # the same probe does notice a module that is imported (here json stands in)
-    code = ("import sys, kb_expect, json; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('json',)))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.stdout.strip().startswith("['json'")
+    assert modules_loaded("import kb_expect, json", ["json"])[:1] == ["json"]
 
 
 def test_status_values_are_the_documented_strings() -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ import pytest
 
 from kb_expect.history import HistoryStore
 from kb_expect.plots import plot_normality, short_name, write_normality_csv
+from kb_expect.testing import modules_loaded
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -72,13 +72,8 @@ def test_short_names() -> None:
 
 
 def test_importing_plots_does_not_import_matplotlib() -> None:
-    import subprocess
-
-    code = ("import sys, kb_expect.plots, kb_expect.history, kb_expect.progress; "
-            "print('matplotlib' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
-    assert out.strip() == "False"
+    assert modules_loaded("import kb_expect.plots, kb_expect.history, kb_expect.progress",
+                          ["matplotlib"]) == []
 
 
 def test_plot_writes_a_png_that_shows_the_violations(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ from kb_expect.shapes import load_mesh
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.naive_physics import NaivePhysicsSource
 from kb_expect.status import Status
-from kb_expect.testing import leaf, step
+from kb_expect.testing import leaf, modules_loaded, step
 from kb_expect.transforms import quaternion_to_matrix
 from kb_expect.world import load_world
 
@@ -495,12 +495,7 @@ def test_incremental_equals_a_fresh_check(tmp_path: Path) -> None:
 
 
 def test_the_source_module_imports_no_physics_library() -> None:
-    code = ("import sys, kb_expect.sources.naive_physics; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('fcl', 'trimesh')))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "[]"
+    assert modules_loaded("import kb_expect.sources.naive_physics", ["fcl", "trimesh"]) == []
 
 
 def test_check_on_the_command_line(tmp_path: Path) -> None:
