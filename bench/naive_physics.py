@@ -11,9 +11,10 @@ bodies come or go) is timed apart as ``generate_ms``. *Incremental check*: after
 objects moved (a few cm on their table), an :class:`kb_expect.ExpectationPool` holding every
 expectation validates with the scene's changes (``pool.validate(view, t, changed=...)``, the
 monitor's path: the hooks asked, the due expectations validated, the tree recombined;
-``pool_incremental_ms``). The same step at the source level, without a pool (the hooks of all
-expectations asked in a plain loop and the due ones validated; the contact model updates the
-moved bodies only), is ``incremental_ms``. *Raw fcl*: in the same run, the same objects in a
+``pool_incremental_ms``). The same step at the source level, without a pool (each of the
+source's triggers asked once which bodies changed, as the pool asks them, and the due
+expectations validated; the contact model updates the moved bodies only), is
+``incremental_ms``. *Raw fcl*: in the same run, the same objects in a
 bare ``DynamicAABBTreeCollisionManager`` (register, setup, then ``collide`` with fcl's default
 callback and contacts on). Raw and full are timed in turn, run after run, so a change in the
 machine's load between runs weighs on both (medians of each).
@@ -161,6 +162,12 @@ def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
     exps = list(source.generate(view))
     for e in exps:
         e.validate(view, scene.time)
+    # what the pool does with OnTrigger hooks, without the pool: each trigger asked once
+    by_trigger: dict[Any, dict[Any, list[Any]]] = {}
+    for e in exps:
+        for h in e.hooks:
+            by_trigger.setdefault(h.trigger, {}).setdefault(h.key, []).append(e)
+    tokens = {trigger: trigger.mark() for trigger in by_trigger}
     pool_scene, _, _ = build_scene(n)
     pool_view = pool_scene.view()
     pool_source = NaivePhysicsSource()
@@ -175,7 +182,6 @@ def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
         t = float(r)
         chosen = sorted(rng.choice(n, size=k, replace=False).tolist())
         shifts = rng.uniform(-0.02, 0.02, size=(k, 2))
-        before = scene.revision
         pool_before = pool_scene.revision
         for i, (dx, dy) in zip(chosen, shifts):
             p = places[i] + np.array([dx, dy, 0.0])
@@ -183,11 +189,14 @@ def measure(n: int, repeat: int, rounds: int, least: float) -> dict[str, Any]:
             pool_scene.set_pose(ids[i], Pose(p), t)
         scene.set_time(t)
         pool_scene.set_time(t)
-        changed = frozenset(scene.changes_since(before))
         t0 = time.perf_counter()
-        due = [e for e in exps if any(h.due(last_time=t - 1.0, t=t, changed=changed,
-                                            events=frozenset(), reads=e.reads)
-                                      for h in e.hooks)]
+        due_set: set[Any] = set()
+        for trigger, by_key in by_trigger.items():
+            keys = trigger.changed_since(tokens[trigger])
+            tokens[trigger] = trigger.mark()
+            for key in keys:
+                due_set.update(by_key.get(key, ()))
+        due = sorted(due_set, key=lambda e: e.id)
         for e in due:
             e.validate(view, t)
         step_times.append(time.perf_counter() - t0)

@@ -118,11 +118,8 @@ class Trigger(Protocol):
 class OnTrigger:
     """Validate when ``trigger`` reports ``key`` changed (see :class:`Trigger`).
 
-    The pool asks the trigger, not this hook: any hook with a ``trigger`` and a ``key``
-    attribute is asked that way, so a source's own hook class can offer a batch trigger
-    to the pool and a ``due`` of its own to other callers. Asked on its own, outside a
-    pool, this hook cannot know what changed since the expectation was last validated, and
-    says due.
+    The pool asks the trigger, not this hook. Asked on its own, outside a pool, the hook
+    cannot know what changed since the expectation was last validated, and says due.
     """
 
     trigger: Trigger

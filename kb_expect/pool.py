@@ -33,7 +33,7 @@ from .category import ExpectationCategory, Path, as_path
 from .combiners import Combiner
 from .errors import DuplicateIdError, InputError, NotFoundError, TreeError
 from .expectation import Expectation, SceneView
-from .hooks import Always, OnChange, OnEvent, Periodic, Trigger
+from .hooks import Always, OnChange, OnEvent, OnTrigger, Periodic, Trigger
 from .status import Validation
 from .tree import NormalityNode, category_node, leaf_node, patched_category
 
@@ -134,11 +134,7 @@ class ExpectationPool:
         its evidence and time even when the snapshot's leaf kept an earlier one with the
         same result (see :meth:`validate`)."""
         latest = self._validations.get(id)
-        if latest is not None:
-            return latest
-        node = self._leaves.get(id)
-        return node.validation if node is not None and node.validation else \
-            Validation.never(self.get(id).source)
+        return latest if latest is not None else Validation.never(self.get(id).source)
 
     def by_source(self) -> NormalityNode:
         """The latest snapshot's leaves grouped by the source that raised them."""
@@ -447,9 +443,9 @@ class ExpectationPool:
                     self._by_event.setdefault(name, set()).add(e.id)
             elif isinstance(hook, Periodic):
                 pass  # scheduled after its first validation
-            elif getattr(hook, "trigger", None) is not None:  # OnTrigger, or one like it
-                self._triggered.setdefault(hook.trigger, {}).setdefault(  # type: ignore[attr-defined]
-                    hook.key, set()).add(e.id)  # type: ignore[attr-defined]
+            elif isinstance(hook, OnTrigger):
+                self._triggered.setdefault(hook.trigger, {}).setdefault(hook.key, set()) \
+                    .add(e.id)
             else:
                 self._custom.add(e.id)  # a hook of the user's own: asked at every validation
 
@@ -467,14 +463,14 @@ class ExpectationPool:
             if isinstance(hook, OnEvent):
                 for name in hook.names:
                     self._by_event.get(name, set()).discard(e.id)
-            elif getattr(hook, "trigger", None) is not None:
-                trigger, key = hook.trigger, hook.key  # type: ignore[attr-defined]
+            elif isinstance(hook, OnTrigger):
+                trigger, mark = hook.trigger, hook.key
                 by_key = self._triggered.get(trigger, {})
-                ids = by_key.get(key)
+                ids = by_key.get(mark)
                 if ids is not None:
                     ids.discard(e.id)
                     if not ids:
-                        del by_key[key]
+                        del by_key[mark]
                 if not by_key and trigger in self._triggered:
                     del self._triggered[trigger]
                     self._tokens.pop(trigger, None)

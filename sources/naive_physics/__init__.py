@@ -47,7 +47,8 @@ attached (the monitor does it); each a sorted tuple of ids, empty for a body wit
 
 Ids: ``naive_physics:<rule>(<id>)``; tree paths ``naive_physics/<rule>``. Expectations are
 regenerated only when bodies come or go (``structure``). Each is revalidated when the
-contact model says its inputs changed (:class:`.rules.ContactsChanged`): for
+contact model says its inputs changed (:class:`.rules.StampTrigger`, asked once per
+validation for every body): for
 ``not_floating`` and ``no_interpenetration``, the body's contacts (it, or a partner it had
 or now has, moved); for ``supported``, also anything it carries; for ``stack_stable``,
 anything in the stack beneath it. A body's neighbours change as things move, so this is

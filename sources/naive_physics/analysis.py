@@ -21,7 +21,7 @@ Load on a body Y (:meth:`Analysis.load`)
     that Y carries from below, Z's own load: all of it at its centre of mass if Y is Z's only
     carrier, else the share the lever rule gives Y (:func:`~.support.split` of Z's load
     over the centroids of its patches), acting at the centroid of Z's patch on Y.
-What changed (:attr:`Analysis.stamps`, :meth:`Analysis.new_validation`)
+What changed (:attr:`Analysis.stamps`)
     Each sync stamps with the scene revision the bodies whose contacts changed (moved, or a
     partner moved, came or went), those whose load may have changed (every movable body under
     one of those, recursively), and those with such a body somewhere under them.
@@ -215,11 +215,6 @@ class Analysis:
         self.triggers: dict[str, Any] = {}
         """The pool's batch questions about :attr:`stamps`, one per kind
         (:func:`.rules.trigger_of`): kept here, so they live and die with the analysis."""
-        self.hook_changed: object = None
-        """The ``changed`` object of the pool's current validation."""
-        self.hook_since = -1
-        """The revision reached at the pool's previous validation."""
-        self._hook_rev = -1
 
     # -- keeping up ----------------------------------------------------------------------------
     def sync(self) -> None:
@@ -289,17 +284,6 @@ class Analysis:
             raise SourceError("this naive_physics analysis follows another scene graph")
         self.sync()
         return self
-
-    def new_validation(self, changed: object) -> None:
-        """Note that the pool began a validation, with keys ``changed``: sync, and make the
-        revision reached at the previous validation the threshold :attr:`hook_since` that
-        the hooks compare stamps with. The pool hands every hook of one validation the same
-        ``changed`` object, so a new object marks a new validation (one pool per scene, as in
-        the monitor)."""
-        self.sync()
-        self.hook_changed = changed
-        self.hook_since = self._hook_rev
-        self._hook_rev = self.model.revision
 
     # -- support -----------------------------------------------------------------------------
     def support(self, id: str) -> Support:

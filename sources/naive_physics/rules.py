@@ -4,26 +4,27 @@ Each expectation is about one movable body and measures it through the source's
 :class:`~.analysis.Analysis` of the scene (see the package docstring for the rules and
 thresholds). A body's support changes when a neighbour moves, and its neighbours change as
 things move, so a fixed list of ``reads`` keys cannot say when it must be revalidated:
-:class:`ContactsChanged` asks the analysis instead whether the body's contacts, its load or
-the stack under it changed since the pool's previous validation.
+each expectation has an :class:`kb_expect.hooks.OnTrigger` hook on its analysis's
+:class:`StampTrigger`, which the pool asks once per validation which bodies' contacts, loads
+or stacks changed.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
+from kb_expect.hooks import OnTrigger
 
 from .analysis import Analysis
 
-__all__ = ["ContactsChanged", "StampTrigger", "GradedRule", "LogicalRule", "supported",
+__all__ = ["StampTrigger", "GradedRule", "LogicalRule", "supported",
            "not_floating", "no_interpenetration", "stack_stable", "RULES"]
 
 Rule = Callable[[Analysis, str], Measurement]
-_NEVER = math.inf  # the stamp of a body never stamped: always due
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,43 +50,6 @@ def trigger_of(analysis: Analysis, stamps: str) -> StampTrigger:
     if found is None:
         found = analysis.triggers[stamps] = StampTrigger(analysis, stamps)
     return found  # type: ignore[no-any-return]
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class ContactsChanged:
-    """A hook (:mod:`kb_expect.hooks`): due when body ``subject`` was stamped ``stamps``
-    (``touched``: its contacts changed; ``loaded``: or its load; ``stacked``: or the stack
-    under it) since the pool last validated, or when the changes are unknown.
-
-    A pool does not ask it: it asks its :attr:`trigger` once per validation for every body
-    at once (:class:`kb_expect.hooks.OnTrigger`'s protocol: ``trigger`` and ``key``).
-    Asked on its own, :meth:`due` is a few attribute reads and one dict look-up (the
-    analysis notices a new validation by a new ``changed`` object, see
-    :meth:`~.analysis.Analysis.new_validation`)."""
-
-    analysis: Analysis
-    subject: str
-    stamps: str = "touched"
-    _table: dict[str, int] = field(init=False, repr=False)
-    trigger: StampTrigger = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_table", self.analysis.stamps[self.stamps])
-        object.__setattr__(self, "trigger", trigger_of(self.analysis, self.stamps))
-
-    @property
-    def key(self) -> str:
-        """The body: what :attr:`trigger` reports."""
-        return self.subject
-
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        if changed is None or last_time != last_time:  # unknown changes, or never validated
-            return True
-        a = self.analysis
-        if changed is not a.hook_changed:
-            a.new_validation(changed)
-        return self._table.get(self.subject, _NEVER) > a.hook_since
 
 
 class GradedRule(Expectation):
@@ -197,4 +161,4 @@ def make(rule: str, source: str, id: str, analysis: Analysis) -> GradedRule:
     cls, measure, statement, stamps = RULES[rule]
     return cls(f"{source}:{rule}({id})", statement.format(id=id), analysis=analysis,
                rule=measure, subjects=(id,), reads=(f"pose:{id}",),
-               hooks=(ContactsChanged(analysis, id, stamps),))
+               hooks=(OnTrigger(trigger_of(analysis, stamps), id),))

@@ -26,19 +26,19 @@
     projection does not expect to move.
 
 Both read ``pose:X`` (``ends_near`` also ``seen:X``; hook :class:`~kb_expect.hooks.OnChange`)
-and follow the projector
-(:class:`~kb_expect.sources.projection.projector.ProjectionDue`). While no projection
+and follow the projector (an :class:`~kb_expect.hooks.OnTrigger` hook on it, the pool's
+:class:`~kb_expect.hooks.Trigger`). While no projection
 exists they are unknown (``unready``); when the projection failed, ``failed``.
 """
 
 from __future__ import annotations
 
 from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
-from kb_expect.hooks import OnChange
+from kb_expect.hooks import OnChange, OnTrigger
 from kb_expect.probabilistic import ProbabilisticExpectation
 from kb_expect.status import Status
 
-from .projector import ProjectionDue, Projector, Taken
+from .projector import Projector, Taken
 
 __all__ = ["StaysExpectation", "EndsNearExpectation"]
 
@@ -56,7 +56,7 @@ class _Projected(Expectation):
                  reads: tuple[str, ...] = ()) -> None:
         super().__init__(id, statement, subjects=(subject,),
                          reads=(f"pose:{subject}", *reads),
-                         hooks=(OnChange(), ProjectionDue(projector, subject)))
+                         hooks=(OnChange(), OnTrigger(projector, subject)))
         self.subject = subject
         self.projector = projector
 

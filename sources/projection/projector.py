@@ -22,10 +22,11 @@ and serves all of its expectations. Its policy:
 * **When a result is taken up.** Deterministically: a projection started at validation k
   is joined (waiting for it if it has not finished) at the next validation in which any of
   the source's expectations is validated, and the source's expectations are due at that
-  validation (:class:`ProjectionDue`). Whether a result is taken up therefore never depends
-  on how fast the machine is, and ``replay`` gives the same lines on every run. The first
-  projection of a scene is waited for at once when ``wait_for_first`` is set (the default);
-  otherwise the expectations are unknown (``unready``) until the next validation.
+  validation (the projector is their :class:`kb_expect.hooks.Trigger`). Whether a result
+  is taken up therefore never depends on how fast the machine is, and ``replay`` gives the
+  same lines on every run. The first projection of a scene is waited for at once when
+  ``wait_for_first`` is set (the default); otherwise the expectations are unknown
+  (``unready``) until the next validation.
 * **Validations in between** are judged against the current projection: an object that
   has fallen is judged against the projection made before it fell (``stays`` at once,
   ``ends_near`` once it has settled), and a new projection, started from where it has
@@ -65,7 +66,7 @@ from .config import ProjectionConfig
 from .rollout import Projection, project
 from .world import BulletWorld, load_pybullet, stdout_muted
 
-__all__ = ["Projector", "ProjectionDue", "Taken"]
+__all__ = ["Projector", "Taken"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,7 +154,6 @@ class Projector:
         self._pending: tuple[concurrent.futures.Future[Projection], float, int,
                              Mapping[str, Pose]] | None = None
         self._current: Taken | None = None
-        self._taken_at = float("-inf")                 # scene time a result was taken up
         self._stepped: tuple[int, float] | None = None  # (revision, t) of the last step
         self._count = 0
         self._seen: dict[str, tuple[float, Pose]] = {}  # id -> (last_seen, pose) observed
@@ -189,11 +189,6 @@ class Projector:
         """Every expectation of the source is due (``None``) while a projection waits to be
         taken up or when one was started or taken up after ``token``; none otherwise."""
         return None if self._pending is not None or token != self._epoch else ()
-
-    def due_since(self, last_time: float) -> bool:
-        """Whether an expectation last validated at ``last_time`` must be validated again:
-        a projection waits to be taken up, or one was taken up since."""
-        return self._pending is not None or self._taken_at >= last_time
 
     def _take(self) -> None:
         assert self._pending is not None
@@ -287,7 +282,6 @@ class Projector:
         self._observe(scene, ids)
         if self._pending is not None:
             self._take()
-            self._taken_at = t
         if self._needs_projection(scene, t, structure, ids):
             self._moving.clear()
             entities = [e for e in scene.entities() if e.shape is not None or e.id == "floor"]
@@ -306,7 +300,6 @@ class Projector:
                                           start)
                 if self.config.background == "process":
                     self._cache.close()  # the worker process keeps its own world
-                self._taken_at = t
             else:
                 self._pending = (self._submit(entities), t, scene.revision, start)
             self._epoch += 1
@@ -319,24 +312,3 @@ class Projector:
                 self._executor.submit(self._cache.close)
             self._executor.shutdown(wait=True)
             self._executor = None
-
-
-class ProjectionDue:
-    """A hook: due when the projector has a projection to take up, or took one up since the
-    expectation was last validated, so the expectations follow the projection even when
-    their own poses did not change.
-
-    In a pool it is asked through its ``trigger`` (the projector, a
-    :class:`kb_expect.hooks.Trigger`), once per validation for all of the source's
-    expectations, not one by one.
-    """
-
-    __slots__ = ("trigger", "key")
-
-    def __init__(self, projector: Projector, key: str) -> None:
-        self.trigger = projector
-        self.key = key
-
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return self.trigger.due_since(last_time)
