@@ -28,7 +28,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any
 
@@ -36,6 +36,7 @@ import networkx as nx
 import numpy as np
 
 from .errors import InputError, KbExpectError, NotFoundError
+from .records import slot_setters
 from .relations import PLACEHOLDER_RELATIONS, RelationProvider
 from .shapes import Shape, aabb, local_bounds
 from .transforms import IDENTITY_QUATERNION, Array, Pose, yaw_quaternion
@@ -201,7 +202,7 @@ class Entity:
 _new = object.__new__
 (_set_id, _set_type, _set_pose, _set_shape, _set_mass, _set_friction, _set_state,
  _set_last_seen, _set_reference, _set_anchor, _set_moved_unattended_at, _set_aabb,
- _set_regions, _set_offset) = (Entity.__dict__[f.name].__set__ for f in fields(Entity))
+ _set_regions, _set_offset) = slot_setters(Entity)
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .checks import check_number
 from .errors import InputError
+from .records import slot_setters
 from .tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["Pose", "check_vector", "check_quaternion", "quaternion_to_matrix",
@@ -180,7 +181,7 @@ class Pose:
 
 
 _new_pose = object.__new__
-_set_position, _set_orientation = (Pose.__dict__[n].__set__ for n in ("position", "orientation"))
+_set_position, _set_orientation = slot_setters(Pose)
 
 
 def points_of(values: Sequence[Sequence[float]]) -> Array:

@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 
 from .combiners import Combiner, Mean, exact, exact_mean
 from .expectation import Expectation
+from .records import slot_setters
 from .status import Status, Validation
 
 __all__ = ["NormalityNode", "Violation", "combine", "leaf_node", "category_node",
@@ -181,7 +182,7 @@ def _node(name: str, kind: str, key: str, normality: float | None,
 _new = object.__new__
 (_set_name, _set_kind, _set_key, _set_normality, _set_sources, _set_children, _set_combiner,
  _set_unknown, _set_alarms, _set_expectation, _set_validation, _set_violated, _set_combined,
- _set_acc) = (NormalityNode.__dict__[f.name].__set__ for f in fields(NormalityNode))
+ _set_acc) = slot_setters(NormalityNode)
 
 
 def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode:
