@@ -128,7 +128,7 @@ class ProbabilisticExpectation(Expectation):
     def surprise(self, outcome: Hashable) -> float:
         """−log P(outcome) in nats; ``inf`` for an outcome given no probability."""
         p = self.probability(outcome)
-        return math.inf if p <= 0.0 else -math.log(p)
+        return math.inf if p <= 0.0 else 0.0 - math.log(p)  # 0.0 - 0.0: no "-0" for P = 1
 
     def score(self, outcome: Hashable) -> float:
         """The normality of ``outcome`` under this expectation's mode."""

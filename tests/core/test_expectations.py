@@ -435,6 +435,9 @@ def test_surprise_in_nats() -> None:
     e = prob(D2)
     assert e.surprise("refrigerator") == pytest.approx(-math.log(0.4))
     assert e.surprise("table") == pytest.approx(math.log(20))
+    certain = prob({"a": 1.0}, observed="a")
+    assert math.copysign(1.0, certain.surprise("a")) == 1.0  # 0, not -0 ("-0 nats")
+    assert "surprise 0 nats" in certain.measure(None, 0.0).evidence
 
 
 @pytest.mark.parametrize("bad", [
