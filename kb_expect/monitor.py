@@ -6,6 +6,12 @@ reads changed (``structure``, or a context key it names in :class:`~kb_expect.so
 validates the pool with the set of keys that changed (so only the affected expectations are
 revalidated), turns the trees into alerts, and records every snapshot in the history.
 
+A source may also *observe* every event (:meth:`KnowledgeSource.observe`, for online
+sources such as a stop detector that needs each tracked position): the monitor calls it
+after each :meth:`Monitor.feed` for the sources that override it, and regenerates at the next
+validation a source that answered ``True``. The new expectations are adapted into the pool
+when their :func:`signature` changed.
+
 A source that raises, hangs (longer than ``timeout`` seconds) or returns nonsense does not
 take the monitor down: its expectations are replaced by one placeholder,
 ``<source>:source``, that is unknown (status ``failed``) with the reason, and the other
@@ -31,7 +37,7 @@ from .source import KnowledgeSource
 from .status import Status
 from .tree import NormalityNode, Violation, diagnose
 
-__all__ = ["Monitor", "Snapshot", "SourceFailure"]
+__all__ = ["Monitor", "Snapshot", "SourceFailure", "signature"]
 
 
 class SourceFailure(Expectation):
@@ -110,6 +116,11 @@ class Monitor:
         self._generated: dict[str, int] = {}
         self._owned: dict[str, dict[str, tuple[str, ...]]] = {s.name: {} for s in self.sources}
         self._dead: set[str] = set()
+        self._observers = [s for s in self.sources
+                           if type(s).observe is not KnowledgeSource.observe]
+        """The sources that override :meth:`KnowledgeSource.observe` (asked at every feed)."""
+        self._stirred: set[str] = set()  # sources whose observe asked for a regeneration
+        self._observe_failed: dict[str, str] = {}  # source -> why its observe raised
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
         self._rows: dict[NormalityNode, StoredViolation] = {}
@@ -175,10 +186,20 @@ class Monitor:
             rev = self._generated.get(source.name)
             if source.name in self._dead:
                 continue
+            failed = self._observe_failed.pop(source.name, None) if self._observe_failed \
+                else None
+            if failed is not None:  # observe raised: like a failing generate
+                self._stirred.discard(source.name)
+                self._generated[source.name] = self.scene.revision
+                self._replace(source, [SourceFailure(source.name, failed)])
+                continue
+            stirred = source.name in self._stirred
             delta = changed if changed is not None or rev is None else \
                 self.scene.changes_since(rev)
-            if not force and rev is not None and not self._needs(source, delta or set()):
+            if not force and rev is not None and not stirred and \
+                    not self._needs(source, delta or set()):
                 continue
+            self._stirred.discard(source.name)
             self._generated[source.name] = self.scene.revision
             got = self._run(source)
             if isinstance(got, str):
@@ -200,7 +221,7 @@ class Monitor:
                 if owned[e.id] != path:
                     self.pool.remove(e.id)
                     self.pool.add(e, path)
-                elif _signature(old) != _signature(e):
+                elif signature(old) != signature(e):
                     self.pool.adapt(e)
             else:
                 self.pool.add(e, path)
@@ -208,8 +229,23 @@ class Monitor:
 
     # -- running -----------------------------------------------------------------------------
     def feed(self, event: Event) -> None:
-        """Apply a checked event to the scene."""
+        """Apply a checked event to the scene, then let the observing sources look at it
+        (:meth:`KnowledgeSource.observe`)."""
         apply_event(self.scene, event)
+        if self._observers:
+            self._observe(event.t)
+
+    def _observe(self, t: float) -> None:
+        view = self.view
+        for source in self._observers:
+            name = source.name
+            if name in self._dead or name in self._observe_failed:
+                continue
+            try:
+                if source.observe(view, t):
+                    self._stirred.add(name)
+            except Exception as exc:  # a failing source must not take the monitor down
+                self._observe_failed[name] = f"observe raised {type(exc).__name__}: {exc}"
 
     def validate(self, t: float | None = None, events: Iterable[str] = ()) -> Snapshot:
         """Regenerate what is needed, validate, record, and return the snapshot."""
@@ -251,5 +287,13 @@ class Monitor:
         return list(self.pool)
 
 
-def _signature(e: Expectation) -> tuple[Any, ...]:
-    return (type(e), e.statement, e.subjects, e.critical, e.reads)
+def signature(e: Expectation) -> tuple[Any, ...]:
+    """What the monitor compares to tell whether a regenerated expectation differs from the
+    one in the pool with the same id (then it adapts the pool to the new one): its type,
+    statement, subjects, critical threshold, read keys, and its ``content`` attribute if it
+    has one. An expectation whose meaning lies in numbers the statement does not show (an
+    online source's distribution or expected duration) sets ``content`` to something
+    comparable with ``==`` (a tuple of them), so a changed number is adapted.
+    """
+    return (type(e), e.statement, e.subjects, e.critical, e.reads,
+            getattr(e, "content", None))

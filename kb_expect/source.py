@@ -89,6 +89,24 @@ class KnowledgeSource(ABC):
     def generate(self, scene: SceneView) -> Iterable[Expectation]:
         """The expectations this source holds about ``scene``, unvalidated."""
 
+    def observe(self, scene: SceneView, t: float) -> bool:
+        """Look at the scene after an event was applied; ``True`` asks to be regenerated.
+
+        The monitor calls this after *every* event it is fed (every line of a replay, not
+        only at validations), for the sources that override it, so an online source can
+        keep a belief that needs every sample (a stop detector reading each tracked
+        position). It reads the scene, never writes it, and should be quick: it runs on
+        the monitor's thread, without the timeout of :meth:`generate`. Returning ``True``
+        means "my expectations changed": the monitor calls :meth:`generate` at the next
+        validation and adapts (:meth:`kb_expect.pool.ExpectationPool.adapt`) the
+        expectations whose content changed (see :func:`kb_expect.monitor.signature`). If
+        it raises, the source's expectations become one ``<source>:source`` failure at
+        the next validation, as when :meth:`generate` raises, and the monitor goes on
+        calling it. The default does nothing and returns ``False``; a source that does not
+        override it costs the monitor nothing per event.
+        """
+        return False
+
     def relation_provider(self) -> RelationProvider | None:
         """The provider of derived relations this source computes for everyone (see
         :mod:`kb_expect.relations`), attached to the scene by the monitor; ``None`` (the
