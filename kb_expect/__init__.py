@@ -31,7 +31,7 @@ from .pool import ExpectationPool
 from .probabilistic import Mode, ProbabilisticExpectation
 from .registry import SourceRegistry
 from .source import KnowledgeSource, Reads
-from .status import Status, Validation
+from .status import Evidence, Status, Validation
 from .temporal import ExponentialDecay, LinearDecay, StepDecay, TemporalExpectation
 from .tree import NormalityNode, Violation, diagnose
 from .views import by_source, by_subject
@@ -40,7 +40,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "__version__",
-    "Expectation", "Measurement", "Unknown", "Status", "Validation",
+    "Expectation", "Measurement", "Unknown", "Status", "Validation", "Evidence",
     "LogicalExpectation", "TemporalExpectation", "ProbabilisticExpectation", "Mode",
     "LinearDecay", "ExponentialDecay", "StepDecay",
     "ExpectationCategory", "ExpectationPool", "NormalityNode", "Violation", "diagnose",

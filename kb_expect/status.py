@@ -2,15 +2,22 @@
 
 The machine-readable result (:class:`Status` and ``normality``) is kept apart from the human
 message (``evidence``), as py_trees keeps ``status`` apart from ``feedback_message``.
+
+The message may be *deferred*: an :class:`Evidence` holds a formatting function and the
+values it reads, and is formatted only when the text is read. A monitor validates thousands
+of expectations for every one it reports, so an expectation type on a hot path (the
+naive-physics rules) measures its numbers and leaves the words for later, as ``logging``
+leaves ``%``-formatting to the handler that prints.
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
-__all__ = ["Status", "Validation"]
+__all__ = ["Evidence", "Status", "Validation"]
 
 
 class Status(enum.Enum):
@@ -37,6 +44,38 @@ class Status(enum.Enum):
         return self is Status.VALID
 
 
+class Evidence(tuple):  # type: ignore[type-arg]
+    """Evidence text formatted when read: a function and the values it formats.
+
+    ``str(evidence)`` is ``format(*values)``. The values must be immutable (numbers, strings,
+    tuples of them), so the text is the one of the moment of measurement whenever it is read.
+    It is a tuple, so it is made as fast as one (``tuple.__new__(Evidence, (f, *values))`` on
+    a hot path) and two are equal when their function and values are.
+
+    >>> def gap(d: float) -> str:
+    ...     return f"{d:.3f} m from the wall"
+    >>> e = Evidence(gap, 0.0125)
+    >>> str(e)
+    '0.013 m from the wall'
+    >>> f"({e})"
+    '(0.013 m from the wall)'
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, format: Callable[..., str], *values: Any) -> Evidence:
+        return tuple.__new__(cls, (format, *values))
+
+    def __str__(self) -> str:
+        return str(self[0](*self[1:]))
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self), spec)
+
+    def __repr__(self) -> str:
+        return f"Evidence({str(self)!r})"
+
+
 class Validation(NamedTuple):
     """The result of validating one expectation at one time.
 
@@ -47,8 +86,9 @@ class Validation(NamedTuple):
         is never counted as 0 or 1.
     status:
         How the validation ended.
-    evidence:
-        What was measured, or why it is unknown, in words.
+    detail:
+        What was measured, or why it is unknown: a string, or an :class:`Evidence` formatted
+        when read. Read the text as :attr:`evidence`.
     time:
         The time of validation, in seconds.
     source:
@@ -57,9 +97,15 @@ class Validation(NamedTuple):
 
     normality: float | None
     status: Status
-    evidence: str
+    detail: str | Evidence
     time: float
     source: str
+
+    @property
+    def evidence(self) -> str:
+        """What was measured, or why it is unknown, in words."""
+        detail = self.detail
+        return detail if type(detail) is str else str(detail)
 
     @property
     def known(self) -> bool:

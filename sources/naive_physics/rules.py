@@ -18,8 +18,10 @@ from typing import Any, ClassVar
 
 from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
 from kb_expect.hooks import OnTrigger
+from kb_expect.status import Evidence
 
 from .analysis import Analysis
+from .contacts import Contact
 
 __all__ = ["StampTrigger", "GradedRule", "LogicalRule", "supported",
            "not_floating", "no_interpenetration", "stack_stable", "RULES"]
@@ -75,7 +77,7 @@ class LogicalRule(GradedRule):
     __slots__ = ()
 
 
-_measurement = tuple.__new__  # Measurement(n, text), made without its Python-level __new__
+_new = tuple.__new__  # Measurement(n, text) and Evidence(...) made without their __new__
 
 
 def _names(ids: tuple[str, ...] | list[str]) -> str:
@@ -92,6 +94,26 @@ def _position(m: float) -> str:
     return f"{abs(m):.3f} m {'inside' if m >= 0 else 'outside'} its support polygon"
 
 
+# The evidence of each rule, formatted only when read (see kb_expect.status.Evidence): a
+# monitor validates every body's rules and reports the few that are violated.
+
+def _supported_text(m: float, corners: int, carriers: tuple[str, ...], full: float,
+                    above: tuple[str, ...]) -> str:
+    what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
+    return (f"centre of mass{what} {_position(m)} ({corners} corners, carried by "
+            f"{', '.join(carriers)}; normality 1 from {full:.3g} m inside)")
+
+
+def _touches_text(id: str, contacts: tuple[Contact, ...]) -> str:
+    partners = sorted(c.b if c.a == id else c.a for c in contacts)
+    gap = max(c.distance for c in contacts)
+    return f"touches {', '.join(partners)} (largest gap {gap:.3f} m)"
+
+
+def _penetrates_nothing_text(tol: float) -> str:
+    return f"penetrates nothing (tolerance {tol:g} m)"
+
+
 def supported(a: Analysis, id: str) -> Measurement:
     """``supported(X)``: the centre of mass of X and what it carries over X's support
     polygon, graded by margin."""
@@ -99,20 +121,16 @@ def supported(a: Analysis, id: str) -> Measurement:
     if not s.carriers:
         return Measurement(0.0, "nothing carries it")
     normality, m, full = a.load_grade(id)
-    above = a.load(id).above
-    what = f" (with the {_count(above)} it carries: {_names(above)})" if above else ""
-    return _measurement(Measurement, (
-        normality, f"centre of mass{what} {_position(m)} ({s.corners} corners, carried "
-                   f"by {', '.join(s.carriers)}; normality 1 from {full:.3g} m inside)"))
+    return _new(Measurement, (normality, _new(Evidence, (
+        _supported_text, m, s.corners, s.carriers, full, a.load(id).above))))
 
 
 def not_floating(a: Analysis, id: str) -> Measurement:
     """``not_floating(X)``: X touches something."""
-    contacts = a.model.contacts.get(id, {})
+    contacts = a.model.contacts.get(id)
     if contacts:
-        gap = max([c.distance for c in contacts.values()])
-        return _measurement(Measurement, (1.0, f"touches {', '.join(sorted(contacts))} "
-                                               f"(largest gap {gap:.3f} m)"))
+        return _new(Measurement, (1.0, _new(Evidence, (_touches_text, id,
+                                                       tuple(contacts.values())))))
     return Measurement(0.0, f"touches nothing within {a.config.contact_tolerance:g} m")
 
 
@@ -121,7 +139,7 @@ def no_interpenetration(a: Analysis, id: str) -> Measurement:
     depth, other = a.deepest(id)
     tol = a.config.penetration_tolerance
     if other is None:
-        return _measurement(Measurement, (1.0, f"penetrates nothing (tolerance {tol:g} m)"))
+        return _new(Measurement, (1.0, _new(Evidence, (_penetrates_nothing_text, tol))))
     return Measurement(1.0 if depth <= tol else 0.0,
                        f"deepest penetration {depth:.4f} m, into {other} (tolerance {tol:g} m)")
 
@@ -132,7 +150,7 @@ def stack_stable(a: Analysis, id: str) -> Measurement:
     fixed bodies (or the floor) only."""
     under = a.beneath(id)
     if not under:
-        return _measurement(Measurement, (1.0, "stands on fixed bodies only"))
+        return _new(Measurement, (1.0, "stands on fixed bodies only"))
     worst = min(under, key=lambda u: (a.load_grade(u)[0], u))
     normality, m, full = a.load_grade(worst)
     if not a.support(worst).carriers:
