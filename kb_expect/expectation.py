@@ -28,7 +28,7 @@ from typing import Any, ClassVar, NamedTuple
 
 from .errors import InputError
 from .hooks import Always, Hook
-from .status import Status, Validation
+from .status import Evidence, Status, Validation
 from .tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["Expectation", "Measurement", "Unknown", "SceneView"]
@@ -43,10 +43,11 @@ _tuple_new = tuple.__new__
 
 
 class Measurement(NamedTuple):
-    """What :meth:`Expectation.measure` returns when it could judge: a normality and why."""
+    """What :meth:`Expectation.measure` returns when it could judge: a normality and why
+    (a string, or an :class:`~kb_expect.status.Evidence` formatted only when read)."""
 
     normality: float
-    evidence: str
+    evidence: str | Evidence
 
 
 class Unknown(NamedTuple):
