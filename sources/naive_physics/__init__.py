@@ -55,7 +55,7 @@ anything in the stack beneath it. A body's neighbours change as things move, so 
 asked of the model at every validation rather than listed as fixed ``reads`` keys (which
 would miss a table slid under a floating cup).
 
-The floor (``floor``) is the half-space z ≤ 0: its broadphase proxy is a box of half-width
+The floor (``floor``) is the half-space z ≤ 0: in the broadphase it is a box of half-width
 ``floor_extent`` (1 km) whose top face is z = 0, and contacts with it are measured exactly
 from the body's hull points (a cylinder's is its circumscribed 16-gon prism, within 2 % of
 the radius; a sphere's its bounding box, so a ball stands on a square of its diameter).
@@ -107,7 +107,7 @@ class NaivePhysicsConfig:
     max_contacts:
         Contact points asked of fcl per pair of parts.
     floor_extent:
-        Half-width (m) of the floor's broadphase proxy.
+        Half-width (m) of the floor's box in the broadphase.
     """
 
     contact_tolerance: float = 0.005

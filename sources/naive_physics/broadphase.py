@@ -1,134 +1,143 @@
 """The broadphase: candidate pairs from an fcl ``DynamicAABBTreeCollisionManager``.
 
-Each body has a *proxy* in one manager: an fcl box the size of the body's world bounds
-grown by ``contact_tolerance`` on every side (so bodies a few millimetres apart, within
-perception noise, still meet as candidates), placed at the bounds' centre. The floor's proxy
-is a box of half-width ``floor_extent`` whose top face is z = 0. A build registers every
-proxy and asks the manager for all overlapping pairs at once; a moved body's proxy is
-resized and moved, the manager updates that proxy alone (``manager.update`` on the moved
-proxies: fcl recomputes their AABBs and refits its tree), and the manager is asked for that
-proxy's partners.
+The manager holds the bodies' own fcl collision objects (the ones the narrow phase queries)
+and the floor's, a box of half-width ``floor_extent`` whose top face is z = 0. Two bodies are
+a *candidate pair* when the axis-aligned bounding boxes fcl keeps for their objects lie less
+than ``reach`` apart (the contact tolerance), so bodies a few millimetres apart, within
+perception noise, still meet.
 
-python-fcl hands its callback fresh wrappers of the colliding objects, not the objects
-registered, so a proxy is known by its centre (which this module sets, to the bit): the
-bodies whose proxies share a centre are all taken as candidates, a superset the narrow
+That question is put to fcl's own tree, with no grown copies of the bodies: the manager's
+*distance* traversal visits a pair of tree nodes only while their boxes are closer than the
+smallest distance its callback has reported so far, and the callback here always reports
+``reach``. The traversal therefore calls it for every pair of objects whose boxes are closer
+than ``reach`` (and, before its first call, for a few more: the narrow phase sorts those
+out). A build registers every object and runs that traversal once over the whole tree; a
+moved body's objects are updated in the manager alone (``manager.update``: fcl recomputed
+their boxes when their transforms were set, and refits its tree) and the manager is asked for
+their partners (a one-to-many traversal).
+
+python-fcl hands its callback fresh wrappers of the objects, not the objects registered, so
+an object is known by its translation (fcl keeps the doubles it is given, to the bit): the
+bodies with an object at that translation are all taken as candidates, a superset the narrow
 phase sorts out exactly.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 __all__ = ["Broadphase"]
 
-Corners = tuple[tuple[float, float, float], tuple[float, float, float]]
-
 
 class Broadphase:
-    """Proxies of bodies in one fcl manager, and the candidate pairs they give.
+    """Bodies' fcl objects in one manager, and the candidate pairs they give.
 
     Parameters
     ----------
     fcl:
         The ``fcl`` module (imported lazily by the caller).
+    reach:
+        Objects whose bounding boxes are closer than this (m) are candidates.
     """
 
-    def __init__(self, fcl: Any) -> None:
-        self._fcl = fcl
+    def __init__(self, fcl: Any, reach: float) -> None:
         self._manager = fcl.DynamicAABBTreeCollisionManager()
-        self._proxies: dict[str, tuple[Any, Any, tuple[float, float, float]]] = {}
-        """Body id -> (its fcl box, its collision object, its centre)."""
-        self._at: dict[tuple[float, float, float], list[str]] = {}  # centre -> body ids
+        self._reply = (False, float(reach))
+        """What the callback answers: go on, and the distance that bounds the traversal."""
+        self._objects: dict[str, tuple[Any, ...]] = {}
+        self._keys: dict[str, tuple[bytes, ...]] = {}
+        self._at: dict[bytes, list[str]] = {}  # translation -> the bodies with an object there
         self._found: list[tuple[Any, Any]] = []
 
     def __len__(self) -> int:
-        return len(self._proxies)
+        return len(self._objects)
 
-    # -- proxies -------------------------------------------------------------------------------
-    def _make(self, id: str, corners: Corners) -> Any:
-        fcl = self._fcl
-        (ax, ay, az), (bx, by, bz) = corners
-        centre = ((ax + bx) / 2, (ay + by) / 2, (az + bz) / 2)
-        box = fcl.Box(bx - ax, by - ay, bz - az)
-        obj = fcl.CollisionObject(box, fcl.Transform(_array(centre)))
-        self._proxies[id] = (box, obj, centre)
-        self._at.setdefault(centre, []).append(id)
-        return obj
+    # -- objects -------------------------------------------------------------------------------
+    def _know(self, id: str, objects: Sequence[Any]) -> None:
+        keys = tuple({_key(o): None for o in objects})  # a body's keys, each once
+        self._objects[id], self._keys[id] = tuple(objects), keys
+        at = self._at
+        for k in keys:
+            found = at.get(k)
+            if found is None:
+                at[k] = [id]
+            else:
+                found.append(id)
 
-    def _forget_centre(self, id: str, centre: tuple[float, float, float]) -> None:
-        ids = self._at[centre]
-        ids.remove(id)
-        if not ids:
-            del self._at[centre]
+    def _forget(self, id: str) -> None:
+        at = self._at
+        for k in self._keys.pop(id):
+            ids = at[k]
+            ids.remove(id)
+            if not ids:
+                del at[k]
 
-    def build(self, corners: dict[str, Corners]) -> list[tuple[str, str]]:
-        """Register a proxy per body (``id -> (lower, upper)`` corners of its proxy) and
-        return every candidate pair ``(a, b)``, ``a < b``, sorted."""
-        objects = [self._make(id, c) for id, c in corners.items()]
-        self._manager.registerObjects(objects)
+    def build(self, objects: Mapping[str, Sequence[Any]]) -> list[tuple[str, str]]:
+        """Register each body's objects (``id -> objects``) and return every candidate pair
+        ``(a, b)``, ``a < b``, sorted."""
+        every = []
+        for id, objs in objects.items():
+            self._know(id, objs)
+            every.extend(objs)
+        self._manager.registerObjects(every)
         self._manager.setup()
         self._found = []
-        self._manager.collide(self, _record)
+        self._manager.distance(self, _record)
         return self._pairs(self._found)
 
-    def add(self, id: str, corners: Corners) -> None:
-        """Register a proxy for a new body."""
-        self._manager.registerObject(self._make(id, corners))
+    def add(self, id: str, objects: Sequence[Any]) -> None:
+        """Register a new body's objects."""
+        self._know(id, objects)
+        for o in objects:
+            self._manager.registerObject(o)
 
     def remove(self, id: str) -> None:
-        """Unregister a body's proxy."""
-        _, obj, centre = self._proxies.pop(id)
-        self._manager.unregisterObject(obj)
-        self._forget_centre(id, centre)
+        """Unregister a body's objects."""
+        for o in self._objects.pop(id):
+            self._manager.unregisterObject(o)
+        self._forget(id)
 
-    def move(self, moved: dict[str, Corners]) -> None:
-        """Resize and move the proxies of the moved bodies; the manager updates them alone."""
+    def move(self, moved: Iterable[str]) -> None:
+        """Update the manager for the bodies whose objects' transforms were set."""
         objects = []
-        for id, ((ax, ay, az), (bx, by, bz)) in moved.items():
-            box, obj, centre = self._proxies[id]
-            new = ((ax + bx) / 2, (ay + by) / 2, (az + bz) / 2)
-            box.side = _array((bx - ax, by - ay, bz - az))
-            box.computeLocalAABB()
-            obj.setTranslation(_array(new))
-            if new != centre:
-                self._forget_centre(id, centre)
-                self._at.setdefault(new, []).append(id)
-                self._proxies[id] = (box, obj, new)
-            objects.append(obj)
+        for id in moved:
+            self._forget(id)
+            objs = self._objects[id]
+            self._know(id, objs)
+            objects.extend(objs)
         if objects:
             self._manager.update(objects)
 
     def partners(self, id: str) -> list[str]:
-        """The bodies whose proxies touch or overlap ``id``'s, sorted, itself excluded."""
-        self._found = []
-        self._manager.collide(self._proxies[id][1], self, _record)
-        out = {x for pair in self._pairs(self._found) for x in pair}
+        """The bodies with an object whose box is closer than ``reach`` to one of ``id``'s,
+        sorted, itself excluded."""
+        found = self._found = []
+        manager = self._manager
+        for o in self._objects[id]:
+            manager.distance(o, self, _record)
+        out = {x for pair in self._pairs(found) for x in pair}
         out.discard(id)
         return sorted(out)
 
     def _pairs(self, found: list[tuple[Any, Any]]) -> list[tuple[str, str]]:
         at = self._at
         pairs = set()
-        for o1, o2 in found:
-            for a in at[_centre(o1)]:
-                for b in at[_centre(o2)]:
+        for k1, k2 in found:
+            for a in at[k1]:
+                for b in at[k2]:
                     if a != b:
                         pairs.add((a, b) if a < b else (b, a))
         return sorted(pairs)
 
 
-def _record(o1: Any, o2: Any, broadphase: Broadphase) -> bool:
-    """The manager's callback: note the pair, go on (``False``: do not stop)."""
-    broadphase._found.append((o1, o2))
-    return False
+def _record(o1: Any, o2: Any, broadphase: Broadphase) -> tuple[bool, float]:
+    """The manager's callback: note the pair by its objects' translations, go on, and keep
+    the traversal within ``reach``."""
+    broadphase._found.append((o1.getTranslation().tobytes(), o2.getTranslation().tobytes()))
+    return broadphase._reply
 
 
-def _centre(obj: Any) -> tuple[float, float, float]:
-    x, y, z = obj.getTranslation().tolist()
-    return (x, y, z)
-
-
-def _array(values: tuple[float, float, float]) -> Any:
-    import numpy as np
-
-    return np.array(values, dtype=float)
+def _key(obj: Any) -> bytes:
+    """What an object is known by in the callback: its translation's bytes."""
+    return bytes(obj.getTranslation().tobytes())

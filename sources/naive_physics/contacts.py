@@ -2,11 +2,11 @@
 narrow-phase contacts, brought up to date with the scene's change log.
 
 Broadphase
-    An fcl ``DynamicAABBTreeCollisionManager`` of *proxies* (:mod:`.broadphase`): per body,
-    a box of the body's world bounds grown by ``contact_tolerance`` on every side, so bodies
-    a few millimetres apart (perception noise) still meet as candidates; the floor's proxy
-    is a box of half-width ``floor_extent`` whose top face is the plane z = 0. Two proxies
-    that overlap are a candidate pair.
+    An fcl ``DynamicAABBTreeCollisionManager`` of the bodies' own fcl objects and the
+    floor's, a box of half-width ``floor_extent`` whose top face is the plane z = 0
+    (:mod:`.broadphase`). Two bodies whose objects' bounding boxes lie less than
+    ``contact_tolerance`` apart are a candidate pair, so bodies a few millimetres apart
+    (perception noise) still meet.
 Narrow phase
     For each candidate pair of bodies, ``fcl.collide`` on the real geometry
     (:mod:`.fcl_shapes`, every part against every part) gives the contact points and the
@@ -24,8 +24,8 @@ Which body is below
 Updates
     :meth:`ContactModel.sync` reads ``scene.changes_since(revision)``: a ``structure`` change
     adds and removes bodies; a ``pose:<id>`` change updates that body alone (its fcl objects
-    and its proxy moved, the manager updating that proxy alone), drops its old contacts and
-    asks the manager for its proxy's partners. The bodies *touched* by a sync, those moved
+    moved, the manager updating those alone), drops its old contacts and asks the manager for
+    its partners. The bodies *touched* by a sync, those moved
     and every partner they had or now have, are stamped with the scene revision in
     :attr:`ContactModel.touched`. The
     cyclic garbage collector is paused while a sync runs (the model makes many small objects
@@ -194,7 +194,11 @@ class ContactModel:
         """For each body, its contacts by partner id (symmetric)."""
         self.touched: dict[str, int] = {}
         """For each body, the scene revision at which its contacts last changed."""
-        self._broad = Broadphase(fcl)
+        self._broad = Broadphase(fcl, config.contact_tolerance)
+        e = config.floor_extent
+        self._floor = fcl.CollisionObject(fcl.Box(2 * e, 2 * e, e),
+                                          fcl.Transform(np.array([0.0, 0.0, -e / 2])))
+        """The floor's object in the broadphase (its contacts are measured exactly)."""
         self._request = fcl.CollisionRequest(num_max_contacts=config.max_contacts,
                                              enable_contact=True)
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
@@ -222,12 +226,12 @@ class ContactModel:
         return touched
 
     def _build(self, graph: SceneGraph) -> set[str]:
-        corners = {}
+        objects = {}
         for e in sorted((e for e in graph.entities() if is_modelled(e)), key=lambda e: e.id):
-            corners[e.id] = self._proxy(self._add(e))
+            objects[e.id] = self._objects(self._add(e))
         self.contacts = {id: {} for id in self.bodies}
         bodies, contacts = self.bodies, self.contacts
-        for a, b in self._broad.build(corners):  # sorted by (a, b)
+        for a, b in self._broad.build(objects):  # sorted by (a, b)
             A, B = bodies[a], bodies[b]
             if A.entity is None or B.entity is None:
                 self._narrow(A.id, B.id)
@@ -252,21 +256,21 @@ class ContactModel:
                 del self.contacts[id]
                 self.touched.pop(id, None)
             for id in sorted(current.keys() - self.bodies.keys()):
-                self._broad.add(id, self._proxy(self._add(current[id])))
+                self._broad.add(id, self._objects(self._add(current[id])))
                 self.contacts[id] = {}
                 dirty.add(id)
         moved = sorted(k[5:] for k in changes if k.startswith("pose:") and
                        k[5:] in self.bodies and k[5:] not in dirty)
-        proxies = {}
+        placed = []
         for id in moved:
             entity = graph.entity(id)
             body = self.bodies[id]
             if entity is body.entity:
                 continue
             self._place(body, entity)
-            proxies[id] = self._proxy(body)
+            placed.append(id)
             dirty.add(id)
-        self._broad.move(proxies)
+        self._broad.move(placed)
         for id in sorted(dirty):
             touched |= self._drop_contacts(id)
         done: set[tuple[str, str]] = set()
@@ -290,18 +294,13 @@ class ContactModel:
         return set(partners)
 
     # -- the broadphase -----------------------------------------------------------------------
-    def _proxy(self, body: Body) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """The corners of ``body``'s proxy (see the module docstring)."""
-        if body.entity is None:  # the floor: its extent, top face z = 0
-            e = self.config.floor_extent
-            return (-e, -e, -e), (e, e, 0.0)
-        t = self.config.contact_tolerance
-        (ax, ay, az), (bx, by, bz) = body.lo, body.hi
-        return (ax - t, ay - t, az - t), (bx + t, by + t, bz + t)
+    def _objects(self, body: Body) -> list[Any]:
+        """``body``'s objects in the broadphase: its own, or the floor's box."""
+        return body.objects if body.entity is not None else [self._floor]
 
     # -- bodies ------------------------------------------------------------------------------
     def _add(self, entity: Entity) -> Body:
-        """Model ``entity`` (its proxy is the caller's to register)."""
+        """Model ``entity`` (registering its objects in the broadphase is the caller's)."""
         fcl = self._fcl
         body = Body()
         body.id = entity.id
@@ -335,8 +334,8 @@ class ContactModel:
         return body
 
     def _place(self, body: Body, entity: Entity) -> None:
-        """Put a body at its entity's pose: fcl transforms, bounds and centre of mass (its
-        proxy is the caller's to move)."""
+        """Put a body at its entity's pose: fcl transforms, bounds and centre of mass (telling
+        the broadphase is the caller's)."""
         shape = entity.shape
         assert shape is not None
         fcl = self._fcl
@@ -396,6 +395,12 @@ class ContactModel:
         depth = 0.0
         (ax, ay, az), (bx, by, bz) = A.lo, A.hi
         (cx, cy, cz), (dx, dy, dz) = B.lo, B.hi
+        tol = cfg.contact_tolerance
+        # bounds further apart than the tolerance on some axis: not in contact (the bounds
+        # hold the shape, so the gap is at least that); the broadphase's superset ends here
+        if (ax - dx > tol or cx - bx > tol or ay - dy > tol or cy - by > tol or
+                az - dz > tol or cz - bz > tol):
+            return None
         # bounds further apart than any solver tolerance: no collision, only a gap to measure
         if not (ax - dx > _APART or cx - bx > _APART or ay - dy > _APART or
                 cy - by > _APART or az - dz > _APART or cz - bz > _APART):
@@ -428,12 +433,11 @@ class ContactModel:
                         points = [tuple(p.tolist()) for p in nearest.nearest_points]
                 if gap == 0.0:
                     break
-            if gap > cfg.contact_tolerance:
+            if gap > tol:
                 return None
         if points:
             height = sum([p[2] for p in points]) / len(points)
         else:  # the middle of the overlapping height range
-            tol = cfg.contact_tolerance
             height = (max(az, cz) - tol + min(bz, dz) + tol) / 2.0
         eps = cfg.height_eps
         below = None

@@ -1,5 +1,5 @@
 """The shortcuts the naive-physics source takes for speed, each checked against the plain
-computation it replaces: the numpy broadphase against every pair of boxes; the support of a
+computation it replaces: the fcl broadphase against every pair of boxes; the support of a
 body standing unturned on one carrier against the general support; the rectangle margin and
 a shape's own margin against the polygon margin."""
 
@@ -30,17 +30,28 @@ from kb_expect.sources.naive_physics.support import (  # noqa: E402
 )
 
 
+REACH = 1.5
+"""The broadphase's reach in the tests below: with integer corners, gaps of 0 (touching), 1
+and sqrt(2) are within it, 2 and sqrt(3) are not."""
+
+
 def brute_pairs(lo: np.ndarray, hi: np.ndarray) -> list[tuple[str, str]]:
-    return [(f"b{i:02d}", f"b{j:02d}") for i, j in itertools.combinations(range(len(lo)), 2)
-            if all(lo[i, k] <= hi[j, k] and lo[j, k] <= hi[i, k] for k in range(3))]
+    """Every pair of boxes less than ``REACH`` apart, by the distance between them."""
+    out = []
+    for i, j in itertools.combinations(range(len(lo)), 2):
+        gaps = np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i]))
+        if float(np.sqrt((gaps ** 2).sum())) < REACH:
+            out.append((f"b{i:02d}", f"b{j:02d}"))
+    return out
 
 
-def corners(lo: np.ndarray, hi: np.ndarray, i: int) -> Any:
-    return tuple(lo[i].tolist()), tuple(hi[i].tolist())
+def box_object(fcl: Any, lo: np.ndarray, hi: np.ndarray, i: int) -> Any:
+    return fcl.CollisionObject(fcl.Box(*(hi[i] - lo[i]).tolist()),
+                               fcl.Transform((lo[i] + hi[i]) / 2))
 
 
 @pytest.mark.parametrize("seed", range(40))
-def test_the_fcl_broadphase_finds_every_touching_or_overlapping_pair(seed: int) -> None:
+def test_the_fcl_broadphase_finds_every_pair_within_its_reach(seed: int) -> None:
     import fcl
 
     rng = np.random.default_rng(seed)
@@ -48,11 +59,13 @@ def test_the_fcl_broadphase_finds_every_touching_or_overlapping_pair(seed: int) 
     # integer corners, so that boxes touching exactly (closed intervals) are common
     lo = rng.integers(0, 12, size=(n, 3)).astype(float)
     hi = lo + rng.integers(1, 4, size=(n, 3))
-    if seed % 4 == 0 and n:  # one huge box, like the floor's proxy
+    if seed % 4 == 0 and n:  # one huge box, like the floor's
         lo[0], hi[0] = (-1000.0, -1000.0, -1000.0), (1000.0, 1000.0, 0.0)
-    broad = Broadphase(fcl)
-    pairs = broad.build({f"b{i:02d}": corners(lo, hi, i) for i in range(n)})
-    assert_candidates(pairs, brute_pairs(lo, hi), lo, hi)
+    broad = Broadphase(fcl, REACH)
+    objects = {f"b{i:02d}": [box_object(fcl, lo, hi, i)] for i in range(n)}
+    pairs = broad.build(objects)
+    assert pairs == sorted(set(pairs)) and all(a < b for a, b in pairs)
+    assert set(brute_pairs(lo, hi)) <= set(pairs)
     if n < 2:
         return
     # move a few boxes: the manager updates them, and their partners follow
@@ -60,22 +73,31 @@ def test_the_fcl_broadphase_finds_every_touching_or_overlapping_pair(seed: int) 
         shift = rng.integers(-3, 4, size=3).astype(float)
         lo[i] += shift
         hi[i] += shift
-        broad.move({f"b{i:02d}": corners(lo, hi, i)})
+        id = f"b{i:02d}"
+        objects[id][0].setTranslation((lo[i] + hi[i]) / 2)
+        broad.move([id])
     expected = brute_pairs(lo, hi)
     for i in range(n):
         id = f"b{i:02d}"
-        found = [tuple(sorted((id, x))) for x in broad.partners(id)]
-        assert_candidates(found, [p for p in expected if id in p], lo, hi)
+        found = broad.partners(id)
+        assert id not in found and found == sorted(found)
+        assert {x for p in expected if id in p for x in p} - {id} <= set(found)
 
 
-def assert_candidates(found: Any, exact: Any, lo: np.ndarray, hi: np.ndarray) -> None:
-    """Every overlapping pair is found, and any other pair found is one the proxies' shared
-    centres leave open (the superset the broadphase documents)."""
-    assert set(exact) <= set(found)
-    centre = {f"b{i:02d}": tuple(((lo[i] + hi[i]) / 2).tolist()) for i in range(len(lo))}
-    for a, b in set(found) - set(exact):
-        twins = [x for x in centre if x not in (a, b) and centre[x] in (centre[a], centre[b])]
-        assert twins, (a, b)
+def test_the_broadphase_prunes_what_is_beyond_its_reach() -> None:
+    """Far apart boxes are not all candidates: the traversal is bounded by the reach (fcl
+    still reports sibling leaves of its tree, which the narrow phase sorts out)."""
+    import fcl
+
+    k = 30  # a row of unit cubes 2 m apart: no two within reach
+    lo = np.array([[3.0 * i, 0.0, 0.0] for i in range(k)])
+    hi = lo + 1.0
+    broad = Broadphase(fcl, REACH)
+    pairs = broad.build({f"b{i:02d}": [box_object(fcl, lo, hi, i)] for i in range(k)})
+    assert len(pairs) < k  # of the 435 pairs, about one per pair of sibling leaves
+    broad_far = Broadphase(fcl, 1e9)  # a reach past everything: every pair
+    assert len(broad_far.build({f"b{i:02d}": [box_object(fcl, lo, hi, i)]
+                                for i in range(k)})) == k * (k - 1) // 2
 
 
 # -- support: the standing shortcut against the general computation --------------------------
