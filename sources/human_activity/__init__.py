@@ -240,6 +240,21 @@ class HumanActivitySource(KnowledgeSource):
         track = self._tracks.get(person)
         return None if track is None else track.belief
 
+    def visit(self, person: str, location: str, since: float) -> Belief:
+        """Record that ``person`` began a visit at ``location`` at time ``since`` (what
+        :meth:`observe` does when a stop begins somewhere new) and return the new belief:
+        the filter's update, the forecast of the next location and the expected dwell. The
+        expectations follow at the next :meth:`generate`."""
+        if location not in self._loc_index:
+            raise InputError(f"unknown location {location!r}; expected one of "
+                             f"{list(self.hmm.locations)}", field="location")
+        track = self._tracks.get(person)
+        if track is None:
+            track = self._tracks[person] = _Track(self.hmm, self.config.stops)
+        self._new_visit(track, _Visit(location, float(since)))
+        assert track.belief is not None
+        return track.belief
+
     def _locations(self, scene: SceneView) -> LocationMap:
         if self._where is None:
             self._where = LocationMap.from_regions(
@@ -273,10 +288,7 @@ class HumanActivitySource(KnowledgeSource):
 
     def _new_visit(self, track: _Track, visit: _Visit) -> None:
         f = track.filter
-        if track.forecast is not None:
-            previous = track.forecast
-        else:
-            previous = None
+        previous = track.forecast
         f.update(self._loc_index[visit.location])
         p_next = f.next_symbol_probabilities()
         names = self.hmm.locations
