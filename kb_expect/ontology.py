@@ -13,7 +13,12 @@ other anonymous classes are ignored and no OWL reasoning is done.
 
 Loading never touches the network: only the files given are read, ``owl:imports`` is
 kept in the graph but never followed, and the RDF/XML parser does not resolve external
-entities.
+entities. Parsing is bounded: a file larger than ``max_bytes`` is refused unread, and an
+RDF/XML document type declaration with nested or parameter entities (the "billion
+laughs") is refused before the parser sees it.
+
+OWL restrictions are not part of the hierarchy; :mod:`kb_expect.storage_rules` reads the
+storage-place restrictions from :attr:`Ontology.graph`.
 
 Examples
 --------
@@ -491,6 +496,8 @@ def _parse(path: Path, max_bytes: int) -> Graph:
     if len(data) > max_bytes:  # the file grew after stat()
         raise InputError(f"file is more than the limit of {max_bytes} bytes", file=str(path))
 
+    if fmt == "xml":
+        _check_dtd(data, path)
     rdflib = _rdflib()
     graph = rdflib.Graph()
     try:
@@ -501,6 +508,67 @@ def _parse(path: Path, max_bytes: int) -> Graph:
         raise InputError(f"cannot parse as {_FORMAT_NAMES[fmt]}: {message}",
                          file=str(path), line=line) from None
     return cast("Graph", graph)
+
+
+_DTD_START = re.compile(rb"<!DOCTYPE\s+[^\s\[>]+[^\[>]*\[")
+_DTD_PARTS = re.compile(
+    rb"\s+"                                               # blanks
+    rb"|<!--.*?-->"                                        # a comment
+    rb"|<\?.*?\?>"                                         # a processing instruction
+    rb"|<!ENTITY\s+(?P<pe>%\s+)?(?P<name>[^\s%&<>\"']+)\s+"
+    rb"(?:(?P<value>\"[^\"]*\"|'[^']*')|(?P<external>SYSTEM|PUBLIC)\s[^>]*)\s*>"
+    rb"|<!(?:ELEMENT|ATTLIST|NOTATION)\s(?:[^>\"']|\"[^\"]*\"|'[^']*')*>"
+    rb"|(?P<end>\]\s*>)", re.DOTALL)
+_MAX_ENTITIES = 10_000
+_MAX_ENTITY_VALUE = 2048
+
+
+def _check_dtd(data: bytes, path: Path) -> None:
+    """Refuse a document type declaration that could make the XML parser do unbounded work.
+
+    RDF/XML written by OWL tools declares its namespaces as internal entities
+    (``<!ENTITY knowrob "http://knowrob.org/kb/knowrob.owl#">``); those are fine. Refused,
+    before parsing: an entity whose value refers to another entity (the nesting behind
+    "billion laughs", which expat stops only after rdflib has spent minutes on it),
+    parameter entities, an entity value longer than 2,048 bytes (a long entity used many
+    times), more than 10,000 entities, and a DTD this check cannot read.
+    External entities (``SYSTEM``) are allowed but never resolved: the parser leaves them
+    empty.
+    """
+    head = data[:4096]
+    start = _DTD_START.search(head)
+    if start is None:
+        return
+    at, count = start.end(), 0
+    while True:
+        part = _DTD_PARTS.match(data, at)
+        if part is None:
+            line = data.count(b"\n", 0, at) + 1
+            raise InputError("cannot check the XML document type declaration here; "
+                             "only entity, element, attribute and notation declarations "
+                             "are accepted", file=str(path), line=line)
+        line = data.count(b"\n", 0, part.start()) + 1
+        if part.group("end"):
+            return
+        if part.group("name"):
+            name = part.group("name").decode("utf-8", "replace")
+            count += 1
+            if part.group("pe"):
+                raise InputError(f"parameter entity {name!r} in the DTD is refused",
+                                 file=str(path), line=line)
+            value = part.group("value")
+            if value is not None and (b"&" in value or b"%" in value):
+                raise InputError(f"entity {name!r} refers to other entities (nested "
+                                 f"entities are refused: they can expand without bound)",
+                                 file=str(path), line=line)
+            if value is not None and len(value) > _MAX_ENTITY_VALUE + 2:
+                raise InputError(f"entity {name!r} is {len(value) - 2} bytes long, more "
+                                 f"than {_MAX_ENTITY_VALUE} (long entities used many times "
+                                 f"expand without bound)", file=str(path), line=line)
+            if count > _MAX_ENTITIES:
+                raise InputError(f"more than {_MAX_ENTITIES} entities in the DTD",
+                                 file=str(path), line=line)
+        at = part.end()
 
 
 def _describe(exc: Exception) -> tuple[str, int | None]:

@@ -35,6 +35,10 @@ HOUSEHOLD_CLASSES = [
     # the commonly useful extras
     "Sink", "Stove", "Oven", "Pantry", "Chair", "Sofa", "Bed", "SmokeDetector", "Window",
     "Bathroom",
+    # the storage rules' classes (issue 6)
+    "Dishware", "Glass", "Meat", "Egg", "PreparedFood", "Juice", "FrozenFood", "ShelfStable",
+    "DryFood", "Pasta", "Rice", "Flour", "Sugar", "Snack", "CannedFood", "CookingOil", "Water",
+    "SoftDrink", "Produce", "Fruit", "Vegetable",
 ]
 
 
