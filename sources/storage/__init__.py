@@ -38,7 +38,7 @@ nor do classes no rule covers (a table, fresh fruit).
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Hashable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -72,6 +72,11 @@ class StorageConfig:
     p_forbidden: float = 0.01
     mode: str = "pvalue"
     max_age: float | None = 60.0
+    ontology_files: tuple[str, ...] = ()
+    """Ontology files to read the rules and the class hierarchy from instead of the
+    world's ontology (for example ``household.ttl`` beside ``knowrob_hydro.owl``); loaded
+    when the source is made, so a broken file is an :class:`InputError` at once. Types a
+    world declares are then unknown to the rules."""
 
     def __post_init__(self) -> None:
         for name in ("p_other", "p_elsewhere", "p_forbidden"):
@@ -108,6 +113,11 @@ class StorageSource(KnowledgeSource):
 
     def __init__(self, config: StorageConfig | None = None) -> None:
         self.config = config or StorageConfig()
+        self._ontology: Any = None
+        if self.config.ontology_files:
+            from kb_expect.ontology import Ontology
+
+            self._ontology = Ontology.load(list(self.config.ontology_files))
 
     def category_of(self, expectation: Expectation) -> tuple[str, ...]:
         """Where an expectation goes in the tree: ``storage/stored``."""
@@ -126,7 +136,9 @@ class StorageSource(KnowledgeSource):
         from kb_expect.ontology import default_ontology
         from kb_expect.storage_rules import StorageRules
 
-        onto = scene.ontology if scene.ontology is not None else default_ontology()
+        onto = self._ontology if self._ontology is not None else scene.ontology
+        if onto is None:  # a world loaded without an ontology
+            onto = default_ontology()
         rules = StorageRules.of(onto)
         all_places = _most_specific_first(rules.places(), onto)
         for e in scene.entities():
@@ -143,9 +155,9 @@ class StorageSource(KnowledgeSource):
                 all_places=all_places, distribution=self._distribution(names, forbidden),
                 mode=self.config.mode, max_age=self.config.max_age)
 
-    def _distribution(self, places: list[str], forbidden: Any) -> dict[str, float]:
+    def _distribution(self, places: list[str], forbidden: Any) -> dict[Hashable, float]:
         cfg = self.config
-        out = {OTHER: cfg.p_other, ELSEWHERE: cfg.p_elsewhere}
+        out: dict[Hashable, float] = {OTHER: cfg.p_other, ELSEWHERE: cfg.p_elsewhere}
         for f in forbidden:
             out[f.place] = cfg.p_forbidden
         mass = 1.0 - sum(out.values())
