@@ -38,6 +38,7 @@ Cost
 from __future__ import annotations
 
 import functools
+import math
 import weakref
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -55,7 +56,6 @@ from .support import (
     Point,
     centroid,
     convex_hull,
-    grade,
     margin,
     rectangle_margin,
     shared,
@@ -68,6 +68,8 @@ if TYPE_CHECKING:
 __all__ = ["Analysis", "Support", "Load", "graph_of", "own_margin"]
 
 _tuple_new = tuple.__new__  # a named tuple made without its Python-level __new__
+_NOT_A_RECTANGLE = (math.nan, math.nan, math.nan, math.nan)
+"""What :meth:`Analysis._top_rectangle` gives for a top face that is not a rectangle."""
 
 
 class Support:
@@ -207,6 +209,11 @@ class Analysis:
         self._support: dict[str, Support] = {}
         self._load: dict[str, Load] = {}
         self._grade: dict[str, tuple[float, float, float]] = {}
+        self._tops: dict[str, tuple[float, float, float, float]] = {}
+        """Carriers' top rectangles (:meth:`_top_rectangle`), until they move."""
+        self._own: dict[int, tuple[Shape, Face, float]] = {}
+        """By ``id(shape)``: the shape (held, so the id stays its own), its bottom face and
+        its own margin (:meth:`_standing`)."""
         self.stamps: dict[str, dict[str, int]] = {"touched": self.model.touched,
                                                   "loaded": {}, "stacked": {}}
         """For each body, the scene revision at which, ``touched``: its contacts changed;
@@ -237,6 +244,7 @@ class Analysis:
             self._support.clear()
             self._load.clear()
             self._grade.clear()
+            self._tops.clear()
             for name in ("loaded", "stacked"):
                 self.stamps[name].clear()
                 self.stamps[name].update(dict.fromkeys(bodies, rev))
@@ -245,6 +253,7 @@ class Analysis:
             stacked = self._closure(loaded, down=False)
             for id in touched:
                 self._support.pop(id, None)
+                self._tops.pop(id, None)
             for id in loaded:
                 self._load.pop(id, None)
                 self._grade.pop(id, None)
@@ -358,24 +367,51 @@ class Analysis:
         its centre of mass is the one in its shape's own frame (:func:`own_margin`, cached per
         shape). ``None`` for any other case."""
         entity = body.entity
-        if entity is None or entity.shape is None or \
-                entity.pose.orientation is not IDENTITY_QUATERNION:
+        if entity is None or entity.pose.orientation is not IDENTITY_QUATERNION:
             return None
         band = self.config.support_band
-        if abs(c.height - body.lo[2]) > band:
+        height = c.height
+        if abs(height - body.lo[2]) > band:
             return None
-        face = local_face(entity.shape, False, band)
+        shape = entity.shape
+        own = self._own.get(id(shape))
+        if own is None or own[0] is not shape:  # the shape's bottom face and own margin
+            assert shape is not None
+            own = self._own[id(shape)] = (shape, local_face(shape, False, band),
+                                          own_margin(shape, band))
+        face = own[1]
         x, y, _ = entity.pose.position.tolist()
-        lx, ly, hx, hy = face.lo[0] + x, face.lo[1] + y, face.hi[0] + x, face.hi[1] + y
         if carrier.id != FLOOR_ID:
-            if abs(c.height - carrier.hi[2]) > band:
+            if abs(height - carrier.hi[2]) > band:
                 return None
-            top = carrier.face(top=True, band=band)
-            if not (top.rectangle and top.lo[0] <= lx and top.lo[1] <= ly and hx <= top.hi[0]
-                    and hy <= top.hi[1]):
+            top = self._tops.get(carrier.id)
+            if top is None:
+                top = self._tops[carrier.id] = self._top_rectangle(carrier)
+            if top is _NOT_A_RECTANGLE:
+                return None
+            ax, ay, bx, by = top
+            (lx, ly), (hx, hy) = face.lo, face.hi
+            if not (ax <= lx + x and ay <= ly + y and hx + x <= bx and hy + y <= by):
                 return None
         return Support.shifted(body.id, carrier.id, face.points, x, y,
-                               (body.com[0], body.com[1]), own_margin(entity.shape, band))
+                               (body.com[0], body.com[1]), own[2])
+
+    def _top_rectangle(self, carrier: Body) -> tuple[float, float, float, float]:
+        """The corners ``(lx, ly, hx, hy)`` of a carrier's top face when it is an
+        axis-aligned rectangle, else :data:`_NOT_A_RECTANGLE`: for a carrier not turned, its
+        shape's top face shifted (as :meth:`Body.face` would shift it, without making it)."""
+        band = self.config.support_band
+        entity = carrier.entity
+        if entity is not None and entity.shape is not None and \
+                entity.pose.orientation is IDENTITY_QUATERNION:
+            face = local_face(entity.shape, True, band)
+            x, y, _ = entity.pose.position.tolist()
+            (lx, ly), (hx, hy) = face.lo, face.hi
+            lx, ly, hx, hy = lx + x, ly + y, hx + x, hy + y
+        else:
+            face = carrier.face(top=True, band=band)
+            (lx, ly), (hx, hy) = face.lo, face.hi
+        return (lx, ly, hx, hy) if face.rectangle else _NOT_A_RECTANGLE
 
     def _face(self, body: Body, height: float, *, top: bool) -> Face:
         """The body's face at a contact of ``height``: its top (``top``) or bottom face when
@@ -419,7 +455,10 @@ class Analysis:
         body = self.model.bodies[id]
         mass = body.mass
         mx, my = mass * body.com[0], mass * body.com[1]
-        carried = self.carried(id)
+        contacts = self.model.contacts.get(id)
+        carried = [other for other, c in contacts.items() if c.below == id] if contacts else []
+        if len(carried) > 1:
+            carried.sort()
         if not carried:  # carrying nothing: itself alone
             result = _tuple_new(Load, (mass, (mx / mass, my / mass) if mass > 0 else
                                        (body.com[0], body.com[1]), ()))
@@ -474,18 +513,19 @@ class Analysis:
         full = self.config.com_margin
         if m < full and len(support.polygon) >= 3:
             full = min(full, 0.5 * margin(centroid(support.polygon), support.polygon))
-        result = (grade(m, full=full), m, full)
+        result = (1.0 if m >= full else 0.0 if m <= 0.0 else m / full, m, full)  # grade()
         self._grade[id] = result
         return result
 
     def deepest(self, id: str) -> tuple[float, str | None]:
         """The deepest penetration of body ``id`` into another, and which."""
         best, who = 0.0, None
-        contacts = self.model.contacts.get(id, {})
-        for other in sorted(contacts) if len(contacts) > 1 else contacts:
-            depth = contacts[other].depth
-            if depth > best:
-                best, who = depth, other
+        contacts = self.model.contacts.get(id)
+        if contacts:
+            for other, c in contacts.items():  # the deepest; of equals, the first by id
+                depth = c.depth
+                if depth > best or (depth == best and who is not None and other < who):
+                    best, who = depth, other
         return best, who
 
     def partners(self, id: str) -> Sequence[str]:

@@ -45,7 +45,7 @@ class Broadphase:
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         self._reply = (False, float(reach))
         """What the callback answers: go on, and the distance that bounds the traversal."""
-        self._objects: dict[str, tuple[Any, ...]] = {}
+        self._objects: dict[str, Sequence[Any]] = {}
         self._keys: dict[str, tuple[bytes, ...]] = {}
         self._at: dict[bytes, list[str]] = {}  # translation -> the bodies with an object there
         self._found: list[tuple[Any, Any]] = []
@@ -55,8 +55,11 @@ class Broadphase:
 
     # -- objects -------------------------------------------------------------------------------
     def _know(self, id: str, objects: Sequence[Any]) -> None:
-        keys = tuple({_key(o): None for o in objects})  # a body's keys, each once
-        self._objects[id], self._keys[id] = tuple(objects), keys
+        if len(objects) == 1:
+            keys: tuple[bytes, ...] = (objects[0].getTranslation().tobytes(),)
+        else:
+            keys = tuple({_key(o): None for o in objects})  # a body's keys, each once
+        self._objects[id], self._keys[id] = objects, keys
         at = self._at
         for k in keys:
             found = at.get(k)
@@ -140,4 +143,4 @@ def _record(o1: Any, o2: Any, broadphase: Broadphase) -> tuple[bool, float]:
 
 def _key(obj: Any) -> bytes:
     """What an object is known by in the callback: its translation's bytes."""
-    return bytes(obj.getTranslation().tobytes())
+    return obj.getTranslation().tobytes()  # type: ignore[no-any-return]

@@ -53,7 +53,7 @@ from kb_expect.source import require
 from kb_expect.transforms import IDENTITY_QUATERNION, Array, Pose
 
 from .broadphase import Broadphase
-from .fcl_shapes import fcl_parts, fcl_transform, local_com, shape_frame
+from .fcl_shapes import Triple, fcl_parts, fcl_transform, local_com, shape_frame
 from .support import Face, convex_hull
 
 if TYPE_CHECKING:
@@ -69,15 +69,26 @@ _tuple_new = tuple.__new__  # a named tuple made without its Python-level __new_
 
 @contextmanager
 def paused_gc() -> Iterator[None]:
-    """The cyclic garbage collector paused for the block, its previous state restored after
-    (bulk construction of many small acyclic objects: each collection would only traverse
-    them)."""
+    """The cyclic garbage collector paused for the block, its previous state restored after.
+
+    The block builds the contact model's records: many small acyclic objects that live as
+    long as the model. Left young, the first collection after the pause would traverse every
+    one of them (about 12 ms for 5,000 bodies), and each later one of the young generations
+    again, to find nothing. So when the block ends the objects made in it are moved to the
+    oldest generation at once (``gc.freeze()`` then ``gc.unfreeze()``: two list splices, no
+    traversal), where only full collections look at them. A process that froze objects
+    itself (``gc.get_freeze_count() > 0``: kb-expect's replay does) keeps them frozen; its
+    young objects are then left to the collector as usual.
+    """
     was = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
         if was:
+            if gc.get_freeze_count() == 0:
+                gc.freeze()
+                gc.unfreeze()
             gc.enable()
 
 
@@ -195,6 +206,10 @@ class ContactModel:
         self.touched: dict[str, int] = {}
         """For each body, the scene revision at which its contacts last changed."""
         self._broad = Broadphase(fcl, config.contact_tolerance)
+        self._shapes: dict[int, tuple[Shape, tuple[tuple[Any, Pose | None], ...],
+                                      tuple[Triple, Triple, Triple]]] = {}
+        """By ``id(shape)``: the shape (held, so the id stays its own), its fcl parts and its
+        frame (:func:`.fcl_shapes.shape_frame`), looked up without hashing the shape."""
         e = config.floor_extent
         self._floor = fcl.CollisionObject(fcl.Box(2 * e, 2 * e, e),
                                           fcl.Transform(np.array([0.0, 0.0, -e / 2])))
@@ -316,13 +331,16 @@ class ContactModel:
             body.com = (0.0, 0.0, -math.inf)
         else:
             shape = entity.shape
-            body.parts = parts = fcl_parts(shape)
+            known = self._shapes.get(id(shape))
+            if known is None or known[0] is not shape:
+                known = self._shapes[id(shape)] = (shape, fcl_parts(shape), shape_frame(shape))
+            body.parts = parts = known[1]
             pose = entity.pose
             if pose.orientation is IDENTITY_QUATERNION and len(parts) == 1 and \
                     parts[0][1] is None:  # one part, not turned: _place, in fewer steps
                 body.entity = entity
                 px, py, pz = pose.position.tolist()
-                (ax, ay, az), (bx, by, bz), (cx, cy, cz) = shape_frame(shape)
+                (ax, ay, az), (bx, by, bz), (cx, cy, cz) = known[2]
                 body.lo = (ax + px, ay + py, az + pz)
                 body.hi = (bx + px, by + py, bz + pz)
                 body.com = (cx + px, cy + py, cz + pz)

@@ -114,6 +114,13 @@ def _penetrates_nothing_text(tol: float) -> str:
     return f"penetrates nothing (tolerance {tol:g} m)"
 
 
+def _stack_text(under: tuple[str, ...], worst: str, carried: bool, m: float,
+                full: float) -> str:
+    where = _position(m) if carried else "with nothing carrying it"
+    return (f"{_count(under)} under it ({_names(under)}); the worst, {worst}, bears its load "
+            f"{where} (normality 1 from {full:.3g} m inside)")
+
+
 def supported(a: Analysis, id: str) -> Measurement:
     """``supported(X)``: the centre of mass of X and what it carries over X's support
     polygon, graded by margin."""
@@ -153,13 +160,9 @@ def stack_stable(a: Analysis, id: str) -> Measurement:
         return _new(Measurement, (1.0, "stands on fixed bodies only"))
     worst = min(under, key=lambda u: (a.load_grade(u)[0], u))
     normality, m, full = a.load_grade(worst)
-    if not a.support(worst).carriers:
-        normality, where = 0.0, "with nothing carrying it"
-    else:
-        where = _position(m)
-    return Measurement(normality,
-                       f"{_count(under)} under it ({_names(under)}); the worst, {worst}, "
-                       f"bears its load {where} (normality 1 from {full:.3g} m inside)")
+    carried = bool(a.support(worst).carriers)
+    return _new(Measurement, (normality if carried else 0.0, _new(Evidence, (
+        _stack_text, tuple(under), worst, carried, m, full))))
 
 
 RULES: dict[str, tuple[type[GradedRule], Rule, str, str]] = {
