@@ -79,7 +79,7 @@ class Broadphase:
     def build(self, objects: Mapping[str, Sequence[Any]]) -> list[tuple[str, str]]:
         """Register each body's objects (``id -> objects``) and return every candidate pair
         ``(a, b)``, ``a < b``, sorted."""
-        every = []
+        every: list[Any] = []
         for id, objs in objects.items():
             self._know(id, objs)
             every.extend(objs)
@@ -103,7 +103,7 @@ class Broadphase:
 
     def move(self, moved: Iterable[str]) -> None:
         """Update the manager for the bodies whose objects' transforms were set."""
-        objects = []
+        objects: list[Any] = []
         for id in moved:
             self._forget(id)
             objs = self._objects[id]
