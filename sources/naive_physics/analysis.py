@@ -266,7 +266,13 @@ class Analysis:
                         stamps.pop(id, None)
         # every movable body whose load may have changed is graded now, in one pass with the
         # garbage collector paused (its ``supported`` is due; the support and loads under it
-        # are worked out on the way and cached)
+        # are worked out on the way and cached); after a build, in the order the bodies were
+        # made, which is the order of their records in memory
+        if loaded is touched and len(loaded) == len(bodies):
+            for id, body in bodies.items():
+                if not body.fixed:
+                    self.load_grade(id)
+            return
         for id in loaded:
             body = bodies.get(id)
             if body is not None and not body.fixed:
