@@ -495,3 +495,40 @@ def test_observe_and_observed_together_is_refused() -> None:
 def test_unknown_mode_is_refused() -> None:
     with pytest.raises(InputError, match="mode"):
         prob(D2, mode="bayesian")
+
+
+# ---------------------------------------------------------------------------------------------
+# Deferred evidence
+# ---------------------------------------------------------------------------------------------
+
+
+def test_deferred_evidence_is_formatted_only_when_read_and_reads_as_text_everywhere() -> None:
+    from kb_expect import Evidence, ExpectationCategory, ExpectationPool, check_report
+
+    calls: list[float] = []
+
+    def gap_text(d: float) -> str:
+        calls.append(d)
+        return f"{d:.3f} m from its place"
+
+    class Gap(Expectation):
+        type = "graded"
+
+        def measure(self, scene: object, t: float) -> Measurement:
+            return Measurement(0.25, Evidence(gap_text, 0.0125))
+
+    pool = ExpectationPool(ExpectationCategory("situation"))
+    pool.add(Gap("demo:gap(cup)", "the cup is in its place", subjects=("cup",)))
+    tree = pool.validate(None, 1.0)
+    assert calls == []  # validated, not yet read
+    leaf = tree.find("demo:gap(cup)")
+    assert leaf is not None and leaf.validation is not None
+    assert isinstance(leaf.validation.detail, Evidence)
+    assert leaf.evidence == leaf.validation.evidence == "0.013 m from its place"
+    report = check_report("w", 1.0, tree)
+    assert report["tree"]["children"][0]["evidence"] == "0.013 m from its place"
+    assert report["violations"][0]["evidence"] == "0.013 m from its place"
+    assert calls == [0.0125] * len(calls) and len(calls) >= 3
+    assert f"({leaf.validation.detail})" == "(0.013 m from its place)"
+    assert Evidence(gap_text, 0.0125) == leaf.validation.detail
+    assert Evidence(gap_text, 0.5) != leaf.validation.detail
