@@ -163,6 +163,24 @@ def _add_project(sub: Any) -> None:
     p.set_defaults(func=cmd_project)
 
 
+def cmd_import_map(args: argparse.Namespace) -> int:
+    """Convert a KnowRob/SOMA semantic map (OWL) into a world file."""
+    from .semantic_map import import_map
+
+    text = import_map(args.owl, args.out, name=args.name)
+    if args.out is None:
+        sys.stdout.write(text)
+    return 0
+
+
+def _add_import_map(sub: Any) -> None:
+    p = sub.add_parser("import-map", help=cmd_import_map.__doc__)
+    p.add_argument("owl", metavar="OWL", help="the semantic map (RDF/XML, Turtle or N-Triples)")
+    p.add_argument("--out", help="the world file to write (default: standard output)")
+    p.add_argument("--name", help="the world's name (default: the output file's stem)")
+    p.set_defaults(func=cmd_import_map)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kb-expect``."""
     parser = argparse.ArgumentParser(
@@ -200,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="another folder mesh files may come from")
         p.set_defaults(func=func)
     _add_project(sub)
+    _add_import_map(sub)
     for register in _EXTRA_COMMANDS:
         register(sub)
     return parser

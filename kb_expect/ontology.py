@@ -59,6 +59,7 @@ __all__ = [
     "Ontology",
     "default_ontology",
     "local_name",
+    "read_graph",
 ]
 
 HOUSEHOLD_NS = "https://kb-expect.dev/ontology/household#"
@@ -458,6 +459,13 @@ class Ontology:
         close = difflib.get_close_matches(name, self._names, n=3) if isinstance(name, str) \
             else []
         return f"; did you mean {', '.join(map(repr, close))}?" if close else ""
+
+
+def read_graph(path: Path | str, *, max_bytes: int = 50_000_000) -> Graph:
+    """Parse one RDF file into an rdflib graph, with the same bounds and checks as
+    :meth:`Ontology.load` (size limit, the DTD check, no network, :class:`InputError`
+    naming the file), for readers of other RDF content such as semantic maps."""
+    return _parse(Path(path), max_bytes)
 
 
 @functools.lru_cache(maxsize=1)
