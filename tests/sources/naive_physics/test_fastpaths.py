@@ -253,3 +253,41 @@ def test_an_analysis_and_its_triggers_are_freed_with_the_scene() -> None:
     del pool, source, e, scene
     gc.collect()
     assert analysis() is None
+
+
+# -- the garbage collector around a build -------------------------------------------------------
+
+def test_paused_gc_moves_what_the_block_made_to_the_oldest_generation() -> None:
+    import gc
+
+    from kb_expect.sources.naive_physics.contacts import paused_gc
+
+    assert gc.isenabled()
+    with paused_gc():
+        assert not gc.isenabled()
+        made = [[i] for i in range(100)]  # tracked containers, made young
+    assert gc.isenabled()
+    oldest = {id(o) for o in gc.get_objects(generation=2)}
+    assert all(id(x) in oldest for x in made)
+    young = {id(o) for o in gc.get_objects(generation=0)}
+    assert not any(id(x) in young for x in made)
+
+
+def test_paused_gc_leaves_a_process_that_froze_objects_as_it_was() -> None:
+    import gc
+
+    from kb_expect.sources.naive_physics.contacts import paused_gc
+
+    gc.collect()
+    kept = [[]]
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with paused_gc():
+            made = [[i] for i in range(100)]
+        assert gc.isenabled() and gc.get_freeze_count() == frozen
+        young = {id(o) for o in gc.get_objects(generation=0)}
+        assert all(id(x) in young for x in made)  # left to the collector as usual
+        assert kept
+    finally:
+        gc.unfreeze()
