@@ -29,6 +29,9 @@ When (context keys, :class:`StorageConfig`)
     fridge_inside (Refrigerator): Refrigerator, P = 0.9 (pvalue); milk_1 belongs in a
     Refrigerator because Milk ⊑ DairyProduct ⊑ Perishable and a Refrigerator is a storage
     place for Perishable``.
+    Where X is found: the storage region it lies in, else what it rests on (a Shelf,
+    ``surface_places``, counts from on top; another storage place only from inside), else
+    elsewhere; see :func:`locate`.
     It is unknown (stale) once X was last seen more than ``max_age`` (60 s) ago. It is
     validated at every validation, since what X rests on changes when others move.
 
@@ -72,6 +75,7 @@ class StorageConfig:
     p_forbidden: float = 0.01
     mode: str = "pvalue"
     max_age: float | None = 60.0
+    surface_places: tuple[str, ...] = ("Shelf",)
     ontology_files: tuple[str, ...] = ()
     """Ontology files to read the rules and the class hierarchy from instead of the
     world's ontology (for example ``household.ttl`` beside ``knowrob_hydro.owl``); loaded
@@ -153,7 +157,8 @@ class StorageSource(KnowledgeSource):
                 f"{self.name}:stored({e.id})", f"{e.id} is put away in a {_or(names)}",
                 subject=e.id, placements=placements, forbidden=forbidden,
                 all_places=all_places, distribution=self._distribution(names, forbidden),
-                mode=self.config.mode, max_age=self.config.max_age)
+                mode=self.config.mode, max_age=self.config.max_age,
+                surfaces=self.config.surface_places)
 
     def _distribution(self, places: list[str], forbidden: Any) -> dict[Hashable, float]:
         cfg = self.config

@@ -59,14 +59,17 @@ class StoredExpectation(ProbabilisticExpectation):
     max_age:
         Seconds since the object was last seen after which it is unknown (stale); ``None``
         never.
+    surfaces:
+        Storage place classes things are put away on rather than in (see :func:`locate`).
     """
 
-    __slots__ = ("subject", "placements", "forbidden", "all_places", "max_age")
+    __slots__ = ("subject", "placements", "forbidden", "all_places", "max_age", "surfaces")
 
     def __init__(self, id: str, statement: str, *, subject: str,
                  placements: Sequence[Placement], forbidden: Sequence[Forbidden],
                  all_places: Sequence[str], distribution: Mapping[Hashable, float],
-                 max_age: float | None = None, **kwargs: Any) -> None:
+                 max_age: float | None = None, surfaces: Sequence[str] = ("Shelf",),
+                 **kwargs: Any) -> None:
         super().__init__(id, statement, distribution=distribution, subjects=(subject,),
                          **kwargs)
         self.subject = subject
@@ -74,6 +77,7 @@ class StoredExpectation(ProbabilisticExpectation):
         self.forbidden = tuple(forbidden)
         self.all_places = tuple(all_places)
         self.max_age = max_age
+        self.surfaces = tuple(surfaces)
 
     def is_ready(self, scene: SceneView, t: float) -> bool:
         return True
@@ -85,7 +89,8 @@ class StoredExpectation(ProbabilisticExpectation):
 
     def _observe(self, scene: SceneView) -> tuple[str, str]:
         forbidden = {f.place for f in self.forbidden}
-        found = locate(scene, self.subject, self.all_places, forbidden)
+        found = locate(scene, self.subject, self.all_places, forbidden,
+                       surfaces=self.surfaces)
         if found.forbidden is not None:
             return found.forbidden, found.where
         if found.place is None:

@@ -7,11 +7,14 @@
    ...): the object is *in* that place. Regions that are no storage place (a room) are
    passed over.
 2. **What it rests on** (``scene.on(id)``: the ``resting_on`` relation of naive_physics
-   when that source runs, the geometric placeholder otherwise; see
-   :mod:`kb_expect.relations`): an entity whose type is a storage place (a Shelf) puts the
-   object *on* that place; the floor (or an entity of a forbidden class) is that class; a
-   movable body it rests on (a cup on a plate) is located in turn, up to ``depth`` bodies
-   down; a fixed body that is no storage place (a table, a counter) is *elsewhere*.
+   when that source runs, the geometric placeholder otherwise, see
+   :mod:`kb_expect.relations`; when that is empty, naive_physics's ``supported_by``).
+   An entity whose type is a surface storage place (a Shelf) puts the object *on* that
+   place; one of another storage place (a hollow cupboard) only when the object's centre
+   is within its bounds (on its bottom, not on its top). The floor (or an entity of a
+   forbidden class) is that class. A movable body it rests on (a cup on a plate) is
+   located in turn, up to ``depth`` bodies down. A fixed body that is no storage place (a
+   table, a counter) is *elsewhere*.
 3. **Nothing:** neither in a storage place nor resting on anything (held, in the air, no
    shape): *elsewhere*.
 
@@ -59,8 +62,16 @@ def _place_of(scene: SceneView, type: str, places: Sequence[str]) -> str | None:
     return None
 
 
+def _inside(scene: SceneView, id: str, container: str) -> bool:
+    """Whether the centre of ``id`` lies within the bounds of entity ``container``."""
+    lo, hi = scene.entity(container).bounds()
+    p = scene.entity(id).pose.position
+    return bool(all(lo[i] <= p[i] <= hi[i] for i in range(3)))
+
+
 def locate(scene: SceneView, id: str, places: Sequence[str],
-           forbidden: Collection[str] = (), depth: int = 4) -> Location:
+           forbidden: Collection[str] = (), depth: int = 4,
+           surfaces: Collection[str] = ("Shelf",)) -> Location:
     """Where entity ``id`` is, in terms of the storage places ``places`` (class names, the
     most specific first when they nest) and the ``forbidden`` classes it may stand on.
 
@@ -76,6 +87,10 @@ def locate(scene: SceneView, id: str, places: Sequence[str],
         Classes of what an object must not stand on (``Floor``).
     depth:
         How many movable bodies down a stack to follow (a cup on a plate on a shelf).
+    surfaces:
+        Storage place classes that things are put away *on* (a shelf). Resting on any
+        other storage place (a cupboard, a fridge) counts only from inside it: a cup on
+        top of a cupboard is not put away.
     """
     for region in scene.regions_of(id):
         r = scene.region(region)
@@ -83,14 +98,22 @@ def locate(scene: SceneView, id: str, places: Sequence[str],
         if place is not None:
             return Location(place, None, f"in {region} ({r.type})")
     supports = scene.on(id)
+    if not supports and scene.provides("supported_by"):
+        # naive_physics's resting_on decides "below" from centres of mass, so a body on
+        # the bottom of a hollow fixed body (whose centre is higher) rests on nothing;
+        # supported_by still names its carrier
+        supports = scene.related("supported_by", id)
     for s in supports:
         stype = "Floor" if s == FLOOR_ID else scene.entity(s).type
         for cls in sorted(forbidden):
             if scene.is_a(stype, cls):
                 return Location(None, cls, f"on {s} ({stype})")
         place = _place_of(scene, stype, places)
-        if place is not None:
-            return Location(place, None, f"on {s} ({stype})")
+        if place is not None and s != FLOOR_ID:
+            if any(scene.is_a(stype, c) for c in surfaces):
+                return Location(place, None, f"on {s} ({stype})")
+            if _inside(scene, id, s):
+                return Location(place, None, f"inside {s} ({stype})")
     for s in supports:
         if s == FLOOR_ID:
             continue

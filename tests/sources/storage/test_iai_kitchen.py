@@ -117,6 +117,14 @@ def test_storage_checks_on_the_iai_kitchen() -> None:
     assert butter_leaf.normality == pytest.approx(0.04)
     snap = step(monitor, {"t": 2.0, "pose": {"butter_1": {"position": [1.4, -1.05, 0.56]}}})
     assert leaf(snap, "storage:stored(butter_1)").normality == 1.0
+    # on top of a cupboard (the pancake table, a Cupboard in the map, top at 0.72 m) is
+    # not in it
+    snap = step(monitor, {"t": 3.0, "pose": {"cup_1": {"position": [-1.0, -0.45, 0.765]}}})
+    assert scene.on("cup_1") == ("pancake_table",)
+    cup_leaf = leaf(snap, "storage:stored(cup_1)")
+    assert cup_leaf.evidence.startswith("found on pancake_table (Cupboard), in no storage "
+                                        "place: elsewhere")
+    assert cup_leaf.normality == pytest.approx(0.04)
 
 
 def test_import_map_bad_input_exits_2(tmp_path: Path,

@@ -319,3 +319,45 @@ def test_what_it_rests_on_comes_from_naive_physics_when_it_runs(tmp_path: Path) 
     snap = step(monitor, {"t": 1.0, "pose": {"cereals_1": {"position": [2.0, 2.0, 0.15]}}})
     assert scene.on("cereals_1") == ("floor",)
     assert leaf(snap, "storage:stored(cereals_1)").normality == pytest.approx(0.01)
+
+
+def test_inside_a_hollow_storage_entity_without_a_region(tmp_path: Path) -> None:
+    """What rests on the bottom of a hollow cupboard is in it, what stands on its top is
+    not. (Resting on an inner part needs naive_physics: the placeholder ``on`` compares
+    whole bounding boxes.)"""
+    pytest.importorskip("fcl")
+    from kb_expect.sources.naive_physics import NaivePhysicsSource
+
+    path = tmp_path / "hollow.yaml"
+    path.write_text("""\
+format: kb-expect/world@1
+name: hollow
+context: {phase: night}
+entities:
+  - id: cupboard_1
+    type: Cupboard
+    pose: {position: [0.0, 0.0, 0.5]}
+    parts:
+      - {shape: {box: {size: [0.5, 0.8, 0.02]}}, pose: {position: [0.0, 0.0, -0.49]}}
+      - {shape: {box: {size: [0.5, 0.8, 0.02]}}, pose: {position: [0.0, 0.0, 0.49]}}
+    mass: 0
+  - id: cup_in
+    type: Cup
+    pose: {position: [0.0, 0.0, 0.07]}
+    shape: {cylinder: {radius: 0.04, height: 0.10}}
+    mass: 0.2
+  - id: cup_on
+    type: Cup
+    pose: {position: [0.0, 0.0, 1.05]}
+    shape: {cylinder: {radius: 0.04, height: 0.10}}
+    mass: 0.2
+""")
+    scene, _, snap = testing.start(path, StorageSource(), NaivePhysicsSource())
+    assert scene.on("cup_in") == ()  # resting_on: the cupboard's centre is above the cup's
+    assert scene.related("supported_by", "cup_in") == ("cupboard_1",)
+    inside = leaf(snap, "storage:stored(cup_in)")
+    assert inside.evidence.startswith("found inside cupboard_1 (Cupboard): Cupboard")
+    assert inside.normality == 1.0
+    on_top = leaf(snap, "storage:stored(cup_on)")
+    assert on_top.evidence.startswith("found on cupboard_1 (Cupboard), in no storage place")
+    assert on_top.normality == pytest.approx(0.04)
