@@ -53,6 +53,7 @@ True
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -157,7 +158,7 @@ class _Track:
         self.forecast: dict[str, float] | None = None
         self.judged: tuple[dict[str, float], str, dict[str, float]] | None = None
         self.belief: Belief | None = None
-        self.visits = 0
+        self.visits: deque[tuple[str, float]] = deque(maxlen=256)
 
 
 class HumanActivitySource(KnowledgeSource):
@@ -201,8 +202,9 @@ class HumanActivitySource(KnowledgeSource):
 
     # -- the framework's hooks -------------------------------------------------------------
     def category_of(self, expectation: Expectation) -> tuple[str, ...]:
-        """Where an expectation goes in the tree: ``human activity/<person>``."""
-        return (CATEGORY, expectation.subjects[0])
+        """Where an expectation goes in the tree: ``human activity/<person>`` (a failure
+        placeholder, which has no subject: ``human activity``)."""
+        return (CATEGORY, *expectation.subjects[:1])
 
     def observe(self, scene: SceneView, t: float) -> bool:
         """Feed every person's new position to their stop detector; ``True`` when a visit
@@ -239,6 +241,11 @@ class HumanActivitySource(KnowledgeSource):
         """The source's belief about ``person`` after their latest visit, or ``None``."""
         track = self._tracks.get(person)
         return None if track is None else track.belief
+
+    def visits(self, person: str) -> list[tuple[str, float]]:
+        """The person's latest visits (up to 256), oldest first: ``(location, since)``."""
+        track = self._tracks.get(person)
+        return [] if track is None else list(track.visits)
 
     def visit(self, person: str, location: str, since: float) -> Belief:
         """Record that ``person`` began a visit at ``location`` at time ``since`` (what
@@ -300,7 +307,7 @@ class HumanActivitySource(KnowledgeSource):
             track.judged = (previous, visit.location, forecast)
         track.forecast = forecast
         track.visit = visit
-        track.visits += 1
+        track.visits.append((visit.location, visit.since))
         acts = f.activity_probabilities()
         track.belief = Belief(
             visit.location, visit.since, None,
