@@ -1,0 +1,537 @@
+"""The ``storage`` source on real activities: BEHAVIOR-1K's kitchen tasks and TidyBot.
+
+**BDDL** (``../shared/data/bddl/activity_definitions``, ten kitchen activities). Each
+activity's ``problem0.bddl`` gives the objects (instances of WordNet-style synsets), the
+initial state and the goal. The placements are the ``inside`` and ``ontop`` atoms whose
+object is movable. The goal's quantifiers are read so: ``exists``/``forn`` pick the first
+instance(s) of the type, ``forall`` takes them all, an ``or`` its first disjunct that
+places something, ``not`` is skipped. For each activity two worlds are built, the initial
+state and the goal state (the initial one with the goal's placements applied), with the
+phase ``after_meal``, and the real monitor runs the ``storage`` source on them:
+
+- *goal normal*: of the covered goal placements, how many the source finds normal
+  (normality 1) after the activity;
+- *initial flagged*: of the covered initial placements that the goal changes (to a
+  receptacle of another class: a bowl moved from one cabinet to another is not changed),
+  how many it flags (normality below 1) in the after-meal phase;
+- *coverage*: a placement is *covered* when the rules give its object's class at least one
+  storage place.
+
+The worlds: a receptacle whose class is a storage place (refrigerator, cabinet) is a region
+of that class, 1 m on a side; any other receptacle (table, countertop, sink, a car) is a
+fixed slab with its top at 0.75 m; objects are 6 cm boxes placed in or on their receptacle,
+stacked on other objects (``ontop``) or put where their container is (``inside``), and an
+object with no placement floats in no region.
+
+Synsets become household classes by one fixed lexicon, :data:`LEXICON`, written from what
+the words mean and the household ontology's classes, never from the answers: a packaged
+synset names its content (``carton__of__milk`` is milk, ``half__chicken`` chicken), the
+lemma is looked up, then its hypernyms in ``synsets.csv`` in turn (``beefsteak_tomato`` →
+``tomato``, ``banana`` → ``edible_fruit``). Words with no agreed place are left out:
+``spaghetti_sauce`` (shelf-stable until opened), ``pitcher``, ``detergent__bottle``.
+
+**TidyBot** (``../shared/data/tidybot/scenarios.yml``, 96 scenarios): each scenario's seen
+placements become storage rules and the unseen placements are predicted. Object names
+become synsets of ``synsets.csv`` (the whole name as a lemma, else its longest word
+suffix that is one, a plural ``s`` dropped), placed in the ``synsets.csv`` taxonomy. A
+seen placement (object o, receptacle r) becomes the OWL rule ``r ⊑
+∃typePrimaryFunction-StoragePlaceFor.H`` for o's synset and each of its hypernyms H, in a
+Turtle ontology per scenario that :class:`kb_expect.storage_rules.StorageRules` reads like
+any other. An unseen object's expectation is its storage places with the shortest
+justifying chain (the most specific class it shares with a seen object); the accuracy
+credits 1/k when the true receptacle is one of k tied places. An object with no synset or
+no applicable rule falls back to the scenario's most frequent receptacle among the seen
+placements, which is also reported alone as the baseline.
+
+Run: ``python bench/storage.py [--data DIR] [--quick]``; prints one JSON line. ``--quick``
+takes three activities and ten scenarios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import tempfile
+import time
+from collections import Counter, defaultdict
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+LEXICON: Mapping[str, str] = {
+    # perishable: dairy, meat, eggs, juice, prepared dishes
+    "milk": "Milk", "yogurt": "Yogurt", "cheese": "Cheese", "butter": "Butter",
+    "egg": "Egg", "raw_egg": "Egg", "chicken": "Meat", "poultry": "Meat", "beef": "Meat",
+    "ground_beef": "Meat", "meat": "Meat", "steak": "Meat", "orange_juice": "Juice",
+    "juice": "Juice", "lasagna": "PreparedFood", "pie": "PreparedFood",
+    "dish": "PreparedFood",
+    # shelf-stable
+    "cereal": "Cereals", "oatmeal": "Cereals", "sugar": "Sugar", "chips": "Snack",
+    "olive_oil": "CookingOil", "cooking_oil": "CookingOil", "canned_food": "CannedFood",
+    "pasta": "Pasta", "rice": "Rice", "flour": "Flour", "water": "Water", "bread": "Bread",
+    # fresh produce (no storage rule)
+    "tomato": "Vegetable", "vegetable": "Vegetable", "edible_fruit": "Fruit", "fruit": "Fruit",
+    # tableware
+    "cup": "Cup", "mug": "Mug", "plate": "Plate", "bowl": "Bowl", "glass": "Glass",
+    "fork": "Fork", "knife": "Knife", "spoon": "Spoon",
+    # containers
+    "tupperware": "Box", "sack": "Container", "container": "Container",
+    # receptacles
+    "electric_refrigerator": "Refrigerator", "refrigerator": "Refrigerator",
+    "cabinet": "Cupboard", "countertop": "Counter", "table": "Table",
+    "breakfast_table": "Table", "sink": "Sink", "stove": "Stove", "floor": "Floor",
+}
+"""Synset lemma → household class (see the module docstring)."""
+
+PLACEMENTS = ("inside", "ontop")
+PHASE = "after_meal"
+SIDE = 0.06  # the objects' boxes (m)
+
+
+def data_folder() -> Path:
+    """``$KB_EXPECT_DATA``, or ``../shared/data`` beside the checkout."""
+    env = os.environ.get("KB_EXPECT_DATA")
+    return Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+# ---------------------------------------------------------------------------------------
+# the synsets.csv taxonomy
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class Taxonomy:
+    """``synsets.csv``: each synset's hypernyms."""
+
+    hypernyms: dict[str, list[str]]
+
+    @classmethod
+    def load(cls, path: Path) -> Taxonomy:
+        with path.open(newline="") as f:
+            rows = {r["synset"]: [h for h in r["hypernyms"].split(",") if h]
+                    for r in csv.DictReader(f)}
+        return cls(rows)
+
+    def ancestors(self, synset: str) -> list[str]:
+        """``synset`` and its hypernyms, breadth first, each once."""
+        out, queue = [synset], [synset]
+        while queue:
+            for h in self.hypernyms.get(queue.pop(0), []):
+                if h not in out:
+                    out.append(h)
+                    queue.append(h)
+        return out
+
+    def lemmas(self) -> dict[str, str]:
+        """Lemma → its lowest-numbered noun synset."""
+        best: dict[str, str] = {}
+        names = set(self.hypernyms) | {h for hs in self.hypernyms.values() for h in hs}
+        for s in sorted(names, key=lambda s: (s.rsplit(".", 1)[-1], s)):
+            best.setdefault(s.split(".")[0], s)
+        return best
+
+
+def lemma(synset: str) -> str:
+    return synset.split(".")[0]
+
+
+def content(synset: str) -> str:
+    """The lemma of what a packaged synset holds: ``carton__of__milk.n.01`` → ``milk``."""
+    word = lemma(synset)
+    if "__of__" in word:
+        word = word.split("__of__", 1)[1]
+    return word[len("half__"):] if word.startswith("half__") else word
+
+
+def household_class(synset: str, taxonomy: Taxonomy) -> str | None:
+    """The household class of a synset by :data:`LEXICON`, or ``None``."""
+    for word in (content(synset), lemma(synset)):
+        if word in LEXICON:
+            return LEXICON[word]
+    for ancestor in taxonomy.ancestors(synset)[1:]:
+        if lemma(ancestor) in LEXICON:
+            return LEXICON[lemma(ancestor)]
+    return None
+
+
+# ---------------------------------------------------------------------------------------
+# BDDL
+# ---------------------------------------------------------------------------------------
+
+
+def sexpr(text: str) -> list[Any]:
+    """A BDDL file as nested lists of atoms."""
+    tokens = re.findall(r"\(|\)|[^\s()]+", re.sub(r";[^\n]*", "", text))
+    stack: list[list[Any]] = [[]]
+    for tok in tokens:
+        if tok == "(":
+            stack.append([])
+        elif tok == ")":
+            done = stack.pop()
+            stack[-1].append(done)
+        else:
+            stack[-1].append(tok)
+    return stack[0]
+
+
+@dataclass
+class Activity:
+    name: str
+    objects: dict[str, str]  # instance -> synset
+    init: list[tuple[str, str, str]]  # (relation, object, receptacle)
+    goal: list[tuple[str, str, str]]
+
+    def instances(self, synset: str) -> list[str]:
+        """The instances of ``synset``, the named ones first (``_*`` stands for more)."""
+        return sorted((i for i, s in self.objects.items() if s == synset),
+                      key=lambda i: (i.endswith("_*"), i))
+
+
+def read_activity(path: Path) -> Activity:
+    (define,) = sexpr(path.read_text())
+    sections = {part[0]: part[1:] for part in define if isinstance(part, list) and part
+                and isinstance(part[0], str)}
+    objects: dict[str, str] = {}  # "a b - type c - type2"
+    toks = sections[":objects"]
+    pending: list[str] = []
+    i = 0
+    while i < len(toks):
+        if toks[i] == "-":
+            for n in pending:
+                objects[n] = toks[i + 1]
+            pending = []
+            i += 2
+        else:
+            pending.append(toks[i])
+            i += 1
+    init = [(a[0], a[1], a[2]) for a in sections[":init"]
+            if isinstance(a, list) and a and a[0] in PLACEMENTS]
+    activity = Activity(path.parent.name, objects, init, [])
+    activity.goal = list(_goal_atoms(sections[":goal"][0], {}, activity))
+    return activity
+
+
+def _goal_atoms(node: Any, bound: dict[str, list[str]],
+                activity: Activity) -> Iterator[tuple[str, str, str]]:
+    if not isinstance(node, list) or not node:
+        return
+    head = node[0]
+    if head == "and":
+        for part in node[1:]:
+            yield from _goal_atoms(part, bound, activity)
+    elif head in ("exists", "forall", "forn"):
+        args = node[1:]
+        if head == "forn":
+            count, args = int(args[0][0]), args[1:]
+        var, _, synset = args[0]
+        found = activity.instances(synset)
+        chosen = found if head == "forall" else found[:count if head == "forn" else 1]
+        yield from _goal_atoms(args[1], {**bound, var.lstrip("?"): chosen}, activity)
+    elif head == "or":
+        for part in node[1:]:
+            atoms = list(_goal_atoms(part, bound, activity))
+            if atoms:
+                yield from atoms
+                break
+    elif head in PLACEMENTS:
+        subjects = [bound.get(a.lstrip("?"), [a.lstrip("?")]) for a in node[1:3]]
+        for x in subjects[0]:
+            for y in subjects[1][:1]:
+                yield (head, x, y)
+
+
+def _is_fixture(cls: str | None, onto: Any) -> bool:
+    """Receptacles that stay put: storage places, furniture, fixtures, appliances, the
+    floor, and anything unmapped that something is placed on or in."""
+    if cls is None:
+        return True
+    return any(onto.is_a(cls, c) for c in ("StoragePlace", "Furniture", "Appliance", "Floor"))
+
+
+def activity_world(activity: Activity, state: Sequence[tuple[str, str, str]],
+                   taxonomy: Taxonomy, onto: Any) -> dict[str, Any]:
+    """A world document for one state of ``activity`` (see the module docstring)."""
+    cls = {i: household_class(s, taxonomy) for i, s in activity.objects.items()
+           if not s.startswith("agent.")}
+    receptacles = {y for _, _, y in state} | {x for x, c in cls.items()
+                                             if c is not None and _is_fixture(c, onto)}
+    fixtures = sorted(x for x in receptacles if x in cls and _is_fixture(cls[x], onto))
+    movable = sorted(x for x in cls if x not in fixtures)
+    regions, entities = [], []
+    where: dict[str, tuple[str, float]] = {}  # fixture -> ("region"|"surface"|"floor", x)
+    for k, f in enumerate(fixtures):
+        c, x0 = cls[f], 2.5 * k
+        if c == "Floor":
+            where[f] = ("floor", 0.0)
+        elif c is not None and onto.is_a(c, "StoragePlace"):
+            regions.append({"id": _id(f), "type": c,
+                            "box": {"center": [x0, 0.0, 1.0], "size": [1.0, 1.0, 1.0]}})
+            where[f] = ("region", x0)
+        else:
+            entities.append({"id": _id(f), "type": c if c is not None else "Furniture",
+                             "pose": {"position": [x0, 0.0, 0.725]},
+                             "shape": {"box": {"size": [1.0, 1.0, 0.05]}}, "mass": 0})
+            where[f] = ("surface", x0)
+    placed = {x: (rel, y) for rel, x, y in state if x in movable}
+    slots: Counter[str] = Counter()
+    pos: dict[str, list[float]] = {}
+
+    def position(x: str, depth: int = 0) -> list[float]:
+        if x in pos:
+            return pos[x]
+        rel, y = placed.get(x, (None, None))
+        if y is None or depth > 10:
+            p = [-20.0 - 0.2 * slots["none"], 0.0, 1.5]
+            slots["none"] += 1
+        elif y in where:
+            kind, x0 = where[y]
+            k = slots[y]
+            slots[y] += 1
+            dx, dy = -0.4 + 0.1 * (k % 9), -0.4 + 0.1 * (k // 9)
+            if kind == "floor":
+                p = [40.0 + dx, dy, SIDE / 2]
+            elif kind == "region":
+                p = [x0 + dx, dy, 1.0]
+            else:
+                p = [x0 + dx, dy, 0.75 + SIDE / 2]
+        else:
+            under = position(y, depth + 1)
+            p = [under[0], under[1], under[2] + (SIDE if rel == "ontop" else 0.0)]
+        pos[x] = p
+        return p
+
+    for x in movable:
+        c = cls[x] or "PhysicalObject"
+        entities.append({"id": _id(x), "type": c, "pose": {"position": position(x)},
+                         "shape": {"box": {"size": [SIDE, SIDE, SIDE]}}, "mass": 0.2})
+    return {"format": "kb-expect/world@1", "name": activity.name,
+            "context": {"phase": PHASE}, "regions": regions, "entities": entities}
+
+
+def _id(instance: str) -> str:
+    return re.sub(r"[^\w.\-]", "_", instance)
+
+
+@dataclass
+class ActivityResult:
+    name: str
+    placements: int = 0
+    covered: int = 0
+    goal_covered: int = 0
+    goal_normal: int = 0
+    init_changed_covered: int = 0
+    init_flagged: int = 0
+    details: list[dict[str, Any]] = field(default_factory=list)
+
+
+def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = ()
+             ) -> tuple[list[ActivityResult], dict[str, Any]]:
+    """Every activity's figures (the first ``limit``, or those named in ``only``), and the
+    totals."""
+    from kb_expect.monitor import Monitor
+    from kb_expect.ontology import default_ontology
+    from kb_expect.sources.storage import StorageSource
+    from kb_expect.storage_rules import StorageRules
+    from kb_expect.world import parse_world
+
+    onto = default_ontology()
+    rules = StorageRules.of(onto)
+    taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
+    folders = sorted(p for p in (data / "bddl" / "activity_definitions").iterdir()
+                     if (p / "problem0.bddl").is_file())
+    results = []
+    if only:
+        folders = [f for f in folders if f.name in only]
+    for folder in folders[:limit]:
+        activity = read_activity(folder / "problem0.bddl")
+        goal_of = {x: (rel, y) for rel, x, y in activity.goal}
+        final = [(r, x, y) for r, x, y in activity.init if x not in goal_of] + activity.goal
+        normality: dict[str, dict[str, float | None]] = {}
+        for label, state in (("init", activity.init), ("goal", final)):
+            doc = activity_world(activity, state, taxonomy, onto)
+            scene = parse_world(doc, ontology=onto)
+            snap = Monitor(scene, [StorageSource()]).validate()
+            normality[label] = {}
+            for e in scene.entities():
+                node = snap.tree.find(f"storage:stored({e.id})")
+                if node is not None:
+                    normality[label][e.id] = node.normality
+        result = ActivityResult(activity.name)
+
+        def receptacle_class(y: str, objects: dict[str, str] = activity.objects) -> str:
+            return household_class(objects.get(y, ""), taxonomy) or y
+        for label, atoms in (("init", activity.init), ("goal", activity.goal)):
+            for rel, x, y in atoms:
+                c = household_class(activity.objects.get(x, ""), taxonomy)
+                if c is not None and _is_fixture(c, onto) or x.startswith("agent."):
+                    continue  # a placement of a fixture (the map's error) or of the agent
+                result.placements += 1
+                covered = c is not None and bool(rules.places_of(c))
+                result.covered += covered
+                n = normality[label].get(_id(x))
+                detail = {"state": label, "atom": f"({rel} {x} {y})", "class": c,
+                          "covered": covered, "normality": n}
+                result.details.append(detail)
+                if not covered:
+                    continue
+                if label == "goal":
+                    result.goal_covered += 1
+                    result.goal_normal += n == 1.0
+                elif x in goal_of and receptacle_class(goal_of[x][1]) != receptacle_class(y):
+                    result.init_changed_covered += 1
+                    result.init_flagged += n is not None and n < 1.0
+        results.append(result)
+    totals = {k: sum(getattr(r, k) for r in results)
+              for k in ("placements", "covered", "goal_covered", "goal_normal",
+                        "init_changed_covered", "init_flagged")}
+    return results, totals
+
+
+# ---------------------------------------------------------------------------------------
+# TidyBot
+# ---------------------------------------------------------------------------------------
+
+
+def name_synset(name: str, lemmas: Mapping[str, str]) -> str | None:
+    """The synset of a TidyBot object name (see the module docstring), or ``None``."""
+    words = [w for w in re.split(r"[^a-z0-9]+", name.lower()) if w]
+    for start in range(len(words)):
+        key = "_".join(words[start:])
+        for candidate in (key, key[:-1] if key.endswith("s") else None):
+            if candidate and candidate in lemmas:
+                return lemmas[candidate]
+    return None
+
+
+def _iri(prefix: str, text: str) -> str:
+    return prefix + re.sub(r"[^A-Za-z0-9_]", "_", text)
+
+
+def scenario_ontology(seen: Sequence[tuple[str, str]], unseen: Sequence[str],
+                      taxonomy: Taxonomy, lemmas: Mapping[str, str]) -> str:
+    """A Turtle ontology: the synsets involved with their hypernyms, and one storage rule
+    per receptacle and class of a seen object or its hypernyms."""
+    lines = ["@prefix owl: <http://www.w3.org/2002/07/owl#> .",
+             "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .",
+             "@prefix knowrob: <http://knowrob.org/kb/knowrob.owl#> .",
+             "@prefix s: <https://kb-expect.dev/bench/synset#> .",
+             "@prefix r: <https://kb-expect.dev/bench/receptacle#> ."]
+    classes: set[str] = set()
+    for name in [o for o, _ in seen] + list(unseen):
+        synset = name_synset(name, lemmas)
+        if synset is not None:
+            classes.update(taxonomy.ancestors(synset))
+    for c in sorted(classes):
+        sups = [h for h in taxonomy.hypernyms.get(c, []) if h in classes]
+        line = f"<{_iri('https://kb-expect.dev/bench/synset#', c)}> a owl:Class"
+        if sups:
+            line += " ; rdfs:subClassOf " + " , ".join(
+                f"<{_iri('https://kb-expect.dev/bench/synset#', h)}>" for h in sups)
+        lines.append(line + " .")
+    stored: dict[str, set[str]] = defaultdict(set)
+    for o, receptacle in seen:
+        synset = name_synset(o, lemmas)
+        if synset is not None:
+            stored[receptacle].update(taxonomy.ancestors(synset))
+    for receptacle, targets in sorted(stored.items()):
+        rule = " ,\n  ".join(
+            "[ a owl:Restriction ; owl:onProperty knowrob:typePrimaryFunction-StoragePlaceFor"
+            f" ; owl:someValuesFrom <{_iri('https://kb-expect.dev/bench/synset#', t)}> ]"
+            for t in sorted(targets))
+        lines.append(f"<{_iri('https://kb-expect.dev/bench/receptacle#', receptacle)}> "
+                     f"a owl:Class ;\n  rdfs:subClassOf {rule} .")
+    return "\n".join(lines) + "\n"
+
+
+def predict(seen: Sequence[tuple[str, str]], objects: Sequence[str], taxonomy: Taxonomy,
+            lemmas: Mapping[str, str], folder: Path) -> dict[str, list[str] | None]:
+    """Each object's expected receptacles (the storage places with the shortest chain), or
+    ``None`` when it has no synset or no rule applies; the scenario's ontology is written
+    to ``folder``."""
+    from kb_expect.ontology import Ontology, local_name
+    from kb_expect.storage_rules import StorageRules
+
+    path = folder / "scenario.ttl"
+    path.write_text(scenario_ontology(seen, objects, taxonomy, lemmas))
+    rules = StorageRules(Ontology.load([path]))
+    receptacle_of = {local_name(_iri("r#", r)): r for _, r in seen}
+    out: dict[str, list[str] | None] = {}
+    for o in objects:
+        synset = name_synset(o, lemmas)
+        placements = rules.places_of(local_name(_iri("s#", synset))) if synset else ()
+        if not placements:
+            out[o] = None
+            continue
+        shortest = min(sum(len(c) for c in p.chains) for p in placements)
+        out[o] = [receptacle_of[p.place] for p in placements
+                  if sum(len(c) for c in p.chains) == shortest]
+    return out
+
+
+def run_tidybot(data: Path, limit: int | None = None) -> dict[str, Any]:
+    import yaml
+
+    taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
+    lemmas = taxonomy.lemmas()
+    scenarios = yaml.safe_load((data / "tidybot" / "scenarios.yml").read_text())[:limit]
+    correct = baseline = 0.0
+    total = unmapped = no_rule = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for sc in scenarios:
+            seen = [(o, r) for o, r in sc["seen_placements"]]
+            unseen = [(o, r) for o, r in sc["unseen_placements"]]
+            counts = Counter(r for _, r in seen)
+            majority = max(sorted(counts), key=lambda r: counts[r])
+            expected = predict(seen, [o for o, _ in unseen], taxonomy, lemmas, Path(tmp))
+            for o, truth in unseen:
+                total += 1
+                baseline += truth == majority
+                best = expected[o]
+                if best is None:
+                    if name_synset(o, lemmas) is None:
+                        unmapped += 1
+                    else:
+                        no_rule += 1
+                    correct += truth == majority
+                    continue
+                correct += (truth in best) / len(best)
+    return {"scenarios": len(scenarios), "unseen_placements": total,
+            "accuracy": round(correct / total, 4) if total else None,
+            "baseline_majority": round(baseline / total, 4) if total else None,
+            "unseen_without_synset": unmapped, "unseen_without_rule": no_rule}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--data", type=Path, default=None, help="the shared data folder")
+    parser.add_argument("--quick", action="store_true", help="a CI smoke size")
+    parser.add_argument("--details", action="store_true",
+                        help="also list every BDDL placement with its normality")
+    args = parser.parse_args(argv)
+    data = args.data or data_folder()
+    started = time.perf_counter()
+    results, totals = run_bddl(data, 3 if args.quick else None)
+    tidy = run_tidybot(data, 10 if args.quick else None)
+    out: dict[str, Any] = {
+        "bench": "storage", "quick": args.quick, "activities": len(results),
+        "bddl": {**totals,
+                 "coverage": round(totals["covered"] / totals["placements"], 4)
+                 if totals["placements"] else None,
+                 "per_activity": {r.name: {"placements": r.placements, "covered": r.covered,
+                                           "goal_normal": f"{r.goal_normal}/{r.goal_covered}",
+                                           "init_flagged":
+                                               f"{r.init_flagged}/{r.init_changed_covered}"}
+                                  for r in results}},
+        "tidybot": tidy, "seconds": round(time.perf_counter() - started, 2)}
+    if args.details:
+        out["bddl"]["details"] = {r.name: r.details for r in results}
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
