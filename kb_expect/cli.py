@@ -165,16 +165,24 @@ def _add_project(sub: Any) -> None:
 
 def cmd_import_map(args: argparse.Namespace) -> int:
     """Convert a KnowRob/SOMA semantic map (OWL) into a world file."""
-    from .semantic_map import import_map
+    from .semantic_map import import_map, summary
 
     text = import_map(args.owl, args.out, name=args.name)
-    if args.out is None:
+    if args.out is None:  # the world itself is the output
         sys.stdout.write(text)
+        return 0
+    info = {"map": args.owl, "out": args.out, **summary(text)}
+    if _wants_json(args):
+        print(dumps(info))
+    else:
+        print(f"{args.out}: world {info['world']!r} with {info['entities']} entities and "
+              f"{info['regions']} regions ({info['storage_regions']} storage places)")
     return 0
 
 
 def _add_import_map(sub: Any) -> None:
     p = sub.add_parser("import-map", help=cmd_import_map.__doc__)
+    _add_format(p)
     p.add_argument("owl", metavar="OWL", help="the semantic map (RDF/XML, Turtle or N-Triples)")
     p.add_argument("--out", help="the world file to write (default: standard output)")
     p.add_argument("--name", help="the world's name (default: the output file's stem)")

@@ -63,7 +63,8 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["MapPart", "SOMA_TYPES", "read_map", "map_to_world", "world_yaml", "import_map"]
+__all__ = ["MapPart", "SOMA_TYPES", "read_map", "map_to_world", "world_yaml", "import_map",
+           "summary"]
 
 SOMA_NS = "http://www.ease-crc.org/ont/SOMA.owl#"
 DUL_NS = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
@@ -324,6 +325,18 @@ def world_yaml(doc: Mapping[str, Any], source: str) -> str:
             lines += [f"      - {_flow(p)}" for p in e["parts"]]
         lines.append(f"    mass: {e['mass']}")
     return "\n".join(lines) + "\n"
+
+
+def summary(text: str) -> dict[str, Any]:
+    """What a world made by :func:`import_map` holds: its name and how many entities,
+    regions and storage regions (``<id>_inside``)."""
+    import yaml
+
+    doc = yaml.safe_load(text)
+    regions = doc.get("regions", [])
+    return {"world": doc["name"], "entities": len(doc.get("entities", [])),
+            "regions": len(regions),
+            "storage_regions": sum(r["id"].endswith("_inside") for r in regions)}
 
 
 def import_map(owl: Path | str, out: Path | str | None = None, *, name: str | None = None,

@@ -3,6 +3,7 @@ it made (``worlds/iai_kitchen.yaml``)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from collections import Counter
@@ -44,8 +45,15 @@ def test_the_command_as_documented(owl: Path, tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "kb_expect", "import-map", str(owl),
                            "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout == "" and out.read_text().count("\n  - id: ") == 70
+    assert json.loads(proc.stdout) == {"map": str(owl), "out": str(out), "world": "kitchen",
+                                       "entities": 49, "regions": 21, "storage_regions": 20}
+    assert out.read_text().count("\n  - id: ") == 70
     assert "name: kitchen\n" in out.read_text()  # the name follows --out
+    # without --out the world itself is printed
+    proc = subprocess.run([sys.executable, "-m", "kb_expect", "import-map", str(owl),
+                           "--name", "iai_kitchen"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout == WORLD.read_text()
 
 
 def test_the_parts_of_the_map(owl: Path) -> None:
