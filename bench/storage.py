@@ -43,8 +43,15 @@ credits 1/k when the true receptacle is one of k tied places. An object with no 
 no applicable rule falls back to the scenario's most frequent receptacle among the seen
 placements, which is also reported alone as the baseline.
 
-Run: ``python bench/storage.py [--data DIR] [--quick]``; prints one JSON line. ``--quick``
-takes three activities and ten scenarios.
+Run: ``python bench/storage.py [--data DIR] [--quick] [--details]``; prints one JSON line.
+``--quick`` takes three activities and ten scenarios; ``--details`` adds every BDDL
+placement with its normality.
+
+Measured (full run, about 1.2 s): BDDL 96 of 127 placements covered; 37 of 45 covered goal
+placements normal (the 8 others: a breakfast served on a plate, and dishes put in the sink
+to be washed); 40 of 40 moved initial placements flagged. TidyBot accuracy 0.489 on 672
+unseen placements (majority baseline 0.286; 179 objects without a synset, 283 without an
+applicable rule).
 """
 
 from __future__ import annotations

@@ -361,3 +361,8 @@ entities:
     on_top = leaf(snap, "storage:stored(cup_on)")
     assert on_top.evidence.startswith("found on cupboard_1 (Cupboard), in no storage place")
     assert on_top.normality == pytest.approx(0.04)
+
+
+def test_importing_the_source_loads_no_rdflib() -> None:
+    assert testing.modules_loaded("import kb_expect.sources.storage, kb_expect.storage_rules, "
+                                  "kb_expect.semantic_map", ["rdflib"]) == []
