@@ -58,6 +58,46 @@ def test_storage_places_of_each_class(rules: StorageRules, cls: str, expected: l
     assert places(rules, cls) == expected
 
 
+def test_the_household_rules_as_stated(rules: StorageRules) -> None:
+    stated = [(r.place, r.property, r.stored_text()) for r in rules.rules]
+    assert stated == [
+        ("Cupboard", "StoragePlaceFor", "Dishware"),
+        ("Cupboard", "StoragePlaceFor", "ShelfStable"),
+        ("Cupboard", "storedAtPlace", "Dishware"),
+        ("Dishwasher", "StoragePlaceFor", "Dishware"),
+        ("Drawer", "StoragePlaceFor", "Cutlery or Dishware"),
+        ("Freezer", "StoragePlaceFor", "FrozenFood"),
+        ("Pantry", "StoragePlaceFor", "ShelfStable"),
+        ("Refrigerator", "StoragePlaceFor", "Perishable"),
+        ("Shelf", "StoragePlaceFor", "ShelfStable"),
+    ]
+    assert rules.skipped == ()
+
+
+@pytest.mark.parametrize("cls, place, because", [
+    ("Milk", "Refrigerator",
+     "Milk ⊑ DairyProduct ⊑ Perishable and a Refrigerator is a storage place for Perishable"),
+    ("Egg", "Refrigerator", "Egg ⊑ Perishable and a Refrigerator is a storage place for "
+                            "Perishable"),
+    ("FrozenFood", "Freezer", "a Freezer is a storage place for FrozenFood"),
+    ("Plate", "Cupboard", "Plate ⊑ Dishware and a Cupboard is a storage place for Dishware"),
+    ("Pasta", "Cupboard", "Pasta ⊑ DryFood ⊑ ShelfStable and a Cupboard is a storage place "
+                          "for ShelfStable"),
+    ("Bowl", "Dishwasher", "Bowl ⊑ Dishware and a Dishwasher is a storage place for Dishware"),
+    ("Spoon", "Drawer", "Spoon ⊑ Cutlery and a Drawer is a storage place for Cutlery"),
+    ("Glass", "Drawer", "Glass ⊑ Dishware and a Drawer is a storage place for Dishware"),
+    ("Water", "Pantry", "Water ⊑ ShelfStable and a Pantry is a storage place for ShelfStable"),
+    ("CannedFood", "Shelf", "CannedFood ⊑ ShelfStable and a Shelf is a storage place for "
+                            "ShelfStable"),
+])
+def test_each_rule_with_its_reason(rules: StorageRules, cls: str, place: str,
+                                   because: str) -> None:
+    found = {p.place: p for p in rules.places_of(cls)}
+    assert found[place].because() == because
+    assert found[place].reason(f"{cls.lower()}_1") == (
+        f"{cls.lower()}_1 belongs in a {place} because {because}")
+
+
 def test_the_reason_names_the_chain_and_the_rule(rules: StorageRules) -> None:
     (milk,) = rules.places_of("Milk")
     assert milk.reason("milk_1") == (
