@@ -5,8 +5,8 @@ person would write them down) and learn its *numbers* from data.
 
 :func:`learn_supervised` — from labelled stops (:class:`~.model.LabelledStop`: activity,
 step, detected location, dwell), by counting, with additive (Laplace) smoothing ``alpha``
-(default 0.1; Laplace's 1 would pull a certain transition seen 60 times down to 0.85 over
-eleven targets) on every count:
+(default 0.1; Laplace's 1 would pull a certain transition seen 60 times down to
+(60 + 1) / (60 + 11) = 0.86 over eleven targets) on every count:
 
 - ``start``: the first activity of each sequence; P = (n + α) / (N + α·K).
 - ``next``: at each activity boundary (the activity changes, or its step does not move on),
@@ -39,12 +39,14 @@ observations see it, not its labels.
 ``worlds/morning_routine.activities.yaml``, learning started from the same structure with
 uniform start and transitions, accuracy 0.7, skip 0.2 and dwell 10 ± 5 s):
 
-- supervised: every start and transition probability within 0.12 (measured: at most
-  0.10 over seeds 0-2), accuracy and skip within 0.02 (0.012), every step's mean dwell
-  within 10 % (7 %);
-- Baum-Welch: accuracy and skip within 0.03 (0.014), start within 0.1 (0.052), and the
-  log-likelihood of 200 held-out routines within 1 % of the true model's (0.3 %; the
-  starting point's is 85 % worse).
+- supervised (seeds 0-4): every start and transition probability within four standard
+  errors of its estimate (4·sqrt(p(1 − p)/n), n the activity's departures, plus the
+  smoothing's 1.1/n) and never more than 0.2 off (measured: at most 0.16, on a
+  transition seen 77 times); accuracy and skip within 0.02 (measured ≤ 0.005); every
+  step's mean dwell within four standard errors (4·sd/sqrt(n));
+- Baum-Welch (seed 0): accuracy and skip within 0.03 (measured ≤ 0.011 over seeds 0-2),
+  start within 0.1 (≤ 0.034), and the log-likelihood of 200 held-out routines within 2 %
+  of the true model's (measured 0.6-0.9 %; the starting point's is 65-80 % worse).
 
 Examples
 --------

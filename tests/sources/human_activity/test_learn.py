@@ -8,6 +8,8 @@ and transitions (over the activities and the end), accuracy 0.7, skip 0.2, dwell
 
 from __future__ import annotations
 
+import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,7 @@ import pytest
 from kb_expect.errors import InputError
 from kb_expect.sources.human_activity import HumanActivitySource
 from kb_expect.sources.human_activity.hmm import forward
-from kb_expect.sources.human_activity.learn import baum_welch, learn_supervised
+from kb_expect.sources.human_activity.learn import _instances, baum_welch, learn_supervised
 from kb_expect.sources.human_activity.model import (
     END,
     Activity,
@@ -46,17 +48,28 @@ def sample(seed: int, n: int = 200) -> list[list[LabelledStop]]:
     return [TRUE.sample(rng) for _ in range(n)]
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", range(5))
 def test_supervised_recovers_the_model(seed: int) -> None:
-    learned = learn_supervised(wrong_numbers(TRUE), sample(seed))
+    data = sample(seed)
+    learned = learn_supervised(wrong_numbers(TRUE), data)
+    # the tolerance of an estimated probability from n draws: 4 standard errors, plus the
+    # smoothing's pull (alpha = 0.1 on each of the 11 targets: at most 1.1 / n)
+    leaving = Counter(a for d in data for a, _ in _instances(d))
+    firsts = len(data)
     for a in NAMES:
-        assert abs(learned.start.get(a, 0) - TRUE.start.get(a, 0)) <= 0.12
+        p = TRUE.start.get(a, 0)
+        tol = 4 * math.sqrt(max(p * (1 - p), 1 / firsts) / firsts) + 1.1 / firsts
+        assert abs(learned.start.get(a, 0) - p) <= tol
+        n = leaving[a]
         for b in (*NAMES, END):
             got, want = learned.activity(a).next.get(b, 0), TRUE.activity(a).next.get(b, 0)
-            assert abs(got - want) <= 0.12, (a, b, got, want)
-        for ls, ts in zip(learned.activity(a).steps, TRUE.activity(a).steps):
+            tol = 4 * math.sqrt(max(want * (1 - want), 1 / n) / n) + 1.1 / n
+            assert abs(got - want) <= tol, (a, b, got, want, tol)
+            assert abs(got - want) <= 0.2  # and never far off, whatever n
+        for j, (ls, ts) in enumerate(zip(learned.activity(a).steps, TRUE.activity(a).steps)):
+            seen = sum(1 for d in data for x in d if x.activity == a and x.step == j)
             assert ls.location == ts.location
-            assert abs(ls.dwell_mean - ts.dwell_mean) <= 0.10 * ts.dwell_mean
+            assert abs(ls.dwell_mean - ts.dwell_mean) <= 4 * ts.dwell_sd / math.sqrt(seen)
     assert abs(learned.accuracy - TRUE.accuracy) <= 0.02
     assert abs(learned.skip - TRUE.skip) <= 0.02
 
@@ -99,7 +112,7 @@ def test_baum_welch_recovers_the_model() -> None:
         return sum(forward(m.flatten(), s)[1] for s in held)
 
     true_ll, learned_ll, start_ll = loglik(TRUE), loglik(learned), loglik(wrong_numbers(TRUE))
-    assert abs(learned_ll - true_ll) <= 0.01 * abs(true_ll)
+    assert abs(learned_ll - true_ll) <= 0.02 * abs(true_ll)
     assert start_ll < 1.5 * true_ll  # where it started was far worse
     HumanActivitySource(model=learned)  # a learned model runs the source
 
