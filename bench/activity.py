@@ -29,6 +29,13 @@ routine and noise, not the recogniser's model file, turned into 15 Hz trajectori
 
 Run: ``python bench/activity.py [--out DIR] [--seed K] [--quick]``; prints one JSON line.
 ``--quick`` (CI) runs 3 days, 2 cleaning runs and 200 timed stops, without the plot.
+
+Measured (seed 0, 2 shared cores, ~15 s): routine days 0.850 on average in ``raw`` mode
+(0.64-0.92; the paper: 0.80) and 0.948 in ``pvalue`` (0.71-1.00); cleaning runs 0.404
+(0.32-0.51; the paper: 0.51) and 0.478 (0.35-0.61); separation 0.129 and 0.097, gap 0.447
+and 0.470. Seeds 1-4: separation 0.016-0.157, gap 0.39-0.47, in both modes. The
+interrupted routine falls without a rise from 0.91 (raw) to 0.41 once the stay at the
+table outlasts its expected maximum (359 s). ``update_ms`` 0.015-0.023.
 """
 
 from __future__ import annotations

@@ -55,7 +55,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -277,6 +277,7 @@ class HumanActivitySource(KnowledgeSource):
                 stop = track.detector.finished[-1]
                 if visit is not None and visit.until is None and stop.end is not None:
                     visit.until = stop.end
+                    self._left(track, stop.end)
                     changed = True
                 continue
             current = track.detector.current
@@ -287,11 +288,17 @@ class HumanActivitySource(KnowledgeSource):
             if visit is not None and visit.location == loc:  # the same visit goes on
                 if visit.until is not None:
                     visit.until = None
+                    self._left(track, None)
                     changed = True
                 continue
             self._new_visit(track, _Visit(loc, current.start))
             changed = True
         return changed
+
+    @staticmethod
+    def _left(track: _Track, until: float | None) -> None:
+        if track.belief is not None:
+            track.belief = replace(track.belief, until=until)
 
     def _new_visit(self, track: _Track, visit: _Visit) -> None:
         f = track.filter
@@ -316,9 +323,9 @@ class HumanActivitySource(KnowledgeSource):
 
     # -- the expectations ------------------------------------------------------------------
     def _expectations(self, pid: str, track: _Track) -> Iterator[Expectation]:
-        routine = self.model_name.replace("_", " ")
+        routine = f"the routine model {self.model_name!r}"
         next_id = f"{self.name}:next_location({pid})"
-        next_statement = f"{pid} stops next where the {routine} routine expects"
+        next_statement = f"{pid} stops next where {routine} expects"
         if track.judged is not None:
             before, outcome, after = track.judged
             yield NextLocationExpectation(next_id, next_statement, distribution=before,
@@ -332,12 +339,10 @@ class HumanActivitySource(KnowledgeSource):
         dwell_id = f"{self.name}:dwell({pid})"
         visit, belief = track.visit, track.belief
         if visit is None or belief is None:
-            yield DwellExpectation(dwell_id, f"{pid} stays at each place as the {routine} "
-                                   "routine expects", duration=1.0, since=None, until=None,
+            yield DwellExpectation(dwell_id, f"{pid} stays at each place no longer than "
+                                   f"{routine} expects", duration=1.0, since=None, until=None,
                                    subjects=(pid,), hooks=(Always(),))
             return
-        if belief.until != visit.until:
-            track.belief = belief = Belief(**{**belief.__dict__, "until": visit.until})
         region = self.config.regions.get(visit.location, visit.location)
         yield DwellExpectation(
             dwell_id, f"{pid} stays at the {visit.location} at most "

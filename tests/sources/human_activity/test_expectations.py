@@ -56,7 +56,7 @@ def test_before_any_stop_nothing_is_judged(tmp_path: Path) -> None:
     assert leaf(s, NEXT).normality is None
     assert monitor.pool.get(DWELL).statement == "person_1 stays at the a at most 12 s"
     assert monitor.pool.get(NEXT).statement == \
-        "person_1 stops next where the tiny routine expects"
+        "person_1 stops next where the routine model 'tiny' expects"
 
 
 @pytest.mark.parametrize("mode, expected", [("raw", 25 / 36), ("pvalue", 1.0)])
@@ -106,6 +106,7 @@ def test_leaving_stops_the_clock(tmp_path: Path) -> None:
     node = leaf(snap, DWELL)
     assert math.isclose(node.normality, 1 - (18.1 - 12.0) / 12.0, abs_tol=1e-9)
     assert "then left" in node.evidence
+    assert source.belief("person_1").until == 18.1
 
 
 def test_the_expectations_sit_in_the_human_activity_category(tmp_path: Path) -> None:
