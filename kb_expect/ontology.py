@@ -519,6 +519,7 @@ def _parse(path: Path, max_bytes: int) -> Graph:
 
 
 _DTD_START = re.compile(rb"<!DOCTYPE\s+[^\s\[>]+[^\[>]*\[")
+_PROLOG = re.compile(rb"(?:\xef\xbb\xbf)?(?:\s+|<\?.*?\?>|<!--.*?-->)*", re.DOTALL)
 _DTD_PARTS = re.compile(
     rb"\s+"                                               # blanks
     rb"|<!--.*?-->"                                        # a comment
@@ -543,8 +544,8 @@ def _check_dtd(data: bytes, path: Path) -> None:
     External entities (``SYSTEM``) are allowed but never resolved: the parser leaves them
     empty.
     """
-    head = data[:4096]
-    start = _DTD_START.search(head)
+    prolog = _PROLOG.match(data)  # the XML declaration, comments, blanks: however long
+    start = _DTD_START.match(data, prolog.end() if prolog else 0)
     if start is None:
         return
     at, count = start.end(), 0

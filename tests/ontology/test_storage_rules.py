@@ -276,6 +276,15 @@ def billion_laughs() -> str:
             "<rdfs:label>&lol9;</rdfs:label></owl:Class>\n</rdf:RDF>\n")
 
 
+def test_billion_laughs_after_a_long_prolog_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "late.owl"
+    text = billion_laughs().replace("<?xml version='1.0'?>\n",
+                                    "<?xml version='1.0'?>\n<!--" + "x" * 10_000 + "-->\n")
+    path.write_text(text)
+    with pytest.raises(InputError, match="refers to other entities"):
+        Ontology.load([path])
+
+
 def test_billion_laughs_is_refused_at_once(tmp_path: Path) -> None:
     path = tmp_path / "lol.owl"
     path.write_text(billion_laughs())
