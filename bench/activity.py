@@ -25,7 +25,9 @@ routine and noise, not the recogniser's model file, turned into 15 Hz trajectori
   forward filter, P(activity), the next-location forecast and the expected dwell) on a
   random model of 10 activities × 10 steps over 10 locations (100 flattened states), the
   median over 2,000 stops. Target: ≤ 1 ms.
-- A Figure-10-like plot, ``--out``/``figure10.png`` (matplotlib, extra ``plots``).
+- A Figure-10-like plot, ``--out``/``figure10.png`` (matplotlib, extra ``plots``): the
+  root's normality over time in ``pvalue`` mode for the median routine day, the
+  interrupted routine and the median cleaning run.
 
 Run: ``python bench/activity.py [--out DIR] [--seed K] [--quick]``; prints one JSON line.
 ``--quick`` (CI) runs 3 days, 2 cleaning runs and 200 timed stops, without the plot.
@@ -218,10 +220,13 @@ def main() -> None:
             "gap": round(float(np.mean(routine) - np.mean(cleaning)), 4),
             "interrupted": interrupted_check(series, source),
         }
-        if mode == "pvalue":
-            figure = {"normal (day 0)": replay(runs["routine"][0], mode)[0],
-                      "interrupted": series, "cleaning (run 0)": replay(runs["cleaning"][0],
-                                                                        mode)[0]}
+        if mode == "pvalue":  # the figure: the median routine day and cleaning run
+            day = int(np.argsort(routine)[len(routine) // 2])
+            run = int(np.argsort(cleaning)[len(cleaning) // 2])
+            figure = {f"normal (day {day}, the median)": replay(runs["routine"][day], mode)[0],
+                      "interrupted": series,
+                      f"cleaning (run {run}, the median)": replay(runs["cleaning"][run],
+                                                                  mode)[0]}
     result["separation"] = min(result[m]["separation"] for m in MODES)
     result["update_ms"] = round(update_ms(stops, args.seed), 4)
     if not args.quick:
