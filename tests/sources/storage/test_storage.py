@@ -117,7 +117,7 @@ def test_registered_and_available() -> None:
     info = {i.name: i for i in SourceRegistry().all()}["storage"]
     assert info.available
     assert info.target == "kb_expect.sources.storage:StorageSource"
-    assert info.reads["context"] == ["phase", "put_away"]
+    assert info.reads is not None and info.reads["context"] == ["phase", "put_away"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -133,10 +133,12 @@ def test_milk_in_the_fridge_is_normal(tmp_path: Path) -> None:
 
 
 def test_less_normal_the_farther_from_where_it_belongs(tmp_path: Path) -> None:
-    scores = {}
+    scores: dict[str, float] = {}
     for name, where in (("fridge", IN_FRIDGE), ("cupboard", IN_CUPBOARD),
                         ("table", ON_TABLE), ("floor", ON_FLOOR)):
-        scores[name] = milk_leaf(tmp_path, where).normality
+        normality = milk_leaf(tmp_path, where).normality
+        assert normality is not None
+        scores[name] = normality
     assert scores["fridge"] > scores["cupboard"] > scores["table"] > scores["floor"]
     # the documented pvalue figures: 1, 0.06 + 0.03 + 0.01, 0.03 + 0.01, 0.01
     assert scores == pytest.approx({"fridge": 1.0, "cupboard": 0.1, "table": 0.04,
