@@ -269,8 +269,8 @@ class Analysis:
         # are worked out on the way and cached); after a build, in the order the bodies were
         # made, which is the order of their records in memory
         if loaded is touched and len(loaded) == len(bodies):
-            for id, body in bodies.items():
-                if not body.fixed:
+            for id, made in bodies.items():
+                if not made.fixed:
                     self.load_grade(id)
             return
         for id in loaded:

@@ -29,7 +29,6 @@ from kb_expect.sources.naive_physics.support import (  # noqa: E402
     rectangle_margin,
 )
 
-
 REACH = 1.5
 """The broadphase's reach in the tests below: with integer corners, gaps of 0 (touching), 1
 and sqrt(2) are within it, 2 and sqrt(3) are not."""
