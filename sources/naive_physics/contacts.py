@@ -18,7 +18,10 @@ Which body is below
     At a contact of height ``h`` (the mean height of the contact points; without points, the
     middle of the two bodies' overlapping height range), the body whose centre of mass lies
     below ``h`` while the other's lies above (each by more than ``height_eps``) carries the
-    other *from below*. The floor carries from below every body whose centre of mass is above
+    other *from below*. A fixed body also carries a movable one from below at a contact
+    under the movable body's centre of mass and within ``support_band`` of its lowest point,
+    wherever the fixed body's own centre lies (the bottom board of a hollow cupboard, whose
+    centre is half way up). The floor carries from below every body whose centre of mass is above
     z = 0. This is decided from positions, never from the sign of a contact normal, which fcl
     does not orient consistently across shape pairs.
 Updates
@@ -103,9 +106,10 @@ class Contact(NamedTuple):
     depth:
         The penetration depth in metres (0 when apart or touching).
     points:
-        World contact points: fcl's contact points, or the nearest points across a gap;
-        empty on the floor (the body's bottom face is its patch there) and when fcl reports
-        an exact touch without points.
+        World contact points: fcl's contact points, the nearest points across a gap, or for
+        an exact touch (where the collision query finds nothing and the distance is 0) the
+        witness points of fcl's signed distance; empty on the floor (the body's bottom face
+        is its patch there) and when fcl gives no points at all.
     height:
         The contact's height (see the module docstring).
     below:
@@ -217,6 +221,8 @@ class ContactModel:
         self._request = fcl.CollisionRequest(num_max_contacts=config.max_contacts,
                                              enable_contact=True)
         self._distance_request = fcl.DistanceRequest(enable_nearest_points=True)
+        self._signed_request = fcl.DistanceRequest(enable_nearest_points=True,
+                                                   enable_signed_distance=True)
         self._result = fcl.CollisionResult()
         self._distance_result = fcl.DistanceResult()
 
@@ -406,6 +412,16 @@ class ContactModel:
         a, b = sorted((id, FLOOR_ID))
         return Contact(a, b, max(low, 0.0), max(-low, 0.0), (), 0.0, below)
 
+    def _touch_points(self, oa: Any, ob: Any) -> list[tuple[float, float, float]]:
+        """Where two objects that touch exactly meet: the witness points of fcl's signed
+        distance (the unsigned query gives none); empty if it gives none either."""
+        fcl = self._fcl
+        result = fcl.DistanceResult()
+        d = fcl.distance(oa, ob, self._signed_request, result)
+        if not (math.isfinite(d) and d <= self.config.contact_tolerance):
+            return []
+        return [(x, y, z) for x, y, z in (p.tolist() for p in result.nearest_points)]
+
     def _body_contact(self, A: Body, B: Body) -> Contact | None:
         fcl = self._fcl
         cfg = self.config
@@ -443,8 +459,8 @@ class ContactModel:
                 for ob in B.objects:
                     nearest.min_distance = math.inf
                     d = distance(oa, ob, request, nearest)
-                    if d <= 0:  # an exact touch: fcl reports no distance and no points
-                        gap, points = 0.0, []
+                    if d <= 0:  # an exact touch: no distance and no points, unless signed
+                        gap, points = 0.0, self._touch_points(oa, ob)
                         break
                     if d < gap:
                         gap = d
@@ -463,6 +479,10 @@ class ContactModel:
             below = A.id
         elif B.com[2] + eps < height < A.com[2] - eps:
             below = B.id
+        elif A.fixed != B.fixed:  # a fixed body carries at the contact, wherever its centre
+            lower, upper = (A, B) if A.fixed else (B, A)
+            if height < upper.com[2] - eps and height <= upper.lo[2] + cfg.support_band:
+                below = lower.id
         return _tuple_new(Contact, (A.id, B.id, gap, depth, tuple(points), height, below))
 
 

@@ -632,3 +632,35 @@ def test_regenerating_hands_out_the_same_expectations(tmp_path: Path) -> None:
     assert value(snap, "supported", "cup_2") == 1.0
     step(monitor, {"t": 2.0, "remove": ["cup_1"]})
     assert [e.id for e in source.generate(scene.view())] == [e.id for e in again[4:]]
+
+
+def test_a_cup_inside_a_hollow_cupboard_rests_on_its_bottom_board(tmp_path: Path) -> None:
+    # a fixed cupboard of parts (bottom, top, back and side walls): its centre is half way
+    # up, above the cup; the cup stands on the bottom board, so it rests on the cupboard
+    boards = [((0, 0, -0.39), (0.4, 0.6, 0.02)), ((0, 0, 0.39), (0.4, 0.6, 0.02)),
+              ((-0.19, 0, 0), (0.02, 0.6, 0.8)), ((0, -0.29, 0), (0.4, 0.02, 0.8)),
+              ((0, 0.29, 0), (0.4, 0.02, 0.8))]
+    parts = "\n".join(f"      - {{shape: {{box: {{size: {list(size)}}}}}, "
+                      f"pose: {{position: {list(at)}}}}}" for at, size in boards)
+    path = tmp_path / "hollow.yaml"
+    path.write_text(f"""\
+format: kb-expect/world@1
+name: hollow
+entities:
+  - id: cupboard
+    type: Cupboard
+    pose: {{position: [2.0, 1.0, 0.4]}}
+    mass: 0
+    parts:
+{parts}
+  - id: cup_1
+    type: Cup
+    pose: {{position: [2.0, 1.0, 0.07]}}
+    shape: {CUP_SHAPE}
+    mass: 0.2
+""", encoding="utf-8")
+    scene, _, snap = start(path)
+    assert violated(snap) == [], [(v.node.key, v.node.validation) for v in snap.violations]
+    assert scene.related("resting_on", "cup_1") == ("cupboard",)
+    assert scene.related("supported_by", "cup_1") == ("cupboard",)
+    assert "carried by cupboard" in evidence(snap, "supported", "cup_1")
