@@ -8,7 +8,7 @@
    passed over.
 2. **What it rests on** (``scene.on(id)``: the ``resting_on`` relation of naive_physics
    when that source runs, the geometric placeholder otherwise, see
-   :mod:`kb_expect.relations`; when that is empty, naive_physics's ``supported_by``).
+   :mod:`kb_expect.relations`).
    An entity whose type is a surface storage place (a Shelf) puts the object *on* that
    place; one of another storage place (a hollow cupboard) only when the object's centre
    is within its bounds (on its bottom, not on its top). The floor (or an entity of a
@@ -98,11 +98,6 @@ def locate(scene: SceneView, id: str, places: Sequence[str],
         if place is not None:
             return Location(place, None, f"in {region} ({r.type})")
     supports = scene.on(id)
-    if not supports and scene.provides("supported_by"):
-        # naive_physics's resting_on decides "below" from centres of mass, so a body on
-        # the bottom of a hollow fixed body (whose centre is higher) rests on nothing;
-        # supported_by still names its carrier
-        supports = scene.related("supported_by", id)
     for s in supports:
         stype = "Floor" if s == FLOOR_ID else scene.entity(s).type
         for cls in sorted(forbidden):

@@ -355,7 +355,7 @@ entities:
     mass: 0.2
 """)
     scene, _, snap = testing.start(path, StorageSource(), NaivePhysicsSource())
-    assert scene.on("cup_in") == ()  # resting_on: the cupboard's centre is above the cup's
+    assert scene.on("cup_in") == ("cupboard_1",)  # on the bottom board, the centre above
     assert scene.related("supported_by", "cup_in") == ("cupboard_1",)
     inside = leaf(snap, "storage:stored(cup_in)")
     assert inside.evidence.startswith("found inside cupboard_1 (Cupboard): Cupboard")
