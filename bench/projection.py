@@ -44,11 +44,12 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 
-from stacks_worlds import data_folder, write_worlds  # noqa: E402
+from stacks_worlds import write_worlds  # noqa: E402
 
 from kb_expect.sources.projection import ProjectionConfig  # noqa: E402
 from kb_expect.sources.projection.rollout import project_scene  # noqa: E402
 from kb_expect.sources.projection.world import BulletWorld  # noqa: E402
+from kb_expect.testing import shared_data  # noqa: E402
 from kb_expect.world import load_world  # noqa: E402
 
 STACK_OPTIONS = ["--samples", "1", "--position-noise", "0", "--yaw-noise", "0",
@@ -148,7 +149,7 @@ def agreement(lines: list[str], labels: list[str]) -> dict[str, object]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--data", type=Path, default=data_folder())
+    parser.add_argument("--data", type=Path, default=shared_data())
     parser.add_argument("--per-class", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()

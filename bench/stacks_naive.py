@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import numpy as np
 from kb_expect.scene import Entity, SceneGraph
 from kb_expect.shapes import Box, Cylinder
 from kb_expect.sources.naive_physics import NaivePhysicsSource
+from kb_expect.testing import shared_data
 from kb_expect.transforms import Array, Pose
 
 BOX_MASS = 0.2
@@ -33,10 +33,6 @@ SETS = {"main": ("stable_configurations_info", "unstable_configurations_info"),
         "pretest": ("stable_configurations_info_pretest", "unstable_configurations_info_pretest")}
 
 
-def data_folder() -> Path:
-    """``$KB_EXPECT_DATA``, or ``../shared/data`` beside the checkout."""
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def stack_scene(positions: Array, boxidx: Array, sizes: Array) -> SceneGraph:
@@ -106,7 +102,7 @@ def main() -> None:
                         help="at most this many stacks of each class")
     args = parser.parse_args()
     sets = SETS["main"] + SETS["pretest"] if args.sets == "all" else SETS[args.sets]
-    print(json.dumps(run(args.data or data_folder(), sets, args.limit)))
+    print(json.dumps(run(args.data or shared_data(), sets, args.limit)))
 
 
 if __name__ == "__main__":

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 import numpy as np
+
+from kb_expect.testing import shared_data
 
 BOX_MASS = 0.2
 BOX_FRICTION = 0.5
@@ -33,10 +34,6 @@ SETS = {"main": ("stable_configurations_info", "unstable_configurations_info"),
                     "unstable_configurations_info_pretest")}
 
 
-def data_folder() -> Path:
-    """``$KB_EXPECT_DATA``, or ``../shared/data`` beside the checkout."""
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def stack_world(name: str, label: str, positions: np.ndarray, boxidx: np.ndarray,
@@ -78,7 +75,7 @@ def write_worlds(out: Path, data: Path, per_class: int | None,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("out", type=Path, help="the folder to write the worlds into")
-    parser.add_argument("--data", type=Path, default=data_folder())
+    parser.add_argument("--data", type=Path, default=shared_data())
     parser.add_argument("--per-class", type=int, default=None,
                         help="the first N stacks of each class (default: all)")
     parser.add_argument("--sets", choices=sorted(SETS), default="main")

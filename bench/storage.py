@@ -59,7 +59,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import re
 import tempfile
 import time
@@ -68,6 +67,8 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from kb_expect.testing import shared_data
 
 LEXICON: Mapping[str, str] = {
     # perishable: dairy, meat, eggs, juice, prepared dishes
@@ -99,10 +100,6 @@ PHASE = "after_meal"
 SIDE = 0.06  # the objects' boxes (m)
 
 
-def data_folder() -> Path:
-    """``$KB_EXPECT_DATA``, or ``../shared/data`` beside the checkout."""
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 # ---------------------------------------------------------------------------------------
@@ -519,7 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--details", action="store_true",
                         help="also list every BDDL placement with its normality")
     args = parser.parse_args(argv)
-    data = args.data or data_folder()
+    data = args.data or shared_data()
     started = time.perf_counter()
     results, totals = run_bddl(data, 3 if args.quick else None)
     tidy = run_tidybot(data, 10 if args.quick else None)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ast
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -34,7 +35,19 @@ from .source import KnowledgeSource
 from .tree import NormalityNode
 from .world import load_world
 
-__all__ = ["start", "step", "leaf", "modules_loaded"]
+__all__ = ["start", "step", "leaf", "modules_loaded", "shared_data"]
+
+
+def shared_data(*parts: str) -> Path:
+    """A path in the third-party data the tests and benchmarks read: ``$KB_EXPECT_DATA``,
+    else ``shared/data`` beside the checkout (``../shared/data`` from its root).
+
+    >>> shared_data("stacks", "stacks.npz").parts[-2:]
+    ('stacks', 'stacks.npz')
+    """
+    env = os.environ.get("KB_EXPECT_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
+    return root.joinpath(*parts)
 
 
 def start(path: str | Path, *sources: KnowledgeSource,

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from kb_expect.testing import shared_data
+
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ROOT / "worlds"
 
@@ -212,8 +214,7 @@ GOOD_RUNS = {
 
 DECLARED_TYPE = _base_with("type: Cup", "type: Spaceship") + "types: {Spaceship: [Furniture]}\n"
 
-SHARED_MESHES = Path(os.environ["KB_EXPECT_DATA"]) / "meshes" if "KB_EXPECT_DATA" in os.environ \
-    else ROOT.parent / "shared" / "data" / "meshes"
+SHARED_MESHES = shared_data("meshes")
 MILK = (SHARED_MESHES / "robosuite" / "meshes" / "milk.obj").resolve()
 SHARED_MESH_WORLD = _base_with("{cylinder: {radius: 0.04, height: 0.10}}",
                                "{mesh: {file: " + json.dumps(str(MILK)) + ", scale: 0.9}}")

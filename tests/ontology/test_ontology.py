@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import socket
 import subprocess
 import sys
@@ -21,6 +20,7 @@ from kb_expect.ontology import (  # noqa: E402
     default_ontology,
     local_name,
 )
+from kb_expect.testing import shared_data  # noqa: E402
 
 HOUSEHOLD_CLASSES = [
     # asked for by name
@@ -42,13 +42,9 @@ HOUSEHOLD_CLASSES = [
 ]
 
 
-def data_dir() -> Path:
-    """The third-party data beside the checkout, or ``$KB_EXPECT_DATA``."""
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
-KNOWROB_OWL = data_dir() / "knowrob" / "knowrob_hydro.owl"
+KNOWROB_OWL = shared_data() / "knowrob" / "knowrob_hydro.owl"
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,9 @@ pytest.importorskip("rdflib")
 from kb_expect.errors import InputError  # noqa: E402
 from kb_expect.ontology import DEFAULT_ONTOLOGY, Ontology, default_ontology, local_name  # noqa: E402
 from kb_expect.storage_rules import StorageRules  # noqa: E402
+from kb_expect.testing import shared_data
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DATA = shared_data()
 KNOWROB_OWL = DATA / "knowrob" / "knowrob_hydro.owl"
 
 

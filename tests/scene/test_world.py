@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 from pathlib import Path
 
@@ -16,15 +15,13 @@ import yaml
 from kb_expect.errors import InputError
 from kb_expect.scene import FLOOR_ID, Entity
 from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Sphere, load_mesh
+from kb_expect.testing import shared_data
 from kb_expect.world import load_world
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ROOT / "worlds"
 
 
-def shared_data() -> Path:
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 MESHES = shared_data() / "meshes"

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +26,7 @@ from kb_expect.shapes import load_mesh
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.naive_physics import NaivePhysicsSource
 from kb_expect.status import Status
-from kb_expect.testing import leaf, modules_loaded, step
+from kb_expect.testing import leaf, modules_loaded, shared_data, step
 from kb_expect.transforms import quaternion_to_matrix
 from kb_expect.world import load_world
 
@@ -41,9 +40,6 @@ CUP_SHAPE = "{cylinder: {radius: 0.04, height: 0.10}}"
 CUBE = "{box: {size: [0.1, 0.1, 0.1]}}"
 
 
-def shared_data() -> Path:
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 
 MESHES = shared_data() / "meshes"

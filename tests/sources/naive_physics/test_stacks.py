@@ -10,21 +10,19 @@ below leave room for the borderline labels (about 0.7 %, README) and nothing mor
 from __future__ import annotations
 
 import importlib.util
-import os
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
 
+from kb_expect.testing import shared_data
+
 pytest.importorskip("fcl")
 
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def shared_data() -> Path:
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
 STACKS = shared_data() / "stacks" / "stacks.npz"

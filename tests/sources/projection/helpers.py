@@ -1,9 +1,8 @@
-"""Shared helpers of the projection tests: small worlds written as files, shared data."""
+"""Shared helpers of the projection tests: small worlds written as files."""
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -14,9 +13,6 @@ CUP = {"cylinder": {"radius": 0.04, "height": 0.10}}
 CUBE = {"box": {"size": [0.1, 0.1, 0.1]}}
 
 
-def shared_data() -> Path:
-    env = os.environ.get("KB_EXPECT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 
 def body(id: str, type: str, position: list[float], shape: dict[str, Any], mass: float,

@@ -18,9 +18,8 @@ import pytest
 
 from kb_expect.scene import Entity, SceneGraph
 from kb_expect.shapes import Box, Cylinder
+from kb_expect.testing import shared_data
 from kb_expect.transforms import Pose, yaw_quaternion
-
-from .helpers import shared_data
 
 pytest.importorskip("pybullet")
 

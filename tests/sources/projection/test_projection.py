@@ -9,9 +9,10 @@ import pytest
 
 from kb_expect.errors import InputError
 from kb_expect.shapes import local_bounds
+from kb_expect.testing import shared_data
 from kb_expect.world import load_world
 
-from .helpers import CUBE, CUP, TABLE, TABLE_TOP, body, shared_data, tower, write_world
+from .helpers import CUBE, CUP, TABLE, TABLE_TOP, body, tower, write_world
 
 pytest.importorskip("pybullet")
 pytest.importorskip("trimesh")

@@ -11,10 +11,12 @@ from types import ModuleType
 
 import pytest
 
+from kb_expect.testing import shared_data
+
 pytest.importorskip("rdflib")
 
 ROOT = Path(__file__).resolve().parents[3]
-DATA = ROOT.parent / "shared" / "data"
+DATA = shared_data()
 
 
 @pytest.fixture(scope="module")

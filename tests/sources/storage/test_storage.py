@@ -20,11 +20,10 @@ from kb_expect.ontology import DEFAULT_ONTOLOGY  # noqa: E402
 from kb_expect.registry import SourceRegistry  # noqa: E402
 from kb_expect.sources.storage import StorageConfig, StorageSource  # noqa: E402
 from kb_expect.status import Status  # noqa: E402
-from kb_expect.testing import leaf, step  # noqa: E402
+from kb_expect.testing import leaf, shared_data, step  # noqa: E402
 from kb_expect.tree import NormalityNode  # noqa: E402
 
-KNOWROB_OWL = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "knowrob" \
-    / "knowrob_hydro.owl"
+KNOWROB_OWL = shared_data("knowrob", "knowrob_hydro.owl")
 
 WORLD = """\
 format: kb-expect/world@1
