@@ -22,6 +22,7 @@ source is not called again in this run.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -120,7 +121,8 @@ class Monitor:
                            if type(s).observe is not KnowledgeSource.observe]
         """The sources that override :meth:`KnowledgeSource.observe` (asked at every feed)."""
         self._stirred: set[str] = set()  # sources whose observe asked for a regeneration
-        self._observe_failed: dict[str, str] = {}  # source -> why its observe raised
+        self._observe_failed: dict[str, str] = {}  # source -> why its observe failed
+        self._hung: set[str] = set()  # sources whose observe took longer than the timeout
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
         self._rows: dict[NormalityNode, StoredViolation] = {}
@@ -192,6 +194,8 @@ class Monitor:
                 self._stirred.discard(source.name)
                 self._generated[source.name] = self.scene.revision
                 self._replace(source, [SourceFailure(source.name, failed)])
+                if source.name in self._hung:
+                    self._dead.add(source.name)
                 continue
             stirred = source.name in self._stirred
             delta = changed if changed is not None or rev is None else \
@@ -241,11 +245,17 @@ class Monitor:
             name = source.name
             if name in self._dead or name in self._observe_failed:
                 continue
+            began = time.perf_counter()
             try:
                 if source.observe(view, t):
                     self._stirred.add(name)
             except Exception as exc:  # a failing source must not take the monitor down
                 self._observe_failed[name] = f"observe raised {type(exc).__name__}: {exc}"
+            took = time.perf_counter() - began
+            if took > self.timeout:  # it runs on this thread: one that slow is not asked again
+                self._observe_failed[name] = (f"observe took {took:.3g} s, more than the "
+                                              f"timeout of {self.timeout:g} s")
+                self._hung.add(name)
 
     def validate(self, t: float | None = None, events: Iterable[str] = ()) -> Snapshot:
         """Regenerate what is needed, validate, record, and return the snapshot."""

@@ -96,7 +96,9 @@ class KnowledgeSource(ABC):
         only at validations), for the sources that override it, so an online source can
         keep a belief that needs every sample (a stop detector reading each tracked
         position). It reads the scene, never writes it, and should be quick: it runs on
-        the monitor's thread, without the timeout of :meth:`generate`. Returning ``True``
+        the monitor's thread, so it cannot be cut short as :meth:`generate` is; a call
+        that takes longer than the monitor's timeout makes the source a failure that is
+        not asked again (a call that never returns blocks the monitor). Returning ``True``
         means "my expectations changed": the monitor calls :meth:`generate` at the next
         validation and adapts (:meth:`kb_expect.pool.ExpectationPool.adapt`) the
         expectations whose content changed (see :func:`kb_expect.monitor.signature`). If

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -198,3 +199,41 @@ def test_bad_config_names_the_field(tmp_path: Path) -> None:
         HumanActivitySource(HumanActivityConfig(model=tmp_path / "none.yaml"))
     with pytest.raises(InputError, match="unknown location"):
         HumanActivitySource().visit("person_1", "attic", 0.0)
+
+
+class _Slow(KnowledgeSource):
+    """An online source whose observe takes longer than the monitor's timeout."""
+
+    name = "slow"
+
+    def __init__(self) -> None:
+        self.events = 0
+
+    def observe(self, scene, t):  # type: ignore[no-untyped-def]
+        self.events += 1
+        time.sleep(0.3)
+        return False
+
+    def generate(self, scene):  # type: ignore[no-untyped-def]
+        yield LogicalExpectation("slow:fine", "all is fine", holds=True)
+
+
+def test_an_observe_slower_than_the_timeout_is_a_failure_not_asked_again() -> None:
+    scene = load_world(PROJECT_WORLDS / "breakfast.yaml")
+    slow, other = _Slow(), _Counting()
+    monitor = Monitor(scene, [slow, other], timeout=0.1)
+    first = monitor.validate()
+    assert leaf(first, "slow:fine").normality == 1.0
+    monitor.feed(parse_event(json.dumps({"t": 0.5}), scene))
+    snap = monitor.validate()
+    node = leaf(snap, "slow:source")
+    assert node.normality is None and node.validation.status.value == "failed"
+    assert "observe took" in node.validation.evidence
+    assert "more than the timeout of 0.1 s" in node.validation.evidence
+    assert snap.tree.find("slow:fine") is None
+    for k in range(2, 8):
+        monitor.feed(parse_event(json.dumps({"t": k * 0.5}), scene))
+    last = monitor.validate()
+    assert slow.events == 1  # not asked again
+    assert other.events == 7  # the other online source goes on
+    assert leaf(last, "slow:source").validation.status.value == "failed"
