@@ -230,7 +230,7 @@ class Analysis:
         graph = self._graph()
         if graph is None or graph.revision == self.model.revision:
             return
-        with paused_gc():  # one pause for the contacts and the grades
+        with paused_gc(promote=self.model.revision < 0):  # one pause: contacts and grades
             self._sync()
 
     def _sync(self) -> None:

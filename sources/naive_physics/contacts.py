@@ -71,17 +71,18 @@ _tuple_new = tuple.__new__  # a named tuple made without its Python-level __new_
 
 
 @contextmanager
-def paused_gc() -> Iterator[None]:
+def paused_gc(*, promote: bool = False) -> Iterator[None]:
     """The cyclic garbage collector paused for the block, its previous state restored after.
 
-    The block builds the contact model's records: many small acyclic objects that live as
-    long as the model. Left young, the first collection after the pause would traverse every
-    one of them (about 12 ms for 5,000 bodies), and each later one of the young generations
-    again, to find nothing. So when the block ends the objects made in it are moved to the
-    oldest generation at once (``gc.freeze()`` then ``gc.unfreeze()``: two list splices, no
-    traversal), where only full collections look at them. A process that froze objects
-    itself (``gc.get_freeze_count() > 0``: kb-expect's replay does) keeps them frozen; its
-    young objects are then left to the collector as usual.
+    With ``promote`` (a model's build), the objects made in the block are also moved to the
+    oldest generation when it ends. A build makes the model's records, many small acyclic
+    objects that live as long as the model; left young, the first collection after the
+    pause would traverse every one of them (about 12 ms for 5,000 bodies) to find nothing.
+    ``gc.freeze()`` then ``gc.unfreeze()`` moves them with two list splices and no
+    traversal, where only full collections look at them. It moves whatever else was young
+    too, so it is done once per build, never at the incremental updates of a running
+    monitor. A process that froze objects itself (``gc.get_freeze_count() > 0``: kb-expect's
+    replay does) keeps them frozen, and its young objects are left to the collector.
     """
     was = gc.isenabled()
     gc.disable()
@@ -89,7 +90,7 @@ def paused_gc() -> Iterator[None]:
         yield
     finally:
         if was:
-            if gc.get_freeze_count() == 0:
+            if promote and gc.get_freeze_count() == 0:
                 gc.freeze()
                 gc.unfreeze()
             gc.enable()
@@ -233,7 +234,7 @@ class ContactModel:
         graph = self._graph()
         if graph is None or graph.revision == self.revision:
             return set()
-        with paused_gc():
+        with paused_gc(promote=self.revision < 0):
             if self.revision < 0:
                 touched = self._build(graph)
             else:

@@ -256,13 +256,13 @@ def test_an_analysis_and_its_triggers_are_freed_with_the_scene() -> None:
 
 # -- the garbage collector around a build -------------------------------------------------------
 
-def test_paused_gc_moves_what_the_block_made_to_the_oldest_generation() -> None:
+def test_paused_gc_moves_what_a_build_made_to_the_oldest_generation() -> None:
     import gc
 
     from kb_expect.sources.naive_physics.contacts import paused_gc
 
     assert gc.isenabled()
-    with paused_gc():
+    with paused_gc(promote=True):
         assert not gc.isenabled()
         made = [[i] for i in range(100)]  # tracked containers, made young
     assert gc.isenabled()
@@ -282,7 +282,7 @@ def test_paused_gc_leaves_a_process_that_froze_objects_as_it_was() -> None:
     gc.freeze()
     try:
         frozen = gc.get_freeze_count()
-        with paused_gc():
+        with paused_gc(promote=True):
             made = [[i] for i in range(100)]
         assert gc.isenabled() and gc.get_freeze_count() == frozen
         young = {id(o) for o in gc.get_objects(generation=0)}
@@ -290,3 +290,33 @@ def test_paused_gc_leaves_a_process_that_froze_objects_as_it_was() -> None:
         assert kept
     finally:
         gc.unfreeze()
+
+
+def test_paused_gc_without_promote_leaves_the_generations_alone() -> None:
+    import gc
+
+    from kb_expect.sources.naive_physics.contacts import paused_gc
+
+    gc.collect()
+    with paused_gc():
+        made = [[i] for i in range(100)]
+    assert gc.isenabled()
+    young = {id(o) for o in gc.get_objects(generation=0)}
+    assert all(id(x) in young for x in made)  # an incremental update: the collector as usual
+
+
+def test_only_a_build_promotes() -> None:
+    import gc
+
+    scene = random_scene(3)
+    gc.collect()
+    before_build = [[]]  # young when the build starts
+    analysis = NaivePhysicsSource().analysis(scene)
+    assert id(before_build) in {id(o) for o in gc.get_objects(generation=2)}
+    first = sorted(analysis.model.bodies)[1]
+    e = scene.entity(first)
+    scene.set_pose(first, Pose(e.pose.position + np.array([0.01, 0.0, 0.0])), 1.0)
+    before_update = [[]]  # young when the incremental update starts
+    analysis.check(scene)
+    assert analysis.model.revision == scene.revision
+    assert id(before_update) not in {id(o) for o in gc.get_objects(generation=2)}
