@@ -60,7 +60,7 @@ from typing import Any
 from .ontology import HOUSEHOLD_NS, KNOWROB_NS, Ontology, local_name
 
 __all__ = ["STORAGE_PLACE_FOR", "STORED_AT_PLACE", "PLACED_ON", "Rule", "Placement",
-           "Forbidden", "StorageRules"]
+           "Forbidden", "StorageRules", "reasons"]
 
 STORAGE_PLACE_FOR = KNOWROB_NS + "typePrimaryFunction-StoragePlaceFor"
 """KnowRob's property: ``P ⊑ ∃STORAGE_PLACE_FOR.C`` makes P a storage place for C."""
@@ -136,6 +136,35 @@ class Placement:
     def reason(self, subject: str | None = None) -> str:
         """The whole sentence: ``milk_1 belongs in a Refrigerator because ...``."""
         return f"{subject or self.cls} belongs in a {self.place} because {self.because()}"
+
+
+def reasons(placements: Iterable[Placement], subject: str | None = None) -> list[str]:
+    """The sentences of :meth:`Placement.reason` for several places, one per justification:
+    places that share their chain and rule are named together.
+
+    >>> from kb_expect.ontology import default_ontology
+    >>> rules = StorageRules.of(default_ontology())
+    >>> reasons(rules.places_of("Plate"), "plate_1")  # doctest: +NORMALIZE_WHITESPACE
+    ['plate_1 belongs in a Cupboard, a Dishwasher or a Drawer because Plate ⊑ Dishware
+      and each is a storage place for Dishware']
+    """
+    groups: dict[tuple[tuple[tuple[str, ...], ...], str], list[Placement]] = {}
+    for p in placements:
+        groups.setdefault((p.chains, p.rule.property), []).append(p)
+    out = []
+    for (chains, prop), group in groups.items():
+        if len(group) == 1:
+            out.append(group[0].reason(subject))
+            continue
+        names = [f"a {p.place}" for p in group]
+        where = f"{', '.join(names[:-1])} or {names[-1]}"
+        steps = " and ".join(" ⊑ ".join(chain) for chain in chains if len(chain) > 1)
+        target = " and ".join(chain[-1] for chain in chains)
+        fact = (f"a {target} is stored at each" if prop == "storedAtPlace" else
+                f"each is a storage place for {target}")
+        why = f"{steps} and {fact}" if steps else fact
+        out.append(f"{subject or group[0].cls} belongs in {where} because {why}")
+    return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,7 +25,7 @@ from typing import Any
 from kb_expect.expectation import Measurement, SceneView, Unknown
 from kb_expect.probabilistic import ProbabilisticExpectation
 from kb_expect.status import Status
-from kb_expect.storage_rules import Forbidden, Placement
+from kb_expect.storage_rules import Forbidden, Placement, reasons
 
 from .locate import locate
 
@@ -109,10 +109,10 @@ class StoredExpectation(ProbabilisticExpectation):
         outcome, where = self._observe(scene)
         p = self.probability(outcome)
         if outcome in (OTHER, ELSEWHERE) or outcome not in {x.place for x in self.placements}:
-            reasons = [x.reason(self.subject) for x in self.placements]
+            why = reasons(self.placements, self.subject)
         else:
-            reasons = [x.reason(self.subject) for x in self.placements if x.place == outcome]
-        reasons += [f.reason(self.subject) for f in self.forbidden if f.place == outcome]
+            why = reasons([x for x in self.placements if x.place == outcome], self.subject)
+        why += [f.reason(self.subject) for f in self.forbidden if f.place == outcome]
         return Measurement(self.score(outcome),
                            f"found {where}: {outcome}, P = {p:.3g} ({self.mode.value}); "
-                           + "; ".join(reasons))
+                           + "; ".join(why))

@@ -209,6 +209,16 @@ def test_a_misplaced_object_is_a_violation_of_source_storage_on_the_cli(
                                                        "storage:stored(plate_1)"}
 
 
+def test_places_with_one_justification_are_named_in_one_sentence(tmp_path: Path) -> None:
+    # the plate lies on the shelf, no place for dishware: all three places, one reason
+    _, _, snap = testing.start(world(tmp_path), StorageSource())
+    plate = leaf(snap, "storage:stored(plate_1)")
+    assert plate.evidence.endswith(
+        "plate_1 belongs in a Cupboard, a Dishwasher or a Drawer because Plate ⊑ Dishware "
+        "and each is a storage place for Dishware")
+    assert plate.evidence.count("belongs in") == 1
+
+
 # ---------------------------------------------------------------------------------------------
 # the context: expectations appear and disappear
 # ---------------------------------------------------------------------------------------------
