@@ -34,7 +34,7 @@ from .errors import DistributionError, InputError
 from .expectation import Expectation, Measurement, SceneView, Unknown
 from .tolerances import DEFAULT_TOLERANCES
 
-__all__ = ["Mode", "ProbabilisticExpectation", "check_distribution"]
+__all__ = ["Mode", "ProbabilisticExpectation", "check_distribution", "check_mode"]
 
 
 class Mode(enum.Enum):
@@ -48,6 +48,21 @@ class Mode(enum.Enum):
 
     RELATIVE = "relative"
     """normality = P(observed) / max P."""
+
+
+def check_mode(mode: Mode | str, field: str = "mode") -> Mode:
+    """``mode`` as a :class:`Mode`, or :class:`InputError` naming ``field``.
+
+    >>> check_mode("pvalue")
+    <Mode.PVALUE: 'pvalue'>
+    """
+    if isinstance(mode, Mode):
+        return mode
+    try:
+        return Mode(mode)
+    except ValueError:
+        raise InputError(f"must be one of {[m.value for m in Mode]}, got {mode!r}",
+                         field=field) from None
 
 
 def check_distribution(distribution: Mapping[Hashable, float],
@@ -108,11 +123,7 @@ class ProbabilisticExpectation(Expectation):
             raise InputError("give either observe or observed, not both", field="observe")
         self.observe = observe
         self.observed = observed
-        try:
-            self.mode = Mode(mode) if not isinstance(mode, Mode) else mode
-        except ValueError:
-            raise InputError(f"must be one of {[m.value for m in Mode]}, got {mode!r}",
-                             field="mode") from None
+        self.mode = check_mode(mode)
 
     def outcome(self, scene: SceneView, t: float) -> Hashable | None:
         """The observed outcome, or ``None`` while unknown."""

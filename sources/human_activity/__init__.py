@@ -64,7 +64,7 @@ import numpy as np
 from kb_expect.errors import InputError
 from kb_expect.expectation import Expectation, SceneView
 from kb_expect.hooks import Always
-from kb_expect.probabilistic import Mode
+from kb_expect.probabilistic import check_mode
 from kb_expect.source import KnowledgeSource, Reads
 from kb_expect.world import PROJECT_WORLDS
 
@@ -110,11 +110,7 @@ class HumanActivityConfig:
     dwell_z: float = 2.0
 
     def __post_init__(self) -> None:
-        try:
-            Mode(self.mode)
-        except ValueError:
-            raise InputError(f"must be one of {[m.value for m in Mode]}, got {self.mode!r}",
-                             field="mode") from None
+        check_mode(self.mode)
 
 
 @dataclass(frozen=True)
@@ -193,7 +189,7 @@ class HumanActivitySource(KnowledgeSource):
                                  field="model")
             self.model_name = "learned"
             self.hmm = model
-        self.mode = Mode(self.config.mode)
+        self.mode = check_mode(self.config.mode)
         self._loc_index = {x: i for i, x in enumerate(self.hmm.locations)}
         self._dwell_max = self.hmm.dwell_mean + self.config.dwell_z * self.hmm.dwell_sd
         self._tracks: dict[str, _Track] = {}

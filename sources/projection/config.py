@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from kb_expect.checks import check_number
 from kb_expect.errors import InputError
+from kb_expect.probabilistic import check_mode
 
 __all__ = ["ProjectionConfig"]
 
@@ -141,9 +142,7 @@ class ProjectionConfig:
         if self.background not in ("process", "thread"):
             raise InputError(f"must be process or thread, got {self.background!r}",
                              field="background")
-        if self.stays_mode not in ("raw", "pvalue", "relative"):
-            raise InputError(f"must be raw, pvalue or relative, got {self.stays_mode!r}",
-                             field="stays_mode")
+        check_mode(self.stays_mode, "stays_mode")
 
     @property
     def max_steps(self) -> int:

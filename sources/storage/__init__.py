@@ -47,7 +47,7 @@ from typing import Any, ClassVar
 
 from kb_expect.errors import InputError
 from kb_expect.expectation import Expectation, SceneView
-from kb_expect.probabilistic import Mode
+from kb_expect.probabilistic import check_mode
 from kb_expect.scene import FLOOR_ID
 from kb_expect.source import KnowledgeSource, Reads
 
@@ -94,11 +94,7 @@ class StorageConfig:
             if not isinstance(prior, (int, float)) or not prior > 0.0:
                 raise InputError(f"a prior must be positive, got {prior!r}",
                                  field=f"priors.{place}")
-        try:
-            Mode(self.mode)
-        except ValueError:
-            raise InputError(f"must be one of {[m.value for m in Mode]}, got {self.mode!r}",
-                             field="mode") from None
+        check_mode(self.mode)
 
     def prior(self, place: str) -> float:
         """The prior weight of a storage place class."""
