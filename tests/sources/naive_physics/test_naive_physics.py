@@ -45,7 +45,11 @@ CUBE = "{box: {size: [0.1, 0.1, 0.1]}}"
 MESHES = shared_data() / "meshes"
 
 
-def body(id: str, type: str, pos: tuple[float, float, float], shape: str, mass: float,
+Boxes = list[tuple[tuple[float, float, float], tuple[float, float, float]]]
+"""SPEC parts as boxes: each one's centre in the body and its size."""
+
+
+def body(id: str, type: str, pos: tuple[float, float, float], shape: str | Boxes, mass: float,
          q: tuple[float, float, float, float] | None = None) -> dict[str, Any]:
     return dict(id=id, type=type, pos=pos, shape=shape, mass=mass, q=q)
 
@@ -61,7 +65,13 @@ def write_world(tmp_path: Path, bodies: list[dict[str, Any]], *, regions: str = 
         if b.get("q") is not None:
             pose += f", orientation: [{', '.join(repr(float(v)) for v in b['q'])}]"
         lines += [f"  - id: {b['id']}", f"    type: {b['type']}", f"    pose: {{{pose}}}",
-                  f"    shape: {b['shape']}", f"    mass: {b['mass']}"]
+                  f"    mass: {b['mass']}"]
+        if isinstance(b["shape"], list):  # SPEC parts: boxes (centre, size) in the body
+            lines.append("    parts:")
+            lines += [f"      - {{shape: {{box: {{size: {list(size)}}}}}, "
+                      f"pose: {{position: {list(at)}}}}}" for at, size in b["shape"]]
+        else:
+            lines.append(f"    shape: {b['shape']}")
     path = tmp_path / f"{name}.yaml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -279,7 +289,7 @@ def test_mesh_standing_on_the_table(tmp_path: Path, path: Path) -> None:
     world = write_world(tmp_path, [TABLE, body("thing", "Box", (1.0, 1.0, 0.75 - low), shape,
                                                0.3)])
     scene, _, snap = start(world, mesh_roots=(MESHES,))
-    assert [n.key for n in snap.violations] == [], [
+    assert [v.node.key for v in snap.violations] == [], [
         (v.node.key, v.node.validation) for v in snap.violations]
     assert scene.related("resting_on", "thing") == ("table_1",)
 
@@ -515,28 +525,11 @@ def test_check_on_the_command_line(tmp_path: Path) -> None:
 def test_a_table_of_parts_standing_on_its_legs(tmp_path: Path) -> None:
     # a movable table: a top and four legs (SPEC parts); it stands on the floor on its legs,
     # and a cup stands on its top
-    legs = "\n".join(
-        f"      - {{shape: {{box: {{size: [0.05, 0.05, 0.7]}}}}, "
-        f"pose: {{position: [{sx * 0.5}, {sy * 0.3}, -0.375]}}}}"
-        for sx in (-1, 1) for sy in (-1, 1))
-    path = tmp_path / "parts.yaml"
-    path.write_text(f"""\
-format: kb-expect/world@1
-name: parts
-entities:
-  - id: table_1
-    type: Table
-    pose: {{position: [1.0, 1.0, 0.725]}}
-    mass: 15
-    parts:
-      - {{shape: {{box: {{size: [1.2, 0.8, 0.05]}}}}, pose: {{position: [0, 0, 0]}}}}
-{legs}
-  - id: cup_1
-    type: Cup
-    pose: {{position: [1.0, 1.0, 0.80]}}
-    shape: {CUP_SHAPE}
-    mass: 0.2
-""", encoding="utf-8")
+    legs = [((sx * 0.5, sy * 0.3, -0.375), (0.05, 0.05, 0.7)) for sx in (-1, 1) for sy in (-1, 1)]
+    table = body("table_1", "Table", (1.0, 1.0, 0.725),
+                 [((0, 0, 0), (1.2, 0.8, 0.05)), *legs], 15)
+    path = write_world(tmp_path, [table, body("cup_1", "Cup", (1.0, 1.0, 0.80), CUP_SHAPE,
+                                              0.2)], name="parts")
     scene, _, snap = start(path)
     assert violated(snap) == []
     assert scene.related("resting_on", "table_1") == (FLOOR_ID,)
@@ -636,25 +629,9 @@ def test_a_cup_inside_a_hollow_cupboard_rests_on_its_bottom_board(tmp_path: Path
     boards = [((0, 0, -0.39), (0.4, 0.6, 0.02)), ((0, 0, 0.39), (0.4, 0.6, 0.02)),
               ((-0.19, 0, 0), (0.02, 0.6, 0.8)), ((0, -0.29, 0), (0.4, 0.02, 0.8)),
               ((0, 0.29, 0), (0.4, 0.02, 0.8))]
-    parts = "\n".join(f"      - {{shape: {{box: {{size: {list(size)}}}}}, "
-                      f"pose: {{position: {list(at)}}}}}" for at, size in boards)
-    path = tmp_path / "hollow.yaml"
-    path.write_text(f"""\
-format: kb-expect/world@1
-name: hollow
-entities:
-  - id: cupboard
-    type: Cupboard
-    pose: {{position: [2.0, 1.0, 0.4]}}
-    mass: 0
-    parts:
-{parts}
-  - id: cup_1
-    type: Cup
-    pose: {{position: [2.0, 1.0, 0.07]}}
-    shape: {CUP_SHAPE}
-    mass: 0.2
-""", encoding="utf-8")
+    cupboard = body("cupboard", "Cupboard", (2.0, 1.0, 0.4), boards, 0)
+    path = write_world(tmp_path, [cupboard, body("cup_1", "Cup", (2.0, 1.0, 0.07), CUP_SHAPE,
+                                                 0.2)], name="hollow")
     scene, _, snap = start(path)
     assert violated(snap) == [], [(v.node.key, v.node.validation) for v in snap.violations]
     assert scene.related("resting_on", "cup_1") == ("cupboard",)
