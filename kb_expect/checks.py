@@ -16,7 +16,8 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["check_number", "check_finite_tree", "reject_json_constant"]
+__all__ = ["check_number", "check_probability", "check_finite_tree", "check_mapping",
+           "check_keys", "line_of", "reject_json_constant"]
 
 
 def check_number(value: Any, field: str, *, minimum: float | None = None,
@@ -39,6 +40,41 @@ def check_number(value: Any, field: str, *, minimum: float | None = None,
     if minimum is not None and x < minimum:
         raise InputError(f"must be at least {minimum:g}, got {value!r}", field=field)
     return x
+
+
+def check_probability(value: Any, field: str) -> float:
+    """``value`` as a float in [0, 1], or :class:`InputError` naming ``field``.
+
+    >>> check_probability(0.25, "skip")
+    0.25
+    """
+    p = check_number(value, field)
+    if not 0.0 <= p <= 1.0:
+        raise InputError(f"must be a probability in [0, 1], got {value!r}", field=field)
+    return p
+
+
+def line_of(obj: Any, key: str) -> int | None:
+    """The line a key of a parsed document mapping was read from (the YAML reader of
+    :mod:`kb_expect.world` records them), or ``None``."""
+    return getattr(obj, "lines", {}).get(key)
+
+
+def check_mapping(value: Any, field: str) -> Mapping[str, Any]:
+    """``value`` if it is a mapping, else :class:`InputError` naming ``field``."""
+    if not isinstance(value, Mapping):
+        raise InputError(f"must be a mapping, got {type(value).__name__}", field=field)
+    return value
+
+
+def check_keys(obj: Mapping[str, Any], allowed: set[str], field: str) -> None:
+    """Refuse a key of ``obj`` outside ``allowed``, naming it (``field.key``, or ``key`` at
+    the top of a document, where ``field`` is empty) and its line."""
+    extra = sorted(set(obj) - allowed, key=str)
+    if extra:
+        raise InputError(f"unknown field {extra[0]!r}; expected one of {sorted(allowed)}",
+                         field=f"{field}.{extra[0]}" if field else str(extra[0]),
+                         line=line_of(obj, extra[0]))
 
 
 def check_finite_tree(value: Any, field: str) -> Any:

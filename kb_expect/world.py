@@ -22,7 +22,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .checks import check_finite_tree, check_number, reject_json_constant
+from .checks import (
+    check_finite_tree,
+    check_keys,
+    check_mapping,
+    check_number,
+    line_of,
+    reject_json_constant,
+)
 from .errors import InputError
 from .scene import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from .shapes import Compound, Shape, parse_shape
@@ -110,29 +117,12 @@ def read_document(path: Path) -> Any:
                          line=mark.line + 1 if mark is not None else None) from None
 
 
-def _line(obj: Any, key: str) -> int | None:
-    return getattr(obj, "lines", {}).get(key)
-
-
-def _mapping(value: Any, field: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise InputError(f"must be a mapping, got {type(value).__name__}", field=field)
-    return value
-
-
-def _check_keys(obj: Mapping[str, Any], allowed: set[str], field: str) -> None:
-    extra = sorted(set(obj) - allowed, key=str)
-    if extra:
-        raise InputError(f"unknown field {extra[0]!r}; expected one of {sorted(allowed)}",
-                         field=f"{field}.{extra[0]}", line=_line(obj, extra[0]))
-
-
 def _number(value: Any, field: str, *, minimum: float | None = None) -> float:
     return check_number(value, field, minimum=minimum)
 
 
 def _facts(value: Any, field: str) -> dict[str, Any]:
-    facts = dict(_mapping(value, field))
+    facts = dict(check_mapping(value, field))
     for k, v in facts.items():
         if not isinstance(k, str):
             raise InputError(f"keys must be strings, got {k!r}", field=field)
@@ -176,8 +166,8 @@ def _entity_shape(obj: Mapping[str, Any], field: str, base: Path | None,
         parts = []
         for j, part in enumerate(parts_val):
             pf = f"{field}.parts[{j}]"
-            part = _mapping(part, pf)
-            _check_keys(part, {"shape", "pose"}, pf)
+            part = check_mapping(part, pf)
+            check_keys(part, {"shape", "pose"}, pf)
             if "shape" not in part:
                 raise InputError("is missing 'shape'", field=pf)
             shape = parse_shape(part["shape"], f"{pf}.shape", base=base, allowed=allowed)
@@ -203,19 +193,19 @@ def parse_world(doc: Any, *, file: Path | None = None, ontology: Any = None,
 
 
 def _parse(doc: Any, file: Path | None, ontology: Any, mesh_roots: Sequence[Path]) -> SceneGraph:
-    root = _mapping(doc, "world")
-    _check_keys(root, _TOP, "world")
+    root = check_mapping(doc, "world")
+    check_keys(root, _TOP, "world")
     fmt = root.get("format")
     if fmt != WORLD_FORMAT:
         raise InputError(f"must be {WORLD_FORMAT!r}, got {fmt!r}", field="format",
-                         line=_line(root, "format"))
+                         line=line_of(root, "format"))
     name = root.get("name", file.stem if file is not None else "world")
     if not isinstance(name, str) or not name:
         raise InputError(f"must be a non-empty string, got {name!r}", field="name")
     floor = root.get("floor", "default")
     if floor not in ("default", "none", None):
         raise InputError(f"must be 'none' or left out, got {floor!r}", field="floor")
-    types = _Types(ontology, _mapping(root.get("types", {}), "types"))
+    types = _Types(ontology, check_mapping(root.get("types", {}), "types"))
     scene = SceneGraph(name, time=_number(root.get("time", 0.0), "time"),
                        context=_facts(root.get("context", {}), "context"),
                        ontology=types.ontology, floor=floor != "none" and floor is not None)
@@ -226,10 +216,10 @@ def _parse(doc: Any, file: Path | None, ontology: Any, mesh_roots: Sequence[Path
     for i, item in enumerate(_list(root, "regions")):
         f = f"regions[{i}]"
         try:
-            reg = _mapping(item, f)
-            _check_keys(reg, _REGION, f)
-            box = _mapping(reg.get("box"), f"{f}.box")
-            _check_keys(box, {"center", "size", "yaw"}, f"{f}.box")
+            reg = check_mapping(item, f)
+            check_keys(reg, _REGION, f)
+            box = check_mapping(reg.get("box"), f"{f}.box")
+            check_keys(box, {"center", "size", "yaw"}, f"{f}.box")
             size = check_vector(box.get("size"), f"{f}.box.size")
             if np.any(size <= 0):
                 raise InputError(f"sizes must be positive, got {list(size)}", field=f"{f}.box.size")
@@ -262,8 +252,8 @@ TypeCheck = Callable[[Any, str], str]
 def parse_entity(item: Any, f: str, check_type: TypeCheck, base: Path | None,
                  allowed: Sequence[Path], t0: float, has_floor: bool = True) -> Entity:
     """One SPEC §2 entity mapping, checked (also used for the events' ``add``)."""
-    ent = _mapping(item, f)
-    _check_keys(ent, _ENTITY, f)
+    ent = check_mapping(item, f)
+    check_keys(ent, _ENTITY, f)
     eid = _id(ent, f)
     if eid == FLOOR_ID and has_floor:
         raise InputError("the id 'floor' is the implicit floor's; use floor: none to "
@@ -285,8 +275,8 @@ def parse_entity(item: Any, f: str, check_type: TypeCheck, base: Path | None,
 
 def parse_agent(item: Any, f: str, check_type: TypeCheck, t0: float) -> Agent:
     """One SPEC §2 agent mapping, checked."""
-    ag = _mapping(item, f)
-    _check_keys(ag, _AGENT, f)
+    ag = check_mapping(item, f)
+    check_keys(ag, _AGENT, f)
     if ("position" in ag) == ("pose" in ag):
         raise InputError("give exactly one of position or pose", field=f)
     if "pose" in ag:
@@ -309,7 +299,7 @@ def _list(root: Mapping[str, Any], key: str) -> list[Any]:
         return []
     if not isinstance(value, list):
         raise InputError(f"must be a list, got {type(value).__name__}", field=key,
-                         line=_line(root, key))
+                         line=line_of(root, key))
     return value
 
 

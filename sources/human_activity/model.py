@@ -57,8 +57,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from kb_expect.checks import check_number
+from kb_expect.checks import check_keys, check_mapping, check_number, check_probability, line_of
 from kb_expect.errors import InputError
+from kb_expect.tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["ActivityModel", "Activity", "Step", "LabelledStop", "load_model", "parse_model",
            "MODEL_FORMAT", "END"]
@@ -67,7 +68,6 @@ MODEL_FORMAT = "kb-expect/activities@1"
 END = "end"
 """The pseudo-activity in ``next`` that ends the routine."""
 
-_SUM_TOLERANCE = 1e-6
 _TOP = {"format", "name", "locations", "detection", "skip", "start", "activities"}
 
 
@@ -200,38 +200,14 @@ def load_model(path: str | Path) -> ActivityModel:
         raise exc.located(file=str(path)) from None
 
 
-def _line(obj: Any, key: str) -> int | None:
-    return getattr(obj, "lines", {}).get(key)
-
-
 def _fail(message: str, field: str, obj: Any = None, key: str | None = None) -> InputError:
     return InputError(message, field=field,
-                      line=_line(obj, key) if obj is not None and key is not None else None)
-
-
-def _mapping(value: Any, field: str) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise InputError(f"must be a mapping, got {type(value).__name__}", field=field)
-    return value
-
-
-def _keys(obj: Mapping[str, Any], allowed: set[str], field: str) -> None:
-    for k in obj:
-        if k not in allowed:
-            raise _fail(f"unknown field {k!r}; expected one of {sorted(allowed)}",
-                        f"{field}.{k}" if field else str(k), obj, k)
-
-
-def _probability(value: Any, field: str) -> float:
-    p = check_number(value, field)
-    if not 0.0 <= p <= 1.0:
-        raise InputError(f"must be a probability in [0, 1], got {value!r}", field=field)
-    return p
+                      line=line_of(obj, key) if obj is not None and key is not None else None)
 
 
 def _distribution(value: Any, field: str, allowed: Sequence[str], what: str
                   ) -> dict[str, float]:
-    dist = _mapping(value, field)
+    dist = check_mapping(value, field)
     if not dist:
         raise InputError("must give at least one probability", field=field)
     out = {}
@@ -239,17 +215,17 @@ def _distribution(value: Any, field: str, allowed: Sequence[str], what: str
         if k not in allowed:
             raise _fail(f"unknown {what} {k!r}; expected one of {list(allowed)}",
                         f"{field}.{k}", dist, k)
-        out[str(k)] = _probability(v, f"{field}.{k}")
+        out[str(k)] = check_probability(v, f"{field}.{k}")
     total = math.fsum(out.values())
-    if abs(total - 1.0) > _SUM_TOLERANCE:
+    if abs(total - 1.0) > DEFAULT_TOLERANCES.distribution_sum:
         raise InputError(f"probabilities must sum to 1, they sum to {total:.9g}", field=field)
     return out
 
 
 def parse_model(doc: Any) -> ActivityModel:
     """Check a parsed model document and build the :class:`ActivityModel`."""
-    root = _mapping(doc, "model")
-    _keys(root, _TOP, "")
+    root = check_mapping(doc, "model")
+    check_keys(root, _TOP, "")
     fmt = root.get("format")
     if fmt != MODEL_FORMAT:
         raise _fail(f"must be {MODEL_FORMAT!r}, got {fmt!r}", "format", root, "format")
@@ -266,13 +242,13 @@ def parse_model(doc: Any) -> ActivityModel:
         raise _fail(f"location {dup!r} is listed twice", "locations", root, "locations")
     if len(locs) < 2:
         raise _fail("needs at least two locations", "locations", root, "locations")
-    det = _mapping(root.get("detection", {"accuracy": 1.0}), "detection")
-    _keys(det, {"accuracy"}, "detection")
-    accuracy = _probability(det.get("accuracy", 1.0), "detection.accuracy")
-    skip = _probability(root.get("skip", 0.0), "skip")
+    det = check_mapping(root.get("detection", {"accuracy": 1.0}), "detection")
+    check_keys(det, {"accuracy"}, "detection")
+    accuracy = check_probability(det.get("accuracy", 1.0), "detection.accuracy")
+    skip = check_probability(root.get("skip", 0.0), "skip")
     if skip >= 1.0:
         raise _fail("must be below 1", "skip", root, "skip")
-    acts_doc = _mapping(root.get("activities"), "activities")
+    acts_doc = check_mapping(root.get("activities"), "activities")
     if not acts_doc:
         raise InputError("must name at least one activity", field="activities")
     names = [str(k) for k in acts_doc]
@@ -285,18 +261,18 @@ def parse_model(doc: Any) -> ActivityModel:
         try:
             activities.append(_activity(str(aname), adoc, f, locs, names))
         except InputError as exc:
-            raise exc.located(line=_line(acts_doc, aname)) from None
+            raise exc.located(line=line_of(acts_doc, aname)) from None
     try:
         start = _distribution(root.get("start"), "start", names, "activity")
     except InputError as exc:
-        raise exc.located(line=_line(root, "start")) from None
+        raise exc.located(line=line_of(root, "start")) from None
     return ActivityModel(name, tuple(locs), tuple(activities), start, accuracy, skip)
 
 
 def _activity(name: str, doc: Any, f: str, locs: Sequence[str], names: Sequence[str]
               ) -> Activity:
-    doc = _mapping(doc, f)
-    _keys(doc, {"steps", "next"}, f)
+    doc = check_mapping(doc, f)
+    check_keys(doc, {"steps", "next"}, f)
     steps_doc = doc.get("steps")
     if not isinstance(steps_doc, list) or not steps_doc:
         raise _fail("must be a non-empty list of {location, dwell}", f"{f}.steps", doc,
@@ -304,14 +280,14 @@ def _activity(name: str, doc: Any, f: str, locs: Sequence[str], names: Sequence[
     steps: list[Step] = []
     for i, s in enumerate(steps_doc):
         sf = f"{f}.steps[{i}]"
-        s = _mapping(s, sf)
-        _keys(s, {"location", "dwell"}, sf)
+        s = check_mapping(s, sf)
+        check_keys(s, {"location", "dwell"}, sf)
         loc = s.get("location")
         if loc not in locs:
             raise _fail(f"unknown location {loc!r}; expected one of {list(locs)}",
                         f"{sf}.location", s, "location")
-        dwell = _mapping(s.get("dwell"), f"{sf}.dwell")
-        _keys(dwell, {"mean", "sd"}, f"{sf}.dwell")
+        dwell = check_mapping(s.get("dwell"), f"{sf}.dwell")
+        check_keys(dwell, {"mean", "sd"}, f"{sf}.dwell")
         mean = check_number(dwell.get("mean"), f"{sf}.dwell.mean", positive=True)
         sd = check_number(dwell.get("sd"), f"{sf}.dwell.sd", positive=True)
         if i and steps[-1].location == loc:
