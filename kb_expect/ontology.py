@@ -556,27 +556,27 @@ def _check_dtd(data: bytes, path: Path) -> None:
             raise InputError("cannot check the XML document type declaration here; "
                              "only entity, element, attribute and notation declarations "
                              "are accepted", file=str(path), line=line)
-        line = data.count(b"\n", 0, part.start()) + 1
         if part.group("end"):
             return
         if part.group("name"):
             name = part.group("name").decode("utf-8", "replace")
             count += 1
-            if part.group("pe"):
-                raise InputError(f"parameter entity {name!r} in the DTD is refused",
-                                 file=str(path), line=line)
             value = part.group("value")
-            if value is not None and (b"&" in value or b"%" in value):
-                raise InputError(f"entity {name!r} refers to other entities (nested "
-                                 f"entities are refused: they can expand without bound)",
-                                 file=str(path), line=line)
-            if value is not None and len(value) > _MAX_ENTITY_VALUE + 2:
-                raise InputError(f"entity {name!r} is {len(value) - 2} bytes long, more "
-                                 f"than {_MAX_ENTITY_VALUE} (long entities used many times "
-                                 f"expand without bound)", file=str(path), line=line)
-            if count > _MAX_ENTITIES:
-                raise InputError(f"more than {_MAX_ENTITIES} entities in the DTD",
-                                 file=str(path), line=line)
+            refused = None
+            if part.group("pe"):
+                refused = f"parameter entity {name!r} in the DTD is refused"
+            elif value is not None and (b"&" in value or b"%" in value):
+                refused = (f"entity {name!r} refers to other entities (nested entities are "
+                           f"refused: they can expand without bound)")
+            elif value is not None and len(value) > _MAX_ENTITY_VALUE + 2:
+                refused = (f"entity {name!r} is {len(value) - 2} bytes long, more than "
+                           f"{_MAX_ENTITY_VALUE} (long entities used many times expand "
+                           f"without bound)")
+            elif count > _MAX_ENTITIES:
+                refused = f"more than {_MAX_ENTITIES} entities in the DTD"
+            if refused is not None:  # the line is counted only for the error
+                raise InputError(refused, file=str(path),
+                                 line=data.count(b"\n", 0, part.start()) + 1)
         at = part.end()
 
 

@@ -120,12 +120,11 @@ def read_map(path: Path | str, *, max_bytes: int = 50_000_000) -> list[MapPart]:
         When the file cannot be read or parsed, a pose or size is malformed, a quaternion
         is zero, or the map has no such parts.
     """
-    from rdflib import RDF, BNode, Namespace, URIRef
-
     from .ontology import local_name, read_graph
 
     file = str(path)
-    graph = read_graph(path, max_bytes=max_bytes)
+    graph = read_graph(path, max_bytes=max_bytes)  # names the extra if rdflib is missing
+    from rdflib import RDF, BNode, Namespace, URIRef
     soma, dul, knowrob = Namespace(SOMA_NS), Namespace(DUL_NS), Namespace(KNOWROB_NS)
     found: list[tuple[Any, str, tuple[float, ...], tuple[float, ...], tuple[float, ...]]] = []
     for ind in sorted(set(graph.subjects(soma.hasLocalization, None)), key=str):

@@ -164,3 +164,13 @@ def test_a_malformed_pose_names_the_part(tmp_path: Path, owl: Path) -> None:
     zero.write_text(text[:q] + ">0 0 0 0<" + text[q + len(">0.0 0.0 0.0 1.0<"):])
     with pytest.raises(InputError, match="drawer_sinkblock_upper: knowrob:quaternion is zero"):
         read_map(zero)
+
+
+def test_import_map_without_rdflib_names_the_extra(owl: Path, tmp_path: Path) -> None:
+    code = ("import sys; sys.modules['rdflib'] = None\n"
+            "from kb_expect.cli import main\n"
+            f"sys.exit(main(['import-map', {str(owl)!r}, '--out', {str(tmp_path / 'w.yaml')!r}]))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr
+    assert "pip install 'kb-expect[ontology]'" in run.stderr
