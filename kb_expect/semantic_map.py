@@ -61,14 +61,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import InputError
+from .ontology import KNOWROB_NS
+from .shapes import Box, aabb
+from .transforms import Pose, check_quaternion
 
 __all__ = ["MapPart", "SOMA_TYPES", "read_map", "map_to_world", "world_yaml", "import_map",
            "summary"]
 
 SOMA_NS = "http://www.ease-crc.org/ont/SOMA.owl#"
 DUL_NS = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
-KNOWROB_NS = "http://knowrob.org/kb/knowrob.owl#"
 
 SOMA_TYPES: Mapping[str, str] = {
     "Drawer": "Drawer", "Refrigerator": "Refrigerator", "Dishwasher": "Dishwasher",
@@ -145,12 +149,12 @@ def read_map(path: Path | str, *, max_bytes: int = 50_000_000) -> list[MapPart]:
             continue
         position = _numbers(translation, 3, f"{label}: knowrob:translation", file)
         q = _numbers(quaternion, 4, f"{label}: knowrob:quaternion (x y z w)", file)
-        norm = math.sqrt(sum(v * v for v in q))
-        if norm < 1e-9:
+        if not any(q):
             raise InputError(f"{label}: knowrob:quaternion is zero", file=file)
-        q = tuple(v / norm for v in q)
-        if q[3] < 0:
-            q = tuple(-v for v in q)
+        try:
+            q = tuple(check_quaternion(list(q)).tolist())  # unit, w >= 0
+        except InputError as exc:
+            raise InputError(f"{label}: knowrob:quaternion: {exc.message}", file=file) from None
         dims = []
         for prop in ("hasDepth", "hasWidth", "hasHeight"):
             value = graph.value(box, soma[prop])
@@ -195,23 +199,13 @@ def _yaw(q: Sequence[float]) -> float | None:
     return round(2.0 * math.atan2(z, w), 12)
 
 
-def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
-    x, y, z, w = q
-    vx, vy, vz = v
-    # v' = v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
-    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
-    ccx, ccy, ccz = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
-    return (vx + 2 * (w * cx + ccx), vy + 2 * (w * cy + ccy), vz + 2 * (w * cz + ccz))
-
-
 def _bounds(part: MapPart, size: Sequence[float] | None = None) -> tuple[list[float],
                                                                          list[float]]:
-    half = [s / 2 for s in (size or part.size)]
-    corners = [_rotate(part.orientation, (sx * half[0], sy * half[1], sz * half[2]))
-               for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-    lo = [part.position[i] + min(c[i] for c in corners) for i in range(3)]
-    hi = [part.position[i] + max(c[i] for c in corners) for i in range(3)]
-    return lo, hi
+    """The world bounds of the part's box (or of a box of ``size`` at its pose)."""
+    sx, sy, sz = size or part.size
+    lo, hi = aabb(Box((sx, sy, sz)),
+                  Pose(np.array(part.position), check_quaternion(list(part.orientation))))
+    return lo.tolist(), hi.tolist()
 
 
 def _hollow(size: Sequence[float]) -> tuple[float, list[tuple[list[float], list[float]]]]:
