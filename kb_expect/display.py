@@ -131,6 +131,10 @@ def check_report(world: str, time: float, tree: NormalityNode) -> dict[str, Any]
             "alarms": [a.key for a in tree.alarms]}
 
 
+_encoder = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(", ", ": "))
+
+
 def dumps(obj: Any) -> str:
-    """Compact, deterministic JSON (sorted keys are *not* used: the SPEC order is kept)."""
-    return json.dumps(obj, ensure_ascii=False, allow_nan=False, separators=(", ", ": "))
+    """Compact, deterministic JSON (sorted keys are *not* used: the SPEC order is kept),
+    from one encoder made once (``replay`` writes a line per validation)."""
+    return _encoder.encode(obj)

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from .alerts import AlertRule
-from .display import format_normality
+from .display import dumps, format_normality
 from .errors import InputError
 from .events import read_events
 from .history import HistoryStore
@@ -25,9 +25,6 @@ from .progress import Progress
 
 __all__ = ["replay"]
 
-_line_json = json.JSONEncoder(ensure_ascii=False, allow_nan=False, separators=(", ", ": ")).encode
-""":func:`kb_expect.display.dumps` (``json.dumps`` with these options) with the encoder made
-once, not at every line."""
 
 
 def parse_alert(text: str) -> AlertRule:
@@ -104,7 +101,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         def validate() -> Snapshot:
             snap = monitor.validate()
             seq = monitor.last_record
-            line = _line_json(snap.to_line()) if json_lines else (
+            line = dumps(snap.to_line()) if json_lines else (
                 f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
                 f"violations={len(snap.violations)}")
             pending.append((seq, line))

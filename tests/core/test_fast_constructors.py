@@ -53,18 +53,20 @@ def test_node_and_leaf_node_equal_the_dataclass() -> None:
     assert leaf.alarms == (leaf,) and leaf.violated == 1 and leaf.validation is v
 
 
-def test_replay_line_encoder_equals_display_dumps() -> None:
+def test_the_one_encoder_of_display_dumps_equals_json_dumps() -> None:
+    import json
+
     import pytest
 
     from kb_expect.display import dumps
-    from kb_expect.replay import _line_json
 
     line = {"t": 2.5, "normality": None, "violations": ["geometry:in_region(tasse_é)", "x"],
             "alerts": [{"t": 1e-7, "normality": 0.1 + 0.2, "node": "a/b"}]}
-    assert _line_json(line) == dumps(line)
+    assert dumps(line) == json.dumps(line, ensure_ascii=False, allow_nan=False,
+                                     separators=(", ", ": "))
     for bad in (float("nan"), float("inf")):
         with pytest.raises(ValueError):
-            _line_json({"normality": bad})
+            json.dumps({"normality": bad}, allow_nan=False)
         with pytest.raises(ValueError):
             dumps({"normality": bad})
 
