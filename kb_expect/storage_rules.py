@@ -60,7 +60,7 @@ from typing import Any
 from .ontology import HOUSEHOLD_NS, KNOWROB_NS, Ontology, local_name
 
 __all__ = ["STORAGE_PLACE_FOR", "STORED_AT_PLACE", "PLACED_ON", "Rule", "Placement",
-           "Forbidden", "StorageRules", "reasons"]
+           "Forbidden", "StorageRules", "reasons", "or_join"]
 
 STORAGE_PLACE_FOR = KNOWROB_NS + "typePrimaryFunction-StoragePlaceFor"
 """KnowRob's property: ``P ⊑ ∃STORAGE_PLACE_FOR.C`` makes P a storage place for C."""
@@ -125,13 +125,7 @@ class Placement:
     def because(self) -> str:
         """The justification: ``Milk ⊑ DairyProduct ⊑ Perishable and a Refrigerator is a
         storage place for Perishable``."""
-        steps = " and ".join(" ⊑ ".join(chain) for chain in self.chains if len(chain) > 1)
-        target = " and ".join(chain[-1] for chain in self.chains)
-        if self.rule.property == "storedAtPlace":
-            fact = f"a {target} is stored at a {self.place}"
-        else:
-            fact = f"a {self.place} is a storage place for {target}"
-        return f"{steps} and {fact}" if steps else fact
+        return _because(self.chains, self.rule.property, f"a {self.place}")
 
     def reason(self, subject: str | None = None) -> str:
         """The whole sentence: ``milk_1 belongs in a Refrigerator because ...``."""
@@ -156,15 +150,31 @@ def reasons(placements: Iterable[Placement], subject: str | None = None) -> list
         if len(group) == 1:
             out.append(group[0].reason(subject))
             continue
-        names = [f"a {p.place}" for p in group]
-        where = f"{', '.join(names[:-1])} or {names[-1]}"
-        steps = " and ".join(" ⊑ ".join(chain) for chain in chains if len(chain) > 1)
-        target = " and ".join(chain[-1] for chain in chains)
-        fact = (f"a {target} is stored at each" if prop == "storedAtPlace" else
-                f"each is a storage place for {target}")
-        why = f"{steps} and {fact}" if steps else fact
-        out.append(f"{subject or group[0].cls} belongs in {where} because {why}")
+        where = or_join([f"a {p.place}" for p in group])
+        out.append(f"{subject or group[0].cls} belongs in {where} because "
+                   f"{_because(chains, prop, 'each')}")
     return out
+
+
+def or_join(names: Sequence[str]) -> str:
+    """``A``, ``A or B``, ``A, B or C``.
+
+    >>> or_join(["a Cupboard", "a Dishwasher", "a Drawer"])
+    'a Cupboard, a Dishwasher or a Drawer'
+    """
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+
+
+def _because(chains: tuple[tuple[str, ...], ...], prop: str, place: str) -> str:
+    """The subclass steps of ``chains`` and the rule's fact about ``place`` (``a
+    Refrigerator``, or ``each`` of several named before)."""
+    steps = " and ".join(" ⊑ ".join(chain) for chain in chains if len(chain) > 1)
+    target = " and ".join(chain[-1] for chain in chains)
+    if prop == "storedAtPlace":
+        fact = f"a {target} is stored at {place}"
+    else:
+        fact = f"{place} is a storage place for {target}"
+    return f"{steps} and {fact}" if steps else fact
 
 
 @dataclass(frozen=True, slots=True)

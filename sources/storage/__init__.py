@@ -134,7 +134,7 @@ class StorageSource(KnowledgeSource):
         if not self.put_away(scene.context):
             return
         from kb_expect.ontology import default_ontology
-        from kb_expect.storage_rules import StorageRules
+        from kb_expect.storage_rules import StorageRules, or_join
 
         onto = self._ontology if self._ontology is not None else scene.ontology
         if onto is None:  # a world loaded without an ontology
@@ -150,7 +150,7 @@ class StorageSource(KnowledgeSource):
             forbidden = rules.forbidden_for(e.type)
             names = [p.place for p in placements]
             yield StoredExpectation(
-                f"{self.name}:stored({e.id})", f"{e.id} is put away in a {_or(names)}",
+                f"{self.name}:stored({e.id})", f"{e.id} is put away in a {or_join(names)}",
                 subject=e.id, placements=placements, forbidden=forbidden,
                 all_places=all_places, distribution=self._distribution(names, forbidden),
                 mode=self.config.mode, max_age=self.config.max_age,
@@ -166,10 +166,6 @@ class StorageSource(KnowledgeSource):
         for p in places:
             out[p] = mass * cfg.prior(p) / total
         return out
-
-
-def _or(names: list[str]) -> str:
-    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
 
 
 def _most_specific_first(places: list[str], onto: Any) -> list[str]:
