@@ -16,7 +16,7 @@ from .expectation import Measurement, SceneView, Unknown
 from .logical import LogicalExpectation
 from .status import Status
 
-__all__ = ["ObservedFact"]
+__all__ = ["ObservedFact", "stale"]
 
 _logical_measure = LogicalExpectation.measure  # called directly: no super() on the hot path
 _nextafter, _INF = math.nextafter, math.inf
@@ -53,8 +53,7 @@ class ObservedFact(LogicalExpectation):
                 if seen is not None:
                     if t - seen > max_age:
                         self._fresh = None
-                        return Unknown(f"{s} was last seen {t - seen:.3g} s ago (more than "
-                                       f"{max_age:g} s)", Status.STALE)
+                        return stale(s, t - seen, max_age)
                     if oldest is None or seen < oldest:
                         oldest = seen
             self._fresh = (t, oldest)
@@ -78,3 +77,14 @@ class ObservedFact(LogicalExpectation):
                 if when > t and (future is None or when < future):
                     future = when
         return future
+
+
+def stale(subject: str, age: float, max_age: float) -> Unknown:
+    """The unknown result of an expectation whose ``subject`` was last seen ``age`` seconds
+    ago, more than ``max_age``.
+
+    >>> stale("cup_1", 75.0, 60.0).reason
+    'cup_1 was last seen 75 s ago (more than 60 s)'
+    """
+    return Unknown(f"{subject} was last seen {age:.3g} s ago (more than {max_age:g} s)",
+                   Status.STALE)

@@ -45,6 +45,7 @@ from collections.abc import Hashable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from kb_expect.checks import check_number, check_probability
 from kb_expect.errors import InputError
 from kb_expect.expectation import Expectation, SceneView
 from kb_expect.probabilistic import check_mode
@@ -85,15 +86,13 @@ class StorageConfig:
     def __post_init__(self) -> None:
         for name in ("p_other", "p_elsewhere", "p_forbidden"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+            if check_probability(value, name) == 1.0:
                 raise InputError(f"must be a probability in [0, 1), got {value!r}", field=name)
         if self.p_other + self.p_elsewhere + self.p_forbidden >= 1.0:
             raise InputError("p_other + p_elsewhere + p_forbidden must be below 1",
                              field="p_other")
         for place, prior in {**self.priors, "default": self.default_prior}.items():
-            if not isinstance(prior, (int, float)) or not prior > 0.0:
-                raise InputError(f"a prior must be positive, got {prior!r}",
-                                 field=f"priors.{place}")
+            check_number(prior, f"priors.{place}", positive=True)
         check_mode(self.mode)
 
     def prior(self, place: str) -> float:

@@ -23,8 +23,8 @@ from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
 from kb_expect.expectation import Measurement, SceneView, Unknown
+from kb_expect.observed import stale
 from kb_expect.probabilistic import ProbabilisticExpectation
-from kb_expect.status import Status
 from kb_expect.storage_rules import Forbidden, Placement, reasons
 
 from .locate import locate
@@ -104,11 +104,10 @@ class StoredExpectation(ProbabilisticExpectation):
         if self.max_age is not None:
             seen = scene.last_seen(self.subject)
             if seen is not None and t - seen > self.max_age:
-                return Unknown(f"{self.subject} was last seen {t - seen:.3g} s ago (more "
-                               f"than {self.max_age:g} s)", Status.STALE)
+                return stale(self.subject, t - seen, self.max_age)
         outcome, where = self._observe(scene)
         p = self.probability(outcome)
-        if outcome in (OTHER, ELSEWHERE) or outcome not in {x.place for x in self.placements}:
+        if outcome not in {x.place for x in self.placements}:  # OTHER, ELSEWHERE, forbidden
             why = reasons(self.placements, self.subject)
         else:
             why = reasons([x for x in self.placements if x.place == outcome], self.subject)

@@ -114,7 +114,7 @@ def locate(scene: SceneView, id: str, places: Sequence[str],
             continue
         under = scene.entity(s)
         if not under.fixed and depth > 0:
-            below = locate(scene, s, places, forbidden, depth - 1)
+            below = locate(scene, s, places, forbidden, depth - 1, surfaces)
             if below.place is not None or below.forbidden is not None:
                 return Location(below.place, below.forbidden,
                                 f"on {s} ({under.type}), {below.where}")

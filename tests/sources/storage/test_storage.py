@@ -318,6 +318,19 @@ def test_bad_configuration_is_an_input_error() -> None:
         StorageConfig(p_other=0.5, p_elsewhere=0.5)
 
 
+def test_the_configured_surfaces_hold_down_a_stack(tmp_path: Path) -> None:
+    # the bowl stands on the plate, which stands on the shelf
+    from kb_expect.sources.storage import locate
+
+    scene, _, _ = testing.start(world(tmp_path), StorageSource())
+    view = scene.view()
+    places = ["Shelf", "Cupboard", "Refrigerator"]
+    assert locate(view, "bowl_1", places).place == "Shelf"
+    # with no surface places, resting on the shelf is not being on it, at any depth
+    assert locate(view, "plate_1", places, surfaces=()).place is None
+    assert locate(view, "bowl_1", places, surfaces=()).place is None
+
+
 def test_what_it_rests_on_comes_from_naive_physics_when_it_runs(tmp_path: Path) -> None:
     pytest.importorskip("fcl")
     from kb_expect.sources.naive_physics import NaivePhysicsSource
