@@ -194,7 +194,6 @@ class HumanActivitySource(KnowledgeSource):
         self._dwell_max = self.hmm.dwell_mean + self.config.dwell_z * self.hmm.dwell_sd
         self._tracks: dict[str, _Track] = {}
         self._where: LocationMap | None = None
-        self._regions_rev: object = None
 
     # -- the framework's hooks -------------------------------------------------------------
     def category_of(self, expectation: Expectation) -> tuple[str, ...]:

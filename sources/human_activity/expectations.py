@@ -72,9 +72,9 @@ class NextLocationExpectation(ProbabilisticExpectation):
                         None if forecast is None else tuple(sorted(forecast.items())))
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
-        m = super().measure(scene, t)
+        m = super().measure(scene, t)  # validate asks is_ready first: observed is known
         if isinstance(m, Unknown):
-            return Unknown(f"no stop yet after the forecast ({_top(self.distribution)})")
+            return m
         return Measurement(m.normality, f"{m.evidence}; forecast was {_top(self.distribution)}"
                            + (f"; next: {_top(self.forecast)}" if self.forecast else ""))
 

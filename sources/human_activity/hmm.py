@@ -47,7 +47,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from .model import ActivityModel
 
-__all__ = ["FlatHMM", "ForwardFilter", "forward"]
+__all__ = ["FlatHMM", "ForwardFilter", "emissions", "forward"]
 
 Array = NDArray[np.float64]
 
@@ -147,11 +147,23 @@ class FlatHMM:
                 else:
                     row[first[i] + k + 1] += 1.0 - skip
                     row[first[i] + k + 2] += skip
-        B = np.full((n, n_loc), (1.0 - model.accuracy) / (n_loc - 1))
-        B[np.arange(n), sl] = model.accuracy
+        B = emissions(np.array(sl, np.intp), n_loc, model.accuracy)
         return cls(pi, A, B, model.activity_names, model.locations,
                    np.array(sa, np.intp), np.array(ss, np.intp), np.array(sl, np.intp),
                    np.array(mean, float), np.array(sd, float))
+
+
+def emissions(state_location: NDArray[np.intp], n_locations: int, accuracy: float) -> Array:
+    """The emission matrix of noisy location detection: each state is seen at its own
+    location with probability ``accuracy``, elsewhere uniformly.
+
+    >>> emissions(np.array([0, 1]), 3, 0.8).round(2).tolist()
+    [[0.8, 0.1, 0.1], [0.1, 0.8, 0.1]]
+    """
+    n = len(state_location)
+    B = np.full((n, n_locations), (1.0 - accuracy) / (n_locations - 1))
+    B[np.arange(n), state_location] = accuracy
+    return B
 
 
 class ForwardFilter:

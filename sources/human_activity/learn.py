@@ -70,7 +70,7 @@ import numpy as np
 
 from kb_expect.errors import InputError
 
-from .hmm import Array
+from .hmm import Array, emissions
 from .model import END, Activity, ActivityModel, LabelledStop, Step
 
 __all__ = ["learn_supervised", "baum_welch"]
@@ -270,8 +270,7 @@ def baum_welch(model: ActivityModel, sequences: Sequence[Sequence[int]], *,
     history: list[float] = []
     for _ in range(n_iter + 1):
         pi, A = terms.matrices(T, start, skip)
-        B = np.full((terms.n_states, n_sym), (1.0 - acc) / (n_sym - 1))
-        B[np.arange(terms.n_states), own] = acc
+        B = emissions(own, n_sym, acc)
         g0 = np.zeros(terms.n_states)
         xi = np.zeros_like(A)
         hits = total_obs = 0.0

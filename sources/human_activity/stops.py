@@ -105,7 +105,7 @@ class StopDetector:
         The stops that ended, oldest first (the last ``keep`` of them).
     """
 
-    __slots__ = ("params", "current", "finished", "_window", "_out_since", "_last_t", "_keep")
+    __slots__ = ("params", "current", "finished", "_window", "_out_since", "_last_t")
 
     def __init__(self, params: StopParameters | None = None, *, keep: int = 64) -> None:
         self.params = params or StopParameters()
@@ -114,7 +114,6 @@ class StopDetector:
         self._window: deque[tuple[float, float, float]] = deque()
         self._out_since: float | None = None
         self._last_t: float | None = None
-        self._keep = keep
 
     def push(self, t: float, x: float, y: float) -> tuple[str, ...]:
         """Take one sample; return ``("start",)``, ``("end",)``, ``("end", "start")`` or

@@ -128,3 +128,16 @@ def test_bad_learning_input() -> None:
         learn_supervised(TRUE, [[LabelledStop("eat_bread", 5, "table", 1.0)]])
     with pytest.raises(InputError, match="alpha"):
         learn_supervised(TRUE, [], alpha=-1)
+
+
+@pytest.mark.parametrize("which", ["morning", "tiny"])
+def test_baum_welch_optimises_the_model_the_filter_runs(which: str, tmp_path: Path) -> None:
+    """The tied E-step's path terms rebuild π and A of the flattening the filter uses."""
+    from kb_expect.sources.human_activity.learn import _parameters, _Terms
+
+    model = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml") if which == "morning" \
+        else load_model(write(tmp_path)[0])
+    flat = model.flatten()
+    pi, A = _Terms(model).matrices(*_parameters(model), model.skip)
+    assert np.allclose(pi, flat.pi, rtol=0, atol=1e-15)
+    assert np.allclose(A, flat.A, rtol=0, atol=1e-15)
