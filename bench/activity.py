@@ -53,6 +53,7 @@ import numpy as np
 
 from kb_expect.events import read_events
 from kb_expect.monitor import Monitor
+from kb_expect.replay import validations
 from kb_expect.sources.human_activity import HumanActivityConfig, HumanActivitySource
 from kb_expect.sources.human_activity.generator import (
     Noise,
@@ -74,27 +75,16 @@ MODES = ("raw", "pvalue")
 
 def replay(events: Path, mode: str, period: float = 1.0
            ) -> tuple[list[tuple[float, float | None]], HumanActivitySource]:
-    """Feed ``events`` through a monitor as ``kb-expect replay --period`` does; the root's
+    """Feed ``events`` through a monitor as ``kb-expect replay --period`` does
+    (:func:`kb_expect.replay.validations`, without the history database); the root's
     normality at each validation, and the source."""
     scene = load_world(WORLD)
     source = HumanActivitySource(HumanActivityConfig(mode=mode))
     monitor = Monitor(scene, [source])
-    out: list[tuple[float, float | None]] = []
-    last: float | None = None
-    dirty = False
-    step = period * (1.0 - 1e-9)
     monitor.expectations()
     with events.open(encoding="utf-8") as stream:
-        for event in read_events(stream, scene, file=events, apply=False):
-            monitor.feed(event)
-            dirty = True
-            if last is None or event.t - last >= step or event.only_time:
-                snap = monitor.validate()
-                out.append((snap.t, snap.normality))
-                last, dirty = event.t, False
-    if dirty:
-        snap = monitor.validate()
-        out.append((snap.t, snap.normality))
+        out = [(snap.t, snap.normality) for snap in validations(
+            monitor, read_events(stream, scene, file=events, apply=False), period)]
     return out, source
 
 
@@ -208,8 +198,10 @@ def main() -> None:
     result: dict[str, Any] = {"days": days, "cleaning_runs": cleaners}
     figure: dict[str, list[tuple[float, float | None]]] = {}
     for mode in MODES:
-        routine = [average(replay(p, mode)[0]) for p in runs["routine"]]
-        cleaning = [average(replay(p, mode)[0]) for p in runs["cleaning"]]
+        routine_series = [replay(p, mode)[0] for p in runs["routine"]]
+        cleaning_series = [replay(p, mode)[0] for p in runs["cleaning"]]
+        routine = [average(x) for x in routine_series]
+        cleaning = [average(x) for x in cleaning_series]
         series, source = replay(runs["interrupted"][0], mode)
         result[mode] = {
             "routine": [round(x, 4) for x in routine],
@@ -223,10 +215,9 @@ def main() -> None:
         if mode == "pvalue":  # the figure: the median routine day and cleaning run
             day = int(np.argsort(routine)[len(routine) // 2])
             run = int(np.argsort(cleaning)[len(cleaning) // 2])
-            figure = {f"normal (day {day}, the median)": replay(runs["routine"][day], mode)[0],
+            figure = {f"normal (day {day}, the median)": routine_series[day],
                       "interrupted": series,
-                      f"cleaning (run {run}, the median)": replay(runs["cleaning"][run],
-                                                                  mode)[0]}
+                      f"cleaning (run {run}, the median)": cleaning_series[run]}
     result["separation"] = min(result[m]["separation"] for m in MODES)
     result["update_ms"] = round(update_ms(stops, args.seed), 4)
     if not args.quick:

@@ -13,17 +13,18 @@ import argparse
 import gc
 import json
 import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from .alerts import AlertRule
 from .display import dumps, format_normality
 from .errors import InputError
-from .events import read_events
+from .events import Event, read_events
 from .history import HistoryStore
 from .monitor import Monitor, Snapshot
 from .progress import Progress
 
-__all__ = ["replay"]
+__all__ = ["replay", "validations"]
 
 
 
@@ -95,20 +96,14 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         skip_until = store.last_time(run) if args.resume else None
         monitor = Monitor(scene, sources, history=store,
                           alerts=[parse_alert(a) for a in args.alert or ()])
-        last_validated: float | None = None
-        dirty = False
-
-        def validate() -> Snapshot:
-            snap = monitor.validate()
+        def validated(snap: Snapshot) -> None:
             seq = monitor.last_record
             line = dumps(snap.to_line()) if json_lines else (
                 f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
                 f"violations={len(snap.violations)}")
             pending.append((seq, line))
             release()
-            return snap
 
-        snap = None
         total = _count_lines(events_path)
         # The world, the sources and the pool live for the whole replay: keep them out of the
         # cyclic collector's scans, and collect young objects less often (restored below).
@@ -117,20 +112,17 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
         with events_path.open(encoding="utf-8") as stream, \
                 Progress(total, label="replay") as progress:
-            step = args.period * (1.0 - 1e-9)  # the period, less the rounding of t
-            feed, update = monitor.feed, progress.update
-            for event in read_events(stream, scene, file=events_path, apply=False):
-                update()
-                feed(event)
-                if skip_until is not None and event.t <= skip_until:
-                    continue  # already in the history: this run resumes after it
-                dirty = True
-                if last_validated is None or event.t - last_validated >= step or \
-                        event.only_time:
-                    snap = validate()
-                    last_validated, dirty = event.t, False
-            if dirty or snap is None and skip_until is None:
-                snap = validate()
+            update = progress.update
+
+            def counted(events: Iterable[Event]) -> Iterator[Event]:
+                for event in events:
+                    update()
+                    yield event
+
+            for snap in validations(monitor, counted(read_events(
+                    stream, scene, file=events_path, apply=False)), args.period,
+                    resume_after=skip_until):
+                validated(snap)
         store.flush()
         if out is not None:
             _write_outputs(out, store, run, scene.name, monitor)
@@ -139,6 +131,33 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         gc.unfreeze()
         gc.set_threshold(*thresholds)
     return 0
+
+
+def validations(monitor: Monitor, events: Iterable[Event], period: float, *,
+                resume_after: float | None = None) -> Iterator[Snapshot]:
+    """Feed ``events`` to ``monitor`` and validate as ``kb-expect replay --period`` does
+    (see the module docstring), yielding each snapshot.
+
+    Every event is fed. A validation follows the first event, then whenever ``period``
+    seconds of stream time have passed since the last one (``0``: after every event), and
+    after any line with only ``t``; the end validates once more if anything came after the
+    last validation, or if nothing was validated at all. Events at or before
+    ``resume_after`` (a resumed run's last stored time) are fed but not validated.
+    """
+    step = period * (1.0 - 1e-9)  # the period, less the rounding of t
+    feed, validate = monitor.feed, monitor.validate
+    last: float | None = None
+    dirty = validated = False
+    for event in events:
+        feed(event)
+        if resume_after is not None and event.t <= resume_after:
+            continue  # already in the history: this run resumes after it
+        dirty = True
+        if last is None or event.t - last >= step or event.only_time:
+            yield validate()
+            last, dirty, validated = event.t, False, True
+    if dirty or not validated and resume_after is None:
+        yield validate()
 
 
 def _write_outputs(out: Path, store: HistoryStore, run: int, world: str,
