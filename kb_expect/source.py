@@ -34,7 +34,7 @@ from .errors import MissingExtraError
 from .expectation import Expectation, SceneView
 from .relations import RelationProvider
 
-__all__ = ["KnowledgeSource", "Reads", "require"]
+__all__ = ["KnowledgeSource", "Reads", "by_rule", "require"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +122,24 @@ class KnowledgeSource(ABC):
             if importlib.util.find_spec(module) is None:
                 return f"needs the Python module {module!r}: pip install 'kb-expect[{extra}]'"
         return None
+
+
+def by_rule(source: KnowledgeSource, expectation: Expectation) -> tuple[str, ...]:
+    """The tree path ``<source>/<rule>`` of an expectation named ``<rule>(<subject>)``: a
+    source that groups its expectations by rule sets ``category_of = by_rule`` (the monitor
+    asks a source's ``category_of``, and puts them under ``<source>`` without one).
+
+    >>> class Lamps(KnowledgeSource):
+    ...     name = "lamps"
+    ...     category_of = by_rule
+    ...     def generate(self, scene):
+    ...         return ()
+    >>> from kb_expect import LogicalExpectation
+    >>> Lamps().category_of(LogicalExpectation("lamps:off(hall)", "the hall lamp is off",
+    ...                                        holds=True))
+    ('lamps', 'off')
+    """
+    return (source.name, expectation.name.split("(", 1)[0])
 
 
 def require(module: str, extra: str) -> object:

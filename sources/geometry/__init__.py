@@ -39,7 +39,7 @@ from kb_expect.expectation import Expectation, SceneView
 from kb_expect.hooks import OnChange
 from kb_expect.observed import ObservedFact
 from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads
+from kb_expect.source import KnowledgeSource, Reads, by_rule
 
 __all__ = ["GeometrySource", "GeometryConfig"]
 
@@ -71,9 +71,7 @@ class GeometrySource(KnowledgeSource):
     def __init__(self, config: GeometryConfig | None = None) -> None:
         self.config = config or GeometryConfig()
 
-    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
-        """Where an expectation goes in the tree: ``geometry/<rule>``."""
-        return (self.name, expectation.name.split("(", 1)[0])
+    category_of = by_rule  # <source>/<rule> in the tree
 
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
         cfg = self.config

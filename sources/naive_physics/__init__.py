@@ -76,7 +76,7 @@ from kb_expect.errors import NotFoundError
 from kb_expect.expectation import Expectation, SceneView
 from kb_expect.relations import RelationProvider
 from kb_expect.scene import FLOOR_ID, SceneGraph
-from kb_expect.source import KnowledgeSource, Reads
+from kb_expect.source import KnowledgeSource, Reads, by_rule
 
 from .analysis import Analysis, graph_of
 from .rules import RULES, make
@@ -145,9 +145,7 @@ class NaivePhysicsSource(KnowledgeSource):
         found.sync()
         return found
 
-    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
-        """Where an expectation goes in the tree: ``naive_physics/<rule>``."""
-        return (self.name, expectation.name.split("(", 1)[0])
+    category_of = by_rule  # <source>/<rule> in the tree
 
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
         """One expectation of each rule per movable body, sorted by body. A body's

@@ -56,6 +56,7 @@ from .support import (
     Point,
     centroid,
     convex_hull,
+    grade,
     margin,
     rectangle_margin,
     shared,
@@ -447,8 +448,8 @@ class Analysis:
     # -- loads -------------------------------------------------------------------------------
     def carried(self, id: str) -> list[str]:
         """The bodies ``id`` carries from below, sorted."""
-        found = [other for other, c in self.model.contacts.get(id, {}).items()
-                 if c.below == id]
+        contacts = self.model.contacts.get(id)
+        found = [other for other, c in contacts.items() if c.below == id] if contacts else []
         if len(found) > 1:
             found.sort()
         return found
@@ -461,10 +462,7 @@ class Analysis:
         body = self.model.bodies[id]
         mass = body.mass
         mx, my = mass * body.com[0], mass * body.com[1]
-        contacts = self.model.contacts.get(id)
-        carried = [other for other, c in contacts.items() if c.below == id] if contacts else []
-        if len(carried) > 1:
-            carried.sort()
+        carried = self.carried(id)
         if not carried:  # carrying nothing: itself alone
             result = _tuple_new(Load, (mass, (mx / mass, my / mass) if mass > 0 else
                                        (body.com[0], body.com[1]), ()))
@@ -519,7 +517,7 @@ class Analysis:
         full = self.config.com_margin
         if m < full and len(support.polygon) >= 3:
             full = min(full, 0.5 * margin(centroid(support.polygon), support.polygon))
-        result = (1.0 if m >= full else 0.0 if m <= 0.0 else m / full, m, full)  # grade()
+        result = (grade(m, full=full), m, full)
         self._grade[id] = result
         return result
 

@@ -43,7 +43,7 @@ from typing import ClassVar
 
 from kb_expect.expectation import Expectation, SceneView
 from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads
+from kb_expect.source import KnowledgeSource, Reads, by_rule
 
 from .config import ProjectionConfig
 from .expectations import EndsNearExpectation, StaysExpectation
@@ -72,9 +72,7 @@ class ProjectionSource(KnowledgeSource):
         self.config = config or ProjectionConfig()
         self.projector = Projector(self.config)
 
-    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
-        """Where an expectation goes in the tree: ``projection/<rule>``."""
-        return (self.name, expectation.name.split("(", 1)[0])
+    category_of = by_rule  # <source>/<rule> in the tree
 
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
         for e in sorted(scene.entities(), key=lambda e: e.id):

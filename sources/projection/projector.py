@@ -63,7 +63,7 @@ from kb_expect.shapes import Compound, Mesh, Shape
 from kb_expect.transforms import Pose
 
 from .config import ProjectionConfig
-from .rollout import Projection, project
+from .rollout import Projection, project_entities, world_for
 from .world import BulletWorld, load_pybullet, stdout_muted
 
 __all__ = ["Projector", "Taken"]
@@ -112,14 +112,9 @@ class _WorldCache:
         key = _structure(entities)
         if self.world is None or key != self.key:
             self.close()
-            self.world = BulletWorld(entities, time_step=cfg.time_step,
-                                     solver_iterations=cfg.solver_iterations,
-                                     gravity=cfg.gravity,
-                                     default_friction=cfg.default_friction,
-                                     floor_friction=cfg.floor_friction)
+            self.world = world_for(entities, cfg)
             self.key = key
-        world = self.world
-        return project(world, {e.id: e.pose for e in entities if e.id in world.bodies}, cfg)
+        return project_entities(self.world, entities, cfg)
 
     def close(self) -> None:
         if self.world is not None:

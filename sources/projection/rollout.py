@@ -25,7 +25,7 @@ up. All thresholds are in :class:`~kb_expect.sources.projection.config.Projectio
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -159,12 +159,22 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
                       expected_end, spread, steps)
 
 
+def world_for(entities: Sequence[Entity], config: ProjectionConfig) -> BulletWorld:
+    """A PyBullet world of ``entities`` with the configuration's physics."""
+    return BulletWorld(entities, time_step=config.time_step,
+                       solver_iterations=config.solver_iterations, gravity=config.gravity,
+                       default_friction=config.default_friction,
+                       floor_friction=config.floor_friction)
+
+
+def project_entities(world: BulletWorld, entities: Sequence[Entity],
+                     config: ProjectionConfig) -> Projection:
+    """:func:`project` ``world`` from the poses of ``entities`` (those it simulates)."""
+    return project(world, {e.id: e.pose for e in entities if e.id in world.bodies}, config)
+
+
 def project_scene(entities: Iterable[Entity], config: ProjectionConfig) -> Projection:
     """Build a world from ``entities``, project it from their poses, and close it."""
     entities = list(entities)
-    with BulletWorld(entities, time_step=config.time_step,
-                     solver_iterations=config.solver_iterations, gravity=config.gravity,
-                     default_friction=config.default_friction,
-                     floor_friction=config.floor_friction) as world:
-        return project(world, {e.id: e.pose for e in entities if e.id in world.bodies},
-                       config)
+    with world_for(entities, config) as world:
+        return project_entities(world, entities, config)

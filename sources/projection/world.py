@@ -54,21 +54,27 @@ __all__ = ["BulletWorld", "PhysicsLoadError", "Body", "load_pybullet", "stdout_m
 
 
 @contextlib.contextmanager
-def stdout_muted() -> Iterator[None]:
+def _to_devnull(fd: int, stream: Any) -> Iterator[None]:
+    """File descriptor ``fd`` (``stream``'s, flushed first) pointed at the null device for
+    the block, then restored. It acts on the whole process."""
+    stream.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(devnull)
+        os.close(saved)
+
+
+def stdout_muted() -> contextlib.AbstractContextManager[None]:
     """Point file descriptor 1 at the null device for a while: PyBullet writes its warnings
     (``b3Warning[...]``, when a body cannot be built) to standard output from C, where
     JSON lines go. Only for code that nothing else prints from meanwhile (it acts on the
     whole process)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(devnull)
-        os.close(saved)
+    return _to_devnull(1, sys.stdout)
 
 
 def load_pybullet() -> Any:
@@ -81,18 +87,8 @@ def load_pybullet() -> Any:
     """
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stderr.flush()
-    saved = os.dup(2)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        try:
-            return require("pybullet", "projection")
-        finally:
-            os.dup2(saved, 2)
-    finally:
-        os.close(devnull)
-        os.close(saved)
+    with _to_devnull(2, sys.stderr):
+        return require("pybullet", "projection")
 
 
 class PhysicsLoadError(InputError):

@@ -50,7 +50,7 @@ from kb_expect.errors import InputError
 from kb_expect.expectation import Expectation, SceneView
 from kb_expect.probabilistic import check_mode
 from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads
+from kb_expect.source import KnowledgeSource, Reads, by_rule
 
 from .expectation import ELSEWHERE, OTHER, StoredExpectation
 from .locate import Location, locate
@@ -118,9 +118,7 @@ class StorageSource(KnowledgeSource):
 
             self._ontology = Ontology.load(list(self.config.ontology_files))
 
-    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
-        """Where an expectation goes in the tree: ``storage/stored``."""
-        return (self.name, expectation.name.split("(", 1)[0])
+    category_of = by_rule  # <source>/<rule> in the tree
 
     def put_away(self, context: Mapping[str, Any]) -> bool:
         """Whether ``context`` says things should be put away."""
