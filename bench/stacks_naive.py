@@ -16,23 +16,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from kb_expect.scene import Entity, SceneGraph
-from kb_expect.shapes import Box, Cylinder
-from kb_expect.sources.naive_physics import NaivePhysicsSource
-from kb_expect.testing import shared_data
-from kb_expect.transforms import Array, Pose
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-BOX_MASS = 0.2
+from stacks_worlds import BOX_MASS, SETS  # noqa: E402  (the stacks as upstream labelled them)
+
+from kb_expect.scene import Entity, SceneGraph  # noqa: E402
+from kb_expect.shapes import Box, Cylinder  # noqa: E402
+from kb_expect.sources.naive_physics import NaivePhysicsSource  # noqa: E402
+from kb_expect.testing import shared_data  # noqa: E402
+from kb_expect.transforms import Array, Pose  # noqa: E402
+
 RULES = ("supported", "stack_stable")
-SETS = {"main": ("stable_configurations_info", "unstable_configurations_info"),
-        "pretest": ("stable_configurations_info_pretest", "unstable_configurations_info_pretest")}
-
-
 
 
 def stack_scene(positions: Array, boxidx: Array, sizes: Array) -> SceneGraph:

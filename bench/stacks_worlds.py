@@ -34,8 +34,6 @@ SETS = {"main": ("stable_configurations_info", "unstable_configurations_info"),
                     "unstable_configurations_info_pretest")}
 
 
-
-
 def stack_world(name: str, label: str, positions: np.ndarray, boxidx: np.ndarray,
                 sizes: np.ndarray) -> dict[str, object]:
     """One stack as a SPEC §2 world document."""

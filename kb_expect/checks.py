@@ -16,7 +16,7 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["check_number", "check_probability", "check_finite_tree", "check_mapping",
+__all__ = ["check_number", "check_int", "check_probability", "check_finite_tree", "check_mapping",
            "check_keys", "line_of", "reject_json_constant"]
 
 
@@ -40,6 +40,19 @@ def check_number(value: Any, field: str, *, minimum: float | None = None,
     if minimum is not None and x < minimum:
         raise InputError(f"must be at least {minimum:g}, got {value!r}", field=field)
     return x
+
+
+def check_int(value: Any, field: str, *, minimum: int) -> int:
+    """``value`` as a whole number of at least ``minimum``, or :class:`InputError` naming
+    ``field`` (booleans are not numbers here).
+
+    >>> check_int(16, "samples", minimum=1)
+    16
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise InputError(f"must be a whole number of at least {minimum}, got {value!r}",
+                         field=field)
+    return value
 
 
 def check_probability(value: Any, field: str) -> float:

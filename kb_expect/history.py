@@ -93,6 +93,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
 
+from .checks import check_int
 from .errors import InputError, KbExpectError
 
 __all__ = ["HistoryStore", "HistoryError", "SCHEMA_VERSION"]
@@ -259,10 +260,7 @@ class HistoryStore:
     def __init__(self, path: str | Path = ":memory:", *, commit_every: int = 256,
                  on_commit: Callable[[list[int]], object] | None = None,
                  synchronous: Synchronous = "NORMAL") -> None:
-        if isinstance(commit_every, bool) or not isinstance(commit_every, int) \
-                or commit_every < 1:
-            raise InputError(f"expected an integer >= 1, got {commit_every!r}",
-                             field="commit_every")
+        check_int(commit_every, "commit_every", minimum=1)
         if synchronous not in ("OFF", "NORMAL", "FULL", "EXTRA"):
             raise InputError(f"expected OFF, NORMAL, FULL or EXTRA, got {synchronous!r}",
                              field="synchronous")

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from kb_expect.checks import check_number
+from kb_expect.checks import check_int, check_number
 from kb_expect.errors import InputError
 from kb_expect.probabilistic import check_mode
 
@@ -120,14 +120,9 @@ class ProjectionConfig:
     background: str = "process"
 
     def __post_init__(self) -> None:
-        for name in ("samples", "solver_iterations", "rest_check_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"must be a whole number of at least 1, got {value!r}",
-                                 field=name)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InputError(f"must be a whole number of at least 0, got {self.seed!r}",
-                             field="seed")
+        for name, least in (("samples", 1), ("solver_iterations", 1),
+                            ("rest_check_steps", 1), ("seed", 0)):
+            check_int(getattr(self, name), name, minimum=least)
         for name in ("horizon", "time_step", "gravity"):
             check_number(getattr(self, name), name, positive=True)
         for name in ("position_noise", "yaw_noise", "moved_distance", "moved_angle",

@@ -23,8 +23,6 @@ pytest.importorskip("fcl")
 ROOT = Path(__file__).resolve().parents[3]
 
 
-
-
 STACKS = shared_data() / "stacks" / "stacks.npz"
 
 

@@ -13,8 +13,6 @@ CUP = {"cylinder": {"radius": 0.04, "height": 0.10}}
 CUBE = {"box": {"size": [0.1, 0.1, 0.1]}}
 
 
-
-
 def body(id: str, type: str, position: list[float], shape: dict[str, Any], mass: float,
          friction: float | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {"id": id, "type": type, "pose": {"position": position},
