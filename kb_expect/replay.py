@@ -42,10 +42,13 @@ def parse_alert(text: str) -> AlertRule:
     except ValueError:
         below = clear = float("nan")
     names = tuple(p for p in path.split("/") if p)
-    if not sep or not names or not (0.0 <= below <= 1.0) or not (0.0 <= clear <= 1.0):
-        raise InputError(f"expected PATH=BELOW[:CLEAR] with numbers in [0, 1], got {text!r}",
-                         field="--alert")
-    return AlertRule(names, round(below, 12), round(clear, 12))
+    try:
+        if not sep or not names:
+            raise InputError("no path")
+        return AlertRule(names, round(below, 12), round(clear, 12))  # checks the numbers
+    except InputError:
+        raise InputError(f"expected PATH=BELOW[:CLEAR] with 0 <= BELOW <= CLEAR <= 1, got "
+                         f"{text!r}", field="--alert") from None
 
 
 def _count_lines(path: Path) -> int | None:

@@ -276,3 +276,14 @@ def test_alert_option_raises_once_with_hysteresis(tmp_path: Path) -> None:
          str(root / "worlds" / "breakfast_bump.jsonl"), "--alert", "situation=lots"],
         capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stderr.startswith("error: ") and "--alert" in bad.stderr
+
+
+@pytest.mark.parametrize("text", ["situation=lots", "situation=0.8:0.5", "=0.5", "s=nan",
+                                  "s=0.2:1.5"])
+def test_a_bad_alert_rule_names_the_option(text: str) -> None:
+    from kb_expect.errors import InputError
+    from kb_expect.replay import parse_alert
+
+    with pytest.raises(InputError) as caught:
+        parse_alert(text)
+    assert caught.value.field == "--alert" and repr(text) in str(caught.value)
