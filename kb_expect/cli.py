@@ -116,7 +116,7 @@ def cmd_project(args: argparse.Namespace) -> int:
 
     from .checks import check_number
     from .errors import InputError
-    from .project import run_projection
+    from .sources.projection.command import run_projection
     from .sources.projection.config import ProjectionConfig
 
     if args.jobs < 1:

@@ -19,8 +19,8 @@ from kb_expect.testing import modules_loaded
 pytest.importorskip("pybullet")
 pytest.importorskip("trimesh")
 
-from kb_expect.project import run_projection  # noqa: E402
 from kb_expect.sources.projection import ProjectionConfig  # noqa: E402
+from kb_expect.sources.projection.command import run_projection  # noqa: E402
 
 CUBE = {"box": {"size": [0.1, 0.1, 0.1]}}
 CUP = {"cylinder": {"radius": 0.04, "height": 0.10}}
@@ -134,13 +134,13 @@ def test_the_progress_bar_goes_to_a_terminal_only(worlds: list[Path]) -> None:
 
 
 def test_the_core_imports_no_pybullet() -> None:
-    code = "import kb_expect, kb_expect.cli, kb_expect.project, kb_expect.sources.projection"
+    code = "import kb_expect, kb_expect.cli, kb_expect.sources.projection.command"
     assert modules_loaded(code, ["pybullet"]) == []
 
 
 CRASHY = '''
 import os, signal
-from kb_expect.project import project_file
+from kb_expect.sources.projection.command import project_file
 
 def task(path, config, mesh_roots):
     if path.endswith("crash.json"):  # as PyBullet does on a file it cannot read
@@ -152,7 +152,7 @@ def task(path, config, mesh_roots):
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_world_that_crashes_its_worker_is_reported_and_the_others_go_on(
         tmp_path: Path, worlds: list[Path], monkeypatch: pytest.MonkeyPatch, jobs: int) -> None:
-    from kb_expect.project import _results
+    from kb_expect.sources.projection.command import _results
 
     (tmp_path / "crashy_task.py").write_text(CRASHY, encoding="utf-8")
     monkeypatch.syspath_prepend(str(tmp_path))  # the spawned workers inherit sys.path

@@ -1,5 +1,8 @@
 """``kb-expect project``: offline physics projection of many worlds, in parallel processes.
 
+The command belongs to the projection source: the framework's CLI only wires it in (it
+imports this module when the command runs), and no other framework module imports it.
+
 Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
 projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line
 (SPEC §4), in the order the worlds were given, whatever finished first. The worlds are
@@ -26,9 +29,9 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from .display import dumps
-from .errors import InputError, KbExpectError
-from .progress import Progress
+from kb_expect.display import dumps
+from kb_expect.errors import InputError, KbExpectError
+from kb_expect.progress import Progress
 
 __all__ = ["project_file", "run_projection"]
 
@@ -40,9 +43,10 @@ def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict
     warnings are kept off standard output meanwhile (see
     :func:`kb_expect.sources.projection.world.stdout_muted`).
     """
-    from .sources.projection.rollout import project_scene
-    from .sources.projection.world import load_pybullet, stdout_muted
-    from .world import load_world
+    from kb_expect.world import load_world
+
+    from .rollout import project_scene
+    from .world import load_pybullet, stdout_muted
 
     try:
         scene = load_world(path, mesh_roots=[Path(p) for p in mesh_roots])
