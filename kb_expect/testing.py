@@ -20,12 +20,14 @@ Examples
 from __future__ import annotations
 
 import ast
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from .events import parse_event
@@ -35,7 +37,7 @@ from .source import KnowledgeSource
 from .tree import NormalityNode
 from .world import load_world
 
-__all__ = ["start", "step", "leaf", "modules_loaded", "shared_data"]
+__all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "load_script"]
 
 
 def shared_data(*parts: str) -> Path:
@@ -48,6 +50,19 @@ def shared_data(*parts: str) -> Path:
     env = os.environ.get("KB_EXPECT_DATA")
     root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
     return root.joinpath(*parts)
+
+
+def load_script(path: str | Path, name: str) -> ModuleType:
+    """A script that is no module of a package (a benchmark, an example) imported from its
+    file as the module ``name`` (registered in ``sys.modules``, so its dataclasses and
+    pickling find it)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot import {path} as a module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def start(path: str | Path, *sources: KnowledgeSource,

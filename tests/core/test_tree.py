@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -83,10 +82,9 @@ def test_figure3() -> None:
 
 
 def test_figure3_example_script_builds_the_same_tree() -> None:
-    spec = importlib.util.spec_from_file_location("figure3_example", EXAMPLES / "figure3.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from kb_expect.testing import load_script
+
+    module = load_script(EXAMPLES / "figure3.py", "figure3_example")
     check_figure3(module.figure3().validate(scene=None, t=0.0))
 
 

@@ -9,14 +9,13 @@ below leave room for the borderline labels (about 0.7 %, README) and nothing mor
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
 
-from kb_expect.testing import shared_data
+from kb_expect.testing import load_script, shared_data
 
 pytest.importorskip("fcl")
 
@@ -27,12 +26,7 @@ STACKS = shared_data() / "stacks" / "stacks.npz"
 
 
 def bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("stacks_naive", ROOT / "bench" /
-                                                  "stacks_naive.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / "bench" / "stacks_naive.py", "stacks_naive")
 
 
 @pytest.fixture(scope="module")

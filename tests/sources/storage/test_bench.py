@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from types import ModuleType
 
 import pytest
 
-from kb_expect.testing import shared_data
+from kb_expect.testing import load_script, shared_data
 
 pytest.importorskip("rdflib")
 
@@ -23,12 +22,7 @@ DATA = shared_data()
 def bench() -> ModuleType:
     if not (DATA / "bddl").is_dir() or not (DATA / "tidybot").is_dir():
         pytest.skip(f"the BDDL and TidyBot data are not under {DATA}")
-    spec = importlib.util.spec_from_file_location("storage_bench", ROOT / "bench" / "storage.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["storage_bench"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / "bench" / "storage.py", "storage_bench")
 
 
 def test_synsets_map_to_household_classes(bench: ModuleType) -> None:
