@@ -16,8 +16,11 @@ from dataclasses import dataclass
 from kb_expect.checks import check_int, check_number
 from kb_expect.errors import InputError
 from kb_expect.probabilistic import check_mode
+from kb_expect.scene import SceneTolerances
 
 __all__ = ["ProjectionConfig"]
+
+_SCENE = SceneTolerances()  # its movement tolerances are the defaults of a rollout's
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,8 +101,8 @@ class ProjectionConfig:
     seed: int = 0
     position_noise: float = 0.002
     yaw_noise: float = math.radians(1.0)
-    moved_distance: float = 0.02
-    moved_angle: float = math.radians(5.0)
+    moved_distance: float = _SCENE.moved_distance
+    moved_angle: float = _SCENE.moved_angle
     time_step: float = 1.0 / 480.0
     solver_iterations: int = 35
     rest_speed: float = 0.005
@@ -138,6 +141,10 @@ class ProjectionConfig:
             raise InputError(f"must be process or thread, got {self.background!r}",
                              field="background")
         check_mode(self.stays_mode, "stays_mode")
+
+    def moved(self, distance: float, angle: float) -> bool:
+        """Whether a body that went ``distance`` (m) and turned ``angle`` (rad) moved."""
+        return distance > self.moved_distance or angle > self.moved_angle
 
     @property
     def max_steps(self) -> int:

@@ -77,7 +77,7 @@ class _Projected(Expectation):
         assert taken.projection is not None
         cfg = self.projector.config
         d, a = taken.projection.start[self.subject].distance(scene.entity(self.subject).pose)
-        return d > cfg.moved_distance or a > cfg.moved_angle, d, a
+        return cfg.moved(d, a), d, a
 
 
 class StaysExpectation(_Projected):

@@ -251,7 +251,7 @@ class Projector:
             if id not in start:
                 continue
             d, a = start[id].distance(scene.entity(id).pose)
-            if d <= cfg.moved_distance and a <= cfg.moved_angle:
+            if not cfg.moved(d, a):
                 self._moving.discard(id)
             elif self.settled(id, t):
                 due = True

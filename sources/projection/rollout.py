@@ -142,7 +142,7 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
         for j, id in enumerate(ids):
             d, a = start[id].distance(end[id])
             distance[k, j] = d
-            moved[k, j] = d > config.moved_distance or a > config.moved_angle
+            moved[k, j] = config.moved(d, a)
             finals[k, j] = end[id].position
     p_moved = {id: float(moved[:, j].sum()) / n for j, id in enumerate(ids)}
     expected_end: dict[str, Array] = {}
