@@ -14,6 +14,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +25,7 @@ from .source import require
 from .transforms import IDENTITY_QUATERNION, Array, Pose
 
 __all__ = ["Shape", "Box", "Cylinder", "Sphere", "Mesh", "Compound", "parse_shape",
-           "aabb"]
+           "aabb", "volume_of", "local_com"]
 
 
 class Shape:
@@ -235,3 +236,53 @@ def parse_shape(value: object, field: str, *, base: Path | None,
         return load_mesh(path, scale, f"{field}.mesh.file")
     raise InputError(f"unknown shape {kind!r}; expected box, cylinder, sphere or mesh",
                      field=field)
+
+
+@functools.lru_cache(maxsize=4096)
+def volume_of(shape: Shape) -> float:
+    """The shape's volume in m³ (a mesh that is not closed: its bounds' volume)."""
+    if isinstance(shape, Box):
+        return float(np.prod(shape.size))
+    if isinstance(shape, Cylinder):
+        return math.pi * shape.radius ** 2 * shape.height
+    if isinstance(shape, Sphere):
+        return 4.0 / 3.0 * math.pi * shape.radius ** 3
+    if isinstance(shape, Compound):
+        return sum(volume_of(sub) for sub, _ in shape.parts)
+    mesh = _closed_mesh(shape)
+    if mesh is not None:
+        return float(abs(mesh.volume))
+    lo, hi = local_bounds(shape)
+    return float(np.prod(hi - lo))
+
+
+@functools.lru_cache(maxsize=4096)
+def local_com(shape: Shape) -> Array:
+    """The shape's centre of mass in its own frame, at uniform density (read-only)."""
+    if isinstance(shape, (Box, Cylinder, Sphere)):
+        com = np.zeros(3)
+    elif isinstance(shape, Compound):
+        weights = np.array([volume_of(sub) for sub, _ in shape.parts])
+        centres = np.array([pose.transform(local_com(sub)[None, :])[0]
+                            for sub, pose in shape.parts])
+        com = (weights[:, None] * centres).sum(axis=0) / weights.sum()
+    else:
+        mesh = _closed_mesh(shape)
+        if mesh is not None:
+            com = np.asarray(mesh.center_mass, dtype=float)
+        else:
+            lo, hi = local_bounds(shape)
+            com = (lo + hi) / 2.0
+    com.setflags(write=False)
+    return com
+
+
+def _closed_mesh(shape: Shape) -> Any:
+    """A trimesh of a :class:`Mesh` that is closed and has a positive volume, else ``None``."""
+    if not isinstance(shape, Mesh):
+        return None
+    trimesh: Any = require("trimesh", "physics")
+    mesh = trimesh.Trimesh(vertices=shape.vertices, faces=shape.faces, process=False)
+    if not mesh.is_watertight or not mesh.volume > 0:
+        return None
+    return mesh

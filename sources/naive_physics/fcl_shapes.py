@@ -25,17 +25,25 @@ its bounds; the volume-weighted centroid of a compound's parts.
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import numpy as np
 
 from kb_expect.errors import InputError
-from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
+from kb_expect.shapes import (
+    Box,
+    Compound,
+    Cylinder,
+    Mesh,
+    Shape,
+    Sphere,
+    local_bounds,
+    local_com,
+)
 from kb_expect.source import require
-from kb_expect.transforms import Array, Pose
+from kb_expect.transforms import Pose
 
-__all__ = ["fcl_parts", "fcl_transform", "local_com", "volume_of", "shape_frame"]
+__all__ = ["fcl_parts", "fcl_transform", "shape_frame"]
 
 
 @functools.lru_cache(maxsize=4096)
@@ -70,56 +78,6 @@ def fcl_transform(pose: Pose) -> Any:
     fcl: Any = require("fcl", "physics")
     x, y, z, w = (float(v) for v in pose.orientation)
     return fcl.Transform(np.array([w, x, y, z]), np.asarray(pose.position, dtype=float))
-
-
-@functools.lru_cache(maxsize=4096)
-def volume_of(shape: Shape) -> float:
-    """The shape's volume in m³ (a mesh that is not closed: its bounds' volume)."""
-    if isinstance(shape, Box):
-        return float(np.prod(shape.size))
-    if isinstance(shape, Cylinder):
-        return math.pi * shape.radius ** 2 * shape.height
-    if isinstance(shape, Sphere):
-        return 4.0 / 3.0 * math.pi * shape.radius ** 3
-    if isinstance(shape, Compound):
-        return sum(volume_of(sub) for sub, _ in shape.parts)
-    mesh = _closed_mesh(shape)
-    if mesh is not None:
-        return float(abs(mesh.volume))
-    lo, hi = local_bounds(shape)
-    return float(np.prod(hi - lo))
-
-
-@functools.lru_cache(maxsize=4096)
-def local_com(shape: Shape) -> Array:
-    """The shape's centre of mass in its own frame, at uniform density (read-only)."""
-    if isinstance(shape, (Box, Cylinder, Sphere)):
-        com = np.zeros(3)
-    elif isinstance(shape, Compound):
-        weights = np.array([volume_of(sub) for sub, _ in shape.parts])
-        centres = np.array([pose.transform(local_com(sub)[None, :])[0]
-                            for sub, pose in shape.parts])
-        com = (weights[:, None] * centres).sum(axis=0) / weights.sum()
-    else:
-        mesh = _closed_mesh(shape)
-        if mesh is not None:
-            com = np.asarray(mesh.center_mass, dtype=float)
-        else:
-            lo, hi = local_bounds(shape)
-            com = (lo + hi) / 2.0
-    com.setflags(write=False)
-    return com
-
-
-def _closed_mesh(shape: Shape) -> Any:
-    """A trimesh of a :class:`Mesh` that is closed and has a positive volume, else ``None``."""
-    if not isinstance(shape, Mesh):
-        return None
-    trimesh: Any = require("trimesh", "physics")
-    mesh = trimesh.Trimesh(vertices=shape.vertices, faces=shape.faces, process=False)
-    if not mesh.is_watertight or not mesh.volume > 0:
-        return None
-    return mesh
 
 
 Triple = tuple[float, float, float]

@@ -108,7 +108,11 @@ class Body:
 
 
 def _com_of(shape: Shape) -> Array:
-    """The centre of mass of ``shape`` in its own frame (see the module docstring)."""
+    """The centre of mass of ``shape`` in its own frame (see the module docstring): the
+    bounds' centre, volume-weighted over parts by their bounds. Known difference, left for
+    its own change: naive_physics uses :func:`kb_expect.shapes.local_com` (a closed mesh's
+    volume centroid, parts weighted by their volume), up to 2.8 cm away on the shared
+    meshes, so the two sources judge slightly different bodies."""
     if isinstance(shape, Mesh):
         lo, hi = local_bounds(shape)
         return np.asarray((lo + hi) / 2.0, dtype=float)
