@@ -57,13 +57,14 @@ class InputError(KbExpectError, ValueError):
         super().__init__(self.render())
 
     def render(self) -> str:
-        """The one-line form used by the command line (without the ``error:`` prefix)."""
+        """The one-line form used by the command line (without the ``error:`` prefix): white
+        space, line breaks included, is folded, so a message quoting input stays one line."""
         where = ""
         if self.file is not None:
             where = self.file if self.line is None else f"{self.file}:{self.line}"
             where += ": "
         what = f"{self.field}: {self.message}" if self.field else self.message
-        return where + what
+        return " ".join((where + what).split())  # one line, whatever the message held
 
     def located(self, file: str | None = None, line: int | None = None) -> InputError:
         """A copy of this error with the file and line filled in (keeps what is already set)."""

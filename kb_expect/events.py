@@ -20,19 +20,26 @@ import json
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, NamedTuple, TextIO
+from typing import Any, BinaryIO, NamedTuple, TextIO
 
 import numpy as np
 
-from .checks import check_finite_tree, check_number, reject_json_constant
+from .checks import (
+    check_depth,
+    check_finite_tree,
+    check_limit,
+    reject_json_constant,
+    shown,
+    unique_pairs,
+)
 from .errors import InputError
+from .limits import limits
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
     Array,
     Pose,
     check_quaternion,
     check_vector,
-    is_plain_finite,
 )
 from .world import parse_agent, parse_entity
 
@@ -65,13 +72,14 @@ class Event(NamedTuple):
                     or self.remove or self.seen)
 
 
-_DECODER = json.JSONDecoder(parse_constant=reject_json_constant)
+_DECODER = json.JSONDecoder(parse_constant=reject_json_constant, object_pairs_hook=unique_pairs)
 
 
-def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event | None:
+def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph, bound: float
+                     ) -> Event | None:
     """The common perception frame ``{t, pose, seen}`` of known movable entities, checked
-    quickly; ``None`` sends anything else (or anything wrong) to the full check, which
-    names the problem."""
+    quickly (every coordinate within ``bound``); ``None`` sends anything else (or anything
+    wrong) to the full check, which names the problem."""
     poses_in = obj.get("pose", {})
     seen = obj.get("seen", [])
     if type(poses_in) is not dict or type(seen) is not list:
@@ -86,10 +94,11 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph) -> Event 
         if len(p) != 1 or type(pos) is not list or len(pos) != 3:
             return None
         x, y, z = pos
-        if not (type(x) is float and type(y) is float and type(z) is float
-                and x + y + z - (x + y + z) == 0.0):  # all finite (else: the full check)
-            if not (is_plain_finite(x) and is_plain_finite(y) and is_plain_finite(z)):
-                return None
+        tx, ty, tz = type(x), type(y), type(z)
+        if not ((tx is float or tx is int) and (ty is float or ty is int)
+                and (tz is float or tz is int)
+                and -bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+            return None  # a bool, a string, NaN or too far: the full check names it
         arr = np.array(pos, dtype=float)
         arr.setflags(write=False)  # read-only, as check_vector makes it
         poses.append((id, Pose.at(arr)))
@@ -116,7 +125,7 @@ def _dict(value: Any, field: str) -> dict[str, Any]:
 
 def _ids(value: Any, field: str) -> list[str]:
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise InputError(f"must be a list of ids, got {value!r}", field=field)
+        raise InputError(f"must be a list of ids, got {shown(value)}", field=field)
     return value
 
 
@@ -128,15 +137,22 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     """Parse and check one line against ``scene`` (nothing is applied).
 
     Raises :class:`~kb_expect.errors.InputError` naming the field: invalid JSON, NaN or
-    infinite numbers, unknown keys, a decreasing ``t``, an unknown id, a bad pose.
+    infinite numbers, a key given twice, unknown keys, a decreasing ``t``, an unknown id, a
+    bad pose, a number beyond the limits of :mod:`kb_expect.limits`, nesting deeper than
+    the ``depth`` limit. The checks of the values an event shares with a world file (an
+    added entity, free facts, positions) are the world file's own.
     """
     try:
         raw = _DECODER.decode(line)
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
-    except ValueError as exc:  # NaN or Infinity (reject_json_constant)
-        raise InputError(str(exc)) from None
+    except RecursionError:
+        raise InputError(f"invalid JSON: nested deeper than {limits().depth} levels (depth; "
+                         'KB_EXPECT_LIMITS="depth=..." changes it)') from None
+    except ValueError as exc:  # NaN or Infinity, a key given twice
+        raise InputError(f"invalid JSON: {exc}") from None
     obj = _dict(raw, "event")
+    bounds = limits()
     frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
     if not frame:
         extra = set(obj) - _KEYS
@@ -145,14 +161,17 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
                              field=sorted(extra)[0])
     if "t" not in obj:
         raise InputError("is missing", field="t")
-    t = check_number(obj["t"], "t")
+    t = obj["t"]
+    if not (type(t) is float and -bounds.time <= t <= bounds.time):  # else: check, name it
+        t = check_limit(t, "t", "time", unit=" s")
     floor_t = scene.time if last_t is None else max(scene.time, last_t)
     if t < floor_t:
         raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
     if frame:
-        fast = _fast_pose_frame(obj, t, scene)
+        fast = _fast_pose_frame(obj, t, scene, bounds.coordinate)
         if fast is not None:
             return fast
+    check_depth(obj, "event", bounds.depth)
 
     check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
     base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())
@@ -217,7 +236,8 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
         else:
             ori = check_quaternion(spec["orientation"], f"{f}.orientation") \
                 if "orientation" in spec else None
-            agents.append((id, check_vector(spec.get("position"), f"{f}.position"), ori))
+            agents.append((id, check_vector(spec.get("position"), f"{f}.position",
+                                            bound=bounds.coordinate), ori))
     state = tuple((entity_id(id, f"state.{id}"), _finite_facts(_dict(s, f"state.{id}"),
                                                                 f"state.{id}"))
                   for id, s in _dict(obj.get("state", {}), "state").items())
@@ -255,23 +275,60 @@ def apply_event(scene: SceneGraph, event: Event) -> None:
                 scene.see(id, event.t)
 
 
-def read_events(stream: TextIO, scene: SceneGraph, *, file: str | Path | None = None,
-                apply: bool = True) -> Iterator[Event]:
+def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
+                file: str | Path | None = None, apply: bool = True) -> Iterator[Event]:
     """Parse (and, by default, apply) each non-blank line of ``stream`` in turn.
 
-    Errors carry the file and the line number. The line that fails changes nothing.
+    ``stream`` is text, or bytes (a file opened with ``"rb"``: then each line is decoded
+    here, so invalid UTF-8 is an error naming its line, not a failure of the reader). A
+    line longer than the ``event_line_bytes`` limit is refused before it is parsed. Errors
+    carry the file and the line number. The line that fails changes nothing.
     """
     last: float | None = None
-    for number, line in enumerate(stream, 1):
+    where = str(file) if file is not None else None
+    longest = limits().event_line_bytes
+    for number, raw in enumerate(_lines(stream, longest), 1):
+        try:
+            line = _text_line(raw, longest)
+        except InputError as exc:
+            raise exc.located(file=where, line=number) from None
         if not line.strip():
             continue
         try:
             event = parse_event(line, scene, last_t=last)
         except InputError as exc:
-            raise exc.located(file=str(file) if file is not None else None, line=number) from None
+            raise exc.located(file=where, line=number) from None
         last = event.t
         if apply:
             apply_event(scene, event)
         yield event
 
 
+def _lines(stream: TextIO | BinaryIO, longest: int) -> Iterator[str | bytes]:
+    """The lines of ``stream``; one longer than ``longest`` is cut there (and refused by
+    :func:`_text_line`), so a stream without line breaks is never read whole."""
+    readline = stream.readline
+    while True:
+        raw = readline(longest + 1)
+        if not raw:
+            return
+        if len(raw) > longest and raw[-1:] not in ("\n", b"\n"):
+            skip = raw
+            while skip and skip[-1:] not in ("\n", b"\n"):  # the rest of the long line
+                skip = readline(1 << 16)
+        yield raw
+
+
+def _text_line(raw: str | bytes, longest: int) -> str:
+    """One line as text: decoded from UTF-8 if it is bytes, refused if too long."""
+    if len(raw) > longest and raw[-1:] not in ("\n", b"\n"):
+        raise InputError(f"the line is longer than the limit of {longest:,} bytes "
+                         '(event_line_bytes; KB_EXPECT_LIMITS="event_line_bytes=..." '
+                         "changes it)")
+    if isinstance(raw, bytes):
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(f"invalid UTF-8 (byte {raw[exc.start]:#04x} at column "
+                             f"{exc.start + 1})") from None
+    return raw

@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import errno
 import os
+import stat
 from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["os_problem", "show_path", "check_path_text", "read_bytes", "output_folder",
-           "output_file"]
+__all__ = ["os_problem", "show_path", "check_path_text", "read_bytes", "check_folder",
+           "output_folder", "output_file"]
 
 _SHOWN = 120
 """At most this many characters of a path are repeated in a message."""
@@ -77,24 +78,47 @@ def check_path_text(path: str | os.PathLike[str], field: str) -> Path:
 
 
 def read_bytes(path: str | os.PathLike[str], *, limit: int, field: str,
-               what: str = "file") -> bytes:
-    """The bytes of the regular file ``path``, at most ``limit`` of them, or InputError."""
+               what: str = "file", limit_name: str = "", quote: bool = True) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them, or InputError.
+
+    ``limit_name`` names the bound of :class:`kb_expect.limits.Limits` for the message;
+    ``quote=False`` leaves the path out of it (when the caller names the file already).
+    """
     p = check_path_text(path, field)
+    where = f"{show_path(p)}: " if quote else ""
+    how = f' ({limit_name}; KB_EXPECT_LIMITS="{limit_name}=..." changes it)' \
+        if limit_name else ""
     try:
         with p.open("rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise InputError(f"{where}not a regular file", field=field)
             size = os.fstat(f.fileno()).st_size
             if size > limit:
-                raise InputError(f"{show_path(p)}: the {what} has {size:,} bytes, more than the "
-                                 f"limit of {limit:,} (KB_EXPECT_LIMITS raises it)", field=field)
+                raise InputError(f"{where}the {what} has {size:,} bytes, more than the limit "
+                                 f"of {limit:,}{how}", field=field)
             data = f.read(limit + 1)
     except InputError:
         raise
     except (OSError, ValueError, RuntimeError) as exc:
-        raise InputError(f"{show_path(p)}: {os_problem(exc)}", field=field) from None
-    if len(data) > limit:  # a file that grew, or a device
-        raise InputError(f"{show_path(p)}: the {what} is larger than the limit of {limit:,} "
-                         "bytes (KB_EXPECT_LIMITS raises it)", field=field)
+        raise InputError(f"{where}{os_problem(exc)}", field=field) from None
+    if len(data) > limit:  # a file that grew meanwhile
+        raise InputError(f"{where}the {what} is larger than the limit of {limit:,} "
+                         f"bytes{how}", field=field)
     return data
+
+
+def check_folder(path: str | os.PathLike[str], field: str) -> Path:
+    """``path`` if it is an existing folder (to read from), else InputError."""
+    p = check_path_text(path, field)
+    try:
+        if not p.is_dir():
+            problem = "is not a folder" if p.exists() else "no such folder"
+            raise InputError(f"{show_path(p)}: {problem}", field=field)
+    except InputError:
+        raise
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise InputError(f"{show_path(p)}: {os_problem(exc)}", field=field) from None
+    return p
 
 
 def output_folder(path: str | os.PathLike[str], field: str) -> Path:

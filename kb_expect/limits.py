@@ -10,8 +10,8 @@ The defaults suit a household robot and its logs: a house is not 10 km wide, no 
 100 t, and no log runs past the year 2286. To raise a bound, set the environment variable
 ``KB_EXPECT_LIMITS`` to comma-separated ``name=value`` pairs, for example
 ``KB_EXPECT_LIMITS="samples=100000,horizon=3600"``; a wrong name or value there is itself an
-error naming the variable. Python callers may also pass their own ``Limits`` where a
-function takes ``limits=``.
+error naming the variable. The variable is read once per process; in Python,
+:func:`use_limits` puts other limits in force.
 
 >>> limits().coordinate
 10000.0
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["Limits", "DEFAULT_LIMITS", "limits", "ENV_VAR"]
+__all__ = ["Limits", "DEFAULT_LIMITS", "limits", "use_limits", "ENV_VAR"]
 
 ENV_VAR = "KB_EXPECT_LIMITS"
 
@@ -148,16 +148,29 @@ class Limits:
 
 DEFAULT_LIMITS = Limits()
 
-_cached: tuple[str, Limits] = ("", DEFAULT_LIMITS)
+_current: Limits | None = None
 
 
 def limits() -> Limits:
     """The limits in force: the defaults, raised or lowered by ``KB_EXPECT_LIMITS``.
 
-    Read once per distinct value of the variable, so calling it is cheap.
+    The variable is read once, at the first call in a process (so a call costs a global
+    look-up: it sits on the path of every event); :func:`use_limits` changes the limits
+    in force afterwards.
     """
-    global _cached
-    text = os.environ.get(ENV_VAR, "")
-    if text != _cached[0]:
-        _cached = (text, Limits.parse(text))
-    return _cached[1]
+    return _current if _current is not None else use_limits(None)
+
+
+def use_limits(new: Limits | None) -> Limits:
+    """Put ``new`` in force for this process (``None``: read ``KB_EXPECT_LIMITS`` again)
+    and return it.
+
+    >>> old = limits()
+    >>> use_limits(Limits(depth=4)).depth
+    4
+    >>> use_limits(old) is old
+    True
+    """
+    global _current
+    _current = new if new is not None else Limits.parse(os.environ.get(ENV_VAR, ""))
+    return _current

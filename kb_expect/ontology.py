@@ -268,9 +268,11 @@ class Ontology:
         """A copy that also knows the classes a world declares, with their superclasses.
 
         A world may declare types the ontology lacks (``types: {Toaster: [Appliance,
-        KitchenItem]}``). Superclasses may be known classes or other declared ones. A
-        declared class that is already known keeps its superclasses and gains the new
-        ones. New classes get an IRI in :data:`DECLARED_NS`; the graph is shared unchanged.
+        KitchenItem]}``). Superclasses may be known classes or other declared ones; the
+        declared classes must not form a cycle. A class the ontology already has cannot be
+        declared again: ``Cup: [Floor]`` would silently make every cup a floor for every
+        source, so a change to a known class belongs in the ontology itself. New classes
+        get an IRI in :data:`DECLARED_NS`; the graph is shared unchanged.
 
         Parameters
         ----------
@@ -285,8 +287,9 @@ class Ontology:
         Raises
         ------
         InputError
-            When a name is not a non-empty string, superclasses are not a list of names,
-            or a superclass is neither known nor declared (``field`` is ``types.<name>``).
+            When a name is not a non-empty string or is already a class of the ontology,
+            superclasses are not a list of names, a superclass is neither known nor
+            declared, or the declarations form a cycle (``field`` is ``types.<name>``).
 
         Examples
         --------
@@ -311,12 +314,20 @@ class Ontology:
                 if not isinstance(sup, str):
                     raise InputError(f"a superclass name must be a string, got {sup!r}",
                                      field=field)
+            if name in self._iri:
+                raise InputError(f"{name!r} is already a class of the ontology (a subclass "
+                                 f"of {', '.join(sorted(self._direct.get(name, ())))  or 'nothing'}"
+                                 "); types declares new classes only", field=field)
             declared[name] = tuple(supers)
         for name, supers in declared.items():
             for sup in supers:
                 if sup not in self._iri and sup not in declared:
                     raise InputError(f"unknown superclass {sup!r} of declared type "
                                      f"{name!r}{self._hint(sup)}", field=f"types.{name}")
+        cycle = _declared_cycle(declared)
+        if cycle:
+            raise InputError("the declared types form a cycle: " + " ⊑ ".join(cycle),
+                             field=f"types.{cycle[0]}")
 
         iri = dict(self._iri)
         direct: dict[str, set[str]] = {name: set(sups) for name, sups in self._direct.items()}
@@ -689,3 +700,34 @@ def _reachable(start: str, direct: Mapping[str, frozenset[str]]) -> frozenset[st
                 seen.add(sup)
                 stack.append(sup)
     return frozenset(seen)
+
+
+def _declared_cycle(declared: Mapping[str, Sequence[str]]) -> list[str] | None:
+    """A cycle of declared subclass steps (``['A', 'B', 'A']``), or ``None``.
+
+    Only declared classes can be on a cycle: known classes never have declared
+    superclasses. Iterative depth-first search, so a long chain cannot overflow the stack.
+
+    >>> _declared_cycle({"A": ["B"], "B": ["A"]}), _declared_cycle({"A": ["B"], "B": []})
+    (['A', 'B', 'A'], None)
+    """
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    for start in sorted(declared):
+        if state.get(start):
+            continue
+        path = [start]
+        state[start] = 1
+        stack = [iter(declared[start])]
+        while stack:
+            sup = next(stack[-1], None)
+            if sup is None:
+                state[path.pop()] = 2
+                stack.pop()
+            elif sup in declared:
+                if state.get(sup) == 1:
+                    return path[path.index(sup):] + [sup]
+                if not state.get(sup):
+                    state[sup] = 1
+                    path.append(sup)
+                    stack.append(iter(declared[sup]))
+    return None

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .checks import check_number
+from .checks import check_number, over_limit, shown
+from .limits import limits
 from .errors import InputError
 from .records import slot_setters
 from .tolerances import DEFAULT_TOLERANCES
@@ -46,17 +47,36 @@ def is_plain_finite(x: object) -> bool:
         tx is int and -_BIG_INT < x < _BIG_INT)  # type: ignore[operator]
 
 
-def _finite_numbers(value: object, n: int, field: str) -> list[float]:
-    if type(value) is list and len(value) == n and all(is_plain_finite(x) for x in value):
+def is_plain_within(x: object, bound: float) -> bool:
+    """A float or an int of magnitude at most ``bound`` (so finite): checked fast."""
+    tx = type(x)
+    return (tx is float or tx is int) and -bound <= x <= bound  # type: ignore[operator]
+
+
+def _finite_numbers(value: object, n: int, field: str, bound: float | None = None
+                    ) -> list[float]:
+    if type(value) is list and len(value) == n and (
+            all(is_plain_finite(x) for x in value) if bound is None else
+            all(is_plain_within(x, bound) for x in value)):
         return value  # type: ignore[return-value]
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise InputError(f"must be a list of {n} numbers, got {value!r}", field=field)
-    return [check_number(x, field) for x in value]
+        raise InputError(f"must be a list of {n} numbers, got {shown(value)}", field=field)
+    numbers = [check_number(x, field) for x in value]
+    if bound is not None:
+        for x in numbers:
+            if abs(x) > bound:
+                raise over_limit(x, field, "coordinate", bound, unit=" m")
+    return numbers
 
 
-def check_vector(value: object, field: str = "position", n: int = 3) -> Array:
-    """``value`` as a read-only float array of ``n`` finite numbers, or InputError."""
-    arr = np.array(_finite_numbers(value, n, field), dtype=float)
+def check_vector(value: object, field: str = "position", n: int = 3,
+                 bound: float | None = None) -> Array:
+    """``value`` as a read-only float array of ``n`` finite numbers, or InputError.
+
+    With ``bound`` (a position's: the ``coordinate`` limit of :mod:`kb_expect.limits`),
+    every number's magnitude must be at most ``bound``.
+    """
+    arr = np.array(_finite_numbers(value, n, field, bound), dtype=float)
     arr.setflags(write=False)
     return arr
 
@@ -166,7 +186,7 @@ class Pose:
     def parse(value: object, field: str = "pose") -> Pose:
         """A SPEC §1 pose mapping, checked; ``orientation`` may be left out."""
         if not isinstance(value, dict):
-            raise InputError(f"must be a mapping with position and orientation, got {value!r}",
+            raise InputError(f"must be a mapping with position and orientation, got {shown(value)}",
                              field=field)
         unknown = set(value) - {"position", "orientation"}
         if unknown:
@@ -174,7 +194,7 @@ class Pose:
                              "orientation", field=field)
         if "position" not in value:
             raise InputError("is missing 'position'", field=field)
-        pos = check_vector(value["position"], f"{field}.position")
+        pos = check_vector(value["position"], f"{field}.position", bound=limits().coordinate)
         if "orientation" in value:
             return Pose(pos, check_quaternion(value["orientation"], f"{field}.orientation"))
         return Pose(pos)

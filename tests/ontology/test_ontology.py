@@ -207,16 +207,31 @@ def test_with_classes_may_refer_to_other_declared_types(onto: Ontology) -> None:
     assert more.chain("Espresso", "Food") == ["Espresso", "Coffee", "Drink", "Food"]
 
 
-def test_with_classes_extends_a_known_class(onto: Ontology) -> None:
-    more = onto.with_classes({"Box": ["KitchenItem"]})
-    assert more.is_a("Box", "KitchenItem") and more.is_a("Box", "Container")
-    assert more.iri("Box") == onto.iri("Box")
+@pytest.mark.parametrize("known", [{"Box": ["KitchenItem"]}, {"Cup": ["Floor"]}])
+def test_with_classes_refuses_to_redeclare_a_known_class(onto: Ontology, known: dict) -> None:
+    # a world must not change what a known class means for every source (Cup ⊑ Floor)
+    (name,) = known
+    with pytest.raises(InputError, match="already a class of the ontology") as info:
+        onto.with_classes(known)
+    assert info.value.field == f"types.{name}"
+    assert not onto.is_a(name, known[name][0])
 
 
-def test_with_classes_tolerates_cycles(onto: Ontology) -> None:
-    more = onto.with_classes({"A": ["B"], "B": ["A", "Food"]})
-    assert more.superclasses("A") == more.superclasses("B") >= {"A", "B", "Food"}
-    assert more.chain("A", "Food") == ["A", "B", "Food"]
+@pytest.mark.parametrize(("extra", "cycle"), [
+    ({"A": ["B"], "B": ["A", "Food"]}, "A ⊑ B ⊑ A"),
+    ({"Zed": ["Zed"]}, "Zed ⊑ Zed"),
+    ({"P": ["Q"], "Q": ["R"], "R": ["P"], "S": ["P"]}, "P ⊑ Q ⊑ R ⊑ P"),
+])
+def test_with_classes_refuses_cycles(onto: Ontology, extra: dict, cycle: str) -> None:
+    with pytest.raises(InputError, match="form a cycle") as info:
+        onto.with_classes(extra)
+    assert cycle in str(info.value)
+
+
+def test_with_classes_accepts_a_long_chain_of_declared_classes(onto: Ontology) -> None:
+    # the cycle search is iterative: 5,000 declared classes in a chain are fine
+    chain = {f"C{i}": [f"C{i + 1}"] for i in range(5000)} | {"C5000": ["Food"]}
+    assert onto.with_classes(chain).is_a("C0", "Food")
 
 
 def test_with_classes_rejects_an_unknown_superclass(onto: Ontology) -> None:
