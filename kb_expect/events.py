@@ -33,7 +33,7 @@ from .checks import (
     unique_pairs,
 )
 from .errors import InputError
-from .limits import limits
+from .limits import Limits, limits
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
     Array,
@@ -133,13 +133,15 @@ def _finite_facts(facts: dict[str, Any], field: str) -> dict[str, Any]:
     return check_finite_tree(facts, field)  # type: ignore[no-any-return]
 
 
-def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) -> Event:
+def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
+                bounds: Limits | None = None) -> Event:
     """Parse and check one line against ``scene`` (nothing is applied).
 
     Raises :class:`~kb_expect.errors.InputError` naming the field: invalid JSON, NaN or
     infinite numbers, a key given twice, unknown keys, a decreasing ``t``, an unknown id, a
     bad pose, a number beyond the limits of :mod:`kb_expect.limits`, nesting deeper than
-    the ``depth`` limit. The checks of the values an event shares with a world file (an
+    the ``depth`` limit (``bounds``: the limits to apply, default those in force). The
+    checks of the values an event shares with a world file (an
     added entity, free facts, positions) are the world file's own.
     """
     try:
@@ -152,7 +154,8 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None) ->
     except ValueError as exc:  # NaN or Infinity, a key given twice
         raise InputError(f"invalid JSON: {exc}") from None
     obj = _dict(raw, "event")
-    bounds = limits()
+    if bounds is None:
+        bounds = limits()
     frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
     if not frame:
         extra = set(obj) - _KEYS
@@ -286,7 +289,8 @@ def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
     """
     last: float | None = None
     where = str(file) if file is not None else None
-    longest = limits().event_line_bytes
+    bounds = limits()
+    longest = bounds.event_line_bytes
     for number, raw in enumerate(_lines(stream, longest), 1):
         try:
             line = _text_line(raw, longest)
@@ -295,7 +299,7 @@ def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
         if not line.strip():
             continue
         try:
-            event = parse_event(line, scene, last_t=last)
+            event = parse_event(line, scene, last_t=last, bounds=bounds)
         except InputError as exc:
             raise exc.located(file=where, line=number) from None
         last = event.t

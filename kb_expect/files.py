@@ -94,15 +94,17 @@ def read_bytes(path: str | os.PathLike[str], *, limit: int, field: str,
                 raise InputError(f"{where}not a regular file", field=field)
             size = os.fstat(f.fileno()).st_size
             if size > limit:
-                raise InputError(f"{where}the {what} has {size:,} bytes, more than the limit "
-                                 f"of {limit:,}{how}", field=field)
+                raise InputError(f"{where}the {what} has {size} bytes, more than the limit "
+                                 f"of {limit}{how}", field=field)
             data = f.read(limit + 1)
     except InputError:
         raise
+    except FileNotFoundError:
+        raise InputError(f"{where}no such {what}", field=field) from None
     except (OSError, ValueError, RuntimeError) as exc:
         raise InputError(f"{where}{os_problem(exc)}", field=field) from None
     if len(data) > limit:  # a file that grew meanwhile
-        raise InputError(f"{where}the {what} is larger than the limit of {limit:,} "
+        raise InputError(f"{where}the {what} is larger than the limit of {limit} "
                          f"bytes{how}", field=field)
     return data
 

@@ -10,8 +10,7 @@ The defaults suit a household robot and its logs: a house is not 10 km wide, no 
 100 t, and no log runs past the year 2286. To raise a bound, set the environment variable
 ``KB_EXPECT_LIMITS`` to comma-separated ``name=value`` pairs, for example
 ``KB_EXPECT_LIMITS="samples=100000,horizon=3600"``; a wrong name or value there is itself an
-error naming the variable. The variable is read once per process; in Python,
-:func:`use_limits` puts other limits in force.
+error naming the variable. In Python, :func:`use_limits` puts other limits in force.
 
 >>> limits().coordinate
 10000.0
@@ -148,29 +147,36 @@ class Limits:
 
 DEFAULT_LIMITS = Limits()
 
-_current: Limits | None = None
+_override: Limits | None = None
+_cached: tuple[str, Limits] = ("", DEFAULT_LIMITS)
 
 
 def limits() -> Limits:
-    """The limits in force: the defaults, raised or lowered by ``KB_EXPECT_LIMITS``.
+    """The limits in force: those put in force by :func:`use_limits`, else the defaults
+    raised or lowered by ``KB_EXPECT_LIMITS`` (parsed once per distinct value of it).
 
-    The variable is read once, at the first call in a process (so a call costs a global
-    look-up: it sits on the path of every event); :func:`use_limits` changes the limits
-    in force afterwards.
+    A call costs an environment look-up (under a microsecond); a loop over many inputs,
+    such as the lines of an event stream, asks once and passes the value on.
     """
-    return _current if _current is not None else use_limits(None)
+    global _cached
+    if _override is not None:
+        return _override
+    text = os.environ.get(ENV_VAR, "")
+    if text != _cached[0]:
+        _cached = (text, Limits.parse(text))
+    return _cached[1]
 
 
 def use_limits(new: Limits | None) -> Limits:
-    """Put ``new`` in force for this process (``None``: read ``KB_EXPECT_LIMITS`` again)
-    and return it.
+    """Put ``new`` in force for this process, over ``KB_EXPECT_LIMITS`` (``None``: follow
+    the variable again), and return the limits now in force.
 
     >>> old = limits()
     >>> use_limits(Limits(depth=4)).depth
     4
-    >>> use_limits(old) is old
+    >>> use_limits(None) == old
     True
     """
-    global _current
-    _current = new if new is not None else Limits.parse(os.environ.get(ENV_VAR, ""))
-    return _current
+    global _override
+    _override = new
+    return limits()

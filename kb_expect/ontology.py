@@ -45,6 +45,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any, cast
 
 from .errors import InputError
+from .files import read_bytes
 from .source import require
 
 if TYPE_CHECKING:  # only for annotations: importing this module must not import rdflib
@@ -501,19 +502,9 @@ def _parse(path: Path, max_bytes: int) -> Graph:
         raise InputError(f"unknown ontology format {path.suffix or '(no suffix)'!r}; "
                          f"expected one of {', '.join(FORMATS)}", file=str(path))
     try:
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise InputError(f"file is {size} bytes, more than the limit of {max_bytes}",
-                             file=str(path))
-        with path.open("rb") as stream:
-            data = stream.read(max_bytes + 1)
-    except FileNotFoundError:
-        raise InputError("no such ontology file", file=str(path)) from None
-    except OSError as exc:
-        raise InputError(f"cannot read ontology file: {exc.strerror or exc}",
-                         file=str(path)) from None
-    if len(data) > max_bytes:  # the file grew after stat()
-        raise InputError(f"file is more than the limit of {max_bytes} bytes", file=str(path))
+        data = read_bytes(path, limit=max_bytes, field="", what="ontology file", quote=False)
+    except InputError as exc:
+        raise exc.located(file=str(path)) from None
 
     if fmt == "xml":
         _check_dtd(data, path)

@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .files import os_problem, output_file, show_path
 from .ontology import KNOWROB_NS
 from .shapes import Box, aabb
 from .transforms import Pose, check_quaternion
@@ -351,8 +352,10 @@ def import_map(owl: Path | str, out: Path | str | None = None, *, name: str | No
     text = world_yaml(doc, source_label or owl.name)
     parse_world(yaml.safe_load(text), ontology=default_ontology())  # the world is valid
     if out is not None:
+        target = output_file(out, "--out")
         try:
-            Path(out).write_text(text, encoding="utf-8")
+            target.write_text(text, encoding="utf-8")
         except OSError as exc:
-            raise InputError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
+            raise InputError(f"{show_path(target)}: cannot be written: {os_problem(exc)}",
+                             field="--out") from None
     return text

@@ -169,7 +169,7 @@ def read_document(path: Path) -> Any:
     nesting depth, YAML nodes after alias expansion); errors carry the file and line."""
     file = str(path)
     try:
-        data = read_bytes(path, limit=limits().world_bytes, field="", what="world file",
+        data = read_bytes(path, limit=limits().world_bytes, field="", what="file",
                           limit_name="world_bytes", quote=False)
     except InputError as exc:
         raise exc.located(file=file) from None

@@ -15,7 +15,7 @@ import pytest
 
 from kb_expect.errors import InputError
 from kb_expect.events import parse_event, read_events
-from kb_expect.limits import DEFAULT_LIMITS, Limits, limits, use_limits
+from kb_expect.limits import DEFAULT_LIMITS, Limits, use_limits
 from kb_expect.world import load_world
 
 BASE = """\
@@ -85,12 +85,11 @@ def test_yaml_exponents_without_a_dot_are_numbers(tmp_path: Path) -> None:
 def test_limits_can_be_raised_in_process(tmp_path: Path) -> None:
     path = write(tmp_path, BASE.replace("[1.0, 1.0, 0.80]", "[1.0, 1.0, 20000.0]"))
     refused(path)
-    old = limits()
     try:
         use_limits(Limits(coordinate=1e5))
         assert load_world(path).entity("cup_1").pose.position[2] == 20000.0
     finally:
-        use_limits(old)
+        use_limits(None)
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -148,13 +147,12 @@ def test_deep_json_is_refused(tmp_path: Path, depth: int) -> None:
 
 def test_a_world_file_over_the_size_limit_is_refused_unread(tmp_path: Path) -> None:
     path = write(tmp_path, BASE + "#" * 2000 + "\n")
-    old = limits()
     try:
         use_limits(Limits(world_bytes=1000))
         err = refused(path)
     finally:
-        use_limits(old)
-    assert "more than the limit of 1,000" in err.message and "world_bytes" in err.message
+        use_limits(None)
+    assert "more than the limit of 1000" in err.message and "world_bytes" in err.message
 
 
 def test_invalid_utf8_in_a_world_names_its_line(tmp_path: Path) -> None:
@@ -268,7 +266,6 @@ def test_an_over_long_event_line_is_refused_and_the_next_line_read(tmp_path: Pat
                                                                   ) -> None:
     long = json.dumps({"t": 1, "context": {"x": "a" * 5000}})
     path = write(tmp_path, f'{{"t": 0.5}}\n{long}\n{{"t": 2}}\n', "e.jsonl")
-    old = limits()
     try:
         use_limits(Limits(event_line_bytes=1000))
         with path.open("rb") as stream:
@@ -277,5 +274,5 @@ def test_an_over_long_event_line_is_refused_and_the_next_line_read(tmp_path: Pat
             with pytest.raises(InputError, match="longer than the limit of 1,000") as info:
                 next(events)
     finally:
-        use_limits(old)
+        use_limits(None)
     assert info.value.line == 2
