@@ -57,7 +57,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from kb_expect.checks import check_keys, check_mapping, check_number, check_probability, line_of
+from kb_expect.checks import (
+    check_keys,
+    check_limit,
+    check_mapping,
+    check_number,
+    check_probability,
+    line_of,
+)
 from kb_expect.errors import InputError
 from kb_expect.tolerances import DEFAULT_TOLERANCES
 
@@ -290,6 +297,8 @@ def _activity(name: str, doc: Any, f: str, locs: Sequence[str], names: Sequence[
         check_keys(dwell, {"mean", "sd"}, f"{sf}.dwell")
         mean = check_number(dwell.get("mean"), f"{sf}.dwell.mean", positive=True)
         sd = check_number(dwell.get("sd"), f"{sf}.dwell.sd", positive=True)
+        for value, key in ((mean, "mean"), (sd, "sd")):  # a dwell of 1e300 s is no dwell
+            check_limit(value, f"{sf}.dwell.{key}", "time", unit=" s")
         if i and steps[-1].location == loc:
             raise _fail(f"repeats the location {loc!r} of the step before it (one visit is "
                         "one stop)", f"{sf}.location", s, "location")
