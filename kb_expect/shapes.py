@@ -5,12 +5,40 @@ centre, a cylinder's centre with its axis along local z, a sphere's centre, a me
 origin). :meth:`Shape.hull_points` gives points whose convex hull contains the shape; that
 is enough for axis-aligned bounds and footprints. Mesh files are read through trimesh (the
 ``physics`` extra) and only from allowed folders.
+
+Every number and file is checked here, where it enters, against the bounds of
+:func:`kb_expect.limits.limits`: a finite number is not yet a plausible one, and a box
+1e200 m wide or a mesh vertex at 1e300 m passes ``math.isfinite`` and then crashes FCL's
+or Eigen's native code. So
+
+- a box's sides, a cylinder's radius and height and a sphere's radius lie within
+  [``size_min``, ``size_max``] metres, a mesh's ``scale`` within [``mesh_scale_min``,
+  ``mesh_scale_max``];
+- a mesh file has at most ``mesh_bytes`` bytes, ``mesh_vertices`` vertices and ``mesh_faces``
+  triangles, counted from the raw bytes *before* trimesh parses them, and checked again
+  exactly after;
+- a mesh, once scaled, has finite vertices within ``coordinate`` of its origin, an extent of
+  at most ``size_max`` and at least ``size_min``, faces that name existing vertices, and
+  faces of some area (a mesh whose vertices all lie on one line is refused; a flat mesh, a
+  sheet, is accepted);
+- every problem with a mesh path (missing, a folder, too long, a NUL character, a symbolic
+  link loop, permission denied) is one short :class:`~kb_expect.errors.InputError` naming
+  the field.
+
+>>> parse_shape({"box": {"size": [1e200, 1, 1]}}, "shape", base=None, allowed=())
+Traceback (most recent call last):
+...
+kb_expect.errors.InputError: shape.box.size: 1e+200 is more than the limit of 1000 m \
+(size_max; KB_EXPECT_LIMITS="size_max=..." changes it)
 """
 
 from __future__ import annotations
 
 import functools
+import io
 import math
+import re
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,13 +47,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .checks import check_number
+from .checks import check_number, over_limit
 from .errors import InputError
+from .files import check_path_text, os_problem, read_bytes, show_path
+from .limits import Limits, limits
 from .source import require
 from .transforms import IDENTITY_QUATERNION, Array, Pose
 
 __all__ = ["Shape", "Box", "Cylinder", "Sphere", "Mesh", "Compound", "parse_shape",
-           "aabb", "volume_of", "local_com"]
+           "aabb", "volume_of", "local_com", "load_mesh", "mesh_counts", "MESH_SUFFIXES"]
 
 
 class Shape:
@@ -42,8 +72,50 @@ class Shape:
         raise NotImplementedError
 
 
-def _positive(value: object, field: str) -> float:
-    return check_number(value, field, positive=True)
+def _beyond(bound: float, limit: str, unit: str = "", *, below: bool = False,
+            form: str = "g") -> str:
+    """The end of a message about a value beyond the bound named ``limit`` of
+    :class:`~kb_expect.limits.Limits`: which bound, and how to change it (the wording of
+    :func:`kb_expect.checks.over_limit`, for messages about a mesh's derived numbers).
+
+    >>> _beyond(1000.0, "size_max", " m")
+    'more than the limit of 1000 m (size_max; KB_EXPECT_LIMITS="size_max=..." changes it)'
+    """
+    word = "less" if below else "more"
+    return (f"{word} than the limit of {bound:{form}}{unit} ({limit}; "
+            f'KB_EXPECT_LIMITS="{limit}=..." changes it)')
+
+
+def _in_range(value: object, field: str, low: float, high: float, names: tuple[str, str],
+              unit: str = "") -> float:
+    """``value`` as a finite float within [``low``, ``high``] (the bounds named ``names``),
+    or InputError naming ``field``, the value and the bound it passes.
+
+    >>> _in_range(0.5, "r", 1e-6, 1e3, ("size_min", "size_max"), " m")
+    0.5
+    >>> _in_range(1e-9, "r", 1e-6, 1e3, ("size_min", "size_max"), " m")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: r: 1e-09 is less than the limit of 1e-06 m (size_min; \
+KB_EXPECT_LIMITS="size_min=..." changes it)
+    """
+    x = check_number(value, field, positive=True)
+    if x > high:
+        raise over_limit(x, field, names[1], high, unit=unit)
+    if x < low:
+        raise over_limit(x, field, names[0], low, unit=unit, below=True)
+    return x
+
+
+_SIZE = ("size_min", "size_max")
+
+
+def _size(value: object, field: str, lim: Limits) -> float:
+    """A shape's extent: a positive number of metres within [size_min, size_max]. (On the
+    path of every event's ``add``: an ordinary size costs one test beyond the number's.)"""
+    if (type(value) is float or type(value) is int) and lim.size_min <= value <= lim.size_max:
+        return float(value)
+    return _in_range(value, field, lim.size_min, lim.size_max, _SIZE, " m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,33 +235,238 @@ def aabb(shape: Shape, pose: Pose) -> tuple[Array, Array]:
     return pts.min(axis=0), pts.max(axis=0)
 
 
-def load_mesh(path: Path, scale: float, field: str) -> Mesh:
-    """Read an OBJ or STL file through trimesh into a :class:`Mesh`."""
+MESH_SUFFIXES = (".obj", ".stl")
+"""The mesh file types kb-expect reads."""
+
+
+def load_mesh(path: Path, scale: float, field: str, *, lim: Limits | None = None) -> Mesh:
+    """Read an OBJ or STL file through trimesh into a :class:`Mesh`, checked.
+
+    The file's ``stat`` comes first (a pipe, which would block the open for ever, and a file
+    over ``mesh_bytes`` are refused before it is opened); it is then read once, as bytes,
+    through :func:`kb_expect.files.read_bytes`, so a missing file, a folder or a permission
+    problem is one short InputError naming the field. Its vertices and triangles are then
+    counted in the raw bytes (:func:`mesh_counts`) and a mesh over ``mesh_vertices`` or
+    ``mesh_faces`` is refused before trimesh parses it. trimesh parses the bytes, not the
+    path, so an OBJ's ``mtllib`` line cannot make it read another file. The result is
+    checked by :func:`_check_geometry`.
+
+    Parameters
+    ----------
+    path:
+        The mesh file (already resolved and checked to be inside the allowed folders).
+    scale:
+        The factor applied to every vertex coordinate.
+    field:
+        The field named in errors (``entities[1].shape.mesh.file``).
+    lim:
+        The bounds to check against; :func:`kb_expect.limits.limits` if not given.
+    """
     trimesh = require("trimesh", "physics")
-    if path.suffix.lower() not in (".obj", ".stl"):
-        raise InputError(f"mesh file {str(path)!r} must be .obj or .stl", field=field)
-    if not path.is_file():
-        raise InputError(f"mesh file {str(path)!r} does not exist", field=field)
+    lim = lim if lim is not None else limits()
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise InputError(f"mesh file {show_path(path)} must be .obj or .stl", field=field)
+    where = f"mesh file {show_path(path)}"
+    _check_file(path, lim, where, field)
+    data = read_bytes(path, limit=lim.mesh_bytes, field=field, what="mesh file",
+                      limit_name="mesh_bytes")
+    n_vertices, n_faces = mesh_counts(data, suffix, where, field, most_faces=lim.mesh_faces)
+    _check_counts(n_vertices, n_faces, lim, where, field, "at least ")
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=False)  # type: ignore[attr-defined]
-    except Exception as exc:
-        raise InputError(f"mesh file {str(path)!r} cannot be read: {exc}", field=field) from None
-    vertices = np.asarray(getattr(loaded, "vertices", ()), dtype=float) * scale
-    faces = np.asarray(getattr(loaded, "faces", ()), dtype=np.int64)
-    if vertices.ndim != 2 or len(vertices) < 4 or not np.isfinite(vertices).all():
-        raise InputError(f"mesh file {str(path)!r} has no usable vertices", field=field)
+        loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:],  # type: ignore[attr-defined]
+                              force="mesh", process=False)
+    except Exception as exc:  # trimesh's parsers raise anything from IndexError to KeyError
+        why = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise InputError(f"{where} cannot be read: {why}", field=field) from None
+    vertices, faces = _check_geometry(loaded, scale, lim, where, field)
+    return Mesh(path, scale, vertices, faces)
+
+
+def _check_file(path: Path, lim: Limits, where: str, field: str) -> None:
+    """Refuse ``path`` unless it is a regular file of at most ``mesh_bytes`` bytes, from
+    its ``stat`` alone: opening a named pipe would wait for a writer for ever, and a file
+    too large is refused before a byte of it is read. (:func:`read_bytes` checks the size
+    again on the open file, in case it changed.)"""
+    try:
+        st = path.stat()
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise InputError(f"{show_path(path)}: {os_problem(exc)}", field=field) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{show_path(path)}: is a folder, not a file", field=field)
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(f"{where} is not a regular file (a pipe, a socket or a device)",
+                         field=field)
+    if st.st_size > lim.mesh_bytes:
+        raise InputError(f"{where} has {st.st_size:,} bytes, "
+                         f"{_beyond(lim.mesh_bytes, 'mesh_bytes', form=',')}", field=field)
+
+
+_OBJ_FACE = re.compile(rb"^f[ \t][^\n]*", re.MULTILINE)
+"""An OBJ face line."""
+
+_WORDS = bytes(32 if b in b" \t\r\n\v\f" else 120 for b in range(256))
+"""A ``bytes.translate`` table: white space to a blank, anything else to ``x``; in the
+result every word but the first starts at a ``" x"``."""
+
+
+def mesh_counts(data: bytes, suffix: str, where: str = "mesh file",
+                field: str = "mesh", *, most_faces: int | None = None) -> tuple[int, int]:
+    r"""The number of vertices and triangles of the mesh file ``data``, counted without
+    parsing it, in a few passes of C code over the bytes (0.1 s for an OBJ of 400,000
+    faces, where trimesh's parse takes 1 s).
+
+    - OBJ: vertices are the lines beginning with ``v`` and a blank; trimesh may give more,
+      since it splits a vertex used with several texture coordinates, so :func:`load_mesh`
+      checks the exact number again after parsing. Triangles: a face line of *k* corners
+      becomes *k* − 2 triangles, so one line can hold millions; the corners are counted by
+      joining the face lines and counting the starts of words (a line with fewer than 3
+      corners makes this a slight under-count, again caught after parsing). With
+      ``most_faces``, more face *lines* than that return at once, without the second pass.
+    - binary STL: the triangle count of the header (bytes 80 to 84), which must agree with
+      the file's length (84 + 50 bytes per triangle); 3 vertices per triangle, since STL
+      shares none.
+    - ASCII STL (begins with ``solid``, length not that of a binary STL): the ``facet``
+      keywords that do not end one (``endfacet``); 3 vertices per triangle.
+
+    >>> mesh_counts(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\n", ".obj")
+    (4, 1)
+    >>> mesh_counts(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n", ".obj")  # a quad
+    (4, 2)
+    >>> mesh_counts(bytes(80) + (2).to_bytes(4, "little") + bytes(100), ".stl")
+    (6, 2)
+    """
+    if suffix == ".obj":
+        def lines(letter: bytes) -> int:
+            return sum(data.count(b"\n" + letter + sep) + data.startswith(letter + sep)
+                       for sep in (b" ", b"\t"))
+        n_vertices, n_lines = lines(b"v"), lines(b"f")
+        if n_lines == 0 or (most_faces is not None and n_lines > most_faces):
+            return n_vertices, n_lines
+        faces = _OBJ_FACE.findall(data)
+        words = b" ".join(faces).translate(_WORDS).count(b" x") + 1
+        return n_vertices, max(words - 3 * len(faces), n_lines)  # less 'f' and 2 a line
+    if len(data) >= 84:
+        n = int.from_bytes(data[80:84], "little")
+        if len(data) == 84 + 50 * n:
+            return 3 * n, n
+    if data[:1024].lstrip()[:5].lower() != b"solid":
+        size = int.from_bytes(data[80:84], "little") if len(data) >= 84 else None
+        told = (f"its header counts {size:,} triangles, which take {84 + 50 * size:,} bytes"
+                if size is not None else "it is shorter than an STL header")
+        raise InputError(f"{where} is not an STL file: not ASCII (no 'solid' at the start) "
+                         f"and not binary ({told}; the file has {len(data):,})", field=field)
+    low = data.lower()
+    n = low.count(b"facet") - low.count(b"endfacet")
+    return 3 * n, n
+
+
+def _check_counts(n_vertices: int, n_faces: int, lim: Limits, where: str, field: str,
+                  prefix: str = "") -> None:
+    """Refuse a mesh over the vertex or face limit."""
+    for n, most, what, name in ((n_vertices, lim.mesh_vertices, "vertices", "mesh_vertices"),
+                                (n_faces, lim.mesh_faces, "faces", "mesh_faces")):
+        if n > most:
+            raise InputError(f"{where} has {prefix}{n:,} {what}, "
+                             f"{_beyond(most, name, form=',')}", field=field)
+
+
+def _check_geometry(loaded: Any, scale: float, lim: Limits, where: str,
+                    field: str) -> tuple[Array, NDArray[np.int64]]:
+    """The scaled, read-only vertices and faces of a parsed mesh, or InputError.
+
+    Checked in order of cost, each before any work that could hang or crash on it:
+    the exact counts, the array shapes, finite coordinates, coordinates within
+    ``coordinate`` and an extent within ``size_max`` (FCL's and Eigen's fits of bounding
+    boxes fail natively on coordinates near 1e300), an extent of at least ``size_min``
+    (all vertices at one point), face indices naming existing vertices, and a surface of
+    some area (all vertices on one line). A flat mesh is accepted: its extent along one
+    axis is 0, which FCL and PyBullet handle as a sheet.
+    """
+    vertices = np.asarray(getattr(loaded, "vertices", ()), dtype=float)
+    faces = np.asarray(getattr(loaded, "faces", ()))
+    _check_counts(len(vertices), len(faces), lim, where, field)
+    if len(faces) == 0:
+        raise InputError(f"{where} has no faces", field=field)
+    if vertices.ndim != 2 or vertices.shape[1:] != (3,) or len(vertices) < 4:
+        raise InputError(f"{where} has no usable vertices (it needs at least 4, got "
+                         f"{len(vertices)})", field=field)
+    if faces.ndim != 2 or faces.shape[1:] != (3,) or faces.dtype.kind not in "iu":
+        raise InputError(f"{where} has no usable faces (trimesh gave an array of shape "
+                         f"{faces.shape})", field=field)
+    scaled = f" once scaled by {scale:g}" if scale != 1.0 else ""
+    with np.errstate(over="ignore", invalid="ignore"):
+        vertices = vertices * scale
+        if not np.isfinite(vertices).all():
+            raise InputError(f"{where} has vertex coordinates that are not finite numbers"
+                             f"{scaled}", field=field)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    reach = float(max(np.abs(lo).max(), np.abs(hi).max()))
+    if reach > lim.coordinate:
+        raise InputError(f"{where} has a vertex {reach:g} m from its origin{scaled}, "
+                         f"{_beyond(lim.coordinate, 'coordinate', ' m')}", field=field)
+    extent = float((hi - lo).max())
+    if extent > lim.size_max:
+        raise InputError(f"{where} is {extent:g} m across{scaled}, "
+                         f"{_beyond(lim.size_max, 'size_max', ' m')}", field=field)
+    if extent < lim.size_min:
+        raise InputError(f"{where} has all its vertices at one point: {extent:g} m "
+                         f"across{scaled}, {_beyond(lim.size_min, 'size_min', ' m', below=True)}",
+                         field=field)
+    faces = faces.astype(np.int64, copy=False)
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
+        raise InputError(f"{where} has a face naming vertex {bad}, but its vertices are "
+                         f"0 to {len(vertices) - 1}", field=field)
+    least = lim.size_min ** 2
+    if not (_area(vertices, faces[:1024]) > least or _area(vertices, faces[1024:]) > least):
+        raise InputError(f"{where} has faces of no area (its vertices lie on one line)",
+                         field=field)
     vertices.flags.writeable = False
     faces.flags.writeable = False
-    return Mesh(path, scale, vertices, faces)
+    return vertices, faces
+
+
+def _area(vertices: Array, faces: NDArray[np.int64]) -> float:
+    """The summed area of the triangles ``faces`` (a few array passes; ``np.cross`` is
+    slower). Callers try the first faces alone first: almost every mesh has area there."""
+    if len(faces) == 0:
+        return 0.0
+    a = vertices[faces[:, 1]] - vertices[faces[:, 0]]
+    b = vertices[faces[:, 2]] - vertices[faces[:, 0]]
+    cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) / 2.0
 
 
 def _inside(path: Path, folders: Sequence[Path]) -> bool:
     return any(path.is_relative_to(f) for f in folders)
 
 
+def _resolve(path: Path, field: str) -> Path:
+    """``path`` made absolute with its symbolic links followed, or InputError (a symlink
+    loop raises RuntimeError in Python 3.11 and OSError in 3.13)."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise InputError(f"{show_path(path)}: {os_problem(exc)}", field=field) from None
+
+
+def _resolved_folders(allowed: Sequence[Path]) -> list[Path]:
+    """The allowed folders, resolved; a folder that cannot be resolved holds nothing."""
+    out = []
+    for folder in allowed:
+        try:
+            out.append(Path(folder).resolve())
+        except (OSError, RuntimeError, ValueError):
+            continue
+    return out
+
+
 def parse_shape(value: object, field: str, *, base: Path | None,
                 allowed: Sequence[Path]) -> Shape:
-    """A SPEC §2 shape mapping (``{box: {size}}``, ...), checked.
+    """A SPEC §2 shape mapping (``{box: {size}}``, ...), checked against :func:`limits`.
 
     Mesh paths resolve relative to ``base`` and must lie inside one of ``allowed``.
     """
@@ -209,31 +486,36 @@ def parse_shape(value: object, field: str, *, base: Path | None,
         if missing:
             raise InputError(f"is missing {missing[0]!r}", field=f"{field}.{kind}")
 
+    lim = limits()
     if kind == "box":
         only("size")
         size = spec["size"]
         if not isinstance(size, list) or len(size) != 3:
             raise InputError(f"must be 3 positive numbers, got {size!r}",
                              field=f"{field}.box.size")
-        return Box(tuple(_positive(s, f"{field}.box.size") for s in size))  # type: ignore[arg-type]
+        f = f"{field}.box.size"
+        return Box((_size(size[0], f, lim), _size(size[1], f, lim), _size(size[2], f, lim)))
     if kind == "cylinder":
         only("radius", "height")
-        return Cylinder(_positive(spec["radius"], f"{field}.cylinder.radius"),
-                        _positive(spec["height"], f"{field}.cylinder.height"))
+        return Cylinder(_size(spec["radius"], f"{field}.cylinder.radius", lim),
+                        _size(spec["height"], f"{field}.cylinder.height", lim))
     if kind == "sphere":
         only("radius")
-        return Sphere(_positive(spec["radius"], f"{field}.sphere.radius"))
+        return Sphere(_size(spec["radius"], f"{field}.sphere.radius", lim))
     if kind == "mesh":
         only("file", "scale")
-        file = spec["file"]
+        file, ff = spec["file"], f"{field}.mesh.file"
         if not isinstance(file, str) or not file:
-            raise InputError(f"must be a file path, got {file!r}", field=f"{field}.mesh.file")
-        scale = _positive(spec.get("scale", 1.0), f"{field}.mesh.scale")
-        path = ((base / file) if base is not None else Path(file)).resolve()
-        if not _inside(path, [a.resolve() for a in allowed]):
-            raise InputError(f"mesh path {file!r} leaves the allowed folders "
-                             f"({', '.join(str(a) for a in allowed)})", field=f"{field}.mesh.file")
-        return load_mesh(path, scale, f"{field}.mesh.file")
+            raise InputError(f"must be a file path, got {file!r}", field=ff)
+        scale = _in_range(spec.get("scale", 1.0), f"{field}.mesh.scale",
+                          lim.mesh_scale_min, lim.mesh_scale_max,
+                          ("mesh_scale_min", "mesh_scale_max"))
+        given = check_path_text(file, ff)
+        path = _resolve(base / given if base is not None else given, ff)
+        if not _inside(path, _resolved_folders(allowed)):
+            raise InputError(f"mesh path {show_path(file)} leaves the allowed folders "
+                             f"({', '.join(show_path(a) for a in allowed)})", field=ff)
+        return load_mesh(path, scale, ff, lim=lim)
     raise InputError(f"unknown shape {kind!r}; expected box, cylinder, sphere or mesh",
                      field=field)
 
@@ -283,6 +565,9 @@ def _closed_mesh(shape: Shape) -> Any:
         return None
     trimesh: Any = require("trimesh", "physics")
     mesh = trimesh.Trimesh(vertices=shape.vertices, faces=shape.faces, process=False)
-    if not mesh.is_watertight or not mesh.volume > 0:
-        return None
+    # a closed but flat mesh (a sheet folded onto itself) has volume 0, and trimesh divides
+    # by it while computing the centre of mass: that is a ``None`` here, not a warning
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if not mesh.is_watertight or not mesh.volume > 0:
+            return None
     return mesh
