@@ -37,7 +37,8 @@ from .source import KnowledgeSource
 from .tree import NormalityNode
 from .world import load_world
 
-__all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "load_script"]
+__all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "require_data",
+           "load_script"]
 
 
 def shared_data(*parts: str) -> Path:
@@ -50,6 +51,21 @@ def shared_data(*parts: str) -> Path:
     env = os.environ.get("KB_EXPECT_DATA")
     root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
     return root.joinpath(*parts)
+
+
+def require_data(*paths: Path) -> None:
+    """Skip the calling test when a file or folder of the shared data is missing, naming
+    it, except under CI (the environment variable ``CI`` set, as ``.ci/run`` runs), where a
+    missing data folder fails the test: a skipped test must not pass for a checked one."""
+    import pytest
+
+    missing = [p for p in paths if not p.exists()]
+    if not missing:
+        return
+    message = f"the shared data is missing: {missing[0]} (set KB_EXPECT_DATA)"
+    if os.environ.get("CI"):
+        pytest.fail(message + "; under CI, missing data fails", pytrace=False)
+    pytest.skip(message)
 
 
 def load_script(path: str | Path, name: str) -> ModuleType:

@@ -20,7 +20,7 @@ from kb_expect.ontology import (  # noqa: E402
     default_ontology,
     local_name,
 )
-from kb_expect.testing import shared_data  # noqa: E402
+from kb_expect.testing import require_data, shared_data  # noqa: E402
 
 HOUSEHOLD_CLASSES = [
     # asked for by name
@@ -54,8 +54,7 @@ def onto() -> Ontology:
 
 @pytest.fixture(scope="module")
 def knowrob() -> Ontology:
-    if not KNOWROB_OWL.is_file():
-        pytest.skip(f"KnowRob ontology not found at {KNOWROB_OWL} (set KB_EXPECT_DATA)")
+    require_data(KNOWROB_OWL)
     return Ontology.load([KNOWROB_OWL])
 
 
@@ -254,8 +253,7 @@ def test_with_classes_rejects_malformed_declarations(onto: Ontology, extra: dict
 
 
 def test_knowrob_loads_fast_and_says_milk_is_perishable() -> None:
-    if not KNOWROB_OWL.is_file():
-        pytest.skip(f"KnowRob ontology not found at {KNOWROB_OWL}")
+    require_data(KNOWROB_OWL)
     start = time.perf_counter()
     knowrob = Ontology.load([KNOWROB_OWL])
     assert time.perf_counter() - start < 5.0

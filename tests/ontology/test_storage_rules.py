@@ -13,7 +13,7 @@ pytest.importorskip("rdflib")
 from kb_expect.errors import InputError  # noqa: E402
 from kb_expect.ontology import DEFAULT_ONTOLOGY, Ontology, default_ontology, local_name  # noqa: E402
 from kb_expect.storage_rules import StorageRules  # noqa: E402
-from kb_expect.testing import shared_data
+from kb_expect.testing import require_data, shared_data
 
 DATA = shared_data()
 KNOWROB_OWL = DATA / "knowrob" / "knowrob_hydro.owl"
@@ -26,8 +26,7 @@ def rules() -> StorageRules:
 
 @pytest.fixture(scope="module")
 def knowrob() -> StorageRules:
-    if not KNOWROB_OWL.is_file():
-        pytest.skip(f"KnowRob ontology not found at {KNOWROB_OWL}")
+    require_data(KNOWROB_OWL)
     return StorageRules.of(Ontology.load([KNOWROB_OWL]))
 
 
@@ -251,8 +250,7 @@ def test_household_rules_equal_knowrob_where_knowrob_has_a_rule(
 
 
 def test_knowrob_beside_the_household_ontology(rules: StorageRules) -> None:
-    if not KNOWROB_OWL.is_file():
-        pytest.skip(f"KnowRob ontology not found at {KNOWROB_OWL}")
+    require_data(KNOWROB_OWL)
     both = StorageRules(Ontology.load([DEFAULT_ONTOLOGY, KNOWROB_OWL]))
     for cls in ("Milk", "Butter", "Cheese", "Cup", "Plate", "Fork", "Spoon", "Cereals"):
         assert places(both, cls) == places(rules, cls), cls

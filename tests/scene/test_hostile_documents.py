@@ -57,7 +57,7 @@ def refused(path: Path, **kwargs: object) -> InputError:
     return err
 
 
-# --- numbers: plausible ranges ----------------------------------------------------------------
+# --- numbers: plausible ranges ----
 
 @pytest.mark.parametrize(("old", "new", "field", "limit"), [
     ("[1.0, 1.0, 0.80]", "[1.0, 1.0, 1e308]", "entities[1].pose.position", "coordinate"),
@@ -165,7 +165,7 @@ def test_a_nul_character_in_yaml_is_one_line_with_its_line(tmp_path: Path) -> No
     assert err.line == 10 and err.message == "invalid YAML: the character U+0000 is not allowed"
 
 
-# --- line numbers of every field error -----------------------------------------------------------
+# --- line numbers of every field error ----
 
 @pytest.mark.parametrize(("extra", "field"), [
     ("time: .nan", "time"), ("time: noon", "time"), ("context: {x: .nan}", "context.x"),
@@ -189,7 +189,7 @@ def test_an_entity_that_is_a_plain_string_gives_its_line(tmp_path: Path) -> None
     assert err.message == "must be a mapping, got a string"
 
 
-# --- types and agents ------------------------------------------------------------------------------
+# --- types and agents -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize(("types", "message"), [
     ("{Cup: [Floor]}", "'Cup' is already a class of the ontology"),
@@ -213,7 +213,7 @@ def test_a_missing_mesh_root_is_refused(tmp_path: Path) -> None:
     assert info.value.field == "--mesh-root" and info.value.render().count("--mesh-root") == 1
 
 
-# --- events: the same checks as world files --------------------------------------------------------
+# --- events: the same checks as world files ----
 
 @pytest.fixture
 def scene(tmp_path: Path):  # type: ignore[no-untyped-def]

@@ -26,7 +26,7 @@ from kb_expect.shapes import load_mesh
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.naive_physics import NaivePhysicsSource
 from kb_expect.status import Status
-from kb_expect.testing import leaf, modules_loaded, shared_data, step
+from kb_expect.testing import leaf, modules_loaded, require_data, shared_data, step
 from kb_expect.transforms import quaternion_to_matrix
 from kb_expect.world import load_world
 
@@ -295,8 +295,7 @@ def test_mesh_standing_on_the_table(tmp_path: Path, path: Path) -> None:
 
 
 def test_shared_meshes_are_there() -> None:
-    if not MESHES.is_dir():
-        pytest.skip(f"no shared meshes at {MESHES} (set KB_EXPECT_DATA)")
+    require_data(MESHES)
     assert len(_shared_meshes()) == 14
 
 

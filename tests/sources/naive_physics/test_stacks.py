@@ -15,7 +15,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from kb_expect.testing import load_script, shared_data
+from kb_expect.testing import load_script, require_data, shared_data
 
 pytest.importorskip("fcl")
 
@@ -31,8 +31,7 @@ def bench() -> ModuleType:
 
 @pytest.fixture(scope="module")
 def scored() -> dict[str, object]:
-    if not STACKS.is_file():
-        pytest.skip(f"no stacks at {STACKS} (set KB_EXPECT_DATA)")
+    require_data(STACKS)
     result: dict[str, object] = bench().run(shared_data(), ("stable_configurations_info",
                                                             "unstable_configurations_info"),
                                             limit=150)
@@ -61,8 +60,7 @@ def test_the_strict_reading_trades_recall_for_precision(scored: dict[str, object
 
 
 def test_a_labelled_stable_stack_is_judged_stable() -> None:
-    if not STACKS.is_file():
-        pytest.skip(f"no stacks at {STACKS} (set KB_EXPECT_DATA)")
+    require_data(STACKS)
     arrays = np.load(STACKS, allow_pickle=False)
     sizes = arrays["boxsize"]
     module = bench()

@@ -18,7 +18,7 @@ import pytest
 
 from kb_expect.scene import Entity, SceneGraph
 from kb_expect.shapes import Box, Cylinder
-from kb_expect.testing import shared_data
+from kb_expect.testing import require_data, shared_data
 from kb_expect.transforms import Pose, yaw_quaternion
 
 pytest.importorskip("pybullet")
@@ -75,8 +75,7 @@ def stack(positions: np.ndarray, boxidx: np.ndarray, sizes: np.ndarray) -> list[
 
 
 def test_fast_settings_agree_with_the_labels_of_real_stacks() -> None:
-    if not STACKS.is_file():
-        pytest.skip(f"no stacks at {STACKS} (set KB_EXPECT_DATA)")
+    require_data(STACKS)
     arrays = np.load(STACKS, allow_pickle=False)
     sizes = arrays["boxsize"]
     config = ProjectionConfig(samples=1, horizon=500 / 240, position_noise=0.0, yaw_noise=0.0,

@@ -9,7 +9,7 @@ import pytest
 
 from kb_expect.errors import InputError
 from kb_expect.shapes import local_bounds
-from kb_expect.testing import shared_data
+from kb_expect.testing import require_data, shared_data
 from kb_expect.world import load_world
 
 from .helpers import CUBE, CUP, TABLE, TABLE_TOP, body, tower, write_world
@@ -121,8 +121,7 @@ def test_restoring_makes_a_sample_independent_of_the_samples_before(tmp_path: Pa
 def test_shared_meshes_load_rest_and_fall(tmp_path: Path) -> None:
     mug_file = MESHES / "ocrtoc" / "mug" / "collision.obj"
     milk_file = MESHES / "robosuite" / "meshes" / "milk.stl"
-    if not mug_file.is_file() or not milk_file.is_file():
-        pytest.skip(f"no shared meshes at {MESHES} (set KB_EXPECT_DATA)")
+    require_data(mug_file, milk_file)
     from kb_expect.shapes import load_mesh
 
     mug_bottom = float(local_bounds(load_mesh(mug_file, 1.0, "mug"))[0][2])

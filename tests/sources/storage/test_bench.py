@@ -10,7 +10,7 @@ from types import ModuleType
 
 import pytest
 
-from kb_expect.testing import load_script, shared_data
+from kb_expect.testing import load_script, require_data, shared_data
 
 pytest.importorskip("rdflib")
 
@@ -20,8 +20,7 @@ DATA = shared_data()
 
 @pytest.fixture(scope="module")
 def bench() -> ModuleType:
-    if not (DATA / "bddl").is_dir() or not (DATA / "tidybot").is_dir():
-        pytest.skip(f"the BDDL and TidyBot data are not under {DATA}")
+    require_data(DATA / "bddl", DATA / "tidybot")
     return load_script(ROOT / "bench" / "storage.py", "storage_bench")
 
 

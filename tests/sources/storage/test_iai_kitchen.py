@@ -18,7 +18,7 @@ from kb_expect.cli import main  # noqa: E402
 from kb_expect.errors import InputError  # noqa: E402
 from kb_expect.semantic_map import import_map, read_map  # noqa: E402
 from kb_expect.sources.storage import StorageSource  # noqa: E402
-from kb_expect.testing import leaf, shared_data, step  # noqa: E402
+from kb_expect.testing import leaf, require_data, shared_data, step  # noqa: E402
 from kb_expect.world import load_world  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -28,8 +28,7 @@ MAP = shared_data("knowrob", "iai_room_v1.owl")
 
 @pytest.fixture(scope="module")
 def owl() -> Path:
-    if not MAP.is_file():
-        pytest.skip(f"the IAI kitchen map is not at {MAP}")
+    require_data(MAP)
     return MAP
 
 

@@ -20,7 +20,7 @@ from kb_expect.ontology import DEFAULT_ONTOLOGY  # noqa: E402
 from kb_expect.registry import SourceRegistry  # noqa: E402
 from kb_expect.sources.storage import StorageConfig, StorageSource  # noqa: E402
 from kb_expect.status import Status  # noqa: E402
-from kb_expect.testing import leaf, shared_data, step  # noqa: E402
+from kb_expect.testing import leaf, require_data, shared_data, step  # noqa: E402
 from kb_expect.tree import NormalityNode  # noqa: E402
 
 KNOWROB_OWL = shared_data("knowrob", "knowrob_hydro.owl")
@@ -279,8 +279,7 @@ def test_moving_in_and_out_of_the_fridge(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 
 def test_rules_from_knowrob_beside_the_household_ontology(tmp_path: Path) -> None:
-    if not KNOWROB_OWL.is_file():
-        pytest.skip(f"KnowRob ontology not found at {KNOWROB_OWL}")
+    require_data(KNOWROB_OWL)
     source = StorageSource(StorageConfig(
         ontology_files=(str(DEFAULT_ONTOLOGY), str(KNOWROB_OWL))))
     _, monitor, snap = testing.start(world(tmp_path, milk=IN_CUPBOARD), source)
