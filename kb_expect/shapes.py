@@ -37,8 +37,11 @@ from __future__ import annotations
 import functools
 import io
 import math
+import os
 import re
 import stat
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -238,6 +241,14 @@ def aabb(shape: Shape, pose: Pose) -> tuple[Array, Array]:
 MESH_SUFFIXES = (".obj", ".stl")
 """The mesh file types kb-expect reads."""
 
+_MESHES: OrderedDict[tuple[Any, ...], Mesh] = OrderedDict()
+"""The meshes read last, by file identity (device, inode, size, modification time), scale
+and limits: a world that names one file for many bodies, or events that add it again and
+again, read and parse it once (a file of 400,000 faces takes 1.5 s each time)."""
+
+_MESHES_KEPT = 16
+_MESHES_LOCK = threading.Lock()
+
 
 def load_mesh(path: Path, scale: float, field: str, *, lim: Limits | None = None) -> Mesh:
     """Read an OBJ or STL file through trimesh into a :class:`Mesh`, checked.
@@ -249,7 +260,8 @@ def load_mesh(path: Path, scale: float, field: str, *, lim: Limits | None = None
     counted in the raw bytes (:func:`mesh_counts`) and a mesh over ``mesh_vertices`` or
     ``mesh_faces`` is refused before trimesh parses it. trimesh parses the bytes, not the
     path, so an OBJ's ``mtllib`` line cannot make it read another file. The result is
-    checked by :func:`_check_geometry`.
+    checked by :func:`_check_geometry`. The last few meshes read are kept: the same file
+    (unchanged since), scale and limits give the same :class:`Mesh` object again.
 
     Parameters
     ----------
@@ -268,7 +280,24 @@ def load_mesh(path: Path, scale: float, field: str, *, lim: Limits | None = None
     if suffix not in MESH_SUFFIXES:
         raise InputError(f"mesh file {show_path(path)} must be .obj or .stl", field=field)
     where = f"mesh file {show_path(path)}"
-    _check_file(path, lim, where, field)
+    st = _check_file(path, lim, where, field)
+    key = (path, st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, float(scale), lim)
+    with _MESHES_LOCK:
+        if key in _MESHES:
+            _MESHES.move_to_end(key)
+            return _MESHES[key]
+    mesh = _read_mesh(trimesh, path, scale, field, lim, where)
+    with _MESHES_LOCK:
+        _MESHES[key] = mesh
+        while len(_MESHES) > _MESHES_KEPT:
+            _MESHES.popitem(last=False)
+    return mesh
+
+
+def _read_mesh(trimesh: Any, path: Path, scale: float, field: str, lim: Limits,
+               where: str) -> Mesh:
+    """The uncached part of :func:`load_mesh`: read, count, parse, check."""
+    suffix = path.suffix.lower()
     data = read_bytes(path, limit=lim.mesh_bytes, field=field, what="mesh file",
                       limit_name="mesh_bytes")
     n_vertices, n_faces = mesh_counts(data, suffix, where, field, most_faces=lim.mesh_faces)
@@ -283,9 +312,9 @@ def load_mesh(path: Path, scale: float, field: str, *, lim: Limits | None = None
     return Mesh(path, scale, vertices, faces)
 
 
-def _check_file(path: Path, lim: Limits, where: str, field: str) -> None:
-    """Refuse ``path`` unless it is a regular file of at most ``mesh_bytes`` bytes, from
-    its ``stat`` alone: opening a named pipe would wait for a writer for ever, and a file
+def _check_file(path: Path, lim: Limits, where: str, field: str) -> os.stat_result:
+    """The ``stat`` of ``path``, refusing it unless it is a regular file of at most
+    ``mesh_bytes`` bytes: opening a named pipe would wait for a writer for ever, and a file
     too large is refused before a byte of it is read. (:func:`read_bytes` checks the size
     again on the open file, in case it changed.)"""
     try:
@@ -300,6 +329,7 @@ def _check_file(path: Path, lim: Limits, where: str, field: str) -> None:
     if st.st_size > lim.mesh_bytes:
         raise InputError(f"{where} has {st.st_size:,} bytes, "
                          f"{_beyond(lim.mesh_bytes, 'mesh_bytes', form=',')}", field=field)
+    return st
 
 
 _OBJ_FACE = re.compile(rb"^f[ \t][^\n]*", re.MULTILINE)

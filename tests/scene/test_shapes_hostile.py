@@ -357,6 +357,32 @@ def test_mesh_at_its_limits_loads(tmp_path: Path) -> None:
     assert mesh.faces.shape == (24 + 2 + 3, 3)
 
 
+def test_a_mesh_file_is_read_once_while_it_is_unchanged(tmp_path: Path,
+                                                        limits_from_env: Any) -> None:
+    """A world may name one big file for thousands of bodies (20 bodies of a 400,000-face
+    mesh took 22 s to load); the mesh is read once and shared, as long as the file, the
+    scale and the limits stay the same."""
+    path = tmp_path / "m.obj"
+    path.write_text(obj_text(cube(0.1)), encoding="utf-8")
+
+    def load(scale: float = 1.0) -> Mesh:
+        shape = parse_shape({"mesh": {"file": "m.obj", "scale": scale}}, "s", base=tmp_path,
+                            allowed=[tmp_path])
+        assert isinstance(shape, Mesh)
+        return shape
+
+    first = load()
+    assert load() is first
+    doubled = load(2.0)
+    assert doubled is not first and float(doubled.vertices.max()) == 0.2
+    path.write_text(obj_text(cube(0.25)), encoding="utf-8")  # a changed file is read again
+    changed = load()
+    assert changed is not first and float(changed.vertices.max()) == 0.25
+    limits_from_env("mesh_faces=5")  # and checked against the limits in force
+    with pytest.raises(InputError, match="has at least 12 faces, more than the limit of 5"):
+        load()
+
+
 # -- mesh paths ----------------------------------------------------------------------------
 
 FIELD = "s.mesh.file"
