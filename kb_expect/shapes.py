@@ -302,6 +302,7 @@ def _read_mesh(trimesh: Any, path: Path, scale: float, field: str, lim: Limits,
                       limit_name="mesh_bytes")
     n_vertices, n_faces = mesh_counts(data, suffix, where, field, most_faces=lim.mesh_faces)
     _check_counts(n_vertices, n_faces, lim, where, field, "at least ")
+    data = _as_utf8(data, suffix)
     try:
         loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:],  # type: ignore[attr-defined]
                               force="mesh", process=False)
@@ -389,6 +390,25 @@ def mesh_counts(data: bytes, suffix: str, where: str = "mesh file",
     low = data.lower()
     n = low.count(b"facet") - low.count(b"endfacet")
     return 3 * n, n
+
+
+def _as_utf8(data: bytes, suffix: str) -> bytes:
+    r"""A text mesh (OBJ, ASCII STL) as UTF-8: trimesh guesses the encoding of any other text
+    through a package kb-expect does not install, and fails. Its keywords and numbers are
+    ASCII, so text that is not UTF-8 (a comment or a solid's name in Latin-1) is read as
+    Latin-1, where every byte is a character.
+
+    >>> _as_utf8(b"# caf\xe9\nv 0 0 0\n", ".obj")
+    b'# caf\xc3\xa9\nv 0 0 0\n'
+    """
+    if suffix == ".stl" and len(data) >= 84 and \
+            len(data) == 84 + 50 * int.from_bytes(data[80:84], "little"):
+        return data  # binary STL
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1").encode("utf-8")
+    return data
 
 
 def _check_counts(n_vertices: int, n_faces: int, lim: Limits, where: str, field: str,

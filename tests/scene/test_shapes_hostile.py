@@ -357,6 +357,25 @@ def test_mesh_at_its_limits_loads(tmp_path: Path) -> None:
     assert mesh.faces.shape == (24 + 2 + 3, 3)
 
 
+@pytest.mark.parametrize(("name", "content"), [
+    ("m.obj", b"# caf\xe9 au lait\n" + obj_text(cube()).encode()),
+    ("m.stl", b"solid caf\xe9\n" + b"".join(
+        b"facet normal 0 0 1\n outer loop\n" + b"".join(
+            b"  vertex %g %g %g\n" % v for v in tri) + b" endloop\nendfacet\n"
+        for tri in [((0, 0, 0), (0.1, 0, 0), (0, 0.1, 0)), ((0, 0, 0), (0.1, 0, 0), (0, 0, 0.1))])
+     + b"endsolid\n"),
+])
+def test_text_meshes_in_latin_1_load(tmp_path: Path, name: str, content: bytes) -> None:
+    """trimesh guesses the encoding of text that is not UTF-8 through a package that is not
+    installed ("cannot be read: No module named 'charset_normalizer'"); a comment or a
+    solid's name in Latin-1 must not refuse a good mesh."""
+    (tmp_path / name).write_bytes(content)
+    with pytest.raises(UnicodeDecodeError):
+        content.decode("utf-8")
+    shape = parse_shape({"mesh": {"file": name}}, "s", base=tmp_path, allowed=[tmp_path])
+    assert isinstance(shape, Mesh) and len(shape.faces) == (12 if name == "m.obj" else 2)
+
+
 def test_a_mesh_file_is_read_once_while_it_is_unchanged(tmp_path: Path,
                                                         limits_from_env: Any) -> None:
     """A world may name one big file for thousands of bodies (20 bodies of a 400,000-face
