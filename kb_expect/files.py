@@ -89,10 +89,14 @@ def read_bytes(path: str | os.PathLike[str], *, limit: int, field: str,
     how = f' ({limit_name}; KB_EXPECT_LIMITS="{limit_name}=..." changes it)' \
         if limit_name else ""
     try:
-        with p.open("rb") as f:
-            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
-                raise InputError(f"{where}not a regular file", field=field)
-            size = os.fstat(f.fileno()).st_size
+        # O_NONBLOCK: opening a named pipe must not wait for a writer; it is refused below
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as f:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                raise InputError(f"{where}not a regular file (a pipe, a socket or a device)",
+                                 field=field)
+            size = info.st_size
             if size > limit:
                 raise InputError(f"{where}the {what} has {size} bytes, more than the limit "
                                  f"of {limit}{how}", field=field)
