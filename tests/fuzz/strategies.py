@@ -34,12 +34,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 
 __all__ = [
     "PROFILE", "fuzz_settings", "Deep", "Bomb", "Long", "Raw", "DupKeys", "materialize",
-    "to_json", "to_yaml", "MESH_FILES", "write_meshes", "worlds", "mutated_worlds",
+    "to_json", "to_yaml", "MESH_FILES", "write_meshes", "worlds", "mutated_worlds", "edge_worlds",
     "event_docs", "mutated_events", "event_lines", "event_streams", "EVENT_WORLD",
     "bad_values", "has_marker",
 ]
@@ -51,8 +51,11 @@ WORLD_FORMAT = "kb-expect/world@1"
 PROFILE = "long" if os.environ.get("KB_EXPECT_FUZZ", "").strip().lower() == "long" else "ci"
 """``ci`` unless the environment says ``KB_EXPECT_FUZZ=long`` (a long hand pass)."""
 
+# ci: deterministic, and no shrinking (a failing example is reported as drawn, so that a
+# failure costs no more time than a pass; the long profile shrinks).
 settings.register_profile("kb-expect-fuzz-ci", derandomize=True, max_examples=100,
                           deadline=None, database=None, print_blob=True,
+                          phases=(Phase.explicit, Phase.reuse, Phase.generate),
                           suppress_health_check=list(HealthCheck))
 settings.register_profile("kb-expect-fuzz-long", derandomize=False, max_examples=5000,
                           deadline=None, database=None, print_blob=True,
@@ -758,9 +761,68 @@ def world_specials(draw: Any) -> dict[str, Any]:
     return doc
 
 
+_EDGE_COORDS = [0.0, 1e-9, -1e-9, 9999.0, -9999.0, 1e4, -1e4, 5e-324]
+_EDGE_SIZES = [1e-6, 1.0000001e-6, 1e-3, 1.0, 999.0, 1e3]
+_EDGE_MASSES = [0, 1e-12, 1e-6, 1.0, 1e5]
+
+
+@st.composite
+def edge_worlds(draw: Any) -> dict[str, Any]:
+    """Worlds of valid shape whose numbers sit at the limits (``kb_expect.limits``): a
+    micron or a kilometre wide, 10 km out, 100 t heavy, frictionless or glued, stacked in
+    one spot. They are accepted, so they reach FCL and PyBullet: what a native crash needs."""
+    edge = st.sampled_from(_EDGE_COORDS)
+    size = st.sampled_from(_EDGE_SIZES)
+    spot = draw(st.lists(edge, min_size=3, max_size=3))
+    ents = []
+    for i in range(draw(st.integers(1, 6))):
+        shape = draw(st.sampled_from(["box", "cylinder", "sphere", "mesh", "parts"]))
+        if shape == "box":
+            sh: dict[str, Any] = {"box": {"size": draw(st.lists(size, min_size=3, max_size=3))}}
+        elif shape == "cylinder":
+            sh = {"cylinder": {"radius": draw(size), "height": draw(size)}}
+        elif shape == "sphere":
+            sh = {"sphere": {"radius": draw(size)}}
+        elif shape == "mesh":
+            sh = {"mesh": {"file": "cube.obj", "scale": draw(st.sampled_from(
+                [1e-6 / 0.1 * 1.01, 1.0, 1e3 / 0.1 * 0.99, 1e4 * 0.99]))}}
+        else:
+            sh = {"box": {"size": [1.0, 1.0, 1.0]}}
+        pos = spot if draw(st.booleans()) else draw(st.lists(edge, min_size=3, max_size=3))
+        ent: dict[str, Any] = {"id": f"x{i}", "type": draw(st.sampled_from(ENTITY_TYPES)),
+                               "pose": {"position": list(pos)}}
+        if draw(st.booleans()):
+            ent["pose"]["orientation"] = draw(st.sampled_from(
+                [[0, 0, 0, 1], [1, 0, 0, 0], [0, 0, 1e-300, 1], [0.5, 0.5, 0.5, 0.5],
+                 [1e-8, 0, 0, 0], [0, 0, 0, -1]]))
+        if shape == "parts":
+            ent["parts"] = [{"shape": {"sphere": {"radius": draw(size)}},
+                             "pose": {"position": draw(st.lists(edge, min_size=3, max_size=3))}}
+                            for _ in range(draw(st.integers(1, 3)))]
+        else:
+            ent["shape"] = sh
+        ent["mass"] = draw(st.sampled_from(_EDGE_MASSES))
+        if draw(st.booleans()):
+            ent["friction"] = draw(st.sampled_from([0.0, 1e-9, 100.0]))
+        ents.append(ent)
+    doc: dict[str, Any] = {"format": WORLD_FORMAT, "name": "edge", "entities": ents}
+    if draw(st.booleans()):
+        doc["regions"] = [{"id": "r0", "type": "Kitchen", "box": {
+            "center": list(spot), "size": draw(st.lists(size, min_size=3, max_size=3)),
+            "yaw": draw(st.sampled_from([0.0, 1e3, -1e3]))}}]
+    if draw(st.booleans()):
+        doc["agents"] = [{"id": "p0", "type": "Person", "position": list(spot)}]
+    if draw(st.integers(0, 3)) == 0:
+        doc["floor"] = "none"
+    if draw(st.booleans()):
+        doc["time"] = draw(st.sampled_from([0.0, 1e10, 5e-324]))
+    return doc
+
+
 def mutated_worlds(meshes: bool = True, deep: bool = True) -> st.SearchStrategy[Any]:
-    """Worlds: valid (a fifth), mutated, or built around a known weak spot."""
-    return st.one_of(worlds(meshes), mutated(worlds(meshes), deep=deep), world_specials())
+    """Worlds: valid, mutated, at the limits, or built around a known weak spot."""
+    return st.one_of(worlds(meshes), mutated(worlds(meshes), deep=deep), world_specials(),
+                     edge_worlds())
 
 
 # -- events -----------------------------------------------------------------------------------
@@ -904,7 +966,8 @@ def event_streams(draw: Any, max_lines: int = 6, deep: bool = False) -> list[str
             ev = draw(event_docs(f"_{i}", tuple(added)))
             added = [a for a in added if a not in ev.get("remove", [])] + \
                 [a["id"] for a in ev.get("add", [])]
-        if isinstance(ev, dict) and isinstance(ev.get("t"), float) and draw(st.integers(0, 9)):
+        if isinstance(ev, dict) and isinstance(ev.get("t"), float) \
+                and draw(st.integers(0, 9)) < 9:
             ev["t"] = 0.5 * i
         lines.append(to_json(ev, ascii=draw(st.booleans())))
     return lines

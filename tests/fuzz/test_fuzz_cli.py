@@ -60,7 +60,7 @@ CASE_SECONDS = 45.0
 PARALLEL = 3
 
 DRIVER = textwrap.dedent('''
-    import contextlib, io, json, signal, sys, time, traceback
+    import contextlib, io, json, re, signal, sys, time, traceback
     cases_file, results_file, first, limit = sys.argv[1], sys.argv[2], int(sys.argv[3]), \\
         float(sys.argv[4])
     from kb_expect.cli import main
@@ -103,8 +103,10 @@ DRIVER = textwrap.dedent('''
                         json.loads(text)
                 except ValueError as exc:
                     json_error = str(exc)
+            raised = sorted(set(re.findall(
+                r'raised [A-Za-z_.]*(?:Error|Exception)[^"]{0,160}', stdout)))
             out.write(json.dumps({"i": i, "status": status, "stdout": stdout[:2000],
-                                  "json_error": json_error,
+                                  "json_error": json_error, "raised": raised,
                                   "stderr": se.getvalue()[:4000], "traceback": tb,
                                   "seconds": round(time.monotonic() - t0, 2)}) + "\\n")
             out.flush()
@@ -164,17 +166,35 @@ def _run(cmd: list[str], cwd: Path, timeout: float) -> tuple[int | str, str, str
 
 def _drive(cases: list[Case], folder: Path, tag: str) -> None:
     """Run ``cases`` in drivers, restarting after a case that crashed or hung one; fill in
-    each case's ``result``."""
+    each case's ``result``.
+
+    A watchdog reads the driver's result file: a driver that has shown no progress for
+    :data:`CASE_SECONDS` + 30 s (a native hang, which SIGALRM cannot break) is killed with
+    its process group, and the case it had started is reported as hung."""
     cases_file = folder / f"{tag}.cases.json"
     results_file = folder / f"{tag}.results.jsonl"
     cases_file.write_text(json.dumps([c.args for c in cases]), encoding="utf-8")
     results_file.write_text("", encoding="utf-8")
     first = 0
     while first < len(cases):
-        budget = 60.0 + CASE_SECONDS * (len(cases) - first)
-        status, _, err, _ = _run([sys.executable, "-c", DRIVER, str(cases_file),
-                                  str(results_file), str(first), str(CASE_SECONDS)],
-                                 folder, budget)
+        with open(folder / f"{tag}.stdout", "wb") as so, \
+                open(folder / f"{tag}.stderr", "wb") as se:
+            proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(cases_file),
+                                     str(results_file), str(first), str(CASE_SECONDS)],
+                                    cwd=folder, env=_sub_env(), stdout=so, stderr=se,
+                                    start_new_session=True)
+            size, last_progress, hung = -1, time.monotonic(), False
+            while proc.poll() is None:
+                time.sleep(0.2)
+                now_size = results_file.stat().st_size
+                if now_size != size:
+                    size, last_progress = now_size, time.monotonic()
+                elif time.monotonic() - last_progress > CASE_SECONDS + 30:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait()
+                    hung = True
+        status = proc.returncode
+        err = (folder / f"{tag}.stderr").read_text(encoding="utf-8", errors="replace")
         started: int | None = None
         for line in results_file.read_text(encoding="utf-8").splitlines():
             rec = json.loads(line)
@@ -189,7 +209,7 @@ def _drive(cases: list[Case], folder: Path, tag: str) -> None:
             break
         tail = "\n".join(err.strip().splitlines()[-12:])
         cases[started].result = {
-            "i": started, "status": "crash" if status != "timeout" else "native hang",
+            "i": started, "status": "native hang" if hung else "crash",
             "exit": status, "stderr": tail, "traceback": None}
         first = started + 1
 
@@ -238,8 +258,10 @@ def _summary(cases: list[Case]) -> str:
             what = line.split(": ", 2)[-1][:50]
             errors[what] = errors.get(what, 0) + 1
     common = sorted(errors.items(), key=lambda kv: -kv[1])[:8]
+    raised = sorted({r for c in cases for r in c.result.get("raised") or ()})
     return (f"{len(cases)} cases, statuses {dict(sorted(counts.items()))}, {seconds:.1f} s "
-            f"in all; most common errors: {common}")
+            f"in all; most common errors: {common}; a source failed on an accepted input "
+            f"(not a contract breach, shown as unknown): {raised}")
 
 
 def _signature(failure: str) -> str:
@@ -357,12 +379,18 @@ def test_generated_streams_through_replay(replay_cases: list[Case], driven: floa
             _summary(replay_cases))
 
 
+def _spread(cases: list[Case], n: int) -> list[Case]:
+    """``n`` of ``cases``, evenly spread (the first are the simplest hypothesis draws)."""
+    step = max(1, len(cases) // max(1, n))
+    return cases[::step][:n]
+
+
 def test_real_command_lines(folder: Path, check_cases: list[Case],
                             replay_cases: list[Case]) -> None:
     """Some of the same cases as real ``python -m kb_expect`` processes (the driver calls
     ``main`` in-process: this covers what it cannot, the interpreter's own streams and
     exit)."""
-    chosen = check_cases[:N_REAL] + replay_cases[:N_REAL]
+    chosen = _spread(check_cases, N_REAL) + _spread(replay_cases, N_REAL)
     with ThreadPoolExecutor(max_workers=PARALLEL) as pool:
         runs = list(pool.map(lambda c: _run([sys.executable, "-m", "kb_expect", *c.args],
                                             folder, CASE_SECONDS + 30), chosen))
@@ -377,3 +405,46 @@ def test_real_command_lines(folder: Path, check_cases: list[Case],
     _report(chosen, failures, "real command lines",
             f"{len(chosen)} runs, statuses {sorted(statuses)}, "
             f"{sum(r[3] for r in runs):.1f} s in all")
+
+
+N_PROJECT = 24 if PROFILE == "ci" else 200
+"""Accepted generated worlds projected by one real ``project`` command."""
+
+
+def test_accepted_worlds_through_project(folder: Path, check_cases: list[Case],
+                                         driven: float) -> None:
+    """The worlds ``check`` accepted, projected by PyBullet in one real ``project`` command
+    (short: 2 samples, 0.5 s). A world may still be refused (status 2, one error line
+    naming it); a worker that died (PyBullet crashed natively on a world, which the command
+    reports as an error line) breaks the contract like any native crash."""
+    worlds = [c.args[1] for c in check_cases if c.result.get("status") == 0][:N_PROJECT]
+    if not worlds:
+        pytest.skip("no generated world was accepted")
+    status, out, err, seconds = _run(
+        [sys.executable, "-m", "kb_expect", "project", *worlds, "--samples", "2",
+         "--horizon", "0.5", "--jobs", "2", "--format", "json"], folder, 60.0 + 10 * len(worlds))
+    print(f"project: {len(worlds)} worlds, status {status}, {seconds:.1f} s")
+    problems = []
+    if status not in (0, 2):
+        problems.append(f"status {status}")
+    lines = err.splitlines()
+    for line in lines:
+        if not line.startswith("error: ") or not any(line.startswith(f"error: {w}")
+                                                     for w in worlds):
+            problems.append(f"a stderr line that is no 'error: <world>' line: {line[:300]!r}")
+        elif "died" in line or "crash" in line.lower():
+            problems.append(f"a native crash: {line[:300]!r}")
+    if status == 2 and not lines:
+        problems.append("status 2 without an error line")
+    if status == 0 and lines:
+        problems.append("status 0 with error lines")
+    out_lines = out.splitlines()
+    try:
+        answers = [json.loads(line) for line in out_lines]
+        if status in (0, 2) and len(answers) != len(worlds):
+            problems.append(f"{len(answers)} answer lines for {len(worlds)} worlds")
+    except ValueError as exc:
+        problems.append(f"stdout is not JSON lines ({exc}): {out[:300]!r}")
+    if problems:
+        pytest.fail(f"project of {len(worlds)} accepted generated worlds ({seconds:.1f} s):\n  "
+                    + "\n  ".join(problems) + f"\nstderr:\n{err[-3000:]}", pytrace=False)

@@ -107,11 +107,14 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 # -- worlds -------------------------------------------------------------------------------------
 
 @fuzz_settings(ci=250, long=4000)
-@given(doc=mutated_worlds())
-def test_parse_world_accepts_or_refuses(folder: Path, doc: Any) -> None:
+@given(doc=mutated_worlds(), with_file=st.booleans())
+def test_parse_world_accepts_or_refuses(folder: Path, doc: Any, with_file: bool) -> None:
+    """A document as Python objects; with a file (its folder holds the meshes), or without
+    one (mesh paths are then relative to the working directory, outside every allowed
+    folder)."""
     value = materialize(doc)
-    accepted_or_refused(lambda: parse_world(value, file=folder / "world.yaml",
-                                            ontology=ONTOLOGY))
+    file = folder / "world.yaml" if with_file else None
+    accepted_or_refused(lambda: parse_world(value, file=file, ontology=ONTOLOGY))
 
 
 _BYTE_DAMAGE = st.sampled_from(["none"] * 6 + ["truncate", "bom", "nul", "invalid_utf8",
