@@ -1,26 +1,116 @@
 """The ``kb-expect`` command line (SPEC §4).
 
 Every command takes ``--format json|text``; text (a readable tree) is the default on a
-terminal and JSON the default when the output is piped. Bad input exits with status 2 and
-one line ``error: <file>[:<line>]: <what is wrong>`` on stderr; status 1 means a bug.
+terminal and JSON the default when the output is piped.
+
+What the command answers when things go wrong, each on **one line** of standard error:
+
+* **Bad input** (a file, a value, an option) exits with status 2 and
+  ``error: <file>[:<line>]: <what is wrong>``, or ``error: <option>: <what is wrong>``.
+* **A usage error** that argparse finds (an unknown command or option, a missing
+  argument, ``--samples many``, ``--format xml``) is bad input too: status 2 and
+  ``error: --samples: invalid int value: 'many'`` or ``error: WORLD: is required``, not
+  argparse's usage text (``kb-expect COMMAND --help`` still prints that). ``kb-expect``
+  with no command prints the help and exits 2.
+* **A bug** (any other exception) exits with status 1 and
+  ``error: internal: <ExceptionType>: <message>``; ``kb-expect --debug COMMAND ...``
+  prints the traceback before that line.
+* **A signal**: SIGINT (Ctrl-C) exits with status 130, SIGTERM with 143 and SIGHUP with
+  129, without a traceback and without a line. Each is turned into an exception in the
+  main thread, so ``with`` blocks and ``finally`` clauses run (worker processes are ended,
+  files closed, databases committed or rolled back) before the command exits; any
+  multiprocessing child still running then is ended too.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import re
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+import traceback
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import Any, NoReturn
 
 from . import __version__
 from .display import dumps
-from .errors import KbExpectError
+from .errors import InputError, KbExpectError
 from .registry import SourceRegistry
 
 __all__ = ["main", "build_parser"]
 
 Command = Callable[[argparse.Namespace], int]
+
+
+# -- usage errors ------------------------------------------------------------------------------
+
+_SHOWN = 300
+"""At most this many characters of a message go on the one line (the rest is elided)."""
+
+
+def _one_line(text: str, limit: int | None = None) -> str:
+    """``text`` on one line: line breaks (and other control characters) escaped, and
+    shortened in the middle to ``limit`` characters when given."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text.strip())
+    if limit is not None and len(text) > limit:
+        text = f"{text[:limit - 60]} ... {text[-50:]}"
+    return text
+
+
+_ARGUMENT = re.compile(r"argument (?P<name>[^:]+): (?P<what>.*)", re.S)
+_CHOICES = re.compile(r"\(choose from (?P<choices>.*)\)$", re.S)
+
+
+def usage_error(message: str) -> InputError:
+    """argparse's error ``message`` as an :class:`InputError` whose field is the option or
+    argument it is about, so that it renders as one line ``<name>: <what is wrong>``.
+
+    >>> usage_error("argument --samples: invalid int value: 'many'").render()
+    "--samples: invalid int value: 'many'"
+    >>> usage_error("the following arguments are required: WORLD").render()
+    'WORLD: is required'
+    >>> usage_error("argument --format: invalid choice: 'xml' (choose from 'json', 'text')"
+    ...             ).render()
+    "--format: invalid choice: 'xml' (choose from json, text)"
+    >>> usage_error("unrecognized arguments: --nope").render()
+    '--nope: unknown option'
+    """
+    field: str | None = None
+    what = message
+    if m := _ARGUMENT.fullmatch(message):
+        field, what = m["name"], m["what"]
+    elif message.startswith(prefix := "the following arguments are required: "):
+        field = message[len(prefix):]
+        what = "are required" if ", " in field else "is required"
+    elif message.startswith(prefix := "unrecognized arguments: "):
+        extra = message[len(prefix):].split(" ")
+        options = all(a.startswith("-") for a in extra)
+        field = ", ".join(extra)
+        what = ("unknown option" if options else "unexpected argument") + \
+            ("s" if len(extra) > 1 else "")
+    if m := _CHOICES.search(what):  # the choices without their quotes, as --help shows them
+        choices = ", ".join(c.strip().strip("'") for c in m["choices"].split(","))
+        what = f"{what[:m.start()]}(choose from {choices})"
+    return InputError(_one_line(what, _SHOWN),
+                      field=None if field is None else _one_line(field, _SHOWN))
+
+
+class Parser(argparse.ArgumentParser):
+    """An :class:`argparse.ArgumentParser` whose errors are exceptions, not usage text.
+
+    argparse answers a bad command line by printing the whole usage (six lines for
+    ``project``) and exiting; this parser raises :func:`usage_error` instead, which
+    :func:`main` prints as one ``error:`` line with status 2. Sub-parsers are made of the
+    same class (``add_subparsers`` uses the parent's class by default), so every command
+    behaves the same. ``--help`` and ``--version`` still print and exit 0.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        raise usage_error(message)
 
 
 def _add_format(p: argparse.ArgumentParser) -> None:
@@ -115,26 +205,33 @@ def cmd_project(args: argparse.Namespace) -> int:
     import math
 
     from .checks import check_number
-    from .errors import InputError
+    from .limits import limits
     from .sources.projection.command import run_projection
-    from .sources.projection.config import ProjectionConfig
+    from .sources.projection.config import ProjectionConfig, check_at_most
 
     if args.jobs < 1:
         raise InputError(f"must be at least 1, got {args.jobs}", field="--jobs")
+    budget = None if args.budget is None else check_number(args.budget, "--budget",
+                                                           positive=True)
     values: dict[str, Any] = {"samples": args.samples, "horizon": args.horizon,
                               "seed": args.seed}
     for name, degrees in (("moved_distance", False), ("moved_angle", True),
                           ("position_noise", False), ("yaw_noise", True)):
         value = getattr(args, name)
         if value is not None:
-            check_number(value, _PROJECT_OPTIONS[name], minimum=0.0)  # as the user wrote it
+            option = _PROJECT_OPTIONS[name]
+            check_number(value, option, minimum=0.0)  # as the user wrote it
+            if degrees:  # the bound in the user's unit, before the conversion
+                bound, limit = ((math.degrees(limits().yaw_noise), "yaw_noise")
+                                if name == "yaw_noise" else (180.0, None))
+                check_at_most(value, bound, option, limit, unit=" degrees")
             values[name] = math.radians(value) if degrees else value
     try:
         config = ProjectionConfig(**values)
     except InputError as exc:
         raise InputError(exc.message,
                          field=_PROJECT_OPTIONS.get(exc.field or "", exc.field)) from None
-    return run_projection(args.worlds, config, jobs=args.jobs,
+    return run_projection(args.worlds, config, jobs=args.jobs, budget=budget,
                           mesh_roots=args.mesh_root or (), json_lines=_wants_json(args),
                           out=sys.stdout, err=sys.stderr)
 
@@ -150,6 +247,9 @@ def _add_project(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the pose noise (default 0)")
     p.add_argument("--jobs", type=int, default=1,
                    help="worker processes (default 1); the output does not depend on it")
+    p.add_argument("--budget", type=float, metavar="S",
+                   help="wall-clock seconds one world may take before its worker is ended "
+                        "and the world reported as an error (default 300)")
     p.add_argument("--moved-distance", type=float, metavar="M",
                    help="a body moved when it went farther than this (default 0.02 m)")
     p.add_argument("--moved-angle", type=float, metavar="DEG",
@@ -191,11 +291,13 @@ def _add_import_map(sub: Any) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kb-expect``."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="kb-expect",
         description="Knowledge-based expectations: notice when a situation is unusual.")
     parser.add_argument("--version", action="version", version=f"kb-expect {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an internal error, print the traceback too")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     p = sub.add_parser("sources", help=cmd_sources.__doc__)
     _add_format(p)
     p.set_defaults(func=cmd_sources)
@@ -203,9 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
                               ("check", cmd_check, None), ("replay", cmd_replay, "replay")):
         p = sub.add_parser(name, help=func.__doc__)
         _add_format(p)
-        p.add_argument("world", help="the world file (YAML or JSON)")
+        p.add_argument("world", metavar="WORLD", help="the world file (YAML or JSON)")
         if extra == "replay":
-            p.add_argument("events", help="the event stream (JSON Lines)")
+            p.add_argument("events", metavar="EVENTS", help="the event stream (JSON Lines)")
             p.add_argument("--out", help="also write normality.csv, normality.png and "
                                          "tree_final.json into this folder")
             p.add_argument("--period", type=float, default=0.0,
@@ -236,18 +338,121 @@ _EXTRA_COMMANDS: list[Callable[[Any], None]] = []
 """Functions that add sub-commands; filled by the modules that implement them."""
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``kb-expect`` with ``argv`` (default: the process's arguments); return the status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "func", None) is None:
-        parser.print_help(sys.stderr)
-        return 2
+class Terminated(BaseException):
+    """Raised in the main thread by SIGTERM or SIGHUP while :func:`main` runs.
+
+    A ``BaseException``, like :class:`KeyboardInterrupt` (which SIGINT raises), so that no
+    ``except Exception`` on the way swallows it, while every ``with`` block and ``finally``
+    clause on the way out still runs. ``status`` is the shell's convention, 128 + the
+    signal's number.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"terminated by {signal.Signals(signum).name}")
+        self.status = 128 + signum
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
+_TERMINATING = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP")
+                     if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` in the main thread for the block (the
+    handlers before are restored after it). SIGINT keeps Python's own handler, which
+    raises :class:`KeyboardInterrupt` (and stays ignored when the shell started the
+    command with SIGINT ignored, as for a background job). From another thread, where
+    Python cannot install handlers, nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {s: signal.signal(s, _terminate) for s in _TERMINATING}
     try:
-        return int(args.func(args))
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+
+
+def _end_children(grace: float = 2.0) -> None:
+    """End every multiprocessing child of this process still running (SIGTERM, then
+    SIGKILL after ``grace`` seconds): the worker of a projection source's projector, say,
+    when the command is interrupted. The commands end their own workers on the way out;
+    this is the last net under them."""
+    mp = sys.modules.get("multiprocessing")
+    if mp is None:
+        return
+    import time
+
+    children = mp.active_children()
+    for child in children:
+        child.terminate()
+    deadline = time.monotonic() + grace
+    for child in children:
+        child.join(max(0.0, deadline - time.monotonic()))
+        if child.is_alive():
+            child.kill()
+            child.join(1.0)
+
+
+def _internal(exc: BaseException, debug: bool) -> int:
+    """Report a bug: the traceback with ``--debug``, then one line; status 1."""
+    if debug:
+        traceback.print_exception(exc, file=sys.stderr)
+    print(f"error: internal: {type(exc).__name__}: {_one_line(str(exc), _SHOWN)}",
+          file=sys.stderr)
+    return 1
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at the null device after a broken pipe (``kb-expect ... |
+    head``), so that the interpreter's final flush does not complain on standard error."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (captured output)
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``kb-expect`` with ``argv`` (default: the process's arguments); return the status.
+
+    The statuses: 0 done; 2 bad input, a usage error included (one ``error:`` line); 1 a
+    bug (one ``error: internal:`` line, the traceback too with ``--debug``); 130, 143,
+    129 interrupted by SIGINT, SIGTERM, SIGHUP (see the module docstring).
+    """
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args_list  # until the parser has said so
+    try:
+        with _signals_raise():
+            try:
+                parser = build_parser()
+                args = parser.parse_args(args_list)
+                debug = bool(getattr(args, "debug", debug))
+                if getattr(args, "func", None) is None:
+                    parser.print_help(sys.stderr)
+                    return 2
+                return int(args.func(args))
+            except (KeyboardInterrupt, Terminated):
+                _end_children()
+                raise
+    except KeyboardInterrupt:
+        return 130
+    except Terminated as exc:
+        return exc.status
     except KbExpectError as exc:
         render = getattr(exc, "render", None)
-        print(f"error: {render() if render else exc}", file=sys.stderr)
+        print(f"error: {_one_line(render() if render else str(exc))}", file=sys.stderr)
         return 2
     except BrokenPipeError:
+        _quiet_stdout()
         return 0
+    except Exception as exc:  # the last guard: a bug is one line, never a traceback
+        return _internal(exc, debug)

@@ -6,34 +6,80 @@ imports this module when the command runs), and no other framework module import
 Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
 projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line
 (SPEC §4), in the order the worlds were given, whatever finished first. The worlds are
-shared out to ``jobs`` worker processes started with the ``spawn`` method (nothing of the
-parent is inherited; each worker opens its own PyBullet client per world, so no client is
-ever shared across processes), also for ``jobs`` = 1, so that a crash inside PyBullet
-takes down a worker, never the command. A world's numbers depend only on the world and the
-settings: each sample draws its noise from its own seeded generator, and each world is
-simulated in a fresh PyBullet world, so the output is the same for any ``jobs``.
+shared out to ``jobs`` worker processes (at most four per processor) started with the
+``spawn`` method (nothing of the parent is inherited; each worker opens its own PyBullet
+client per world, so no client is ever shared across processes), also for ``jobs`` = 1,
+so that a crash inside PyBullet takes down a worker, never the command. A world's numbers
+depend only on the world and the settings: each sample draws its noise from its own seeded
+generator, and each world is simulated in a fresh PyBullet world, so the output is the
+same for any ``jobs``.
 
-A world that cannot be loaded, that PyBullet cannot build (a mesh it cannot read), or that
-crashes its worker process, gives the line ``{"world": <file>, "error": <what>}`` and one
-line ``error: <file>: <what>`` on standard error; the other worlds go on, and the exit
-status is then 2.
+**A world that fails gives its error line** ``{"world": <file>, "error": <what>}`` and one
+line ``error: <file>: <what>`` on standard error, and the other worlds go on:
+
+* it cannot be loaded, or is refused (a bad value, more bodies than the limit, movable
+  bodies that start inside one another: :mod:`kb_expect.sources.projection.world`), or
+  PyBullet cannot build it: exit status 2;
+* it crashes its worker process (a segmentation fault inside PyBullet): the worker is
+  replaced, status 2;
+* it takes longer than the **budget**, ``budget`` wall-clock seconds from the moment its
+  worker started on it (:data:`BUDGET`, 300 s, by default; ``kb-expect project --budget
+  S`` sets it): the parent kills the worker (a worker busy in a PyBullet step cannot
+  notice anything itself) and replaces it, status 2. The budget is the last net under the
+  work limits of :class:`~kb_expect.sources.projection.config.ProjectionConfig`: a world
+  within every limit can still take long (1,000 touching boxes take about half a minute a
+  rollout here), and no limit knows the machine;
+* any exception inside the worker that is not an input error (a bug, ``MemoryError``)
+  becomes the line ``<file>: internal error while projecting it: <Type>: <message>``,
+  status 1. No traceback from a worker reaches the user.
+
+**Why the parent keeps its own pool** instead of a ``ProcessPoolExecutor``: it must know
+which world each worker is on, to kill that one worker when its budget is spent and to
+name the world a crash belongs to (an executor breaks as a whole when one worker dies, and
+cannot kill one). Each worker is a ``spawn`` process with one pipe to the parent; it says
+``ready`` once it has imported PyBullet (so the budget counts only the world's own work),
+then takes one world at a time. Workers die with the parent however it ends
+(:mod:`kb_expect.sources.projection.workers`: ``PR_SET_PDEATHSIG`` on Linux), and the
+parent ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_projection`,
+on an exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either
+no worker and no resource tracker is left running.
 
 This module imports PyBullet only inside the functions that simulate.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
+import contextlib
 import multiprocessing
-from collections.abc import Callable, Iterator, Sequence
+import os
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Generator, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, TextIO
 
+from kb_expect.checks import check_number
 from kb_expect.display import dumps
-from kb_expect.errors import InputError, KbExpectError
+from kb_expect.errors import InputError, KbExpectError, SourceError
 from kb_expect.progress import Progress
 
-__all__ = ["project_file", "run_projection"]
+from .workers import worker_started
+
+__all__ = ["project_file", "run_projection", "BUDGET", "Outcome"]
+
+BUDGET = 300.0
+"""Wall-clock seconds one world may take in its worker by default (see the module
+docstring); ``kb-expect project --budget S`` sets another."""
+
+WORKERS_PER_CPU = 4
+"""More workers than this many per processor are not started, whatever ``jobs`` says (the
+output does not depend on the number of workers)."""
+
+GRACE = 2.0
+"""Seconds a worker is given to end after SIGTERM before it is killed."""
 
 
 def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict[str, Any]:
@@ -64,60 +110,205 @@ Task = Callable[[str, Any, Sequence[str]], dict[str, Any]]
 """What a worker does with one world: :func:`project_file`'s signature."""
 
 
-def _crashed(path: str) -> dict[str, Any]:
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """What became of world ``index``: its line, and the exit status it asks for (0 done,
+    2 refused, crashed or over budget, 1 a bug inside the worker)."""
+
+    index: int
+    line: dict[str, Any]
+    status: int
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else f"{text[:limit - 60]} ... {text[-50:]}"
+
+
+def _warm_up() -> None:
+    """Import what a world needs, so that a world's budget counts its own work only."""
+    import kb_expect.world  # noqa: F401
+
+    from . import rollout  # noqa: F401
+    from .world import load_pybullet
+
+    load_pybullet()
+
+
+def _serve(conn: Connection, parent: int, task: Task) -> None:
+    """A worker's life: die with the parent, warm up, say ``ready``, then answer each world
+    sent (``(path, config, mesh_roots)``) with ``("done", line, status)`` until ``None``
+    or the end of the pipe. Whatever the task raises becomes the world's error line."""
+    worker_started(parent)
+    with contextlib.suppress(Exception):  # the task reports what is missing, per world
+        _warm_up()
+    conn.send(("ready",))
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        path, config, mesh_roots = job
+        try:
+            reply = ("done", task(path, config, mesh_roots), 0)
+        except BaseException as exc:  # anything at all: this world's line, not a traceback
+            reply = ("done", {"world": path, "error": f"{path}: internal error while "
+                              f"projecting it: {type(exc).__name__}: {_one_line(str(exc))}"}, 1)
+        try:
+            conn.send(reply)
+        except (OSError, ValueError):  # the parent is gone, or the line cannot be sent
+            return
+
+
+class _Worker:
+    """One ``spawn`` worker process, its pipe, and the world it is on (if any)."""
+
+    def __init__(self, context: Any, task: Task) -> None:
+        self.conn, theirs = context.Pipe(duplex=True)
+        self.process = context.Process(target=_serve, args=(theirs, os.getpid(), task),
+                                       name="kb-expect:project", daemon=True)
+        self.process.start()
+        theirs.close()
+        self.ready = False
+        self.ended = False
+        self.index: int | None = None
+        self.since = 0.0
+
+    def give(self, index: int, job: tuple[Any, ...]) -> None:
+        self.conn.send(job)
+        self.index, self.since = index, time.monotonic()
+
+    def died(self) -> str:
+        """How the process ended, in a few words."""
+        self.process.join(GRACE)
+        code = self.process.exitcode
+        if code is not None and code < 0:
+            try:
+                return f"signal {signal.Signals(-code).name}"
+            except ValueError:
+                return f"signal {-code}"
+        return f"exit status {code}"
+
+
+def _end(workers: Sequence[_Worker], *, politely: bool = False) -> None:
+    """End every worker: idle ones asked to stop when ``politely``, the rest (and those that
+    do not stop) sent SIGTERM, then SIGKILL after :data:`GRACE` seconds. Ending a worker
+    twice does nothing."""
+    workers = [w for w in workers if not w.ended]
+    if politely:
+        for w in workers:
+            if w.index is None:
+                with contextlib.suppress(OSError, ValueError):
+                    w.conn.send(None)
+        deadline = time.monotonic() + GRACE
+        for w in workers:
+            if w.index is None:
+                w.process.join(max(0.0, deadline - time.monotonic()))
+    for w in workers:
+        if w.process.is_alive():
+            w.process.terminate()
+    deadline = time.monotonic() + GRACE
+    for w in workers:
+        w.process.join(max(0.0, deadline - time.monotonic()))
+        if w.process.is_alive():
+            w.process.kill()
+            w.process.join(GRACE)
+        w.conn.close()
+        with contextlib.suppress(ValueError):  # still running after SIGKILL: left to init
+            w.process.close()
+        w.ended = True
+
+
+def _crashed(path: str, how: str = "") -> dict[str, Any]:
+    how = f", {how}" if how else ""
     return {"world": path, "error": f"{path}: the worker process died while projecting it "
-                                    "(PyBullet crashed on this world)"}
+                                    f"(PyBullet crashed on this world{how})"}
+
+
+def _over_budget(path: str, budget: float) -> dict[str, Any]:
+    return {"world": path, "error": f"{path}: projecting it took longer than the budget of "
+                                    f"{budget:g} s, so its worker was ended (--budget sets "
+                                    "the budget)"}
 
 
 def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
-              task: Task) -> Iterator[tuple[int, dict[str, Any]]]:
-    """(index, line) for every world, as they finish, from ``jobs`` worker processes.
-
-    A world that crashes its worker (a segmentation fault inside PyBullet) breaks the
-    pool, and every world not finished then fails with it. Those are run again, one
-    worker at a time: in a pool of one worker the worlds run in order, so the first that
-    fails is the one that crashed it. It gets an error line; the others go on.
-    """
+              task: Task, budget: float) -> Generator[Outcome, None, None]:
+    """An :class:`Outcome` for every world, as they finish, from at most ``jobs`` worker
+    processes (see the module docstring). Every worker has ended when this returns, or
+    when it is closed or interrupted."""
     context = multiprocessing.get_context("spawn")
-    todo = list(range(len(paths)))
-    workers = min(jobs, len(todo))
-    while todo:
-        broken: list[int] = []
-        with concurrent.futures.ProcessPoolExecutor(max_workers=workers,
-                                                    mp_context=context) as pool:
-            futures = {pool.submit(task, paths[i], config, tuple(mesh_roots)): i
-                       for i in todo}
-            try:
-                for f in concurrent.futures.as_completed(futures):
+    todo = deque(range(len(paths)))
+    size = max(1, min(jobs, len(paths), WORKERS_PER_CPU * (os.cpu_count() or 1)))
+    roots = tuple(mesh_roots)
+    workers: list[_Worker] = []
+    false_starts = 0
+    try:
+        while todo or any(w.index is not None for w in workers):
+            busy = sum(w.index is not None for w in workers)
+            while len(workers) < min(size, busy + len(todo)):
+                workers.append(_Worker(context, task))
+            for w in workers:
+                if w.ready and w.index is None and todo:
+                    i = todo.popleft()
+                    w.give(i, (paths[i], config, roots))
+            now = time.monotonic()
+            left = [w.since + budget - now for w in workers if w.index is not None]
+            ready = set(wait([w.conn for w in workers] + [w.process.sentinel for w in workers],
+                             max(0.0, min(left)) if left else None))
+            for w in list(workers):
+                if w.conn in ready:
                     try:
-                        line = f.result()
-                    except concurrent.futures.process.BrokenProcessPool:
-                        broken.append(futures[f])
+                        message = w.conn.recv()
+                    except (EOFError, OSError):  # it died: below
+                        pass
+                    else:
+                        if message[0] == "ready":
+                            w.ready, false_starts = True, 0
+                        else:
+                            index, w.index = w.index, None
+                            assert index is not None
+                            yield Outcome(index, message[1], message[2])
                         continue
-                    yield futures[f], line
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
-        broken.sort()
-        if broken and workers == 1:
-            yield broken[0], _crashed(paths[broken[0]])
-            broken = broken[1:]
-        todo, workers = broken, 1
+                elif w.process.sentinel not in ready:
+                    continue
+                workers.remove(w)  # it died
+                how = w.died()
+                _end([w])
+                if w.index is not None:
+                    yield Outcome(w.index, _crashed(paths[w.index], how), 2)
+                elif not w.ready:
+                    false_starts += 1
+                    if false_starts >= 3:
+                        raise SourceError(f"cannot start a worker process for the "
+                                          f"projection: it ended at once ({how})")
+            now = time.monotonic()
+            for w in list(workers):
+                if w.index is not None and now - w.since >= budget:
+                    workers.remove(w)
+                    _end([w])
+                    yield Outcome(w.index, _over_budget(paths[w.index], budget), 2)
+        _end(workers, politely=True)
+    finally:
+        _end(workers)
 
 
 def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
-             done: Callable[[], None], task: Task = project_file
-             ) -> Iterator[dict[str, Any]]:
-    """The lines of ``paths`` in input order; ``done`` is called as each world finishes."""
-    ready: dict[int, dict[str, Any]] = {}
+             done: Callable[[], None], task: Task = project_file,
+             budget: float = BUDGET) -> Generator[Outcome, None, None]:
+    """The outcomes of ``paths`` in input order; ``done`` is called as each world
+    finishes."""
+    ready: dict[int, Outcome] = {}
     next_out = 0
-    for i, line in _finished(paths, config, jobs, mesh_roots, task):
-        ready[i] = line
-        done()
-        while next_out in ready:
-            yield ready.pop(next_out)
-            next_out += 1
+    with contextlib.closing(_finished(paths, config, jobs, mesh_roots, task,
+                                      budget)) as finished:
+        for outcome in finished:
+            ready[outcome.index] = outcome
+            done()
+            while next_out in ready:
+                yield ready.pop(next_out)
+                next_out += 1
 
 
 def _text(line: dict[str, Any]) -> str:
@@ -132,15 +323,24 @@ def _text(line: dict[str, Any]) -> str:
 
 
 def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
-                   mesh_roots: Sequence[str] = (), json_lines: bool = True,
-                   out: TextIO, err: TextIO, progress: bool | None = None) -> int:
+                   budget: float | None = None, mesh_roots: Sequence[str] = (),
+                   json_lines: bool = True, out: TextIO, err: TextIO,
+                   progress: bool | None = None) -> int:
     """Project every world, print one line each in input order; return the exit status
-    (2 if any world failed). ``progress=None`` draws the bar only when ``err`` is a
-    terminal."""
+    (0, or 2 if any world failed, 1 if one failed of a bug). ``budget`` is each world's
+    wall-clock budget in seconds (default :data:`BUDGET`). ``progress=None`` draws the bar
+    only when ``err`` is a terminal."""
+    budget = BUDGET if budget is None else check_number(budget, "budget", positive=True)
     errors: list[str] = []
+    status = 0
     with Progress(len(paths), stream=err, enabled=progress, label="project",
-                  leave=False) as bar:
-        for line in _results(list(paths), config, jobs, mesh_roots, bar.update):
+                  leave=False) as bar, \
+            contextlib.closing(_results(list(paths), config, jobs, mesh_roots, bar.update,
+                                        budget=budget)) as outcomes:
+        for outcome in outcomes:
+            line = outcome.line
+            failed = outcome.status or (2 if "error" in line else 0)
+            status = max(status, failed, key=lambda s: (s == 1, s))  # 1 over 2 over 0
             if "error" in line:
                 errors.append(f"error: {line['error']}")
                 if not bar.enabled:  # under a bar, the errors follow once it is erased
@@ -149,4 +349,4 @@ def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
     if bar.enabled:
         for message in errors:
             print(message, file=err, flush=True)
-    return 2 if errors else 0
+    return status

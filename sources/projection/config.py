@@ -6,6 +6,21 @@ agrees with a fine reference (1/1000 s, 150 iterations) on random towers and wit
 upstream labels of the block stacks. Coarser steps (1/120 s with 20 iterations, even
 PyBullet's default 1/240 s with 50) let tall stacks that the reference and the labels call
 stable jitter apart.
+
+**Bounds on the work.** A projection costs about ``samples`` × ``horizon`` /
+``time_step`` simulation steps, so the settings that multiply the work are bounded where a
+configuration is made, for the Python API, the command line and the HTTP service alike:
+``samples``, ``horizon``, ``position_noise`` and ``yaw_noise`` by
+:func:`kb_expect.limits.limits` (10,000 rollouts, 600 s, 1 m, π rad by default; the
+environment variable ``KB_EXPECT_LIMITS`` raises them), ``moved_distance`` by the largest
+coordinate of the same limits (10 km), ``moved_angle`` and ``settle_angle`` by π (no two
+orientations are farther apart), and the engine's own settings by plausible ranges
+(``time_step`` from 0.1 ms to 0.1 s, at most 1,000 solver iterations, gravity at most
+100 m/s², frictions at most the limits' ``friction``). A value beyond its bound is an
+:class:`~kb_expect.errors.InputError` naming the field, the value, the bound and how to
+raise it::
+
+    samples: 1000000000 is more than the limit of 10000 (KB_EXPECT_LIMITS="samples=..." raises it)
 """
 
 from __future__ import annotations
@@ -15,12 +30,37 @@ from dataclasses import dataclass
 
 from kb_expect.checks import check_int, check_number
 from kb_expect.errors import InputError
+from kb_expect.limits import ENV_VAR, limits
 from kb_expect.probabilistic import check_mode
 from kb_expect.scene import SceneTolerances
 
-__all__ = ["ProjectionConfig"]
+__all__ = ["ProjectionConfig", "check_at_most"]
 
 _SCENE = SceneTolerances()  # its movement tolerances are the defaults of a rollout's
+
+
+def check_at_most(value: float, bound: float, field: str, limit: str | None = None, *,
+                  unit: str = "") -> None:
+    """Refuse ``value`` above ``bound`` with an :class:`InputError` naming ``field``; when
+    the bound is the limit ``limit`` of :class:`kb_expect.limits.Limits`, the message says
+    how to raise it.
+
+    >>> check_at_most(1_000_000_000, 10_000, "samples", "samples")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: samples: 1000000000 is more than the limit of 10000 \
+(KB_EXPECT_LIMITS="samples=..." raises it)
+    """
+    if value <= bound:
+        return
+    how = f' ({ENV_VAR}="{limit}=..." raises it)' if limit else ""
+    raise InputError(f"{_shown(value)}{unit} is more than the limit of {_shown(bound)}{unit}"
+                     f"{how}", field=field)
+
+
+def _shown(x: float) -> str:
+    """A whole number as it is, any other with six significant digits."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +105,12 @@ class ProjectionConfig:
         Lateral friction of the floor plane (1.0, as PyBullet's ``plane.urdf``).
     gravity:
         Gravity along −z in m/s² (9.8).
+    overlap_fraction, overlap_slack:
+        A world is refused (:class:`~kb_expect.sources.projection.world.StartOverlapError`)
+        when two movable bodies start inside one another deeper than ``overlap_fraction``
+        (0.5) of the thinner one's smallest extent and deeper than ``overlap_slack``
+        (1 cm): Bullet cannot simulate such a start sensibly, and a pile of bodies at one
+        spot would take it hours (see :mod:`kb_expect.sources.projection.world`).
     expect_move_at:
         A body whose ``p_moved`` is at least 0.5 is *expected to move*: its
         ``ends_near`` expectation is graded, and in ``project`` a world whose
@@ -112,6 +158,8 @@ class ProjectionConfig:
     default_friction: float = 0.5
     floor_friction: float = 1.0
     gravity: float = 9.8
+    overlap_fraction: float = 0.5
+    overlap_slack: float = 0.01
     expect_move_at: float = 0.5
     end_radius: float = 0.05
     end_falloff: float = 0.20
@@ -131,9 +179,10 @@ class ProjectionConfig:
         for name in ("position_noise", "yaw_noise", "moved_distance", "moved_angle",
                      "rest_speed", "rest_spin", "rest_time", "default_friction",
                      "floor_friction", "end_radius", "settle_distance", "settle_angle",
-                     "settle_time"):
+                     "settle_time", "overlap_fraction", "overlap_slack"):
             check_number(getattr(self, name), name, minimum=0.0)
         check_number(self.end_falloff, "end_falloff", positive=True)
+        self._check_bounds()
         if not 0.0 < check_number(self.expect_move_at, "expect_move_at") <= 1.0:
             raise InputError(f"must be in (0, 1], got {self.expect_move_at!r}",
                              field="expect_move_at")
@@ -141,6 +190,22 @@ class ProjectionConfig:
             raise InputError(f"must be process or thread, got {self.background!r}",
                              field="background")
         check_mode(self.stays_mode, "stays_mode")
+
+    def _check_bounds(self) -> None:
+        """The bounds on the work and the plausible ranges (see the module docstring)."""
+        lim = limits()
+        for name in ("samples", "horizon", "position_noise", "yaw_noise"):
+            check_at_most(getattr(self, name), getattr(lim, name), name, name)
+        check_at_most(self.moved_distance, lim.coordinate, "moved_distance", "coordinate")
+        for name in ("moved_angle", "settle_angle"):
+            check_at_most(getattr(self, name), math.pi, name)
+        for name in ("default_friction", "floor_friction"):
+            check_at_most(getattr(self, name), lim.friction, name, "friction")
+        if not 1e-4 <= self.time_step <= 0.1:
+            raise InputError(f"must be from 0.0001 to 0.1 s, got {self.time_step!r}",
+                             field="time_step")
+        check_at_most(self.solver_iterations, 1000, "solver_iterations")
+        check_at_most(self.gravity, 100.0, "gravity")
 
     def moved(self, distance: float, angle: float) -> bool:
         """Whether a body that went ``distance`` (m) and turned ``angle`` (rad) moved."""

@@ -40,6 +40,10 @@ The process costs about 1.1 s more to start, once. Like every ``spawn`` worker, 
 re-imports the main module: a script that drives a monitor must guard its entry point with
 ``if __name__ == "__main__":``. A worker process that dies (a crash inside PyBullet) makes
 the source's expectations unknown (``failed``), and the next projection starts a new one.
+The worker dies with the monitor's process however that ends, and ignores SIGINT
+(:mod:`kb_expect.sources.projection.workers`); the kernel ties the first to the thread
+that started the worker, so drive a monitor whose projections run in a process from a
+thread that outlives it (the main thread, say).
 
 A projection that fails (PyBullet cannot build a body, or the worker process died) is
 reported by every expectation of the source as unknown with status ``failed`` and the
@@ -64,6 +68,7 @@ from kb_expect.transforms import Pose
 
 from .config import ProjectionConfig
 from .rollout import Projection, project_entities, world_for
+from .workers import worker_started
 from .world import BulletWorld, load_pybullet, stdout_muted
 
 __all__ = ["Projector", "Taken"]
@@ -159,9 +164,10 @@ class Projector:
 
     def _submit(self, entities: list[Entity]) -> concurrent.futures.Future[Projection]:
         if self.config.background == "process":
-            if self._executor is None:
+            if self._executor is None:  # the worker dies with this process, ignores SIGINT
                 self._executor = concurrent.futures.ProcessPoolExecutor(
-                    max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=worker_started, initargs=(os.getpid(),))
             return self._executor.submit(_project_in_process, entities, self.config)
         if self._executor is None:
             load_pybullet()  # here, not in the worker: see load_pybullet

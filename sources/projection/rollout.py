@@ -164,7 +164,9 @@ def world_for(entities: Sequence[Entity], config: ProjectionConfig) -> BulletWor
     return BulletWorld(entities, time_step=config.time_step,
                        solver_iterations=config.solver_iterations, gravity=config.gravity,
                        default_friction=config.default_friction,
-                       floor_friction=config.floor_friction)
+                       floor_friction=config.floor_friction,
+                       overlap_fraction=config.overlap_fraction,
+                       overlap_slack=config.overlap_slack)
 
 
 def project_entities(world: BulletWorld, entities: Sequence[Entity],

@@ -27,6 +27,30 @@ Sleeping is disabled on every body, because save/restore is deterministic only w
 (bullet3 issue #3993), and overlapping pairs are kept in a deterministic order. The state
 right after building is saved once; :meth:`BulletWorld.restore` returns to it (no
 velocities, no contacts) before each rollout.
+
+**Worlds that are refused before they are simulated** (each an
+:class:`~kb_expect.errors.InputError`, which ``kb-expect project`` prints as the world's
+error line and the monitor reports as the source's failure):
+
+* more bodies than :attr:`kb_expect.limits.Limits.project_bodies` (1,000;
+  ``KB_EXPECT_LIMITS="project_bodies=..."`` raises it);
+* movable bodies that *start deep inside one another* (:class:`StartOverlapError`): two
+  movable bodies whose penetration, as Bullet's own narrow phase measures it
+  (``getClosestPoints``, which leaves the world's state alone), is deeper than
+  ``overlap_fraction`` (half) of the thinner body's smallest extent and deeper than
+  ``overlap_slack`` (1 cm). Perception noise of a few millimetres passes; a pile of boxes
+  at one spot does not. Why refuse instead of simulating: such a world has no physical
+  meaning (Bullet would shoot the bodies apart), and it is ruinous to step. PyBullet
+  builds every body as a ``btMultiBody``, and on the first step after a body's contacts
+  appear, ``btMultiBodyConstraintSolver::setupMultiBodyContactConstraint`` grows its
+  Jacobian arrays by exactly one row's worth per contact row (``btAlignedObjectArray::
+  resize``, which reallocates and zero-fills the whole array each time): that step costs
+  the square of the number of contact rows. Measured here: 500 unit boxes at one spot make
+  about 500,000 contact points; the first step of 40 such boxes takes 1.7 s, of 80 boxes
+  51 s, and of 500 boxes hours. Later steps are cheap (the arrays keep their capacity), so
+  worlds with many *touching* bodies are fine: a 10 × 10 grid of touching boxes projects in
+  under a second per rollout. The check costs a bounding-box sweep and one narrow-phase
+  query per pair of movable bodies whose boxes overlap; it stops at the first deep pair.
 """
 
 from __future__ import annotations
@@ -45,12 +69,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kb_expect.errors import InputError
+from kb_expect.limits import ENV_VAR, limits
 from kb_expect.scene import FLOOR_ID, Entity
 from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
 from kb_expect.source import require
 from kb_expect.transforms import Array, Pose, quaternion_to_matrix
 
-__all__ = ["BulletWorld", "PhysicsLoadError", "Body", "load_pybullet", "stdout_muted"]
+__all__ = ["BulletWorld", "PhysicsLoadError", "StartOverlapError", "Body", "load_pybullet",
+           "stdout_muted", "check_body_count"]
 
 
 @contextlib.contextmanager
@@ -96,6 +122,21 @@ class PhysicsLoadError(InputError):
     degenerate shape); the message names the entity."""
 
 
+class StartOverlapError(PhysicsLoadError):
+    """Raised when two movable bodies start deep inside one another (see the module
+    docstring); the message names both and the depth."""
+
+
+def check_body_count(entities: Iterable[Entity]) -> None:
+    """Refuse a world with more simulated bodies (the entities with a shape; the floor
+    plane is not counted) than :attr:`kb_expect.limits.Limits.project_bodies`."""
+    n = sum(1 for e in entities if e.shape is not None)
+    bound = limits().project_bodies
+    if n > bound:
+        raise InputError(f"{n} bodies to simulate is more than the limit of {bound} "
+                         f'({ENV_VAR}="project_bodies=..." raises it)', field="entities")
+
+
 @dataclass(frozen=True, slots=True)
 class Body:
     """One simulated entity: its PyBullet body id and its centre-of-mass offset (in the
@@ -105,6 +146,8 @@ class Body:
     uid: int
     movable: bool
     com: Array
+    thickness: float = 0.0
+    """The smallest extent of the body's bounding box in its own frame (m)."""
 
 
 def _com_of(shape: Shape) -> Array:
@@ -139,16 +182,26 @@ class BulletWorld:
         The engine's settings.
     default_friction, floor_friction:
         Lateral frictions of bodies that give none, and of the floor.
+    overlap_fraction, overlap_slack:
+        How deep two movable bodies may start inside one another (see the module
+        docstring); ``overlap_fraction=None`` skips the check.
 
     Raises
     ------
     PhysicsLoadError
         When PyBullet cannot build a body; the client is closed again.
+    StartOverlapError
+        When movable bodies start deep inside one another.
+    InputError
+        When the world has more bodies than the limit (before PyBullet is started).
     """
 
     def __init__(self, entities: Iterable[Entity], *, time_step: float,
                  solver_iterations: int, gravity: float = 9.8,
-                 default_friction: float = 0.5, floor_friction: float = 1.0) -> None:
+                 default_friction: float = 0.5, floor_friction: float = 1.0,
+                 overlap_fraction: float | None = 0.5, overlap_slack: float = 0.01) -> None:
+        entities = list(entities)
+        check_body_count(entities)
         self.pb: Any = load_pybullet()
         pb = self.pb
         self.client: int = pb.connect(pb.DIRECT)
@@ -167,6 +220,8 @@ class BulletWorld:
                 self._add(e, default_friction, floor_friction)
             self.movable: tuple[str, ...] = tuple(i for i, b in self.bodies.items()
                                                   if b.movable)
+            if overlap_fraction is not None:
+                self._refuse_deep_overlaps(overlap_fraction, overlap_slack)
             self._state: int = pb.saveState(physicsClientId=self.client)
         except BaseException:
             self.close()
@@ -256,11 +311,38 @@ class BulletWorld:
                              baseOrientation=orientation,
                              baseInertialFramePosition=com.tolist())
             friction = default_friction if entity.friction is None else entity.friction
-            body = Body(entity.id, int(uid), not entity.fixed, com)
+            lo, hi = local_bounds(entity.shape)
+            body = Body(entity.id, int(uid), not entity.fixed, com, float(np.min(hi - lo)))
         self._call(entity.id, "set its dynamics", pb.changeDynamics, body.uid, -1,
                    lateralFriction=float(friction),
                    activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
         self.bodies[entity.id] = body
+
+    def _refuse_deep_overlaps(self, fraction: float, slack: float) -> None:
+        """Raise :class:`StartOverlapError` for the first pair of movable bodies (in the
+        order of their ids) that start deeper inside one another than allowed."""
+        pb, client = self.pb, self.client
+        bodies = [self.bodies[i] for i in self.movable]
+        if len(bodies) < 2:
+            return
+        boxes = np.array([np.concatenate(pb.getAABB(b.uid, physicsClientId=client))
+                          for b in bodies])
+        lo, hi = boxes[:, :3], boxes[:, 3:]
+        for i, a in enumerate(bodies[:-1]):
+            near = np.nonzero((lo[i + 1:] <= hi[i]).all(axis=1)
+                              & (hi[i + 1:] >= lo[i]).all(axis=1))[0]
+            for j in (near + i + 1).tolist():
+                b = bodies[j]
+                points = pb.getClosestPoints(a.uid, b.uid, 0.0, physicsClientId=client)
+                depth = -min((p[8] for p in points), default=0.0)
+                allowed = max(slack, fraction * min(a.thickness, b.thickness))
+                if depth > allowed:
+                    share = "half" if fraction == 0.5 else f"{fraction:g} ×"
+                    raise StartOverlapError(
+                        f"movable bodies {a.id!r} and {b.id!r} start {depth:.3g} m inside one "
+                        f"another, more than {share} the thinner one's size "
+                        f"({min(a.thickness, b.thickness):.3g} m); a physics projection needs "
+                        "bodies that at most touch", field="entities")
 
     # -- using -------------------------------------------------------------------------------
     def restore(self) -> None:

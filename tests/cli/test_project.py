@@ -161,7 +161,170 @@ def test_a_world_that_crashes_its_worker_is_reported_and_the_others_go_on(
     crash = _world(tmp_path, "crash", [_box("box_1", [0.0, 0.0, 0.05])])
     paths = [str(worlds[0]), str(crash), str(worlds[1]), str(worlds[3])]
     config = ProjectionConfig(samples=1, horizon=0.3)
-    lines = list(_results(paths, config, jobs, (), lambda: None, task=crashy_task.task))
+    outcomes = list(_results(paths, config, jobs, (), lambda: None, task=crashy_task.task))
+    lines = [o.line for o in outcomes]
     assert [line["world"] for line in lines] == ["floating", str(crash), "resting", "leaning"]
-    assert "worker process died" in lines[1]["error"]
+    assert "worker process died" in lines[1]["error"] and "SIGSEGV" in lines[1]["error"]
     assert all("objects" in lines[i] for i in (0, 2, 3))
+    assert [o.status for o in outcomes] == [0, 2, 0, 0]
+
+
+# -- work limits, failing workers, the budget, worlds that cannot be simulated ----------------
+
+LIMIT_CASES = {
+    ("--samples", "1000000000"): 'error: --samples: 1000000000 is more than the limit of '
+                                 '10000 (KB_EXPECT_LIMITS="samples=..." raises it)',
+    ("--horizon", "1e6"): 'error: --horizon: 1e+06 is more than the limit of 600 '
+                          '(KB_EXPECT_LIMITS="horizon=..." raises it)',
+    ("--yaw-noise", "1e308"): 'error: --yaw-noise: 1e+308 degrees is more than the limit of '
+                              '180 degrees (KB_EXPECT_LIMITS="yaw_noise=..." raises it)',
+    ("--position-noise", "5"): 'error: --position-noise: 5 is more than the limit of 1 '
+                               '(KB_EXPECT_LIMITS="position_noise=..." raises it)',
+    ("--moved-angle", "400"): "error: --moved-angle: 400 degrees is more than the limit of "
+                              "180 degrees",
+    ("--moved-distance", "1e5"): 'error: --moved-distance: 100000 is more than the limit of '
+                                 '10000 (KB_EXPECT_LIMITS="coordinate=..." raises it)',
+    ("--budget", "0"): "error: --budget: must be a positive number, got 0.0",
+}
+
+
+@pytest.mark.parametrize("option", list(LIMIT_CASES), ids=lambda o: " ".join(o))
+def test_work_beyond_the_limits_is_refused_before_any_worker_starts(
+        worlds: list[Path], option: tuple[str, str],
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["project", str(worlds[0]), *option]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err == LIMIT_CASES[option] + "\n"
+
+
+def test_the_limits_hold_for_the_python_api_and_the_environment_raises_them(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from kb_expect.errors import InputError
+
+    monkeypatch.delenv("KB_EXPECT_LIMITS", raising=False)
+    with pytest.raises(InputError, match=r"^samples: 20000 is more than the limit of 10000"):
+        ProjectionConfig(samples=20_000)
+    with pytest.raises(InputError, match=r"^yaw_noise: 4 is more than the limit of 3.14159"):
+        ProjectionConfig(yaw_noise=4.0)
+    for field, value in (("time_step", 1e-7), ("solver_iterations", 10**6),
+                         ("moved_angle", 4.0), ("gravity", 1e300)):
+        with pytest.raises(InputError, match=f"^{field}: "):
+            ProjectionConfig(**{field: value})
+    monkeypatch.setenv("KB_EXPECT_LIMITS", "samples=20000,yaw_noise=4")
+    assert ProjectionConfig(samples=20_000, yaw_noise=4.0).samples == 20_000
+
+
+def test_the_help_states_the_default_budget() -> None:
+    from kb_expect.cli import build_parser
+    from kb_expect.sources.projection.command import BUDGET
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    text = sub.choices["project"].format_help()  # type: ignore[attr-defined]
+    assert f"(default {BUDGET:g})" in " ".join(text.split())
+
+
+FAILING = '''
+from kb_expect.sources.projection.command import project_file
+
+def task(path, config, mesh_roots):
+    if path.endswith("bug.json"):  # a bug inside the worker, not an input error
+        raise MemoryError("cannot allocate 8 GiB for the rollouts")
+    if path.endswith("exit.json"):
+        raise SystemExit(3)
+    return project_file(path, config, mesh_roots)
+'''
+
+
+def test_any_failure_inside_a_worker_is_that_worlds_line_never_a_traceback(
+        tmp_path: Path, worlds: list[Path], monkeypatch: pytest.MonkeyPatch,
+        capfd: pytest.CaptureFixture[str]) -> None:
+    from kb_expect.sources.projection.command import _results
+
+    (tmp_path / "failing_task.py").write_text(FAILING, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import failing_task  # type: ignore[import-not-found]
+
+    bug = _world(tmp_path, "bug", [_box("box_1", [0.0, 0.0, 0.05])])
+    leave = _world(tmp_path, "exit", [_box("box_1", [0.0, 0.0, 0.05])])
+    paths = [str(bug), str(worlds[1]), str(leave), str(worlds[0])]
+    outcomes = list(_results(paths, ProjectionConfig(samples=1, horizon=0.3), 2, (),
+                             lambda: None, task=failing_task.task))
+    assert [o.status for o in outcomes] == [1, 0, 1, 0]
+    assert outcomes[0].line == {"world": str(bug), "error": (
+        f"{bug}: internal error while projecting it: MemoryError: cannot allocate 8 GiB "
+        "for the rollouts")}
+    assert outcomes[2].line["error"] == \
+        f"{leave}: internal error while projecting it: SystemExit: 3"
+    assert [o.line["world"] for o in outcomes[1::2]] == ["resting", "floating"]
+    out, err = capfd.readouterr()  # the workers' own file descriptors too
+    assert "Traceback" not in out + err
+
+
+def _slow_and_quick(folder: Path) -> tuple[Path, Path]:
+    """A box that falls for the whole horizon from 100 m (every rollout runs to the end:
+    5000 samples take about a minute), and a world with nothing movable (each rollout
+    stops at once: 5000 samples take about a second)."""
+    slow = _world(folder, "slow", [_box("box_1", [0.0, 0.0, 100.0])])
+    quick = _world(folder, "quick", [{"id": "table_1", "type": "Table",
+                                      "pose": {"position": [0, 0, 0.4]},
+                                      "shape": {"box": {"size": [1, 1, 0.8]}}, "mass": 0}])
+    return slow, quick
+
+
+def test_a_world_over_its_budget_is_ended_and_the_others_go_on(tmp_path: Path) -> None:
+    import time
+
+    slow, quick = _slow_and_quick(tmp_path)
+    began = time.monotonic()
+    res = _run(str(slow), str(quick), "--samples", "5000", "--budget", "1.5", "--jobs", "1",
+               "--format", "json")
+    took = time.monotonic() - began
+    assert res.returncode == 2
+    lines = [json.loads(line) for line in res.stdout.splitlines()]
+    assert lines[0] == {"world": str(slow), "error": (
+        f"{slow}: projecting it took longer than the budget of 1.5 s, so its worker was "
+        "ended (--budget sets the budget)")}
+    assert lines[1]["world"] == "quick" and lines[1]["samples"] == 5000
+    assert res.stderr == f"error: {lines[0]['error']}\n"
+    assert took < 30, took  # not the minute the slow world would take
+
+
+def _pile(folder: Path, n: int, spacing: float) -> Path:
+    return _world(folder, f"pile_{n}_{spacing:g}", [
+        {"id": f"box_{i:03d}", "type": "Box", "mass": 1.0,
+         "pose": {"position": [spacing * (i % 10), spacing * (i // 10), 0.5]},
+         "shape": {"box": {"size": [1.0, 1.0, 1.0]}}} for i in range(n)])
+
+
+def test_movable_bodies_that_start_inside_one_another_are_refused_at_once(
+        tmp_path: Path) -> None:
+    """500 unit boxes at one spot: PyBullet's first step alone would take hours (see
+    kb_expect.sources.projection.world). 20 boxes side by side, 5 mm into each other (as
+    perception puts them), are projected."""
+    import time
+
+    pile, row = _pile(tmp_path, 500, 0.0), _pile(tmp_path, 20, 0.995)
+    began = time.monotonic()
+    res = _run(str(pile), str(row), "--samples", "2", "--format", "json")
+    assert time.monotonic() - began < 30
+    assert res.returncode == 2
+    refused, projected = (json.loads(line) for line in res.stdout.splitlines())
+    assert refused["error"] == (
+        f"{pile}: entities: movable bodies 'box_000' and 'box_001' start 1 m inside one "
+        "another, more than half the thinner one's size (1 m); a physics projection needs "
+        "bodies that at most touch")
+    assert projected["world"] == "pile_20_0.995" and len(projected["objects"]) == 20
+
+
+def test_a_world_with_more_bodies_than_the_limit_is_refused(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from kb_expect.sources.projection.command import project_file
+
+    monkeypatch.setenv("KB_EXPECT_LIMITS", "project_bodies=30")
+    path = _pile(tmp_path, 40, 2.0)
+    assert project_file(str(path), ProjectionConfig(samples=1)) == {
+        "world": str(path), "error": f'{path}: entities: 40 bodies to simulate is more than '
+                                     'the limit of 30 (KB_EXPECT_LIMITS="project_bodies=..." '
+                                     'raises it)'}
