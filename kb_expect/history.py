@@ -30,26 +30,52 @@ written in one transaction every ``commit_every`` records, or when :meth:`Histor
    that mode. Pass ``synchronous="FULL"`` to make each commit durable against power loss
    too, at the cost of one ``fsync`` per commit.
 4. A transaction is all or nothing: a commit holds a whole batch of snapshots with all
-   their violations, never a snapshot without its violations. A run's row is committed
-   by :meth:`HistoryStore.start_run` itself.
+   their violations and alerts, never a snapshot without its violations. A run's row is
+   committed by :meth:`HistoryStore.start_run` itself.
+
+Opening and writing
+-------------------
+A path is checked before SQLite sees it: a NUL character, a folder, a missing folder, a
+read-only file or a folder that cannot be written (SQLite keeps its ``-wal`` and ``-shm``
+files beside the database) is one :class:`~kb_expect.errors.InputError`, and nothing is
+created. So is a file that is not an SQLite database, a database with other tables, or a
+newer schema; a file the store created itself is removed again when opening fails. A
+failing write (a full disk, a database locked by another process) is an ``InputError``
+too; two writers storing the same snapshots (two resumes of one run at once) is a
+:class:`HistoryError`. Pass ``field`` (the command line passes ``"--db"``) to have these
+errors name the option and show the path.
 
 A caller that reports each snapshot (a line of JSON a validation, say) and wants every
 reported snapshot to be in the database should report it only after the commit that holds
 it: pass ``on_commit``, which is called with the sequence numbers just committed, and print
 from there. A ``:memory:`` database has no WAL and survives nothing.
 
-Schema (version 2, kept in ``PRAGMA user_version``)
+Schema (version 3, kept in ``PRAGMA user_version``)
 ----------------------------------------------------
 ``runs(run_id INTEGER PRIMARY KEY, world TEXT, started_at TEXT, meta TEXT)``
     One row a run; ``started_at`` is ISO 8601 UTC, ``meta`` a JSON object.
 ``snapshots(run_id, seq, t REAL, normality REAL NULL, violations INTEGER, listed_at
-INTEGER)``
+INTEGER, line INTEGER NULL)``
     One row a snapshot; ``seq`` counts from 0 within a run; ``violations`` is their number;
-    ``listed_at`` the seq whose rows in ``violations`` are this snapshot's list.
+    ``listed_at`` the seq whose rows in ``violations`` are this snapshot's list; ``line``
+    the 0-based index of the last event line fed before this validation (blank lines are
+    not counted; ``-1``: none was), or ``NULL`` when the recorder gave none (every
+    snapshot stored before version 3). A resumed replay continues after it.
 ``violations(run_id, seq, rank, expectation_id, source, subjects TEXT, statement,
 normality REAL NULL, evidence, path TEXT)``
     One row a violation of a snapshot; ``rank`` is its place in the snapshot's list (0 is
     the worst); ``subjects`` and ``path`` are JSON lists of strings.
+``alerts(run_id, seq, rank, t REAL, kind TEXT, state TEXT, node TEXT, normality REAL
+NULL)``
+    One row an alert raised or cleared at a snapshot (the fields of
+    :meth:`kb_expect.alerts.Alert.to_dict`), in the snapshot's order. Alerts are rare, so
+    this table is small; folding it says which alerts a run has raised and not cleared.
+
+Versions 1 (without ``snapshots.listed_at``) and 2 (without ``snapshots.line`` and
+``alerts``) are upgraded in place when opened, in one transaction: ``listed_at`` becomes
+each snapshot's own seq, ``line`` is ``NULL`` for the snapshots already there (a resume of
+such a run falls back to their times), and ``alerts`` starts empty. A newer version is
+refused, before anything is written.
 
 A violation usually lasts: the snapshots of a monitor list the same violations, in the same
 order, many times over. A snapshot whose list equals the previous snapshot's (in the same
@@ -85,8 +111,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sqlite3
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from itertools import groupby
 from pathlib import Path
@@ -95,12 +123,13 @@ from typing import Any, Literal
 
 from .checks import check_int
 from .errors import InputError, KbExpectError
+from .files import check_path_text, os_problem, show_path
 
-__all__ = ["HistoryStore", "HistoryError", "SCHEMA_VERSION"]
+__all__ = ["HistoryStore", "HistoryError", "ResumePoint", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 2
-"""The schema this module writes; stored in ``PRAGMA user_version``. Version 1 files
-(without ``snapshots.listed_at``) are upgraded in place when opened."""
+SCHEMA_VERSION = 3
+"""The schema this module writes; stored in ``PRAGMA user_version``. Version 1 and 2 files
+are upgraded in place when opened (see the module docstring)."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -117,6 +146,7 @@ CREATE TABLE IF NOT EXISTS snapshots (
     normality  REAL,
     violations INTEGER NOT NULL,
     listed_at  INTEGER NOT NULL,
+    line       INTEGER,
     PRIMARY KEY (run_id, seq)
 ) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS violations (
@@ -133,12 +163,33 @@ CREATE TABLE IF NOT EXISTS violations (
     PRIMARY KEY (run_id, seq, rank),
     FOREIGN KEY (run_id, seq) REFERENCES snapshots (run_id, seq)
 ) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS alerts (
+    run_id    INTEGER NOT NULL,
+    seq       INTEGER NOT NULL,
+    rank      INTEGER NOT NULL,
+    t         REAL NOT NULL,
+    kind      TEXT NOT NULL,
+    state     TEXT NOT NULL,
+    node      TEXT NOT NULL,
+    normality REAL,
+    PRIMARY KEY (run_id, seq, rank),
+    FOREIGN KEY (run_id, seq) REFERENCES snapshots (run_id, seq)
+) WITHOUT ROWID;
 """
 
 _INSERT_SNAPSHOT = ("INSERT INTO snapshots (run_id, seq, t, normality, violations, "
-                    "listed_at) VALUES (?,?,?,?,?,?)")
-_UPGRADE_FROM_1 = ("ALTER TABLE snapshots ADD COLUMN listed_at INTEGER NOT NULL DEFAULT -1",
-                   "UPDATE snapshots SET listed_at = seq")
+                    "listed_at, line) VALUES (?,?,?,?,?,?,?)")
+_UPGRADES: dict[int, tuple[str, ...]] = {
+    # from version 1: every snapshot stored its own rows
+    1: ("ALTER TABLE snapshots ADD COLUMN listed_at INTEGER NOT NULL DEFAULT -1",
+        "UPDATE snapshots SET listed_at = seq"),
+    # from version 2: no event line per snapshot, no alerts
+    2: ("ALTER TABLE snapshots ADD COLUMN line INTEGER",
+        _SCHEMA[_SCHEMA.index("CREATE TABLE IF NOT EXISTS alerts"):].rstrip().rstrip(";")),
+}
+"""The statements that take a database from the key's version to the next one."""
+_INSERT_ALERT = ("INSERT INTO alerts (run_id, seq, rank, t, kind, state, node, normality) "
+                 "VALUES (?,?,?,?,?,?,?,?)")
 _INSERT_VIOLATION = ("INSERT INTO violations (run_id, seq, rank, expectation_id, source, "
                      "subjects, statement, normality, evidence, path) "
                      "VALUES (?,?,?,?,?,?,?,?,?,?)")
@@ -162,7 +213,36 @@ Synchronous = Literal["OFF", "NORMAL", "FULL", "EXTRA"]
 
 class HistoryError(KbExpectError):
     """Raised when a :class:`HistoryStore` is used out of order: a record before any
-    :meth:`~HistoryStore.start_run`, or any call after :meth:`~HistoryStore.close`."""
+    :meth:`~HistoryStore.start_run`, any call after :meth:`~HistoryStore.close`, a run that
+    does not exist, or two writers appending the same snapshots to one run."""
+
+
+@dataclass(frozen=True, slots=True)
+class ResumePoint:
+    """Where a run stopped: its last stored snapshot (:meth:`HistoryStore.resume_point`).
+
+    A resumed replay feeds every event again, validates none up to and including ``line``,
+    and goes on after it; a run stored without lines (schema 2 or earlier) falls back to
+    ``t``: the events at or before it are taken as done.
+    """
+
+    seq: int
+    """The last stored snapshot's sequence number."""
+    t: float
+    """Its time."""
+    line: int | None
+    """The 0-based index of the last event line fed before it (``-1``: none), or ``None``
+    when it was stored without one."""
+
+    def covers(self, index: int, t: float) -> bool:
+        """Whether the event at ``index`` (with time ``t``) was validated already.
+
+        >>> ResumePoint(seq=5, t=2.0, line=7).covers(7, 2.0), ResumePoint(5, 2.0, 7).covers(8, 2.0)
+        (True, False)
+        >>> ResumePoint(seq=5, t=2.0, line=None).covers(8, 2.0)  # by time: a tie is done
+        True
+        """
+        return index <= self.line if self.line is not None else t <= self.t
 
 
 def _check_normality(value: object, field: str) -> float | None:
@@ -175,6 +255,27 @@ def _check_normality(value: object, field: str) -> float | None:
     if not 0.0 <= v <= 1.0:  # also refuses NaN
         raise InputError(f"expected a number in [0, 1] or null, got {value!r}", field=field)
     return v
+
+
+def _alert_rows(run_id: int, seq: int,
+                alerts: Sequence[Mapping[str, Any]]) -> list[tuple[Any, ...]]:
+    """The ``alerts`` rows of one snapshot's alerts, checked."""
+    rows = []
+    for i, a in enumerate(alerts):
+        field = f"alerts[{i}]"
+        try:
+            t = a["t"]
+            if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+                raise InputError(f"expected a finite number, got {t!r}", field=f"{field}.t")
+            rows.append((run_id, seq, i, float(t), str(a["kind"]), str(a["state"]),
+                         str(a["node"]), _check_normality(a["normality"],
+                                                          f"{field}.normality")))
+        except KeyError as exc:
+            raise InputError(f"missing key {exc.args[0]!r}", field=field) from None
+        except TypeError as exc:
+            raise InputError(f"expected a mapping, got {type(a).__name__} ({exc})",
+                             field=field) from None
+    return rows
 
 
 class StoredViolation(Mapping[str, Any]):
@@ -225,20 +326,24 @@ class HistoryStore:
         SQLite's ``synchronous`` setting. ``"NORMAL"`` (the default) makes commits survive
         the process dying; ``"FULL"`` makes them survive a power cut as well. See the
         module's *Durability contract*.
+    field:
+        The name the errors about the file give it (``"--db"``), with the path in the
+        message; by default they name the file itself.
 
     Raises
     ------
     InputError
-        If ``path`` cannot be opened, is not an SQLite database, holds other tables, or
-        holds a newer history schema.
+        If ``path`` cannot be opened or written (see *Opening and writing* in the module
+        docstring), is not an SQLite database, holds other tables, or holds a newer history
+        schema. Nothing is created or changed then.
 
     Notes
     -----
     Every read (:meth:`runs`, :meth:`snapshots`, :meth:`violations`, :meth:`last_time`,
-    :meth:`intervals`) commits what is pending first, so it sees everything recorded, and
-    ``on_commit`` may be called from it. A store belongs to one thread (as its
-    :class:`sqlite3.Connection` does); other processes may read the file while it is
-    written, and see what is committed.
+    :meth:`resume_point`, :meth:`alerts`, :meth:`intervals`) commits what is pending first,
+    so it sees everything recorded, and ``on_commit`` may be called from it. A store
+    belongs to one thread (as its :class:`sqlite3.Connection` does); other processes may
+    read the file while it is written, and see what is committed.
 
     Examples
     --------
@@ -259,15 +364,17 @@ class HistoryStore:
 
     def __init__(self, path: str | Path = ":memory:", *, commit_every: int = 256,
                  on_commit: Callable[[list[int]], object] | None = None,
-                 synchronous: Synchronous = "NORMAL") -> None:
+                 synchronous: Synchronous = "NORMAL", field: str | None = None) -> None:
         check_int(commit_every, "commit_every", minimum=1)
         if synchronous not in ("OFF", "NORMAL", "FULL", "EXTRA"):
             raise InputError(f"expected OFF, NORMAL, FULL or EXTRA, got {synchronous!r}",
                              field="synchronous")
         self.path = str(path)
+        self.field = field
         self.commit_every = commit_every
         self.on_commit = on_commit
         self._db: sqlite3.Connection | None = None
+        existed = True if self.path == ":memory:" else self._check_path()
         try:
             # Autocommit mode: this class says BEGIN and COMMIT itself, so a commit happens
             # exactly where the durability contract says it does.
@@ -277,41 +384,94 @@ class HistoryStore:
             if self._db is not None:
                 self._db.close()
                 self._db = None
+            if not existed:
+                self._remove_created()
             if isinstance(exc, sqlite3.DatabaseError):
-                raise InputError(f"cannot open as a kb-expect history database ({exc})",
-                                 file=self.path) from None
+                raise self._error(f"cannot open as a kb-expect history database ({exc})") \
+                    from None
             raise
         self._run_id: int | None = None
         self._seq = 0
         self._last_t: float | None = None
+        self._last_line: int | None = None
         self._snapshot_rows: list[tuple[Any, ...]] = []
         self._violation_rows: list[tuple[Any, ...]] = []
+        self._alert_rows: list[tuple[Any, ...]] = []
         self._listed: tuple[int, list[tuple[Any, ...]]] | None = None
         """The seq that stored the last list of violations, and that list's encoded rows."""
+
+    def _error(self, message: str) -> InputError:
+        """An :class:`InputError` about the database file, named as ``field`` asks."""
+        if self.field is not None:
+            return InputError(f"{show_path(self.path)}: {message}", field=self.field)
+        return InputError(message, file=self.path)
+
+    def _check_path(self) -> bool:
+        """Refuse a path SQLite could not write a database at, before it creates anything
+        there (it would leave an empty file, or ``-wal`` and ``-shm`` files, behind). Return
+        whether the file exists already."""
+        p = check_path_text(self.path, self.field or "path")
+        try:
+            if p.is_dir():
+                raise self._error("is a folder, not a file")
+            folder = p.parent if str(p.parent) else Path(".")
+            if not folder.is_dir():
+                raise self._error("its folder does not exist")
+            exists = p.exists()
+            if exists and not p.is_file():
+                raise self._error("is not a regular file")
+            if exists and not os.access(p, os.R_OK):
+                raise self._error("the file cannot be read (permission denied)")
+            if exists and not os.access(p, os.W_OK):
+                raise self._error("the file is read-only")
+            if not os.access(folder, os.W_OK | os.X_OK):
+                raise self._error("its folder is not writable (SQLite keeps its -wal and "
+                                  "-shm files beside the database)")
+        except InputError:
+            raise
+        except (OSError, ValueError) as exc:
+            raise self._error(os_problem(exc)) from None
+        return exists
+
+    def _remove_created(self) -> None:
+        """Remove the empty database file this store created (and its ``-wal``, ``-shm``)
+        when opening it failed: a refused path is left as it was."""
+        p = Path(self.path)
+        try:
+            if p.stat().st_size != 0:
+                return
+            for extra in ("-wal", "-shm", "-journal"):
+                Path(self.path + extra).unlink(missing_ok=True)
+            p.unlink()
+        except OSError:
+            pass
 
     def _open_schema(self, synchronous: str) -> None:
         db = self._db
         assert db is not None
+        # Read before writing anything: a file that is not a database fails here, and a
+        # newer schema is refused before the journal mode below changes its header.
+        version = self._schema_version()
         db.execute("PRAGMA journal_mode=WAL")
         db.execute(f"PRAGMA synchronous={synchronous}")
-        if self._schema_version() == SCHEMA_VERSION:
+        if version == SCHEMA_VERSION:
             return
         db.execute("BEGIN IMMEDIATE")  # take the write lock, then look again: another
         try:                           # process may have created the schema meanwhile
             version = self._schema_version()
-            if version == 1:  # every snapshot stored its own rows
-                for statement in _UPGRADE_FROM_1:
-                    db.execute(statement)
-                db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
-            elif version < SCHEMA_VERSION:
+            if 0 < version < SCHEMA_VERSION:
+                for from_version in range(version, SCHEMA_VERSION):
+                    for statement in _UPGRADES[from_version]:
+                        db.execute(statement)
+            elif version == 0:
                 if db.execute("SELECT count(*) FROM sqlite_master "
                               "WHERE name NOT LIKE 'sqlite_%'").fetchone()[0]:
-                    raise InputError("the database holds tables but no kb-expect history "
-                                     "schema (PRAGMA user_version is 0)", file=self.path)
+                    raise self._error("the database holds tables but no kb-expect history "
+                                      "schema (PRAGMA user_version is 0)")
                 for statement in _SCHEMA.split(";"):
                     if statement.strip():
                         db.execute(statement)
-                db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+            db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
             db.execute("COMMIT")
         except BaseException:
             db.execute("ROLLBACK")
@@ -322,10 +482,19 @@ class HistoryStore:
         assert self._db is not None
         version = int(self._db.execute("PRAGMA user_version").fetchone()[0])
         if version > SCHEMA_VERSION:
-            raise InputError(f"history schema version {version} is newer than this "
-                             f"kb-expect's ({SCHEMA_VERSION}); upgrade kb-expect",
-                             file=self.path)
+            raise self._error(f"history schema version {version} is newer than this "
+                              f"kb-expect's ({SCHEMA_VERSION}); upgrade kb-expect")
         return version
+
+    def _write_error(self, exc: sqlite3.Error) -> KbExpectError:
+        """A failed write as one of the project's errors: two writers of the same run are
+        a :class:`HistoryError`; anything else (a full disk, a lock held elsewhere, a file
+        made read-only meanwhile) an :class:`InputError` about the file."""
+        if isinstance(exc, sqlite3.IntegrityError):
+            return HistoryError(f"run {self._run_id} of {self.path}: another writer stored "
+                                f"the same snapshots ({exc}); resume a run from one process "
+                                "at a time")
+        return self._error(f"cannot write the history ({exc})")
 
     # -- context manager -------------------------------------------------------------------
 
@@ -362,9 +531,10 @@ class HistoryStore:
             The world's name; a resume looks for the latest run of the same name.
         resume:
             Continue the latest run of ``world`` instead of starting a new one: the next
-            record gets the next sequence number and must not go back in time. Skip the
-            events with ``t <= last_time(run_id)``: they were recorded already. With no
-            earlier run of ``world``, a new run begins.
+            record gets the next sequence number and must not go back in time, nor to an
+            earlier ``line``. :meth:`resume_point` says where the run stopped (the events
+            up to its ``line`` were validated and recorded already). With no earlier run
+            of ``world``, a new run begins.
         meta:
             A JSON-serialisable object stored with a *new* run (the command line, the
             period); ignored on a resume, which keeps the run's original ``meta``.
@@ -372,7 +542,8 @@ class HistoryStore:
         Raises
         ------
         InputError
-            If ``meta`` cannot be stored as JSON.
+            If ``meta`` cannot be stored as JSON, or the run's row cannot be written (see
+            :meth:`flush`).
         """
         db = self._conn()
         self.flush()
@@ -381,10 +552,11 @@ class HistoryStore:
                              "LIMIT 1", (world,)).fetchone()
             if row is not None:
                 run_id = int(row[0])
-                last = db.execute("SELECT seq, t FROM snapshots WHERE run_id = ? "
-                                  "ORDER BY seq DESC LIMIT 1", (run_id,)).fetchone()
                 self._run_id = run_id
-                self._seq, self._last_t = (0, None) if last is None else (last[0] + 1, last[1])
+                point = self.resume_point(run_id)
+                self._seq = 0 if point is None else point.seq + 1
+                self._last_t = None if point is None else point.t
+                self._last_line = None if point is None else point.line
                 self._listed = None
                 return run_id
         try:
@@ -393,16 +565,20 @@ class HistoryStore:
             raise InputError(f"expected a JSON-serialisable object ({exc})",
                              field="meta") from None
         started = datetime.now(UTC).isoformat(timespec="microseconds")
-        cur = db.execute("INSERT INTO runs (world, started_at, meta) VALUES (?, ?, ?)",
-                         (world, started, meta_json))
+        try:
+            cur = db.execute("INSERT INTO runs (world, started_at, meta) VALUES (?, ?, ?)",
+                             (world, started, meta_json))
+        except sqlite3.Error as exc:
+            raise self._write_error(exc) from None
         assert cur.lastrowid is not None
         self._run_id = int(cur.lastrowid)
-        self._seq, self._last_t = 0, None
+        self._seq, self._last_t, self._last_line = 0, None, None
         self._listed = None
         return self._run_id
 
     def record(self, t: float, normality: float | None,
-               violations: Sequence[Mapping[str, Any]]) -> int:
+               violations: Sequence[Mapping[str, Any]], *, line: int | None = None,
+               alerts: Sequence[Mapping[str, Any]] = ()) -> int:
         """Append a snapshot to the current run and return its sequence number.
 
         The snapshot is buffered; it is committed with the ``commit_every``-th pending
@@ -419,12 +595,20 @@ class HistoryStore:
             The snapshot's violations, each a mapping with the keys of
             :meth:`kb_expect.tree.Violation.to_dict` (id, source, subjects, statement,
             normality, evidence, path), worst first.
+        line:
+            The 0-based index of the last event line fed before this validation (``-1``:
+            none yet), so that a resume knows where to go on; not smaller than the run's
+            last line. ``None`` (the default) stores none.
+        alerts:
+            The alerts raised or cleared at this snapshot, each a mapping with the keys of
+            :meth:`kb_expect.alerts.Alert.to_dict` (t, kind, state, node, normality).
 
         Raises
         ------
         InputError
             If ``t`` is not finite or goes back in time (field ``t``), ``normality`` is not
-            in [0, 1] or ``None``, or a violation lacks a key or has a bad value.
+            in [0, 1] or ``None``, a violation or an alert lacks a key or has a bad value,
+            or ``line`` is not an integer >= -1 or goes back.
         HistoryError
             Before any :meth:`start_run`, or after :meth:`close`.
         """
@@ -439,6 +623,9 @@ class HistoryStore:
             raise InputError(f"expected a time >= {self._last_t!r} (the run's last), "
                              f"got {t!r}", field="t")
         root = _check_normality(normality, "normality")
+        if line is not None and (type(line) is not int or line < -1 or (
+                self._last_line is not None and line < self._last_line)):
+            self._check_line(line)  # raises, naming the problem
         seq = self._seq
         tails = []
         for i, v in enumerate(violations):
@@ -461,6 +648,8 @@ class HistoryStore:
             except TypeError as exc:  # v is not a mapping
                 raise InputError(f"expected a mapping, got {type(v).__name__} ({exc})",
                                  field=f"violations[{i}]") from None
+        alert_rows = _alert_rows(run_id, seq, alerts) if alerts else None
+        # every argument is checked: from here on, the record is stored
         listed = self._listed
         if listed is not None and listed[1] == tails:  # the same list as the last snapshot's
             listed_at = listed[0]
@@ -468,12 +657,24 @@ class HistoryStore:
             listed_at = seq
             self._listed = (seq, tails)
             self._violation_rows.extend((run_id, seq, i, *tail) for i, tail in enumerate(tails))
-        self._snapshot_rows.append((run_id, seq, t, root, len(tails), listed_at))
+        if alert_rows:
+            self._alert_rows.extend(alert_rows)
+        self._snapshot_rows.append((run_id, seq, t, root, len(tails), listed_at, line))
         self._seq = seq + 1
         self._last_t = t
+        if line is not None:
+            self._last_line = line
         if len(self._snapshot_rows) >= self.commit_every:
             self.flush()
         return seq
+
+    def _check_line(self, line: object) -> None:
+        """Refuse a ``line`` that is not an integer >= -1, or goes back."""
+        if isinstance(line, bool) or not isinstance(line, int) or line < -1:
+            raise InputError(f"expected an integer >= -1, got {line!r}", field="line")
+        if self._last_line is not None and line < self._last_line:
+            raise InputError(f"expected a line >= {self._last_line} (the run's last), got "
+                             f"{line!r}", field="line")
 
     def pending(self) -> int:
         """How many records are not committed yet (and would be lost if the process died)."""
@@ -482,25 +683,33 @@ class HistoryStore:
     def flush(self) -> None:
         """Commit the pending records now, then call ``on_commit`` with their seqs.
 
-        Does nothing when nothing is pending. If the commit fails (a full disk, say), the
-        transaction is rolled back, the records stay pending, and the error propagates.
+        Does nothing when nothing is pending. If the commit fails, the transaction is
+        rolled back, the records stay pending, and the error propagates: an
+        :class:`InputError` for a full disk, a lock held by another process or a file made
+        read-only; a :class:`HistoryError` if another writer stored the same snapshots.
         """
         if not self._snapshot_rows:
             return
         db = self._conn()
-        db.execute("BEGIN")
         try:
-            db.executemany(_INSERT_SNAPSHOT, self._snapshot_rows)
-            if self._violation_rows:
-                db.executemany(_INSERT_VIOLATION, self._violation_rows)
-            db.execute("COMMIT")
-        except BaseException:
-            if db.in_transaction:
-                db.execute("ROLLBACK")
-            raise
+            db.execute("BEGIN")
+            try:
+                db.executemany(_INSERT_SNAPSHOT, self._snapshot_rows)
+                if self._violation_rows:
+                    db.executemany(_INSERT_VIOLATION, self._violation_rows)
+                if self._alert_rows:
+                    db.executemany(_INSERT_ALERT, self._alert_rows)
+                db.execute("COMMIT")
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
+        except sqlite3.Error as exc:
+            raise self._write_error(exc) from None
         seqs = [row[1] for row in self._snapshot_rows]
         self._snapshot_rows = []
         self._violation_rows = []
+        self._alert_rows = []
         if self.on_commit is not None:
             self.on_commit(seqs)
 
@@ -530,18 +739,20 @@ class HistoryStore:
 
     def snapshots(self, run_id: int) -> list[dict[str, Any]]:
         """The run's snapshots in order: ``seq``, ``t``, ``normality`` (``None`` when
-        unknown) and ``violations``, the list of violated expectation ids, worst first
-        (the SPEC §4 ``replay`` line, plus ``seq``)."""
+        unknown), ``violations``, the list of violated expectation ids, worst first (the
+        SPEC §4 ``replay`` line, plus ``seq``), and ``line``, the event line it validated
+        (``None`` when stored without one)."""
         self.flush()
         db = self._conn()
         ids: dict[int, list[str]] = {}
         for seq, eid in db.execute("SELECT seq, expectation_id FROM violations "
                                    "WHERE run_id = ? ORDER BY seq, rank", (run_id,)):
             ids.setdefault(seq, []).append(eid)
-        return [{"seq": seq, "t": t, "normality": n, "violations": list(ids.get(listed, ()))}
-                for seq, t, n, listed in db.execute(
-                    "SELECT seq, t, normality, listed_at FROM snapshots WHERE run_id = ? "
-                    "ORDER BY seq", (run_id,))]
+        return [{"seq": seq, "t": t, "normality": n, "violations": list(ids.get(listed, ())),
+                 "line": line}
+                for seq, t, n, listed, line in db.execute(
+                    "SELECT seq, t, normality, listed_at, line FROM snapshots "
+                    "WHERE run_id = ? ORDER BY seq", (run_id,))]
 
     def violations(self, run_id: int, seq: int) -> list[dict[str, Any]]:
         """The violations of one snapshot, worst first, each a dict with exactly the keys of
@@ -556,12 +767,46 @@ class HistoryStore:
                  "normality": r[4], "evidence": r[5], "path": json.loads(r[6])} for r in rows]
 
     def last_time(self, run_id: int) -> float | None:
-        """The ``t`` of the run's last snapshot, or ``None`` if it has none. After a resume,
-        events with ``t <= last_time`` were already recorded."""
+        """The ``t`` of the run's last snapshot, or ``None`` if it has none. (A resume goes
+        on after the last stored *line*, :meth:`resume_point`: many lines may share a
+        time.)"""
+        point = self.resume_point(run_id)
+        return None if point is None else point.t
+
+    def resume_point(self, run_id: int) -> ResumePoint | None:
+        """Where the run stopped: its last snapshot's seq, time and event line; ``None``
+        if it has no snapshot (a resume then starts from the beginning).
+
+        >>> with HistoryStore() as store:
+        ...     run = store.start_run("w")
+        ...     for line in range(3):
+        ...         _ = store.record(0.5, 1.0, [], line=line)
+        ...     store.resume_point(run)
+        ResumePoint(seq=2, t=0.5, line=2)
+        """
         self.flush()
-        row = self._conn().execute("SELECT t FROM snapshots WHERE run_id = ? "
+        row = self._conn().execute("SELECT seq, t, line FROM snapshots WHERE run_id = ? "
                                    "ORDER BY seq DESC LIMIT 1", (run_id,)).fetchone()
-        return None if row is None else float(row[0])
+        return None if row is None else ResumePoint(int(row[0]), float(row[1]), row[2])
+
+    def alerts(self, run_id: int) -> list[dict[str, Any]]:
+        """The alerts raised and cleared in the run, in order: ``seq`` (the snapshot's)
+        and the keys of :meth:`kb_expect.alerts.Alert.to_dict`."""
+        self.flush()
+        rows = self._conn().execute(
+            "SELECT seq, t, kind, state, node, normality FROM alerts WHERE run_id = ? "
+            "ORDER BY seq, rank", (run_id,))
+        return [{"seq": r[0], "t": r[1], "kind": r[2], "state": r[3], "node": r[4],
+                 "normality": r[5]} for r in rows]
+
+    def meta(self, run_id: int) -> dict[str, Any]:
+        """The ``meta`` object stored with the run when it began."""
+        row = self._conn().execute("SELECT meta FROM runs WHERE run_id = ?",
+                                   (run_id,)).fetchone()
+        if row is None:
+            raise HistoryError(f"no run {run_id} in {self.path}")
+        meta: dict[str, Any] = json.loads(row[0])
+        return meta
 
     def intervals(self, run_id: int) -> list[dict[str, Any]]:
         """When each expectation was violated, read from consecutive snapshots.

@@ -1,4 +1,6 @@
-"""The SQLite history: round trip, WAL, resume, refusals, intervals, and a SIGKILL."""
+"""The SQLite history: round trip, WAL, resume points, alerts, refusals of bad records and
+bad files (nothing created or changed), failing writes, intervals, a SIGKILL, and the
+in-place upgrades of versions 1 and 2."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +19,13 @@ import pytest
 
 import kb_expect
 from kb_expect.errors import InputError
-from kb_expect.history import SCHEMA_VERSION, HistoryError, HistoryStore, StoredViolation
+from kb_expect.history import (
+    SCHEMA_VERSION,
+    HistoryError,
+    HistoryStore,
+    ResumePoint,
+    StoredViolation,
+)
 
 
 def violation(eid: str, normality: float | None = 0.0) -> dict[str, Any]:
@@ -40,9 +49,11 @@ def test_round_trip_through_a_file(tmp_path: Path) -> None:
         assert r["meta"] == {"period": 0.5, "events": "a.jsonl"}
         assert "T" in r["started_at"] and r["started_at"].endswith("+00:00")
         assert store.snapshots(run) == [
-            {"seq": 0, "t": 0.0, "normality": 1.0, "violations": []},
-            {"seq": 1, "t": 0.5, "normality": 0.6, "violations": [cup["id"], milk["id"]]},
-            {"seq": 2, "t": 1.0, "normality": None, "violations": [milk["id"]]}]
+            {"seq": 0, "t": 0.0, "normality": 1.0, "violations": [], "line": None},
+            {"seq": 1, "t": 0.5, "normality": 0.6, "violations": [cup["id"], milk["id"]],
+             "line": None},
+            {"seq": 2, "t": 1.0, "normality": None, "violations": [milk["id"]],
+             "line": None}]
         assert store.violations(run, 1) == [cup, milk]  # same keys, values, order
         assert store.violations(run, 0) == []
         assert store.last_time(run) == 1.0
@@ -67,9 +78,9 @@ def test_wal_mode_is_on(tmp_path: Path) -> None:
     db = sqlite3.connect(path)
     try:
         assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+        assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
         tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        assert {"runs", "snapshots", "violations"} <= tables
+        assert {"runs", "snapshots", "violations", "alerts"} <= tables
     finally:
         db.close()
 
@@ -387,6 +398,257 @@ def test_a_version_1_database_is_upgraded_in_place(tmp_path: Path) -> None:
         assert [s["violations"] for s in store.snapshots(run)][-1] == ["demo:a"]
     db = sqlite3.connect(path)
     try:
-        assert db.execute("PRAGMA user_version").fetchone()[0] == 2
+        assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+        assert db.execute("SELECT seq, listed_at, line FROM snapshots ORDER BY seq").fetchall() \
+            == [(0, 0, None), (1, 1, None), (2, 2, None)]
     finally:
         db.close()
+
+
+# -- schema 3: event lines, alerts, resume points ---------------------------------------------
+
+
+def alert(t: float, state: str, node: str = "situation",
+          normality: float | None = 0.4) -> dict[str, Any]:
+    """An :meth:`kb_expect.alerts.Alert.to_dict` of a threshold alert."""
+    return {"t": t, "kind": "threshold", "state": state, "node": node, "normality": normality}
+
+
+def test_lines_and_alerts_are_stored_with_their_snapshot_and_resume_goes_on(
+        tmp_path: Path) -> None:
+    path = tmp_path / "h.sqlite"
+    with HistoryStore(path, commit_every=2) as store:
+        run = store.start_run("w")
+        assert store.resume_point(run) is None
+        store.record(0.0, 1.0, [], line=-1)                       # the world before any event
+        store.record(0.5, 0.4, [violation("demo:a")], line=3, alerts=[alert(0.5, "raised")])
+        store.record(0.5, 0.4, [violation("demo:a")], line=4)     # a tie: same t, next line
+    with HistoryStore(path) as store:
+        assert store.resume_point(run) == ResumePoint(seq=2, t=0.5, line=4)
+        assert [s["line"] for s in store.snapshots(run)] == [-1, 3, 4]
+        assert store.alerts(run) == [{"seq": 1, **alert(0.5, "raised")}]
+        assert store.start_run("w", resume=True) == run
+        with pytest.raises(InputError) as info:
+            store.record(0.6, 1.0, [], line=3)   # the resumed run remembers its last line
+        assert info.value.field == "line"
+        assert store.record(0.6, 1.0, [], line=4, alerts=[alert(0.6, "cleared", normality=1.0)]) \
+            == 3
+        assert store.record(0.7, 1.0, []) == 4   # a record without a line stores none
+        assert store.resume_point(run) == ResumePoint(seq=4, t=0.7, line=None)
+        assert [(a["seq"], a["state"]) for a in store.alerts(run)] == \
+            [(1, "raised"), (3, "cleared")]
+        assert store.meta(run) == {}
+        with pytest.raises(HistoryError):
+            store.meta(run + 1)
+
+
+def test_a_resume_point_covers_lines_or_else_times() -> None:
+    by_line = ResumePoint(seq=9, t=17.4, line=41)
+    assert by_line.covers(41, 17.4) and not by_line.covers(42, 17.4)   # ties do not matter
+    by_time = ResumePoint(seq=9, t=17.4, line=None)                    # stored before v3
+    assert by_time.covers(42, 17.4) and not by_time.covers(42, 17.5)
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"line": -2}, "line"),
+    ({"line": 1.0}, "line"),
+    ({"line": True}, "line"),
+    ({"line": "3"}, "line"),
+    ({"alerts": [{"t": 1.0, "kind": "threshold"}]}, "alerts[0]"),
+    ({"alerts": [alert(float("nan"), "raised")]}, "alerts[0].t"),
+    ({"alerts": [alert(1.0, "raised", normality=2.0)]}, "alerts[0].normality"),
+    ({"alerts": ["raised"]}, "alerts[0]"),
+])
+def test_bad_lines_and_alerts_are_refused_and_store_nothing(kwargs: dict[str, Any],
+                                                            field: str) -> None:
+    with HistoryStore() as store:
+        run = store.start_run("w")
+        with pytest.raises(InputError) as info:
+            store.record(1.0, 0.5, [violation("demo:a")], **kwargs)
+        assert info.value.field == field
+        assert store.pending() == 0
+        assert store.snapshots(run) == [] and store.alerts(run) == []
+        assert store.record(1.0, 0.5, [violation("demo:a")]) == 0   # no seq used up
+        assert store.violations(run, 0) == [violation("demo:a")]
+
+
+def _version_2(path: Path) -> None:
+    """A history file as kb-expect wrote it with schema version 2."""
+    db = sqlite3.connect(path)
+    db.executescript("""
+        PRAGMA journal_mode = WAL;
+        CREATE TABLE runs (run_id INTEGER PRIMARY KEY, world TEXT NOT NULL,
+                           started_at TEXT NOT NULL, meta TEXT NOT NULL DEFAULT '{}');
+        CREATE INDEX runs_by_world ON runs (world, run_id);
+        CREATE TABLE snapshots (run_id INTEGER NOT NULL REFERENCES runs (run_id),
+            seq INTEGER NOT NULL, t REAL NOT NULL, normality REAL, violations INTEGER NOT NULL,
+            listed_at INTEGER NOT NULL, PRIMARY KEY (run_id, seq)) WITHOUT ROWID;
+        CREATE TABLE violations (run_id INTEGER NOT NULL, seq INTEGER NOT NULL,
+            rank INTEGER NOT NULL, expectation_id TEXT NOT NULL, source TEXT NOT NULL,
+            subjects TEXT NOT NULL, statement TEXT NOT NULL, normality REAL,
+            evidence TEXT NOT NULL, path TEXT NOT NULL,
+            PRIMARY KEY (run_id, seq, rank),
+            FOREIGN KEY (run_id, seq) REFERENCES snapshots (run_id, seq)) WITHOUT ROWID;
+        INSERT INTO runs VALUES (1, 'w', '2026-12-12T00:00:00+00:00', '{"period": 0.0}');
+        INSERT INTO snapshots VALUES (1, 0, 0.0, 1.0, 0, 0), (1, 1, 1.0, 0.0, 1, 1),
+                                     (1, 2, 1.0, 0.0, 1, 1);
+        INSERT INTO violations VALUES (1, 1, 0, 'demo:a', 'demo', '["cup_1"]', 's', 0.0,
+                                       'e', '["situation","a"]');
+        PRAGMA user_version = 2;
+    """)
+    db.close()
+
+
+def test_a_version_2_database_is_upgraded_in_place_and_resumes_by_time(
+        tmp_path: Path) -> None:
+    path = tmp_path / "v2.sqlite"
+    _version_2(path)
+    with HistoryStore(path) as store:
+        run = store.start_run("w", resume=True)
+        assert run == 1 and store.meta(run) == {"period": 0.0}
+        assert store.resume_point(run) == ResumePoint(seq=2, t=1.0, line=None)
+        assert [s["violations"] for s in store.snapshots(run)] == [[], ["demo:a"], ["demo:a"]]
+        assert store.alerts(run) == []
+        assert store.record(2.0, 1.0, [], line=7, alerts=[alert(2.0, "cleared")]) == 3
+    db = sqlite3.connect(path)
+    try:
+        assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+        assert db.execute("SELECT seq, line FROM snapshots ORDER BY seq").fetchall() == \
+            [(0, None), (1, None), (2, None), (3, 7)]
+        assert db.execute("SELECT count(*) FROM alerts").fetchone()[0] == 1
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    finally:
+        db.close()
+
+
+# -- files that cannot be a history: refused, and left as they were --------------------------------
+
+
+def _tree(folder: Path) -> dict[str, tuple[int, int]]:
+    """Every path under ``folder`` with its size and modification time."""
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in sorted(folder.rglob("*"))}
+
+
+def _future(path: Path) -> None:
+    HistoryStore(path).close()
+    db = sqlite3.connect(path)
+    db.execute("PRAGMA journal_mode = DELETE")   # so that a WAL switch would show
+    db.execute("PRAGMA user_version = 99")
+    db.close()
+
+
+@pytest.mark.parametrize(("name", "prepare", "message"), [
+    ("folder", lambda p: p.mkdir(), "is a folder, not a file"),
+    ("no/such/folder/h.sqlite", None, "its folder does not exist"),
+    ("text.sqlite", lambda p: p.write_text("kitchen notes\n" * 200),
+     "cannot open as a kb-expect history database (file is not a database)"),
+    ("future.sqlite", _future, "history schema version 99 is newer than this kb-expect's (3)"),
+    ("nul\0.sqlite", None, "contains a NUL character"),
+])
+def test_a_bad_database_path_is_one_error_naming_the_field_and_changes_nothing(
+        tmp_path: Path, name: str, prepare: Callable[[Path], None] | None,
+        message: str) -> None:
+    path = tmp_path / name
+    if prepare is not None:
+        prepare(path)
+    before = _tree(tmp_path)
+    contents = path.read_bytes() if path.is_file() else None
+    with pytest.raises(InputError) as info:
+        HistoryStore(path, field="--db")
+    assert info.value.field == "--db" and message in info.value.message
+    assert "\n" not in str(info.value)
+    assert _tree(tmp_path) == before            # no -wal, -shm or empty file left behind
+    if contents is not None:
+        assert path.read_bytes() == contents    # not even the header's journal mode
+    if name != "nul\0.sqlite":
+        with pytest.raises(InputError) as plain:   # without field: the file is named
+            HistoryStore(path)
+        assert plain.value.file == str(path)
+
+
+def _chattr(flag: str, *paths: Path) -> bool:
+    """``chattr +i``/``-i``: immutable even for root, where the file system allows it."""
+    try:
+        return subprocess.run(["chattr", flag, *map(str, paths)], capture_output=True,
+                              timeout=10).returncode == 0
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def immutable(tmp_path: Path) -> Iterator[Callable[[Path], None]]:
+    """Make paths immutable (``chattr +i``); undone at the end. Skips where impossible."""
+    made: list[Path] = []
+
+    def make(path: Path) -> None:
+        if not _chattr("+i", path):
+            pytest.skip("chattr +i is not available here")
+        made.append(path)
+    yield make
+    if made:
+        _chattr("-i", *made)
+
+
+def test_a_read_only_database_or_folder_is_refused_before_sqlite_touches_it(
+        tmp_path: Path, immutable: Callable[[Path], None]) -> None:
+    """Even root cannot write an immutable file; ``os.access`` knows it, and SQLite would
+    otherwise open the file read-only, leave ``-wal`` and ``-shm`` files beside it and fail
+    at the first write."""
+    path = tmp_path / "h.sqlite"
+    with HistoryStore(path) as store:
+        store.start_run("w")
+    immutable(path)
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="the file is read-only") as info:
+        HistoryStore(path, field="--db")
+    assert info.value.field == "--db"
+    assert _tree(tmp_path) == before
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    immutable(locked)
+    with pytest.raises(InputError, match="its folder is not writable"):
+        HistoryStore(locked / "h.sqlite", field="--db")
+    assert list(locked.iterdir()) == []
+
+
+def test_a_write_that_fails_is_an_input_error_and_the_records_stay_pending(
+        tmp_path: Path, immutable: Callable[[Path], None]) -> None:
+    path = tmp_path / "h.sqlite"
+    store = HistoryStore(path, commit_every=100, field="--db")
+    run = store.start_run("w")
+    store.record(0.0, 1.0, [], line=0)
+    immutable(path)                      # made read-only while open: the commit fails
+    immutable(Path(f"{path}-wal"))
+    with pytest.raises(InputError) as info:
+        store.flush()
+    assert info.value.field == "--db" and "cannot write the history" in info.value.message
+    assert store.pending() == 1
+    _chattr("-i", path, Path(f"{path}-wal"))
+    store.flush()                        # writable again: the same records go in
+    assert store.resume_point(run) == ResumePoint(seq=0, t=0.0, line=0)
+    store.close()
+
+
+def test_two_writers_of_one_run_are_a_history_error(tmp_path: Path) -> None:
+    path = tmp_path / "h.sqlite"
+    with HistoryStore(path) as store:
+        store.start_run("w")
+        store.record(0.0, 1.0, [], line=0)
+    first, second = HistoryStore(path, commit_every=10), HistoryStore(path, commit_every=10)
+    try:
+        for store in (first, second):
+            store.start_run("w", resume=True)
+            store.record(1.0, 1.0, [], line=1)   # both want seq 1
+        first.flush()
+        with pytest.raises(HistoryError, match="another writer"):
+            second.flush()
+        assert second.pending() == 1             # rolled back, still pending
+        with pytest.raises(HistoryError):
+            second.close()                       # tries once more, and closes all the same
+        with pytest.raises(HistoryError, match="closed"):
+            second.record(2.0, 1.0, [])
+    finally:
+        first.close()
+    with HistoryStore(path) as store:
+        assert [s["line"] for s in store.snapshots(1)] == [0, 1]
