@@ -5,27 +5,68 @@ stream time have passed since the last one; a line with only ``t`` always valida
 the stream's end validates once more if anything came after the last validation. Each
 validation is a JSON line on stdout, printed only after its snapshot is committed to the
 history database, so every printed line is also stored (see :mod:`kb_expect.history`).
+
+Resuming (``--resume``)
+-----------------------
+Each snapshot is stored with its event *line*: the 0-based index of the last event line fed
+before it (blank lines are not counted), and with the alerts it raised or cleared, in the
+same commit. ``--resume`` continues the latest run of the world in the database:
+
+1. Every event is fed to the monitor again: the scene, and the sources that observe each
+   event, need the whole stream. None is validated up to the last stored line, whatever
+   the times (many lines may share one ``t``).
+2. Just before the first line after it, the monitor validates once without storing or
+   printing: its pool and the alarms of critical expectations are then what they were
+   after the last stored snapshot. The threshold alerts that the run had raised and not
+   cleared (their hysteresis) are restored from the stored alerts.
+3. The schedule goes on as the run's would have: its last validation was at that line's
+   time. The run's ``--period`` is kept in its ``meta``; resuming with another is refused.
+
+So the lines a run killed by ``SIGKILL`` printed, followed by those its resume prints, are
+byte for byte those of one uninterrupted run, and the database then holds the same
+snapshots. A run that had finished prints nothing more; a database without a run of the
+world starts a new one. A run stored before schema 3 has no lines: its resume falls back to
+times, and takes every event at or before the last stored ``t`` as done.
+
+One gap remains, and no ordering can close it: a line is printed right *after* the commit
+that stores it, so a process killed between the two (most likely when whatever reads the
+output has stopped reading, and the write blocks) has stored lines it never printed, and
+the resume does not print them again. They are in the database
+(:meth:`~kb_expect.history.HistoryStore.snapshots`).
+
+Paths
+-----
+Every path is checked before anything is created, and every problem is one
+:class:`~kb_expect.errors.InputError` (exit status 2): ``EVENTS`` missing, a folder or
+unreadable names the file; a bad ``--out`` (an existing file, a folder that cannot be
+created, a NUL, a name too long) or ``--db`` (a folder, a missing folder, a read-only file,
+not a database, a newer schema) names the option. A folder made for ``--out`` is removed
+again if the database cannot be opened.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import itertools
 import json
+import math
+import os
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import IO, Any, AnyStr, BinaryIO, Generic, TextIO, cast
 
-from .alerts import AlertRule
+from .alerts import AlertRule, AlertTracker
 from .display import dumps, format_normality
 from .errors import InputError
 from .events import Event, read_events
-from .history import HistoryStore
+from .files import check_path_text, os_problem, output_folder, show_path
+from .history import HistoryStore, ResumePoint
 from .monitor import Monitor, Snapshot
 from .progress import Progress
 
-__all__ = ["replay", "validations"]
-
+__all__ = ["replay", "validations", "indexed_validations", "parse_alert"]
 
 
 def parse_alert(text: str) -> AlertRule:
@@ -59,53 +100,265 @@ def _count_lines(path: Path) -> int | None:
         return None
 
 
+# -- checking the command line -------------------------------------------------------------
+
+
+def _check_period(period: float) -> float:
+    """``--period`` as given, if it is a finite number >= 0."""
+    if not (math.isfinite(period) and period >= 0):
+        raise InputError(f"must be a finite number >= 0, got {period!r}", field="--period")
+    return period
+
+
+def _shown_file(path: Path) -> str:
+    """``path`` as the ``file`` of an error: as given, unless it is very long."""
+    text = str(path)
+    return text if len(text) <= 120 else show_path(text)
+
+
+def _events_file(text: str) -> Path:
+    """The events file, checked: a regular file that can be opened for reading. Missing,
+    a folder, a device or unreadable is one :class:`InputError` naming the file."""
+    path = check_path_text(text, "EVENTS")
+    try:
+        if path.is_dir():
+            raise InputError("is a folder, not a file", file=_shown_file(path))
+        if not path.exists():
+            raise InputError("no such file", file=_shown_file(path))
+        if not path.is_file():
+            raise InputError("is not a regular file", file=_shown_file(path))
+        with path.open("rb"):
+            pass
+    except InputError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise InputError(os_problem(exc), file=_shown_file(path)) from None
+    return path
+
+
+class _Reading(Generic[AnyStr]):
+    """The events stream, with a failing read (an I/O error, a file gone) turned into an
+    :class:`InputError` naming the file. It offers what the reader of
+    :func:`kb_expect.events.read_events` uses: ``readline``, ``read`` and iteration."""
+
+    __slots__ = ("_stream", "_file")
+
+    def __init__(self, stream: IO[AnyStr], file: Path) -> None:
+        self._stream: IO[AnyStr] = stream
+        self._file = file
+
+    def _failed(self, exc: OSError) -> InputError:
+        return InputError(f"cannot be read: {os_problem(exc)}", file=_shown_file(self._file))
+
+    def readline(self, size: int = -1) -> AnyStr:
+        try:
+            return self._stream.readline(size)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def read(self, size: int = -1) -> AnyStr:
+        try:
+            return self._stream.read(size)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def __iter__(self) -> Iterator[AnyStr]:
+        while line := self.readline():
+            yield line
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first: what
+    ``mkdir(parents=True)`` may create."""
+    missing = []
+    for p in (path, *path.parents):
+        try:
+            if p.exists():
+                break
+        except (OSError, ValueError):  # too long, say: it does not exist either
+            pass
+        missing.append(p)
+    return missing
+
+
+def _remove_folders(folders: Sequence[Path]) -> None:
+    """Remove the ``folders`` (deepest first) that are there and empty: undo a ``mkdir``."""
+    for p in folders:
+        try:
+            p.rmdir()
+        except OSError:
+            pass
+
+
+def _open_outputs(args: argparse.Namespace,
+                  on_commit: Callable[[list[int]], object]) -> tuple[Path | None, HistoryStore]:
+    """The ``--out`` folder, created, and the history store, opened (``--db``; by default
+    ``DIR/history.sqlite`` with ``--out``, else in memory). A problem with either is one
+    :class:`InputError` naming the option, and leaves nothing created."""
+    out = check_path_text(args.out, "--out") if args.out is not None else None
+    made = _missing_folders(out) if out is not None else []
+    try:
+        if out is not None:
+            output_folder(out, "--out")
+        if args.db is not None:  # checked by the store, which names the option
+            db, field = str(args.db), "--db"
+        elif out is not None:
+            db, field = str(out / "history.sqlite"), "--out"
+        else:
+            db, field = ":memory:", "--db"
+        return out, HistoryStore(db, commit_every=64, on_commit=on_commit, field=field)
+    except InputError:
+        _remove_folders(made)
+        raise
+
+
+# -- resuming ------------------------------------------------------------------------------
+
+
+def _raised_alerts(alerts: Iterable[Mapping[str, Any]]) -> set[str]:
+    """The threshold alerts that stored ``alerts`` (in order) leave raised.
+
+    >>> _raised_alerts([{"kind": "threshold", "state": "raised", "node": "situation"},
+    ...                 {"kind": "critical", "state": "raised", "node": "g:door"},
+    ...                 {"kind": "threshold", "state": "raised", "node": "situation/g"},
+    ...                 {"kind": "threshold", "state": "cleared", "node": "situation"}])
+    {'situation/g'}
+    """
+    raised: set[str] = set()
+    for a in alerts:
+        if a["kind"] == "threshold":
+            if a["state"] == "raised":
+                raised.add(a["node"])
+            else:
+                raised.discard(a["node"])
+    return raised
+
+
+class _ResumedTracker(AlertTracker):
+    """An :class:`AlertTracker` that begins with the threshold alerts a resumed run had
+    raised and not cleared: their hysteresis decides the next transitions. (The alarms of
+    critical expectations follow the last tree alone, which the warm-up validation of
+    :func:`indexed_validations` rebuilds.)"""
+
+    def __init__(self, rules: tuple[AlertRule, ...], raised: set[str]) -> None:
+        super().__init__(rules)
+        self._raised |= raised & {"/".join(rule.path) for rule in rules}
+
+
+def _start_run(store: HistoryStore, world: str, args: argparse.Namespace, period: float,
+               events: Path) -> tuple[int, ResumePoint | None]:
+    """Begin a run, or resume the latest of ``world``: its id and where it stopped
+    (``None``: from the beginning)."""
+    run = store.start_run(world, resume=args.resume,
+                          meta={"world": str(args.world), "events": str(events),
+                                "period": period})
+    if not args.resume:
+        return run, None
+    recorded = store.meta(run).get("period")
+    if isinstance(recorded, int | float) and recorded != period:
+        raise InputError(f"the run being resumed (run {run}) validated with --period "
+                         f"{recorded:g}; resume it with the same period, got {period:g}",
+                         field="--period")
+    return run, store.resume_point(run)
+
+
+# -- printing ------------------------------------------------------------------------------
+
+
+class _Printer:
+    """Writes each snapshot's line once the commit that stores it is done (``on_commit``):
+    every printed line is in the database.
+
+    A line is staged just before its snapshot is recorded, so the commit that a record
+    sets off writes that record's line too. The lines of one commit go out in *one*
+    ``write`` system call when ``out`` has a file descriptor (the text layer would cut
+    them into 8 KiB writes): a reader then gets all of a batch or none of it, and a
+    ``SIGKILL`` cannot fall between two parts of a batch that is stored already. What
+    remains is the moment between the commit and that call.
+    """
+
+    __slots__ = ("_out", "_fd", "_encoding", "_errors", "_pending")
+
+    def __init__(self, out: TextIO) -> None:
+        self._out = out
+        try:
+            self._fd: int | None = out.fileno()
+        except (AttributeError, OSError, ValueError):  # a StringIO, say
+            self._fd = None
+        self._encoding = getattr(out, "encoding", None) or "utf-8"
+        self._errors = getattr(out, "errors", None) or "strict"
+        self._pending: list[str] = []
+
+    def stage(self, line: str) -> None:
+        """The line of the snapshot about to be recorded: printed at the next commit."""
+        self._pending.append(line + "\n")
+
+    def unstage(self) -> None:
+        """Drop the line staged last: its record was refused."""
+        self._pending.pop()
+
+    def committed(self, seqs: list[int]) -> None:
+        """``on_commit``: every staged line's snapshot is in this commit or an earlier one."""
+        if self._pending:
+            self._write()
+
+    def _write(self) -> None:
+        text = "".join(self._pending)
+        self._pending.clear()
+        out = self._out
+        if self._fd is None:
+            out.write(text)
+            out.flush()
+            return
+        data = memoryview(text.encode(self._encoding, self._errors))
+        out.flush()  # whatever was written to the stream before goes first
+        while data:
+            data = data[os.write(self._fd, data):]
+
+
+class _Deferred:
+    """The monitor's history during a replay: it keeps the arguments of the monitor's
+    ``record`` until the replay knows the snapshot's event line and alerts, and records
+    them then (a warm-up validation is never recorded)."""
+
+    __slots__ = ("args",)
+
+    def __init__(self) -> None:
+        self.args: tuple[float, float | None, Sequence[Mapping[str, Any]]] | None = None
+
+    def record(self, t: float, normality: float | None,
+               violations: Sequence[Mapping[str, Any]]) -> None:
+        self.args = (t, normality, violations)
+
+
+# -- the command ---------------------------------------------------------------------------
+
+
 def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
     """Run the replay described by the parsed command-line ``args``; return the status."""
     from .cli import _scene, _sources
 
-    if not (args.period >= 0 and args.period == args.period and args.period != float("inf")):
-        raise InputError(f"must be a finite number >= 0, got {args.period!r}", field="--period")
-    events_path = Path(args.events)
-    if not events_path.is_file():
-        raise InputError("no such file", file=str(events_path))
+    period = _check_period(args.period)
+    events_path = _events_file(args.events)
     scene = _scene(args)
     sources = _sources(args)
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-    db = args.db or (str(out / "history.sqlite") if out is not None else ":memory:")
-
-    pending: list[tuple[int, str]] = []   # lines waiting for their snapshot's commit
-    committed = [-1]                       # the highest committed sequence number
-
-    def release() -> None:
-        ready = [line for seq, line in pending if seq <= committed[0]]
-        if ready:
-            pending[:] = [(seq, line) for seq, line in pending if seq > committed[0]]
-            sys.stdout.write("".join(line + "\n" for line in ready))
-            sys.stdout.flush()
-
-    def emit(seqs: list[int]) -> None:
-        # called from inside record(): the line of the record that triggered the commit is
-        # queued just after, and released by validate() below
-        committed[0] = max(committed[0], max(seqs))
-        release()
-
+    rules = tuple(parse_alert(a) for a in args.alert or ())
+    printer = _Printer(sys.stdout)
+    out, store = _open_outputs(args, printer.committed)
     thresholds = gc.get_threshold()
-    store = HistoryStore(db, commit_every=64, on_commit=emit)
     try:
-        run = store.start_run(scene.name, resume=args.resume,
-                              meta={"world": str(args.world), "events": str(events_path)})
-        skip_until = store.last_time(run) if args.resume else None
-        monitor = Monitor(scene, sources, history=store,
-                          alerts=[parse_alert(a) for a in args.alert or ()])
-        def validated(snap: Snapshot) -> None:
-            seq = monitor.last_record
-            line = dumps(snap.to_line()) if json_lines else (
-                f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
-                f"violations={len(snap.violations)}")
-            pending.append((seq, line))
-            release()
+        run, point = _start_run(store, scene.name, args, period, events_path)
+        deferred = _Deferred()
+        monitor = Monitor(scene, sources, history=deferred, alerts=rules)
+        if point is not None:
+            monitor.tracker = _ResumedTracker(rules, _raised_alerts(store.alerts(run)))
+        record, stage = store.record, printer.stage
+
+        def render(snap: Snapshot) -> str:
+            if json_lines:
+                return dumps(snap.to_line())
+            return (f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
+                    f"violations={len(snap.violations)}")
 
         total = _count_lines(events_path)
         # The world, the sources and the pool live for the whole replay: keep them out of the
@@ -113,7 +366,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         monitor.expectations()  # generate now, so the expectations are frozen with the world
         gc.freeze()
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
-        with events_path.open(encoding="utf-8") as stream, \
+        with events_path.open("rb") as stream, \
                 Progress(total, label="replay") as progress:
             update = progress.update
 
@@ -122,10 +375,18 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                     update()
                     yield event
 
-            for snap in validations(monitor, counted(read_events(
-                    stream, scene, file=events_path, apply=False)), args.period,
-                    resume_after=skip_until):
-                validated(snap)
+            reading = cast(BinaryIO, _Reading(stream, events_path))  # readline, read, iter
+            for line, snap in indexed_validations(monitor, counted(read_events(
+                    reading, scene, file=events_path, apply=False)), period, resume=point):
+                assert deferred.args is not None
+                t, normality, violations = deferred.args
+                stage(render(snap))
+                try:
+                    record(t, normality, violations, line=line,
+                           alerts=[a.to_dict() for a in snap.alerts] if snap.alerts else ())
+                except BaseException:
+                    printer.unstage()
+                    raise
         store.flush()
         if out is not None:
             _write_outputs(out, store, run, scene.name, monitor)
@@ -136,44 +397,86 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
     return 0
 
 
-def validations(monitor: Monitor, events: Iterable[Event], period: float, *,
-                resume_after: float | None = None) -> Iterator[Snapshot]:
+def indexed_validations(monitor: Monitor, events: Iterable[Event], period: float, *,
+                        resume: ResumePoint | None = None) -> Iterator[tuple[int, Snapshot]]:
     """Feed ``events`` to ``monitor`` and validate as ``kb-expect replay --period`` does
-    (see the module docstring), yielding each snapshot.
+    (see the module docstring), yielding each snapshot with its event line: the 0-based
+    index of the last event fed before it (``-1`` if none was).
 
     Every event is fed. A validation follows the first event, then whenever ``period``
     seconds of stream time have passed since the last one (``0``: after every event), and
     after any line with only ``t``; the end validates once more if anything came after the
-    last validation, or if nothing was validated at all. Events at or before
-    ``resume_after`` (a resumed run's last stored time) are fed but not validated.
+    last validation, or if nothing was validated at all.
+
+    With ``resume`` (where a stored run stopped), the events it covers are fed but not
+    validated, and the first one after them is preceded by one validation that is not
+    yielded (the pool and the alarms are then as they were after the stored run's last
+    snapshot); from there the schedule goes on as if the stored run's validations had
+    happened here. If no event comes after them, nothing is yielded.
     """
     step = period * (1.0 - 1e-9)  # the period, less the rounding of t
     feed, validate = monitor.feed, monitor.validate
+    numbered: Iterator[tuple[int, Event]] = enumerate(events)
     last: float | None = None
     dirty = validated = False
-    for event in events:
+    index = -1
+    if resume is not None:
+        last, first = _feed_covered(feed, numbered, resume)
+        if first is None:
+            return  # the stored run had validated everything there is
+        validate()  # the warm-up: not yielded, so neither stored nor printed
+        validated = True
+        numbered = itertools.chain((first,), numbered)
+    for index, event in numbered:
         feed(event)
-        if resume_after is not None and event.t <= resume_after:
-            continue  # already in the history: this run resumes after it
         dirty = True
         if last is None or event.t - last >= step or event.only_time:
-            yield validate()
+            yield index, validate()
             last, dirty, validated = event.t, False, True
-    if dirty or not validated and resume_after is None:
-        yield validate()
+    if dirty or not validated:
+        yield index, validate()
+
+
+def _feed_covered(feed: Callable[[Event], None], numbered: Iterator[tuple[int, Event]],
+                  resume: ResumePoint) -> tuple[float, tuple[int, Event] | None]:
+    """Feed the events that ``resume`` covers; return the time of the stored run's last
+    validation (its last covered event's), and the first event it does not cover, unfed
+    (``None`` when the stream ends first)."""
+    last = resume.t
+    covers = resume.covers
+    for index, event in numbered:
+        if not covers(index, event.t):
+            return last, (index, event)
+        feed(event)
+        last = event.t
+    return last, None
+
+
+def validations(monitor: Monitor, events: Iterable[Event], period: float, *,
+                resume: ResumePoint | None = None) -> Iterator[Snapshot]:
+    """The snapshots of :func:`indexed_validations`, without their event lines."""
+    for _, snap in indexed_validations(monitor, events, period, resume=resume):
+        yield snap
 
 
 def _write_outputs(out: Path, store: HistoryStore, run: int, world: str,
                    monitor: Monitor) -> None:
+    """``normality.csv``, ``normality.png`` (the whole run, from the database) and
+    ``tree_final.json`` (the last tree; validated now if this process validated nothing,
+    as when resuming a run that had finished) in ``out``."""
     from .display import check_report
     from .plots import plot_normality, write_normality_csv
 
     snapshots = store.snapshots(run)
-    write_normality_csv(out / "normality.csv", snapshots)
-    plot_normality(out / "normality.png", snapshots, store.intervals(run),
-                   title=f"{world}: normality over time")
-    final = monitor.snapshot
-    if final is not None:
+    intervals = store.intervals(run)
+    final = monitor.snapshot or monitor.validate()  # the monitor's history is not the store
+    try:
+        write_normality_csv(out / "normality.csv", snapshots)
+        plot_normality(out / "normality.png", snapshots, intervals,
+                       title=f"{world}: normality over time")
         (out / "tree_final.json").write_text(
             json.dumps(check_report(world, final.t, final.tree), indent=2, allow_nan=False)
             + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{show_path(out)}: cannot write the outputs: {os_problem(exc)}",
+                         field="--out") from None

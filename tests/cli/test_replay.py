@@ -7,14 +7,19 @@ run they resume), so the file costs a few seconds.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
+import shutil
+import sqlite3
 import subprocess
 import sys
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -287,3 +292,297 @@ def test_a_bad_alert_rule_names_the_option(text: str) -> None:
     with pytest.raises(InputError) as caught:
         parse_alert(text)
     assert caught.value.field == "--alert" and repr(text) in str(caught.value)
+
+
+# -- --resume: a database without this world's run, another --period ------------------------------
+
+
+@pytest.fixture(scope="module")
+def resumes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    d = tmp_path_factory.mktemp("resumes")
+    other, db = d / "other.sqlite", d / "period.sqlite"
+    geo = ("--source", "geometry", "--format", "json")
+    steps = {
+        "other_world": [("replay", str(PATROL), str(BURGLAR), *geo, "--db", str(other)),
+                        ("replay", str(BREAKFAST), str(BUMP), *geo, "--db", str(other),
+                         "--resume"),
+                        ("replay", str(BREAKFAST), str(BUMP), *geo)],
+        "period": [("replay", str(BREAKFAST), str(BUMP), *geo, "--db", str(db)),
+                   ("replay", str(BREAKFAST), str(BUMP), *geo, "--db", str(db), "--resume",
+                    "--period", "2")],
+    }
+    def chain(step: list[tuple[str, ...]]) -> list[subprocess.CompletedProcess[str]]:
+        return [_run(*args) for args in step]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {name: pool.submit(chain, step) for name, step in steps.items()}
+        return {"other": other, "db": db, **{n: f.result() for n, f in futures.items()}}
+
+
+def test_resume_without_a_run_of_this_world_starts_a_new_run(resumes: dict[str, Any]) -> None:
+    patrol, resumed, fresh = resumes["other_world"]
+    assert patrol.returncode == resumed.returncode == fresh.returncode == 0, resumed.stderr
+    assert resumed.stdout == fresh.stdout != ""
+    with HistoryStore(resumes["other"]) as store:
+        assert [r["world"] for r in store.runs()] == ["patrol", "breakfast"]
+        run = store.runs()[1]["run_id"]
+        assert [s["line"] for s in store.snapshots(run)] == list(range(9))
+        assert store.meta(run)["period"] == 0.0
+
+
+def test_resume_with_another_period_is_refused(resumes: dict[str, Any]) -> None:
+    first, other = resumes["period"]
+    assert first.returncode == 0
+    assert other.returncode == 2 and other.stdout == ""
+    assert other.stderr == ("error: --period: the run being resumed (run 1) validated with "
+                            "--period 0; resume it with the same period, got 2\n")
+    with HistoryStore(resumes["db"]) as store:
+        assert store.runs()[0]["snapshots"] == 9
+
+
+# -- hostile and careless paths: one error line, nothing created or changed -----------------------
+
+
+def _tree(folder: Path) -> dict[str, tuple[int, int]]:
+    """Every path under ``folder``, with its size and modification time."""
+    return {str(p.relative_to(folder)): (p.lstat().st_size, p.lstat().st_mtime_ns)
+            for p in sorted(folder.rglob("*"))}
+
+
+def _chattr(flag: str, path: Path) -> bool:
+    """``chattr +i``/``-i``: an immutable file or folder, unwritable even for root, where
+    the file system allows it."""
+    try:
+        return subprocess.run(["chattr", flag, str(path)], capture_output=True,
+                              timeout=10).returncode == 0
+    except OSError:
+        return False
+
+
+# Root reads and writes whatever the permission bits say, by its capabilities
+# CAP_DAC_OVERRIDE (1) and CAP_DAC_READ_SEARCH (2). Dropped from the bounding set
+# (prctl PR_CAPBSET_DROP, 24) before exec, they are gone from the new program, which then
+# obeys the bits like anyone else. (Running as nobody is no way out here: the interpreter
+# lives under root's home.)
+_WITHOUT_DAC = ("import ctypes, os, sys\n"
+                "libc = ctypes.CDLL(None, use_errno=True)\n"
+                "for cap in (1, 2):\n"
+                "    if libc.prctl(24, cap, 0, 0, 0) != 0:\n"
+                "        sys.exit(99)\n"
+                "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])\n")
+
+
+def _unprivileged() -> list[str]:
+    """How to start a Python for which the permission bits hold."""
+    return [sys.executable] if os.geteuid() != 0 else [sys.executable, "-c", _WITHOUT_DAC]
+
+
+def _can_drop_privileges(folder: Path) -> bool:
+    """Whether :func:`_unprivileged` really cannot read a file of mode 000."""
+    secret = folder / "secret"
+    secret.write_text("x")
+    secret.chmod(0)
+    try:
+        check = "import os, sys; sys.exit(0 if not os.access(sys.argv[1], os.R_OK) else 1)"
+        return subprocess.run([*_unprivileged(), "-c", check, str(secret)],
+                              timeout=60).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+    finally:
+        secret.unlink()
+
+
+@dataclass
+class Case:
+    """One bad invocation: its folder, what it prints, and its folder's listing before."""
+
+    folder: Path
+    expected: str
+    before: dict[str, tuple[int, int]]
+    result: subprocess.CompletedProcess[str] | None = None
+    skipped: str | None = None
+    after: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+
+def _bump(*options: str) -> tuple[str, ...]:
+    return ("replay", str(BREAKFAST), str(BUMP), "--source", "geometry", *options)
+
+
+def _prepare(name: str, d: Path, undo: list[Callable[[], object]]
+             ) -> tuple[tuple[str, ...], str, list[str]] | str:
+    """Set up the case ``name`` in ``d``: its arguments, the start of its error line and
+    the Python to run it with; or why it cannot be set up here."""
+    def history(path: Path) -> Path:
+        HistoryStore(path).close()
+        return path
+
+    if name == "out-is-a-file":
+        (d / "notes.txt").write_text("not a folder")
+        return _bump("--out", str(d / "notes.txt")), \
+            f"error: --out: '{d}/notes.txt': exists and is not a folder", [sys.executable]
+    if name == "out-under-an-immutable-folder":
+        (d / "ro").mkdir()
+        if not _chattr("+i", d / "ro"):
+            return "chattr +i is not available here"
+        undo.append(lambda: _chattr("-i", d / "ro"))
+        return _bump("--out", str(d / "ro" / "new")), \
+            f"error: --out: '{d}/ro/new': cannot be created: permission denied", [sys.executable]
+    if name == "out-under-a-read-only-folder":
+        (d / "ro").mkdir(mode=0o555)
+        return _bump("--out", str(d / "ro" / "new" / "deeper")), \
+            f"error: --out: '{d}/ro/new/deeper': cannot be created: permission denied", \
+            _unprivileged()
+    if name == "out-name-too-long":
+        return _bump("--out", str(d / "new" / "newer" / ("a" * 300))), \
+            "error: --out: '", [sys.executable]
+    if name == "out-new-but-db-bad":
+        (d / "notes.txt").write_text("not a database\n" * 100)
+        return _bump("--out", str(d / "made" / "here"), "--db", str(d / "notes.txt")), \
+            (f"error: --db: '{d}/notes.txt': cannot open as a kb-expect history database "
+             "(file is not a database)"), [sys.executable]
+    if name == "db-immutable-file":
+        db = history(d / "h.sqlite")
+        if not _chattr("+i", db):
+            return "chattr +i is not available here"
+        undo.append(lambda: _chattr("-i", db))
+        return _bump("--db", str(db)), f"error: --db: '{db}': the file is read-only", \
+            [sys.executable]
+    if name == "db-read-only-file":
+        db = history(d / "h.sqlite")
+        db.chmod(0o444)
+        return _bump("--db", str(db)), f"error: --db: '{db}': the file is read-only", \
+            _unprivileged()
+    if name == "db-in-a-missing-folder":
+        return _bump("--db", str(d / "no" / "h.sqlite")), \
+            f"error: --db: '{d}/no/h.sqlite': its folder does not exist", [sys.executable]
+    if name == "db-is-a-folder":
+        (d / "h.sqlite").mkdir()
+        return _bump("--db", str(d / "h.sqlite")), \
+            f"error: --db: '{d}/h.sqlite': is a folder, not a file", [sys.executable]
+    if name == "db-is-text":
+        (d / "h.sqlite").write_text("breakfast at nine\n" * 100)
+        return _bump("--db", str(d / "h.sqlite")), \
+            (f"error: --db: '{d}/h.sqlite': cannot open as a kb-expect history database "
+             "(file is not a database)"), [sys.executable]
+    if name == "db-of-a-future-schema":
+        db = history(d / "h.sqlite")
+        con = sqlite3.connect(db)
+        con.execute("PRAGMA journal_mode = DELETE")
+        con.execute("PRAGMA user_version = 99")
+        con.close()
+        return _bump("--db", str(db)), \
+            (f"error: --db: '{db}': history schema version 99 is newer than this "
+             "kb-expect's (3); upgrade kb-expect"), [sys.executable]
+    if name == "events-is-a-folder":
+        return ("replay", str(BREAKFAST), str(d)), \
+            f"error: {d}: is a folder, not a file", [sys.executable]
+    if name == "events-missing":
+        return ("replay", str(BREAKFAST), str(d / "no.jsonl")), \
+            f"error: {d}/no.jsonl: no such file", [sys.executable]
+    if name == "events-unreadable":
+        (d / "e.jsonl").write_text('{"t": 0.0}\n')
+        (d / "e.jsonl").chmod(0)
+        return ("replay", str(BREAKFAST), str(d / "e.jsonl")), \
+            f"error: {d}/e.jsonl: permission denied", _unprivileged()
+    if name == "events-fail-to-read":
+        if not Path("/proc/self/mem").is_file():
+            return "no /proc/self/mem here"
+        return ("replay", str(BREAKFAST), "/proc/self/mem"), \
+            "error: /proc/self/mem: cannot be read: Input/output error", [sys.executable]
+    for bad in ("nan", "-1", "inf"):
+        if name == f"period-{bad}":
+            shown = {"nan": "nan", "-1": "-1.0", "inf": "inf"}[bad]
+            return _bump("--period", bad), \
+                f"error: --period: must be a finite number >= 0, got {shown}", [sys.executable]
+    raise AssertionError(name)
+
+
+UNPRIVILEGED = {"out-under-a-read-only-folder", "db-read-only-file", "events-unreadable"}
+CASES = ["out-is-a-file", "out-under-an-immutable-folder", "out-under-a-read-only-folder",
+         "out-name-too-long", "out-new-but-db-bad", "db-immutable-file", "db-read-only-file",
+         "db-in-a-missing-folder", "db-is-a-folder", "db-is-text", "db-of-a-future-schema",
+         "events-is-a-folder", "events-missing", "events-unreadable", "events-fail-to-read",
+         "period-nan", "period--1", "period-inf"]
+
+
+@pytest.fixture(scope="module")
+def bad_paths() -> Iterator[dict[str, Case]]:
+    # a folder of our own, readable by nobody too (pytest's is root's alone)
+    root = Path(tempfile.mkdtemp(prefix="kb-expect-paths-"))
+    undo: list[Callable[[], object]] = []
+    unprivileged = _can_drop_privileges(root)
+    cases: dict[str, Case] = {}
+    try:
+        jobs = {}
+        for name in CASES:
+            d = root / name
+            d.mkdir()
+            if name in UNPRIVILEGED and not unprivileged:
+                cases[name] = Case(d, "", {}, skipped="cannot start a process that obeys "
+                                                      "the permission bits")
+                continue
+            prepared = _prepare(name, d, undo)
+            if isinstance(prepared, str):
+                cases[name] = Case(d, "", {}, skipped=prepared)
+                continue
+            args, expected, python = prepared
+            cases[name] = Case(d, expected, _tree(d))
+            jobs[name] = [*python, "-m", "kb_expect", *args]
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+
+        def run(argv: list[str]) -> subprocess.CompletedProcess[str]:
+            return subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env,
+                                  cwd=root)
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            futures = {name: pool.submit(run, argv) for name, argv in jobs.items()}
+            for name, future in futures.items():
+                cases[name].result = future.result()
+                cases[name].after = _tree(cases[name].folder)
+        yield cases
+    finally:
+        for step in undo:
+            step()
+        for p in root.rglob("*"):
+            with contextlib.suppress(OSError):
+                p.chmod(0o755) if p.is_dir() else p.chmod(0o644)
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_bad_path_or_period_is_one_error_line_and_changes_nothing(
+        bad_paths: dict[str, Case], name: str) -> None:
+    case = bad_paths[name]
+    if case.skipped:
+        pytest.skip(case.skipped)
+    res = case.result
+    assert res is not None
+    assert res.returncode == 2, res.stderr
+    assert res.stdout == ""
+    assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.startswith(case.expected), res.stderr
+    assert case.after == case.before
+
+
+def test_a_too_long_out_name_is_shortened_in_the_message(bad_paths: dict[str, Case]) -> None:
+    res = bad_paths["out-name-too-long"].result
+    assert res is not None
+    assert res.stderr.endswith("characters)': cannot be created: the path is too long\n")
+    assert len(res.stderr) < 300
+
+
+@pytest.mark.parametrize("option", ["--out", "--db", "events"])
+def test_a_nul_in_a_path_is_one_error_line(option: str, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """A NUL cannot reach a process through its arguments (``execve`` ends each at the
+    first NUL), but it can through the Python API, which :func:`kb_expect.cli.main` is."""
+    from kb_expect.cli import main
+
+    bad = str(tmp_path / "a\0b")
+    args = ["replay", str(BREAKFAST), bad if option == "events" else str(BUMP),
+            "--source", "geometry"] + ([option, bad] if option != "events" else [])
+    before = _tree(tmp_path)
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    field = "EVENTS" if option == "events" else option
+    assert err.startswith(f"error: {field}: ") and "contains a NUL character" in err, err
+    assert _tree(tmp_path) == before
