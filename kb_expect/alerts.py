@@ -9,6 +9,7 @@ once and clear when they recover.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,9 +63,15 @@ def _at(tree: NormalityNode, path: tuple[str, ...]) -> NormalityNode | None:
 class AlertTracker:
     """Turns successive trees into alert transitions."""
 
-    def __init__(self, rules: tuple[AlertRule, ...] = ()) -> None:
+    def __init__(self, rules: tuple[AlertRule, ...] = (), *,
+                 raised: Iterable[str] = ()) -> None:
+        """``raised``: the threshold alerts (node paths joined by ``/``) already raised and
+        not yet cleared, as a resumed run left them; their hysteresis decides the next
+        transitions. Paths no rule watches are ignored. (The alarms of critical expectations
+        follow the last tree alone.)"""
         self.rules = rules
-        self._raised: set[str] = set()
+        watched = {"/".join(rule.path) for rule in rules}
+        self._raised: set[str] = set(raised) & watched
         self._alarms: set[str] = set()
 
     @property

@@ -33,6 +33,7 @@ from .checks import (
     unique_pairs,
 )
 from .errors import InputError
+from .files import os_problem
 from .limits import Limits, limits
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
@@ -291,7 +292,7 @@ def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
     where = str(file) if file is not None else None
     bounds = limits()
     longest = bounds.event_line_bytes
-    for number, raw in enumerate(_lines(stream, longest), 1):
+    for number, raw in enumerate(_lines(stream, longest, where), 1):
         try:
             line = _text_line(raw, longest)
         except InputError as exc:
@@ -308,10 +309,17 @@ def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
         yield event
 
 
-def _lines(stream: TextIO | BinaryIO, longest: int) -> Iterator[str | bytes]:
+def _lines(stream: TextIO | BinaryIO, longest: int, file: str | None) -> Iterator[str | bytes]:
     """The lines of ``stream``; one longer than ``longest`` is cut there (and refused by
-    :func:`_text_line`), so a stream without line breaks is never read whole."""
-    readline = stream.readline
+    :func:`_text_line`), so a stream without line breaks is never read whole. A read that
+    fails (an I/O error, a file gone) is an :class:`InputError` naming ``file``."""
+
+    def readline(size: int) -> str | bytes:
+        try:
+            return stream.readline(size)
+        except OSError as exc:
+            raise InputError(f"cannot be read: {os_problem(exc)}", file=file) from None
+
     while True:
         raw = readline(longest + 1)
         if not raw:

@@ -55,7 +55,7 @@ import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any, AnyStr, BinaryIO, Generic, TextIO, cast
+from typing import Any, TextIO
 
 from .alerts import AlertRule, AlertTracker
 from .display import dumps, format_normality
@@ -136,37 +136,6 @@ def _events_file(text: str) -> Path:
     return path
 
 
-class _Reading(Generic[AnyStr]):
-    """The events stream, with a failing read (an I/O error, a file gone) turned into an
-    :class:`InputError` naming the file. It offers what the reader of
-    :func:`kb_expect.events.read_events` uses: ``readline``, ``read`` and iteration."""
-
-    __slots__ = ("_stream", "_file")
-
-    def __init__(self, stream: IO[AnyStr], file: Path) -> None:
-        self._stream: IO[AnyStr] = stream
-        self._file = file
-
-    def _failed(self, exc: OSError) -> InputError:
-        return InputError(f"cannot be read: {os_problem(exc)}", file=_shown_file(self._file))
-
-    def readline(self, size: int = -1) -> AnyStr:
-        try:
-            return self._stream.readline(size)
-        except OSError as exc:
-            raise self._failed(exc) from None
-
-    def read(self, size: int = -1) -> AnyStr:
-        try:
-            return self._stream.read(size)
-        except OSError as exc:
-            raise self._failed(exc) from None
-
-    def __iter__(self) -> Iterator[AnyStr]:
-        while line := self.readline():
-            yield line
-
-
 def _missing_folders(path: Path) -> list[Path]:
     """``path`` and those of its parents that do not exist yet, deepest first: what
     ``mkdir(parents=True)`` may create."""
@@ -232,17 +201,6 @@ def _raised_alerts(alerts: Iterable[Mapping[str, Any]]) -> set[str]:
             else:
                 raised.discard(a["node"])
     return raised
-
-
-class _ResumedTracker(AlertTracker):
-    """An :class:`AlertTracker` that begins with the threshold alerts a resumed run had
-    raised and not cleared: their hysteresis decides the next transitions. (The alarms of
-    critical expectations follow the last tree alone, which the warm-up validation of
-    :func:`indexed_validations` rebuilds.)"""
-
-    def __init__(self, rules: tuple[AlertRule, ...], raised: set[str]) -> None:
-        super().__init__(rules)
-        self._raised |= raised & {"/".join(rule.path) for rule in rules}
 
 
 def _start_run(store: HistoryStore, world: str, args: argparse.Namespace, period: float,
@@ -351,7 +309,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
         deferred = _Deferred()
         monitor = Monitor(scene, sources, history=deferred, alerts=rules)
         if point is not None:
-            monitor.tracker = _ResumedTracker(rules, _raised_alerts(store.alerts(run)))
+            monitor.tracker = AlertTracker(rules, raised=_raised_alerts(store.alerts(run)))
         record, stage = store.record, printer.stage
 
         def render(snap: Snapshot) -> str:
@@ -375,9 +333,8 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                     update()
                     yield event
 
-            reading = cast(BinaryIO, _Reading(stream, events_path))  # readline, read, iter
             for line, snap in indexed_validations(monitor, counted(read_events(
-                    reading, scene, file=events_path, apply=False)), period, resume=point):
+                    stream, scene, file=events_path, apply=False)), period, resume=point):
                 assert deferred.args is not None
                 t, normality, violations = deferred.args
                 stage(render(snap))

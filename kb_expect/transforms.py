@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .checks import check_number, over_limit, shown
-from .limits import limits
 from .errors import InputError
+from .limits import limits
 from .records import slot_setters
 from .tolerances import DEFAULT_TOLERANCES
 

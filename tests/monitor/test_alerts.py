@@ -38,6 +38,16 @@ def test_threshold_raises_once_and_clears_only_above_the_upper_bound() -> None:
     assert states == [[], ["raised"], [], [], [], ["cleared"], ["raised"]]
 
 
+def test_a_tracker_can_start_with_alerts_a_resumed_run_left_raised() -> None:
+    rule = AlertRule(("situation", "objects"), below=0.5, clear_above=0.7)
+    tracker = AlertTracker((rule,), raised=["situation/objects", "situation/unwatched"])
+    assert tracker.active == ["situation/objects"]  # a path no rule watches is dropped
+    states = [[a.state for a in tracker.update(float(i), tree_at(
+        {"t:a": v, "t:b": v, "t:smoke": 1.0}))] for i, v in enumerate([0.4, 0.6, 0.8])]
+    # already raised: 0.4 raises nothing, 0.6 is in the band, 0.8 clears
+    assert states == [[], [], ["cleared"]]
+
+
 def test_critical_alarm_is_raised_at_once_and_cleared_on_recovery() -> None:
     tracker = AlertTracker()
     ok = tracker.update(0.0, tree_at({"t:a": 1.0, "t:b": 1.0, "t:smoke": 1.0}))
