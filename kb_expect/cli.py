@@ -399,6 +399,23 @@ def _end_children(grace: float = 2.0) -> None:
             child.join(1.0)
 
 
+def _interrupted_by(exc: BaseException) -> BaseException | None:
+    """The interruption that ``exc`` was raised while handling, if any: a
+    :class:`Terminated`, :class:`KeyboardInterrupt` or :class:`BrokenPipeError` in its
+    chain of causes and contexts. Clean-up code that fails while a signal or a closed pipe
+    unwinds the command is a consequence of the interruption (a bug of its own, to be
+    fixed there, which ``--debug`` shows), and the command still ends as the interruption
+    says."""
+    seen: set[int] = set()
+    link = exc.__cause__ or exc.__context__
+    while link is not None and id(link) not in seen:
+        if isinstance(link, (Terminated, KeyboardInterrupt, BrokenPipeError)):
+            return link
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return None
+
+
 def _internal(exc: BaseException, debug: bool) -> int:
     """Report a bug: the traceback with ``--debug``, then one line; status 1."""
     if debug:
@@ -455,4 +472,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         _quiet_stdout()
         return 0
     except Exception as exc:  # the last guard: a bug is one line, never a traceback
-        return _internal(exc, debug)
+        cause = _interrupted_by(exc)
+        if cause is None:
+            return _internal(exc, debug)
+        if debug:
+            traceback.print_exception(exc, file=sys.stderr)
+        if isinstance(cause, BrokenPipeError):
+            _quiet_stdout()
+            return 0
+        _end_children()
+        return cause.status if isinstance(cause, Terminated) else 130
