@@ -19,7 +19,10 @@ What the command answers when things go wrong, each on **one line** of standard 
   129, without a traceback and without a line. Each is turned into an exception in the
   main thread, so ``with`` blocks and ``finally`` clauses run (worker processes are ended,
   files closed, databases committed or rolled back) before the command exits; any
-  multiprocessing child still running then is ended too.
+  multiprocessing child still running then is ended too. An exception that clean-up code
+  raises *while* a signal (or a closed standard output, ``kb-expect ... | head``) unwinds
+  the command does not turn it into a bug report: the command ends as the interruption
+  says (``--debug`` shows that exception's traceback, to be fixed where it was raised).
 """
 
 from __future__ import annotations
@@ -246,10 +249,11 @@ def _add_project(sub: Any) -> None:
                    help="noisy rollouts per world (default 16)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pose noise (default 0)")
     p.add_argument("--jobs", type=int, default=1,
-                   help="worker processes (default 1); the output does not depend on it")
+                   help="worker processes (default 1; at most 4 per processor are started); "
+                        "the output does not depend on it")
     p.add_argument("--budget", type=float, metavar="S",
                    help="wall-clock seconds one world may take before its worker is ended "
-                        "and the world reported as an error (default 300)")
+                        "and the world reported as an error (default 120)")
     p.add_argument("--moved-distance", type=float, metavar="M",
                    help="a body moved when it went farther than this (default 0.02 m)")
     p.add_argument("--moved-angle", type=float, metavar="DEG",

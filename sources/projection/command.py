@@ -23,12 +23,19 @@ line ``error: <file>: <what>`` on standard error, and the other worlds go on:
 * it crashes its worker process (a segmentation fault inside PyBullet): the worker is
   replaced, status 2;
 * it takes longer than the **budget**, ``budget`` wall-clock seconds from the moment its
-  worker started on it (:data:`BUDGET`, 300 s, by default; ``kb-expect project --budget
+  worker started on it (:data:`BUDGET`, 120 s, by default; ``kb-expect project --budget
   S`` sets it): the parent kills the worker (a worker busy in a PyBullet step cannot
   notice anything itself) and replaces it, status 2. The budget is the last net under the
-  work limits of :class:`~kb_expect.sources.projection.config.ProjectionConfig`: a world
-  within every limit can still take long (1,000 touching boxes take about half a minute a
-  rollout here), and no limit knows the machine;
+  work limits of :class:`~kb_expect.sources.projection.config.ProjectionConfig` and the
+  refusal of bodies that start deep inside one another: a world within every limit can
+  still take long, and no limit knows the machine. Measured on this 2-core machine: a
+  bundled world or a 20-object table takes about a second at the default settings; 500
+  unit boxes in an 8 × 8 × 8 lattice, each 40 cm into its neighbours (less than the
+  refusal's half), take more than a minute for a single rollout (the first step's cost
+  grows with the square of the contacts: :mod:`~kb_expect.sources.projection.world`);
+  1,000 touching boxes side by side take 30 to 70 s a rollout. Two minutes is a hundred
+  times the ordinary and short enough that such a world is reported rather than waited
+  for; a world that large on purpose raises it;
 * any exception inside the worker that is not an input error (a bug, ``MemoryError``)
   becomes the line ``<file>: internal error while projecting it: <Type>: <message>``,
   status 1. No traceback from a worker reaches the user.
@@ -70,7 +77,7 @@ from .workers import worker_started
 
 __all__ = ["project_file", "run_projection", "BUDGET", "Outcome"]
 
-BUDGET = 300.0
+BUDGET = 120.0
 """Wall-clock seconds one world may take in its worker by default (see the module
 docstring); ``kb-expect project --budget S`` sets another."""
 

@@ -138,3 +138,51 @@ def test_a_bug_is_one_line_with_status_1_and_the_traceback_only_with_debug(
     assert lines[0] == "Traceback (most recent call last):"
     assert any("boom_plugin.py" in line for line in lines)  # where the bug is
     assert lines[-1] == LINE
+
+
+INTERRUPTED = '''
+import sys
+from kb_expect import cli
+
+
+def add(sub):
+    p = sub.add_parser("interrupted")
+    p.add_argument("how", choices=["plain", "cleanup-fails", "pipe-then-bug"])
+    p.set_defaults(func=run)
+
+
+def run(args):
+    pending = []
+    if args.how == "pipe-then-bug":
+        try:
+            raise BrokenPipeError(32, "Broken pipe")
+        finally:
+            pending.pop()  # a bug on the way out
+    try:
+        raise KeyboardInterrupt
+    finally:
+        if args.how == "cleanup-fails":
+            pending.pop()  # IndexError while the interrupt unwinds
+
+
+cli._EXTRA_COMMANDS.append(add)
+sys.exit(cli.main(sys.argv[1:]))
+'''
+
+
+def test_an_interrupt_is_130_without_a_traceback_even_when_clean_up_fails() -> None:
+    """A command registered the documented way (``cli._EXTRA_COMMANDS``) is interrupted;
+    clean-up code that fails on the way out (as replay's printer once did) does not turn
+    the interruption into a bug report."""
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-c", INTERRUPTED, *args], capture_output=True,
+                              text=True, timeout=60)
+
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        plain, failing, debug, pipe = pool.map(lambda a: run(*a), [
+            ("interrupted", "plain"), ("interrupted", "cleanup-fails"),
+            ("--debug", "interrupted", "cleanup-fails"), ("interrupted", "pipe-then-bug")])
+    for res in (plain, failing):
+        assert (res.returncode, res.stdout, res.stderr) == (130, "", "")
+    assert debug.returncode == 130 and "IndexError: pop from empty list" in debug.stderr
+    assert (pipe.returncode, pipe.stderr) == (0, "")
