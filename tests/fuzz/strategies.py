@@ -636,7 +636,9 @@ def bad_values(*, deep: bool = True) -> st.SearchStrategy[Any]:
              st.lists(extreme_numbers, min_size=3, max_size=3)]
     if deep:
         parts += [deep_values, bombs]
-    return st.one_of(*parts)
+    # a copy each time: sampled_from hands out the same list or dict object, which a later
+    # mutation would change (and could put inside itself)
+    return st.one_of(*parts).map(copy.deepcopy)
 
 
 # -- mutation ---------------------------------------------------------------------------------
@@ -685,7 +687,7 @@ def mutated(draw: Any, base: st.SearchStrategy[Any], max_mutations: int = 3,
         elif op == "unknown_key" and isinstance(value, dict):
             value[draw(st.sampled_from(["colour", "Format", "id ", "", "__class__"])
                        | odd_strings.filter(lambda s: isinstance(s, str)))] = \
-                draw(bad_values(deep=False) | state_values)
+                draw(bad_values(deep=False) | state_values.map(copy.deepcopy))
         elif op == "dup_key" and isinstance(value, dict) and value:
             k = draw(st.sampled_from(sorted(value, key=str)))
             other = draw(bad_values(deep=False) | st.just(copy.deepcopy(value[k])))

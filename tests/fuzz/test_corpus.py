@@ -408,7 +408,7 @@ def _check_success(case: Case, r: Result) -> None:
         if command in ("check", "expectations"):
             json.loads(r.stdout)
         else:
-            for line in r.stdout.splitlines():
+            for line in (t for t in r.stdout.split("\n") if t):  # not at U+2028
                 json.loads(line)
     except ValueError as exc:
         pytest.fail(f"status 0 but stdout is not JSON ({exc}): {r.stdout[:500]!r}")

@@ -99,7 +99,8 @@ DRIVER = textwrap.dedent('''
                 status, tb = "traceback", f"stdout cannot be written as UTF-8: {exc}"
             if status == 0:
                 try:
-                    for text in [stdout] if cases[i][0] == "check" else stdout.splitlines():
+                    for text in [stdout] if cases[i][0] == "check" else \\
+                            [t for t in stdout.split("\\n") if t]:
                         json.loads(text)
                 except ValueError as exc:
                     json_error = str(exc)
@@ -216,7 +217,9 @@ def _drive(cases: list[Case], folder: Path, tag: str) -> None:
 
 def _json_error(case: Case, stdout: str) -> str | None:
     try:
-        for text in [stdout] if case.command == "check" else stdout.splitlines():
+        # JSON lines are split at newlines only: a JSON string may hold U+2028 or U+0085
+        for text in [stdout] if case.command == "check" else \
+                [t for t in stdout.split("\n") if t]:
             json.loads(text)
     except ValueError as exc:
         return str(exc)
@@ -438,7 +441,7 @@ def test_accepted_worlds_through_project(folder: Path, check_cases: list[Case],
         problems.append("status 2 without an error line")
     if status == 0 and lines:
         problems.append("status 0 with error lines")
-    out_lines = out.splitlines()
+    out_lines = [t for t in out.split("\n") if t]
     try:
         answers = [json.loads(line) for line in out_lines]
         if status in (0, 2) and len(answers) != len(worlds):
