@@ -252,8 +252,10 @@ class _Printer:
         self._pending.append(line + "\n")
 
     def unstage(self) -> None:
-        """Drop the line staged last: its record was refused."""
-        self._pending.pop()
+        """Drop the line staged last: its record was refused. (If the record's commit went
+        through and the write after it failed, nothing is pending any more.)"""
+        if self._pending:
+            self._pending.pop()
 
     def committed(self, seqs: list[int]) -> None:
         """``on_commit``: every staged line's snapshot is in this commit or an earlier one."""
@@ -269,9 +271,15 @@ class _Printer:
             out.flush()
             return
         data = memoryview(text.encode(self._encoding, self._errors))
-        out.flush()  # whatever was written to the stream before goes first
-        while data:
-            data = data[os.write(self._fd, data):]
+        try:
+            out.flush()  # whatever was written to the stream before goes first
+            while data:
+                data = data[os.write(self._fd, data):]
+        except BrokenPipeError:
+            raise  # the reader has gone: the command line ends quietly
+        except OSError as exc:  # a full disk, say
+            raise InputError(f"cannot be written: {os_problem(exc)}",
+                             field="standard output") from None
 
 
 class _Deferred:

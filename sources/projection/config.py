@@ -20,7 +20,8 @@ orientations are farther apart), and the engine's own settings by plausible rang
 :class:`~kb_expect.errors.InputError` naming the field, the value, the bound and how to
 raise it::
 
-    samples: 1000000000 is more than the limit of 10000 (KB_EXPECT_LIMITS="samples=..." raises it)
+    samples: 1000000000 is more than the limit of 10000 (samples;
+    KB_EXPECT_LIMITS="samples=..." changes it)
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from kb_expect.checks import check_int, check_number
+from kb_expect.checks import check_int, check_number, over_limit
 from kb_expect.errors import InputError
-from kb_expect.limits import ENV_VAR, limits
+from kb_expect.limits import limits
 from kb_expect.probabilistic import check_mode
 from kb_expect.scene import SceneTolerances
 
@@ -42,20 +43,21 @@ _SCENE = SceneTolerances()  # its movement tolerances are the defaults of a roll
 def check_at_most(value: float, bound: float, field: str, limit: str | None = None, *,
                   unit: str = "") -> None:
     """Refuse ``value`` above ``bound`` with an :class:`InputError` naming ``field``; when
-    the bound is the limit ``limit`` of :class:`kb_expect.limits.Limits`, the message says
-    how to raise it.
+    the bound is the limit ``limit`` of :class:`kb_expect.limits.Limits`, the message is
+    :func:`kb_expect.checks.over_limit`'s, which says how to change it.
 
     >>> check_at_most(1_000_000_000, 10_000, "samples", "samples")
     Traceback (most recent call last):
     ...
     kb_expect.errors.InputError: samples: 1000000000 is more than the limit of 10000 \
-(KB_EXPECT_LIMITS="samples=..." raises it)
+(samples; KB_EXPECT_LIMITS="samples=..." changes it)
     """
     if value <= bound:
         return
-    how = f' ({ENV_VAR}="{limit}=..." raises it)' if limit else ""
-    raise InputError(f"{_shown(value)}{unit} is more than the limit of {_shown(bound)}{unit}"
-                     f"{how}", field=field)
+    if limit:
+        raise over_limit(value, field, limit, bound, unit=unit)
+    raise InputError(f"{_shown(value)}{unit} is more than the limit of {_shown(bound)}{unit}",
+                     field=field)
 
 
 def _shown(x: float) -> str:

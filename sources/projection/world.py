@@ -33,7 +33,7 @@ velocities, no contacts) before each rollout.
 error line and the monitor reports as the source's failure):
 
 * more bodies than :attr:`kb_expect.limits.Limits.project_bodies` (1,000;
-  ``KB_EXPECT_LIMITS="project_bodies=..."`` raises it);
+  ``KB_EXPECT_LIMITS="project_bodies=..."`` changes it);
 * movable bodies that *start deep inside one another* (:class:`StartOverlapError`): two
   movable bodies whose penetration, as Bullet's own narrow phase measures it
   (``getClosestPoints``, which leaves the world's state alone), is deeper than
@@ -68,8 +68,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kb_expect.checks import over_limit
 from kb_expect.errors import InputError
-from kb_expect.limits import ENV_VAR, limits
+from kb_expect.limits import limits
 from kb_expect.scene import FLOOR_ID, Entity
 from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
 from kb_expect.source import require
@@ -133,8 +134,7 @@ def check_body_count(entities: Iterable[Entity]) -> None:
     n = sum(1 for e in entities if e.shape is not None)
     bound = limits().project_bodies
     if n > bound:
-        raise InputError(f"{n} bodies to simulate is more than the limit of {bound} "
-                         f'({ENV_VAR}="project_bodies=..." raises it)', field="entities")
+        raise over_limit(n, "entities", "project_bodies", bound, unit=" bodies")
 
 
 @dataclass(frozen=True, slots=True)

@@ -173,17 +173,20 @@ def test_a_world_that_crashes_its_worker_is_reported_and_the_others_go_on(
 
 LIMIT_CASES = {
     ("--samples", "1000000000"): 'error: --samples: 1000000000 is more than the limit of '
-                                 '10000 (KB_EXPECT_LIMITS="samples=..." raises it)',
+                                 '10000 (samples; KB_EXPECT_LIMITS="samples=..." changes it)',
     ("--horizon", "1e6"): 'error: --horizon: 1e+06 is more than the limit of 600 '
-                          '(KB_EXPECT_LIMITS="horizon=..." raises it)',
-    ("--yaw-noise", "1e308"): 'error: --yaw-noise: 1e+308 degrees is more than the limit of '
-                              '180 degrees (KB_EXPECT_LIMITS="yaw_noise=..." raises it)',
+                          '(horizon; KB_EXPECT_LIMITS="horizon=..." changes it)',
+    ("--yaw-noise", "1e308"): 'error: --yaw-noise: 1e+308 is more than the limit of '
+                              '180 degrees (yaw_noise; KB_EXPECT_LIMITS="yaw_noise=..." '
+                              'changes it)',
     ("--position-noise", "5"): 'error: --position-noise: 5 is more than the limit of 1 '
-                               '(KB_EXPECT_LIMITS="position_noise=..." raises it)',
+                               '(position_noise; KB_EXPECT_LIMITS="position_noise=..." '
+                               'changes it)',
     ("--moved-angle", "400"): "error: --moved-angle: 400 degrees is more than the limit of "
                               "180 degrees",
     ("--moved-distance", "1e5"): 'error: --moved-distance: 100000 is more than the limit of '
-                                 '10000 (KB_EXPECT_LIMITS="coordinate=..." raises it)',
+                                 '10000 (coordinate; KB_EXPECT_LIMITS="coordinate=..." '
+                                 'changes it)',
     ("--budget", "0"): "error: --budget: must be a positive number, got 0.0",
 }
 
@@ -325,6 +328,6 @@ def test_a_world_with_more_bodies_than_the_limit_is_refused(
     monkeypatch.setenv("KB_EXPECT_LIMITS", "project_bodies=30")
     path = _pile(tmp_path, 40, 2.0)
     assert project_file(str(path), ProjectionConfig(samples=1)) == {
-        "world": str(path), "error": f'{path}: entities: 40 bodies to simulate is more than '
-                                     'the limit of 30 (KB_EXPECT_LIMITS="project_bodies=..." '
-                                     'raises it)'}
+        "world": str(path), "error": f'{path}: entities: 40 is more than the limit of '
+                                     '30 bodies (project_bodies; '
+                                     'KB_EXPECT_LIMITS="project_bodies=..." changes it)'}
