@@ -302,6 +302,11 @@ CASES: list[Case] = [
     world_case("world_name_lone_surrogate_replay",
                base_with("name: corpus", 'name: "a\\ud800"'), command="replay",
                accept_success=True),
+    # an item of regions, entities or agents that is a list, not a mapping
+    world_case("yaml_region_that_is_a_list", "format: kb-expect/world@1\nregions:\n  - [1, 2]\n",
+               line={2, 3}, mentions=("regions",)),
+    world_case("yaml_agent_that_is_a_list", "format: kb-expect/world@1\nagents: [[1, 2]]\n",
+               line=2, mentions=("agents",)),
 ]
 
 BY_NAME = {c.name: c for c in CASES}
