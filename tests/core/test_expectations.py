@@ -416,6 +416,20 @@ def test_pvalue_of_unlikely_outcomes() -> None:
     assert n(prob(D1, "oven", "pvalue")) == pytest.approx(0.25, abs=1e-12)
 
 
+def test_pvalue_counts_outcomes_tied_to_rounding_as_tied() -> None:
+    # 0.1 + 0.2 is 0.30000000000000004, one unit in the last place above 0.3: the two
+    # outcomes are meant to be equally likely (a learned model sums such terms), so each
+    # counts the other as "at most as likely", and they score the same
+    tied = {"a": 0.1 + 0.2, "b": 0.3, "c": 0.4}
+    assert tied["a"] > tied["b"]
+    assert n(prob(tied, "b", "pvalue")) == pytest.approx(0.6, abs=1e-12)
+    assert n(prob(tied, "a", "pvalue")) == pytest.approx(0.6, abs=1e-12)
+    # the slack is a relative 1e-12: an outcome likelier by a relative 1e-9 is likelier
+    apart = {"a": 0.3 * (1 + 1e-9), "b": 0.3, "c": 0.4 - 0.3e-9}
+    assert n(prob(apart, "b", "pvalue")) == pytest.approx(0.3, abs=1e-12)
+    assert n(prob(apart, "a", "pvalue")) == pytest.approx(0.6 + 0.3e-9, abs=1e-12)
+
+
 def test_relative_of_drawer() -> None:
     assert n(prob(D2, "drawer", "relative")) == pytest.approx(0.15 / 0.4)
     assert n(prob(D2, "drawer", "relative")) == pytest.approx(0.375, abs=1e-12)

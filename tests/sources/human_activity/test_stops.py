@@ -104,3 +104,73 @@ def test_bad_parameters_name_the_field() -> None:
         StopParameters(distance=0)
     with pytest.raises(InputError, match="stops.window"):
         StopParameters(window=float("nan"))
+
+
+# -- the ``leave`` rule, at exact times ----------------------------------------------------------
+#
+# 128 Hz: every sample time k/128 is exact in binary, so "out for ``leave``" is decided by the
+# rule, not by rounding. The person stands at the origin from t = 0 (a stop, detected at
+# 0.5 s), goes 1 m away (far beyond ``distance``) at t = 2 for some samples, comes back and
+# stands there to t = 4. An excursion of n samples is out for (n − 1)/128 s when its last
+# sample arrives: with ``leave`` = 0.2 that is 25/128 = 0.195 s < 0.2 for n = 26 (jitter, one
+# stop) and 26/128 = 0.203 s ≥ 0.2 for n = 27 (the stop ends, at the excursion's first
+# sample, t = 2, and a new one starts once the person has stood half a second at home).
+
+FAST = 128
+
+
+def excursions(*plan: tuple[str, int], end: float = 4.0) -> list[tuple[float, float, float]]:
+    """Samples at ``FAST`` Hz: home (0, 0) until t = 2, then ``plan``'s legs in turn
+    (``("out", n)``: n samples at (1, 0); ``("home", n)``: n at the origin), then home to
+    ``end``."""
+    out = [(k / FAST, 0.0, 0.0) for k in range(2 * FAST)]
+    for where, count in plan:
+        for _ in range(count):
+            out.append((len(out) / FAST, 1.0 if where == "out" else 0.0, 0.0))
+    while len(out) <= end * FAST:
+        out.append((len(out) / FAST, 0.0, 0.0))
+    return out
+
+
+def test_an_excursion_shorter_than_leave_is_jitter() -> None:
+    det, events = run(excursions(("out", 26)))
+    assert events == [("start", 0.5)]
+    stop = det.current
+    assert stop is not None and stop.start == 0.0 and stop.last == 4.0
+    # the excursion's samples are not part of the stop: its centre stays at home, and it
+    # counts every sample but those 26
+    assert (stop.x, stop.y) == (0.0, 0.0)
+    assert stop.n == 4 * FAST + 1 - 26
+
+
+def test_an_excursion_as_long_as_leave_ends_the_stop_where_it_began() -> None:
+    det, events = run(excursions(("out", 27)))
+    assert [k for k, _ in events] == ["start", "end", "start"]
+    assert events[1] == ("end", 2.0 + 26 / FAST)  # known at the excursion's 27th sample
+    assert det.finished[0].end == 2.0              # ended at its first
+    # home again at 2 + 27/128; the window must first shed the excursion's samples
+    back = 2.0 + 27 / FAST
+    assert det.current is not None and det.current.start == back
+    assert events[2] == ("start", back + 0.5)
+
+
+def test_two_short_excursions_in_a_row_are_still_jitter() -> None:
+    # out 20, home 1, out 20: 41 samples away in all, but never 0.2 s at once
+    det, events = run(excursions(("out", 20), ("home", 1), ("out", 20)))
+    assert events == [("start", 0.5)]
+    assert det.current is not None and det.current.n == 4 * FAST + 1 - 40
+
+
+@pytest.mark.parametrize("leave, jitter, departs", [
+    (0.25, 32, 33),   # out exactly 0.25 s ends it: 32/128 is exactly 0.25
+    (0.05, 7, 8),     # 6/128 = 0.047 < 0.05 <= 7/128
+    (0.5, 64, 65),
+])
+def test_leave_is_honoured_to_the_sample(leave: float, jitter: int, departs: int) -> None:
+    params = StopParameters(leave=leave)
+    _, events = run(excursions(("out", jitter)), params)
+    assert [k for k, _ in events] == ["start"]
+    det, events = run(excursions(("out", departs)), params)
+    assert [k for k, _ in events] == ["start", "end", "start"]
+    assert det.finished[0].end == 2.0
+

@@ -265,14 +265,57 @@ def test_a_counterweight_holds_an_overhanging_plank(tmp_path: Path) -> None:
     assert value(alone, "supported", "plank") == 0.0
 
 
-def test_a_bridge_shares_its_load(tmp_path: Path) -> None:
-    # a plank across two boxes: each pillar bears half of it over the patch it touches
+def _bridge(tmp_path: Path, centre: float, length: float) -> tuple[SceneGraph, Snapshot,
+                                                                  NaivePhysicsSource]:
+    """A 0.3 kg plank ``length`` long, centred at x = ``centre``, across two 0.5 kg cubes
+    centred at x = 0.8 and 1.2 (their tops span 0.75–0.85 and 1.15–1.25)."""
     pillars = [body("pillar_1", "Box", (0.8, 1.0, 0.80), CUBE, 0.5),
                body("pillar_2", "Box", (1.2, 1.0, 0.80), CUBE, 0.5)]
-    plank = body("plank", "Box", (1.0, 1.0, 0.86), "{box: {size: [0.5, 0.1, 0.02]}}", 0.3)
-    scene, _, snap = start(write_world(tmp_path, [TABLE, *pillars, plank]))
+    plank = body("plank", "Box", (centre, 1.0, 0.86),
+                 f"{{box: {{size: [{length}, 0.1, 0.02]}}}}", 0.3)
+    source = NaivePhysicsSource()
+    scene, _, snap = start(write_world(tmp_path, [TABLE, *pillars, plank],
+                                       name=f"bridge_{centre}"), source)
+    return scene, snap, source
+
+
+def test_a_bridge_shares_its_load(tmp_path: Path) -> None:
+    # a plank across two boxes: each pillar bears half of it over the patch it touches
+    scene, snap, source = _bridge(tmp_path, centre=1.0, length=0.5)
     assert violated(snap) == []
     assert scene.related("supported_by", "plank") == ("pillar_1", "pillar_2")
+    # every rule of every body was worked out and met: a rule that fails (its leaf FAILED,
+    # unknown) would leave violated() empty too, so each leaf's status is checked
+    for id in ("plank", "pillar_1", "pillar_2"):
+        for rule in ("supported", "not_floating", "no_interpenetration", "stack_stable"):
+            assert value(snap, rule, id) == 1.0, evidence(snap, rule, id)
+    assert "carried by pillar_1, pillar_2" in evidence(snap, "supported", "plank")
+    assert "0.050 m inside" in evidence(snap, "supported", "plank")  # hull of both patches
+    # each pillar bears half of the plank (0.15 kg), acting at the centre of its patch,
+    # besides its own 0.5 kg at its own centre
+    analysis = source.analysis(scene)
+    for id, x in (("pillar_1", 0.8), ("pillar_2", 1.2)):
+        share, at = analysis.share("plank", id)
+        assert share == pytest.approx(0.15) and at == pytest.approx((x, 1.0))
+        load = analysis.load(id)
+        assert load.mass == pytest.approx(0.65) and load.at == pytest.approx((x, 1.0))
+        assert load.above == ("plank",)
+        assert "with the 1 body it carries: plank" in evidence(snap, "supported", id)
+
+
+def test_an_off_centre_bridge_loads_the_nearer_pillar_more(tmp_path: Path) -> None:
+    # a 0.6 m plank centred at x = 0.95 over pillars whose patches are centred at 0.8 and
+    # 1.2: by the lever rule pillar_1 bears (1.2 − 0.95) / 0.4 = 5/8 of it, pillar_2 3/8
+    scene, snap, source = _bridge(tmp_path, centre=0.95, length=0.6)
+    assert violated(snap) == []
+    analysis = source.analysis(scene)
+    assert analysis.share("plank", "pillar_1")[0] == pytest.approx(0.3 * 5 / 8)
+    assert analysis.share("plank", "pillar_2")[0] == pytest.approx(0.3 * 3 / 8)
+    assert analysis.load("pillar_1").mass == pytest.approx(0.5 + 0.3 * 5 / 8)
+    assert analysis.load("pillar_2").mass == pytest.approx(0.5 + 0.3 * 3 / 8)
+    # the shares add up to the plank: nothing is lost or counted twice
+    assert analysis.load("pillar_1").mass + analysis.load("pillar_2").mass == \
+        pytest.approx(1.0 + 0.3)
 
 
 # -- meshes, leaning, shelves, the floor -------------------------------------------------------

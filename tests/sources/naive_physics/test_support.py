@@ -7,6 +7,7 @@ hypothesis for the properties every caller relies on.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import pytest
 from hypothesis import given
@@ -99,6 +100,121 @@ def test_clip_lies_in_both(pa: list[tuple[float, float]], pb: list[tuple[float, 
         return
     for p in clip(a, b):
         assert inside(p, a, eps=1e-6) and inside(p, b, eps=1e-6)
+
+
+# -- the clip's area, against two independent computations ------------------------------------
+#
+# "Every point of the clip lies in both polygons" holds for an empty clip too. The area
+# pins it down: the clip of two convex polygons must cover exactly their intersection.
+
+Exact = tuple[Fraction, Fraction]
+
+
+def area(polygon: list[tuple[float, float]]) -> float:
+    """The shoelace area of a polygon given in order (counter-clockwise: positive)."""
+    n = len(polygon)
+    return 0.5 * sum(polygon[i][0] * polygon[(i + 1) % n][1]
+                     - polygon[(i + 1) % n][0] * polygon[i][1] for i in range(n))
+
+
+def _xcross(o: Exact, a: Exact, b: Exact) -> Fraction:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def exact_intersection_area(pa: list[tuple[float, float]], pb: list[tuple[float, float]]
+                            ) -> Fraction:
+    """The area of the intersection of two convex counter-clockwise polygons, in exact
+    rational arithmetic and by another method than Sutherland–Hodgman: the intersection is
+    the convex hull of the corners of each polygon inside the other and of the points where
+    their edges cross, so gather those, take their hull (monotone chain) and its area."""
+    a = [(Fraction(x), Fraction(y)) for x, y in pa]
+    b = [(Fraction(x), Fraction(y)) for x, y in pb]
+
+    def within(p: Exact, poly: list[Exact]) -> bool:
+        n = len(poly)
+        return all(_xcross(poly[i], poly[(i + 1) % n], p) >= 0 for i in range(n))
+
+    found = {p for p in a if within(p, b)} | {p for p in b if within(p, a)}
+    for i in range(len(a)):
+        p, r = a[i], a[(i + 1) % len(a)]
+        for j in range(len(b)):
+            q, s = b[j], b[(j + 1) % len(b)]
+            rx, ry, sx, sy = r[0] - p[0], r[1] - p[1], s[0] - q[0], s[1] - q[1]
+            denom = rx * sy - ry * sx
+            if denom == 0:
+                continue  # parallel edges: their overlap's ends are corners found above
+            t = ((q[0] - p[0]) * sy - (q[1] - p[1]) * sx) / denom
+            u = ((q[0] - p[0]) * ry - (q[1] - p[1]) * rx) / denom
+            if 0 <= t <= 1 and 0 <= u <= 1:
+                found.add((p[0] + t * rx, p[1] + t * ry))
+    pts = sorted(found)
+    if len(pts) < 3:
+        return Fraction(0)
+    hull: list[Exact] = []
+    for chain in (pts, pts[::-1]):
+        start = len(hull)
+        for p in chain:
+            while len(hull) >= start + 2 and _xcross(hull[-2], hull[-1], p) <= 0:
+                hull.pop()
+            hull.append(p)
+        hull.pop()
+    n = len(hull)
+    return sum((hull[i][0] * hull[(i + 1) % n][1] - hull[(i + 1) % n][0] * hull[i][1]
+                for i in range(n)), Fraction(0)) / 2
+
+
+def test_exact_intersection_area_by_hand() -> None:
+    # the reference itself: two squares overlapping in a unit square, a square inside
+    # another, two apart, and a diamond (|x − 1| + |y − 1| <= 1.5) over the square
+    # [0, 2]²: the square less four corner triangles with legs of 0.5, 4 − 4 · 1/8
+    assert exact_intersection_area(square(0, 0, 2), square(1, 1, 2)) == 1
+    assert exact_intersection_area(square(0, 0, 4), square(1, 1, 1)) == 1
+    assert exact_intersection_area(square(0, 0, 1), square(3, 3, 1)) == 0
+    diamond = [(1.0, -0.5), (2.5, 1.0), (1.0, 2.5), (-0.5, 1.0)]
+    assert exact_intersection_area(square(0, 0, 2), diamond) == Fraction(7, 2)
+    assert exact_intersection_area(diamond, square(0, 0, 2)) == Fraction(7, 2)
+
+
+@given(points, points)
+def test_clip_covers_exactly_the_intersection(pa: list[tuple[float, float]],
+                                              pb: list[tuple[float, float]]) -> None:
+    a, b = convex_hull(pa), convex_hull(pb)
+    if len(a) < 3 or len(b) < 3:
+        return
+    expected = float(exact_intersection_area(a, b))
+    got = clip(a, b)
+    # in order, counter-clockwise as the subject: the shoelace of the clip itself, not of
+    # its hull, so a clip with its corners out of order fails too
+    assert area(got) == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    if expected > 1e-6:
+        assert len(got) >= 3
+
+
+rect = st.tuples(coord, coord, st.floats(0.01, 10.0), st.floats(0.01, 10.0))
+
+
+@given(rect, rect)
+def test_clip_of_two_rectangles_has_the_closed_form_area(
+        r: tuple[float, float, float, float], s: tuple[float, float, float, float]) -> None:
+    # axis-aligned rectangles overlap in [max lo, min hi] on each axis, or not at all
+    def corners(x: float, y: float, w: float, h: float) -> list[tuple[float, float]]:
+        return [(x, y), (x + w, y), (x + w, y + h), (x, y + h)]
+
+    overlap = (max(0.0, min(r[0] + r[2], s[0] + s[2]) - max(r[0], s[0]))
+               * max(0.0, min(r[1] + r[3], s[1] + s[3]) - max(r[1], s[1])))
+    got = clip(corners(*r), corners(*s))
+    assert area(got) == pytest.approx(overlap, rel=1e-9, abs=1e-9)
+    got_face = shared(Face(corners(*r)), Face(corners(*s)))
+    assert area(convex_hull(got_face)) == pytest.approx(overlap, rel=1e-9, abs=1e-9)
+
+
+def test_clip_of_a_segment_keeps_the_part_inside() -> None:
+    a = square(0, 0, 2)
+    assert sorted(clip([(-1.0, 1.0), (3.0, 1.0)], a)) == [(0.0, 1.0), (2.0, 1.0)]
+    assert sorted(clip([(0.5, 1.0), (3.0, 1.0)], a)) == [(0.5, 1.0), (2.0, 1.0)]  # one end in
+    assert clip([(0.5, 0.5), (1.5, 1.5)], a) == [(0.5, 0.5), (1.5, 1.5)]          # all in
+    assert clip([(-1.0, 3.0), (3.0, 3.0)], a) == []                                # all out
+    assert clip([(1.0, 1.0)], a) == [(1.0, 1.0)] and clip([(5.0, 1.0)], a) == []  # points
 
 
 def test_shared_face_fast_path_and_clip() -> None:
