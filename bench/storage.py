@@ -1,5 +1,67 @@
 """The ``storage`` source on real activities: BEHAVIOR-1K's kitchen tasks and TidyBot.
 
+Five figures, each with what it measures and where it does not hold. Every one runs the
+real monitor with the ``storage`` source alone, phase ``after_meal``, on worlds built from
+the data (below), with the rules of the household ontology (``ontology/household.ttl``).
+
+1. **Coverage** (``bddl.covered`` of ``bddl.placements``): a BDDL placement is *covered*
+   when the rules give its object's class at least one storage place. It measures
+   :data:`LEXICON` and the ontology's reach together; what is not covered gets no
+   expectation at all.
+2. **Goal placements normal** (``bddl.goal_normal`` of ``bddl.goal_covered``): of the
+   covered goal placements, how many the source finds normal (normality 1) after the
+   activity. The goals that are no storage (food served on a plate, dishes in the sink)
+   are the ones it finds abnormal: the figure holds only for tidying goals.
+3. **Off storage flagged** (``bddl.off_storage_flagged`` of ``bddl.off_storage_moved``;
+   called ``init_flagged`` of ``init_changed_covered`` before, renamed because the old name
+   claimed more): of the covered initial placements that the goal moves to a receptacle of
+   another class, those lying in no storage place (on a counter, a table, a plate, in a
+   sack), how many are flagged. Every such object scores 0.04 (0.01 over the floor)
+   *whatever its class*: the figure measures the phase rule and :func:`locate`, not the
+   ontology's places. A test shows it stays the same when the ontology puts dishware in
+   the fridge. The data has no initial placement in a storage place that the goal moves
+   to another (``bddl.in_storage_moved`` is 0), which is why figure 4 builds them.
+4. **Wrong storage places** (``wrong_place``, per source of data): objects put *inside a
+   storage place the data says is wrong* for them (milk in a cupboard, a plate in the
+   fridge), and, as the control, into the one the data says is right. This is the figure
+   that tests the ontology: it falls when a rule is wrong or missing (tested with altered
+   copies of the ontology). The labels come from the data alone, never from the rules:
+
+   - *BDDL* (ten activities): each goal placement of an object with a class whose
+     receptacle chain ends in a storage place of :data:`DATA_PLACES` (a chicken in a box
+     in the fridge is in the Refrigerator; :func:`storage_class`) is a *right* test. The
+     goals use two storage places, Refrigerator and Cupboard, and never both for one
+     class, so each is also a *wrong* test in the other place.
+   - *TidyBot* (96 scenarios): within a scenario, each placement (seen or unseen) of an
+     object with a class into a receptacle that is a storage place by
+     :data:`TIDYBOT_PLACES` is a right test, and a wrong test for every other storage
+     place among that scenario's receptacles into which the scenario puts no object of
+     that class. These are one person's preferences each (this user's dishes go on the
+     shelf, not in the cabinet): the figure measures how far the ontology's generic
+     rules are from these users' sorting, not whether the rules are sound.
+
+   Each test is a 6 cm box inside a region of its place's class (:func:`judge_places`).
+   ``wrong.flagged``: wrong tests with normality below 1 (a violation in the tree; in
+   ``pvalue`` mode another storage place scores 0.1), ``right.normal``: right tests with
+   normality 1. The rates are over all tests, so a class no rule covers (fresh produce, a
+   food box) counts as a miss in both (listed with ``"normality": null``);
+   ``flagged_of_covered`` leaves them out. ``missed`` and ``not_normal`` name each
+   class-in-place pair that went the other way. Where it does not hold: the BDDL labels
+   cover two places only (nothing in the data says whether milk belongs in a drawer), and
+   a right place can be flagged by its prior rather than its rules: a Shelf (prior 0.5) is
+   less probable than a Cupboard or Pantry, so shelf-stable food on a shelf scores 0.28.
+5. **Places precision and recall** (``bddl.places``): for each goal placement of an object
+   with a class whose chain ends in a storage place g (as in 4), the rules' places of its
+   class R (``StorageRules.places_of``). Summed over the *covered* ones (R not empty):
+   ``precision`` = Σ|R ∩ {g}| / Σ|R|, the fraction of predicted places that are the goal's
+   container; ``recall`` = Σ|R ∩ {g}| / their number, the fraction of goal containers
+   predicted; ``recall_all`` divides by every such placement, covered or not;
+   ``precision_offered`` = Σ|R ∩ {g}| / Σ|R ∩ O|, with O the classes of the activity's
+   own objects, the predicted places the activity has at all. Precision is low by
+   construction where the rules give several places and an activity offers one (a plate:
+   Cupboard, Dishwasher or Drawer, in an activity with a cabinet only): read it beside
+   ``precision_offered``. ``classes`` lists each class's goal and predicted places.
+
 **BDDL** (``../shared/data/bddl/activity_definitions``, ten kitchen activities). Each
 activity's ``problem0.bddl`` gives the objects (instances of WordNet-style synsets), the
 initial state and the goal. The placements are the ``inside`` and ``ontop`` atoms whose
@@ -7,15 +69,7 @@ object is movable. The goal's quantifiers are read so: ``exists``/``forn`` pick 
 instance(s) of the type, ``forall`` takes them all, an ``or`` its first disjunct that
 places something, ``not`` is skipped. For each activity two worlds are built, the initial
 state and the goal state (the initial one with the goal's placements applied), with the
-phase ``after_meal``, and the real monitor runs the ``storage`` source on them:
-
-- *goal normal*: of the covered goal placements, how many the source finds normal
-  (normality 1) after the activity;
-- *initial flagged*: of the covered initial placements that the goal changes (to a
-  receptacle of another class: a bowl moved from one cabinet to another is not changed),
-  how many it flags (normality below 1) in the after-meal phase;
-- *coverage*: a placement is *covered* when the rules give its object's class at least one
-  storage place.
+phase ``after_meal``, and the real monitor runs the ``storage`` source on them.
 
 The worlds: a receptacle whose class is a storage place (refrigerator, cabinet) is a region
 of that class, 1 m on a side; any other receptacle (table, countertop, sink, a car) is a
@@ -41,15 +95,26 @@ any other. An unseen object's expectation is its storage places with the shortes
 justifying chain (the most specific class it shares with a seen object); the accuracy
 credits 1/k when the true receptacle is one of k tied places. An object with no synset or
 no applicable rule falls back to the scenario's most frequent receptacle among the seen
-placements, which is also reported alone as the baseline.
+placements, which is also reported alone as the baseline. This measures the rule reader
+and the taxonomy on rules learned from the scenario, not the household ontology.
 
 Run: ``python bench/storage.py [--data DIR] [--quick] [--details]``; prints one JSON line.
-``--quick`` takes three activities and ten scenarios; ``--details`` adds every BDDL
-placement with its normality.
+``--quick`` takes three activities and ten scenarios for figures 1-3, 5 and the TidyBot
+accuracy (the wrong-place figures always use all the data: about half a second);
+``--details`` adds every BDDL placement with its normality.
 
-Measured (full run, about 1.2 s): BDDL 96 of 127 placements covered; 37 of 45 covered goal
+Measured (full run, about 2 s): BDDL 96 of 127 placements covered; 37 of 45 covered goal
 placements normal (the 8 others: a breakfast served on a plate, and dishes put in the sink
-to be washed); 40 of 40 moved initial placements flagged. TidyBot accuracy 0.489 on 672
+to be washed); 40 of 40 moved initial placements off storage flagged (0 moved from a
+storage place). Wrong places, BDDL (9 activities, 17 classes): 37 of 44 wrong placements
+flagged (0.841; all 37 covered ones; the 7 misses are tomatoes, a banana and food boxes no
+rule covers), 37 of 44 right ones normal (0.841, the same 7 uncovered). Wrong places,
+TidyBot (42 scenarios, 19 classes): 58 of 94 wrong placements flagged (0.617; 33 of the 36
+misses are dishes in a cabinet or drawer where that user keeps dishes elsewhere), 71 of
+158 right ones normal (0.449; of the 78 flagged, 49 are shelf-stable food on a shelf, a
+rule's place scored 0.28 by its prior, and 20 dishes or perishables on a shelf). Places:
+precision 0.446 (37 of 83 predicted places), precision_offered 1.0, recall 1.0 on the 37
+covered goal placements in storage, recall_all 0.841 of 44. TidyBot accuracy 0.489 on 672
 unseen placements (majority baseline 0.286; 179 objects without a synset, 283 without an
 applicable rule).
 """
@@ -99,7 +164,17 @@ PLACEMENTS = ("inside", "ontop")
 PHASE = "after_meal"
 SIDE = 0.06  # the objects' boxes (m)
 
+DATA_PLACES: tuple[str, ...] = ("Refrigerator", "Cupboard", "Drawer", "Shelf")
+"""The storage-place classes the data's receptacles name (BDDL's refrigerator and cabinet;
+TidyBot's fridge, cabinets, cupboards, drawers and shelves), in the household ontology's
+words. They are where the wrong-place test puts objects; none comes from a storage rule."""
 
+TIDYBOT_PLACES: Mapping[str, str] = {
+    "fridge": "Refrigerator", "refrigerator": "Refrigerator", "cabinet": "Cupboard",
+    "cupboard": "Cupboard", "drawer": "Drawer", "shelf": "Shelf"}
+"""A TidyBot receptacle's last word → its storage-place class (``top shelf``, ``cabinet 2``,
+``oven drawer``); a receptacle whose last word is not here (``rack``, ``storage box``,
+``counter``) is no storage place of the household ontology."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -327,33 +402,30 @@ class ActivityResult:
     covered: int = 0
     goal_covered: int = 0
     goal_normal: int = 0
-    init_changed_covered: int = 0
-    init_flagged: int = 0
+    off_storage_moved: int = 0
+    off_storage_flagged: int = 0
+    in_storage_moved: int = 0
+    in_storage_flagged: int = 0
     details: list[dict[str, Any]] = field(default_factory=list)
 
 
-def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = ()
-             ) -> tuple[list[ActivityResult], dict[str, Any]]:
+def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = (),
+             onto: Any = None) -> tuple[list[ActivityResult], dict[str, Any]]:
     """Every activity's figures (the first ``limit``, or those named in ``only``), and the
-    totals."""
+    totals; the rules are read from ``onto`` (default: the household ontology)."""
     from kb_expect.monitor import Monitor
     from kb_expect.ontology import default_ontology
     from kb_expect.sources.storage import StorageSource
     from kb_expect.storage_rules import StorageRules
     from kb_expect.world import parse_world
 
-    onto = default_ontology()
+    onto = onto if onto is not None else default_ontology()
     rules = StorageRules.of(onto)
     taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
-    folders = sorted(p for p in (data / "bddl" / "activity_definitions").iterdir()
-                     if (p / "problem0.bddl").is_file())
     results = []
-    if only:
-        folders = [f for f in folders if f.name in only]
-    for folder in folders[:limit]:
-        activity = read_activity(folder / "problem0.bddl")
+    for activity in bddl_activities(data, limit, only):
         goal_of = {x: (rel, y) for rel, x, y in activity.goal}
-        final = [(r, x, y) for r, x, y in activity.init if x not in goal_of] + activity.goal
+        final = final_state(activity)
         normality: dict[str, dict[str, float | None]] = {}
         for label, state in (("init", activity.init), ("goal", final)):
             doc = activity_world(activity, state, taxonomy, onto)
@@ -365,6 +437,8 @@ def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = ()
                 if node is not None:
                     normality[label][e.id] = node.normality
         result = ActivityResult(activity.name)
+        classes = instance_classes(activity, taxonomy)
+        init_placed = {x: (rel, y) for rel, x, y in activity.init}
 
         def receptacle_class(y: str, objects: dict[str, str] = activity.objects) -> str:
             return household_class(objects.get(y, ""), taxonomy) or y
@@ -386,13 +460,55 @@ def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = ()
                     result.goal_covered += 1
                     result.goal_normal += n == 1.0
                 elif x in goal_of and receptacle_class(goal_of[x][1]) != receptacle_class(y):
-                    result.init_changed_covered += 1
-                    result.init_flagged += n is not None and n < 1.0
+                    flagged = n is not None and n < 1.0
+                    if storage_class(x, init_placed, classes) is None:
+                        result.off_storage_moved += 1
+                        result.off_storage_flagged += flagged
+                    else:
+                        result.in_storage_moved += 1
+                        result.in_storage_flagged += flagged
         results.append(result)
     totals = {k: sum(getattr(r, k) for r in results)
               for k in ("placements", "covered", "goal_covered", "goal_normal",
-                        "init_changed_covered", "init_flagged")}
+                        "off_storage_moved", "off_storage_flagged", "in_storage_moved",
+                        "in_storage_flagged")}
     return results, totals
+
+
+def bddl_activities(data: Path, limit: int | None = None, only: Sequence[str] = ()
+                    ) -> list[Activity]:
+    """The activities (sorted by folder name; the first ``limit``, or those in ``only``)."""
+    folders = sorted(p for p in (data / "bddl" / "activity_definitions").iterdir()
+                     if (p / "problem0.bddl").is_file())
+    if only:
+        folders = [f for f in folders if f.name in only]
+    return [read_activity(f / "problem0.bddl") for f in folders[:limit]]
+
+
+def final_state(activity: Activity) -> list[tuple[str, str, str]]:
+    """The goal state: the initial placements the goal does not move, and the goal's."""
+    moved = {x for _, x, _ in activity.goal}
+    return [(r, x, y) for r, x, y in activity.init if x not in moved] + activity.goal
+
+
+def instance_classes(activity: Activity, taxonomy: Taxonomy) -> dict[str, str | None]:
+    """Each instance's household class by :data:`LEXICON` (``None`` when it has none)."""
+    return {i: household_class(s, taxonomy) for i, s in activity.objects.items()}
+
+
+def storage_class(x: str, placed: Mapping[str, tuple[str, str]],
+                  classes: Mapping[str, str | None], depth: int = 0) -> str | None:
+    """The storage place ``x`` is in according to the data: the class of its receptacle
+    when that is one of :data:`DATA_PLACES`, else that of the receptacle's receptacle (a
+    chicken in a box in the fridge is in the Refrigerator), up to 10 down; ``None`` when the
+    chain ends anywhere else (a table, a sink, a plate on the counter, a sack)."""
+    if x not in placed or depth > 10:
+        return None
+    y = placed[x][1]
+    cls = classes.get(y)
+    if cls in DATA_PLACES:
+        return cls
+    return storage_class(y, placed, classes, depth + 1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -509,6 +625,240 @@ def run_tidybot(data: Path, limit: int | None = None) -> dict[str, Any]:
             "unseen_without_synset": unmapped, "unseen_without_rule": no_rule}
 
 
+# ---------------------------------------------------------------------------------------
+# wrong storage places: what tests the ontology
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlaceTest:
+    """One object put into one storage place, and whether the data says it belongs there.
+
+    Attributes
+    ----------
+    case:
+        The BDDL activity or the TidyBot scenario (``scenario 7``) it comes from.
+    object:
+        The BDDL instance or the TidyBot object name.
+    cls:
+        Its household class by :data:`LEXICON`.
+    place:
+        The storage place class (one of :data:`DATA_PLACES`) it is put into.
+    right:
+        ``True`` when the data puts an object of this class there (the control), ``False``
+        when the data puts other classes there and never this one (a wrong place).
+    """
+
+    case: str
+    object: str
+    cls: str
+    place: str
+    right: bool
+
+
+def bddl_place_tests(data: Path, limit: int | None = None, only: Sequence[str] = ()
+                     ) -> list[PlaceTest]:
+    """The wrong-place tests of the BDDL goals (see the module docstring): each goal
+    placement whose object has a class and ends in a storage place is a right test, and a
+    wrong test for every other storage place the goals use that they never use for its
+    class. The storage rules play no part."""
+    from kb_expect.ontology import default_ontology
+
+    hierarchy = default_ontology()  # only to tell fixtures from movables, never its rules
+    taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
+    found: list[tuple[str, str, str, str]] = []  # (activity, instance, class, place)
+    for activity in bddl_activities(data, limit, only):
+        classes = instance_classes(activity, taxonomy)
+        placed = {x: (rel, y) for rel, x, y in final_state(activity)}
+        for _, x, _ in activity.goal:
+            c = classes.get(x)
+            if c is None or _is_fixture(c, hierarchy) or x.startswith("agent."):
+                continue
+            place = storage_class(x, placed, classes)
+            if place is not None:
+                found.append((activity.name, x, c, place))
+    right: dict[str, set[str]] = defaultdict(set)
+    for _, _, c, place in found:
+        right[c].add(place)
+    used = set().union(*right.values()) if right else set()
+    tests = []
+    for case, x, c, place in found:
+        tests.append(PlaceTest(case, x, c, place, True))
+        tests += [PlaceTest(case, x, c, w, False) for w in sorted(used - right[c])]
+    return tests
+
+
+def tidybot_place(receptacle: str) -> str | None:
+    """A TidyBot receptacle's storage place class by :data:`TIDYBOT_PLACES`, or ``None``.
+
+    >>> tidybot_place("top shelf"), tidybot_place("cabinet 2"), tidybot_place("drying rack")
+    ('Shelf', 'Cupboard', None)
+    """
+    words = re.findall(r"[a-z]+", receptacle.lower())
+    return TIDYBOT_PLACES.get(words[-1]) if words else None
+
+
+def tidybot_place_tests(data: Path, limit: int | None = None) -> list[PlaceTest]:
+    """The wrong-place tests of the TidyBot scenarios (see the module docstring): within a
+    scenario, each placement (seen or unseen) of an object with a class into a storage
+    place is a right test, and a wrong test for every other storage place among the
+    scenario's receptacles into which the scenario puts no object of that class."""
+    import yaml
+
+    taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
+    lemmas = taxonomy.lemmas()
+    scenarios = yaml.safe_load((data / "tidybot" / "scenarios.yml").read_text())[:limit]
+    tests = []
+    for k, sc in enumerate(scenarios):
+        offered = {p for p in map(tidybot_place, sc["receptacles"]) if p is not None}
+        found = []
+        for o, r in [*sc["seen_placements"], *sc["unseen_placements"]]:
+            synset = name_synset(o, lemmas)
+            c = household_class(synset, taxonomy) if synset else None
+            place = tidybot_place(r)
+            if c is not None and place is not None:
+                found.append((o, c, place))
+        used: dict[str, set[str]] = defaultdict(set)
+        for _, c, place in found:
+            used[c].add(place)
+        for o, c, place in found:
+            tests.append(PlaceTest(f"scenario {k}", o, c, place, True))
+            tests += [PlaceTest(f"scenario {k}", o, c, w, False)
+                      for w in sorted(offered - used[c])]
+    return tests
+
+
+def judge_places(tests: Sequence[PlaceTest], onto: Any = None) -> list[float | None]:
+    """Each test's normality: the real monitor runs the ``storage`` source (phase
+    ``after_meal``) on one world where every test is a 6 cm box inside a region of its
+    place's class; ``None`` when the rules give the class no storage place (no
+    expectation)."""
+    from kb_expect.monitor import Monitor
+    from kb_expect.ontology import default_ontology
+    from kb_expect.sources.storage import StorageSource
+    from kb_expect.world import parse_world
+
+    onto = onto if onto is not None else default_ontology()
+    places = sorted({t.place for t in tests})
+    origin = {p: 5.0 * k for k, p in enumerate(places)}
+    slots: Counter[str] = Counter()
+    entities = []
+    for i, t in enumerate(tests):
+        k = slots[t.place]
+        slots[t.place] += 1
+        position = [origin[t.place] - 1.9 + 0.1 * (k % 39), -1.9 + 0.1 * (k // 39 % 39),
+                    0.55 + 0.1 * (k // 39 ** 2)]
+        entities.append({"id": f"t{i}", "type": t.cls, "pose": {"position": position},
+                         "shape": {"box": {"size": [SIDE, SIDE, SIDE]}}, "mass": 0.2})
+    regions = [{"id": f"{p.lower()}_inside", "type": p,
+                "box": {"center": [origin[p], 0.0, 1.0], "size": [4.0, 4.0, 1.0]}}
+               for p in places]
+    doc = {"format": "kb-expect/world@1", "name": "wrong_places",
+           "context": {"phase": PHASE}, "regions": regions, "entities": entities}
+    snap = Monitor(parse_world(doc, ontology=onto), [StorageSource()]).validate()
+    out: list[float | None] = []
+    for i in range(len(tests)):
+        node = snap.tree.find(f"storage:stored(t{i})")
+        out.append(None if node is None else node.normality)
+    return out
+
+
+def _rate(k: int, n: int) -> float | None:
+    return round(k / n, 4) if n else None
+
+
+def place_summary(tests: Sequence[PlaceTest], normality: Sequence[float | None]
+                  ) -> dict[str, Any]:
+    """The wrong-place figures (see the module docstring): for the wrong tests how many are
+    flagged (normality below 1, which is also what makes a violation in the tree), for the
+    right ones how many are normal (normality 1), each as a count and a rate over all the
+    tests, covered or not; and the class-in-place pairs that went the other way, each with
+    how many tests and the normality they got (``None``: no rule covers the class)."""
+    out: dict[str, Any] = {}
+    for right, key in ((False, "wrong"), (True, "right")):
+        pairs = [(t, n) for t, n in zip(tests, normality) if t.right is right]
+        covered = [n for _, n in pairs if n is not None]
+        flagged = sum(1 for n in covered if n < 1.0)
+        figure: dict[str, Any] = {
+            "placements": len(pairs), "classes": len({t.cls for t, _ in pairs}),
+            "covered": len(covered), "flagged": flagged, "normal": len(covered) - flagged}
+        if right:
+            figure["normal_rate"] = _rate(figure["normal"], len(pairs))
+            odd = [(t, n) for t, n in pairs if n is None or n < 1.0]
+            name = "not_normal"
+        else:
+            figure["flagged_rate"] = _rate(flagged, len(pairs))
+            figure["flagged_of_covered"] = _rate(flagged, len(covered))
+            odd = [(t, n) for t, n in pairs if n is None or n == 1.0]
+            name = "missed"
+        groups: dict[str, list[float | None]] = defaultdict(list)
+        for t, n in odd:
+            groups[f"{t.cls} in {t.place}"].append(n)
+        figure[name] = {k: {"count": len(v), "normality": None if v[0] is None
+                            else round(v[0], 4)} for k, v in sorted(groups.items())}
+        out[key] = figure
+    return out
+
+
+def run_wrong_places(data: Path, onto: Any = None) -> dict[str, Any]:
+    """The wrong-place figures of both sources of data, on all of it (it takes about half a
+    second, so ``--quick`` does not cut it), with the rules of ``onto``."""
+    out = {}
+    for name, tests in (("bddl", bddl_place_tests(data)),
+                        ("tidybot", tidybot_place_tests(data))):
+        out[name] = {"cases": len({t.case for t in tests}),
+                     **place_summary(tests, judge_places(tests, onto))}
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# the rules' places against the goals' containers
+# ---------------------------------------------------------------------------------------
+
+
+def place_match(data: Path, limit: int | None = None, only: Sequence[str] = (),
+                onto: Any = None) -> dict[str, Any]:
+    """Precision and recall of the rules' places against the BDDL goals' storage places
+    (defined in the module docstring), with the rules of ``onto``."""
+    from kb_expect.ontology import default_ontology
+    from kb_expect.storage_rules import StorageRules
+
+    rules = StorageRules.of(onto if onto is not None else default_ontology())
+    hierarchy = default_ontology()
+    taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
+    n = outside = uncovered = hits = predicted = offered_predicted = 0
+    per_class: dict[str, dict[str, set[str]]] = defaultdict(lambda: defaultdict(set))
+    for activity in bddl_activities(data, limit, only):
+        classes = instance_classes(activity, taxonomy)
+        placed = {x: (rel, y) for rel, x, y in final_state(activity)}
+        offered = {c for c in classes.values() if c is not None}
+        for _, x, _ in activity.goal:
+            c = classes.get(x)
+            if c is None or _is_fixture(c, hierarchy) or x.startswith("agent."):
+                continue
+            goal = storage_class(x, placed, classes)
+            if goal is None:
+                outside += 1
+                continue
+            n += 1
+            pred = {p.place for p in rules.places_of(c)}
+            per_class[c]["goal"].add(goal)
+            per_class[c]["predicted"].update(pred)
+            if not pred:
+                uncovered += 1
+                continue
+            hits += goal in pred
+            predicted += len(pred)
+            offered_predicted += len(pred & offered)
+    covered = n - uncovered
+    return {"goal_placements_in_storage": n, "covered": covered,
+            "goal_placements_elsewhere": outside,
+            "precision": _rate(hits, predicted), "recall": _rate(hits, covered),
+            "recall_all": _rate(hits, n), "precision_offered": _rate(hits, offered_predicted),
+            "classes": {c: {k: sorted(v) for k, v in sorted(d.items())}
+                        for c, d in sorted(per_class.items())}}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--data", type=Path, default=None, help="the shared data folder")
@@ -518,19 +868,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     data = args.data or shared_data()
     started = time.perf_counter()
-    results, totals = run_bddl(data, 3 if args.quick else None)
-    tidy = run_tidybot(data, 10 if args.quick else None)
+    limit, tidy_limit = (3, 10) if args.quick else (None, None)
+    results, totals = run_bddl(data, limit)
+    tidy = run_tidybot(data, tidy_limit)
     out: dict[str, Any] = {
         "bench": "storage", "quick": args.quick, "activities": len(results),
         "bddl": {**totals,
-                 "coverage": round(totals["covered"] / totals["placements"], 4)
-                 if totals["placements"] else None,
+                 "coverage": _rate(totals["covered"], totals["placements"]),
+                 "places": place_match(data, limit),
                  "per_activity": {r.name: {"placements": r.placements, "covered": r.covered,
                                            "goal_normal": f"{r.goal_normal}/{r.goal_covered}",
-                                           "init_flagged":
-                                               f"{r.init_flagged}/{r.init_changed_covered}"}
+                                           "off_storage_flagged":
+                                               f"{r.off_storage_flagged}/{r.off_storage_moved}"}
                                   for r in results}},
-        "tidybot": tidy, "seconds": round(time.perf_counter() - started, 2)}
+        "tidybot": tidy,
+        "wrong_place": run_wrong_places(data),
+        "seconds": round(time.perf_counter() - started, 2)}
     if args.details:
         out["bddl"]["details"] = {r.name: r.details for r in results}
     print(json.dumps(out))
