@@ -20,6 +20,31 @@ laughs") is refused before the parser sees it.
 OWL restrictions are not part of the hierarchy; :mod:`kb_expect.storage_rules` reads the
 storage-place restrictions from :attr:`Ontology.graph`.
 
+The index cache
+---------------
+Importing rdflib and parsing Turtle cost a fresh process about 0.15 s, which every
+``kb-expect check`` or ``replay`` paid before reading its world. So the index of each file
+(its classes' IRIs, direct superclasses, labels and KnowRob links) is kept on disk after
+the first parse, keyed by the SHA-256 of the file's bytes together with everything else
+the index depends on: the cache format, this module's own source (an edit to the indexing
+code is a new key), rdflib's version, the parser and the base IRI relative IRIs resolve
+against (the file's location). A later process that reads the same bytes finds the index
+under that key and does not import rdflib at all; :attr:`Ontology.graph` is then parsed
+from the same bytes only when something asks for it (the storage rules do). Any change to
+a file is a new key, so a stale index is never used.
+
+Where: ``$KB_EXPECT_CACHE`` if set, else ``$XDG_CACHE_HOME/kb-expect``, else
+``~/.cache/kb-expect`` (:func:`cache_folder`); one file ``ontology-<key>.idx`` per ontology
+file, safe to delete at any time. Each is two lines of JSON, never pickle: a header with the
+format, the key and the SHA-256 of the second line, then the index. An entry that does not
+check out (truncated, corrupted, another format, another key, names a superclass it lacks)
+is ignored and written again. Entries are written to a temporary file and renamed into
+place, so a reader sees a whole entry or none. A folder that cannot be created or written,
+or an entry that cannot be read, only means parsing as without the cache: never an error.
+The answers are the same either way. An entry can only change answers, never run code; a
+folder shared with others (``KB_EXPECT_CACHE``) is trusted for the answers of those who can
+write to it.
+
 Examples
 --------
 >>> onto = default_ontology()
@@ -33,16 +58,20 @@ True
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import functools
+import hashlib
 import importlib.resources
+import json
 import os
 import re
+import threading
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 from .errors import InputError
 from .files import read_bytes
@@ -58,6 +87,7 @@ __all__ = [
     "HOUSEHOLD_NS",
     "KNOWROB_NS",
     "Ontology",
+    "cache_folder",
     "default_ontology",
     "local_name",
     "read_graph",
@@ -145,10 +175,11 @@ class Ontology:
 
     Attributes
     ----------
-    graph:
-        The parsed rdflib graph (all files together). Shared, not copied: do not modify it.
     files:
         The files it was loaded from, in order.
+
+    The rdflib graph of the files is :attr:`graph`, parsed on first use when the index
+    came from the cache.
 
     Examples
     --------
@@ -159,15 +190,14 @@ class Ontology:
     ['Butter', 'Cheese', 'DairyProduct', 'Milk', 'Yogurt']
     """
 
-    __slots__ = ("graph", "files", "_iri", "_direct", "_up", "_down", "_label", "_knowrob",
+    __slots__ = ("_graph", "files", "_iri", "_direct", "_up", "_down", "_label", "_knowrob",
                  "_names")
 
-    graph: Graph
     files: tuple[Path, ...]
 
     def __init__(
         self,
-        graph: Graph,
+        graph: Graph | _LazyGraph,
         files: Sequence[Path],
         iri: Mapping[str, str],
         direct: Mapping[str, Iterable[str]],
@@ -177,9 +207,10 @@ class Ontology:
         """Use :meth:`load` or :meth:`with_classes`; this builds the closure of ``direct``.
 
         ``iri`` names every class; ``direct`` maps a class to its direct superclasses,
-        each of which must be in ``iri``.
+        each of which must be in ``iri``. ``graph`` is the files' graph, or the
+        :class:`_LazyGraph` that parses it when first asked.
         """
-        self.graph = graph
+        self._graph = graph if isinstance(graph, _LazyGraph) else _LazyGraph.of(graph)
         self.files = tuple(files)
         self._iri: dict[str, str] = dict(iri)
         self._direct: dict[str, frozenset[str]] = {
@@ -210,6 +241,11 @@ class Ontology:
         ``.rdf``, ``.xml`` RDF/XML; ``.nt`` N-Triples. Only the files given are read:
         ``owl:imports`` is never followed (rdflib does not fetch imports, and nothing here
         does), and external XML entities are not resolved, so loading needs no network.
+
+        Each file's index comes from the cache when the same bytes were indexed before
+        (see the module docstring): then rdflib is not imported, and :attr:`graph` is
+        parsed from those bytes when first asked for. The size and DTD checks apply
+        either way.
 
         Parameters
         ----------
@@ -246,24 +282,23 @@ class Ontology:
         if max_bytes <= 0:
             raise InputError(f"max_bytes must be positive, got {max_bytes}")
         files = [Path(p) for p in paths]
-        graphs = [_parse(path, max_bytes) for path in files]
-
-        iri: dict[str, str] = {}
-        direct: dict[str, set[str]] = {}
-        label: dict[str, str] = {}
-        knowrob: dict[str, str] = {}
-        for graph in graphs:
-            _scan(graph, iri, direct, label, knowrob)
-
-        if len(graphs) == 1:
-            merged = graphs[0]
-        else:
-            merged = _rdflib().Graph()
-            for graph in graphs:
-                for prefix, namespace in graph.namespaces():
-                    merged.bind(prefix, namespace, override=False)
-                merged += graph
-        return cls(merged, files, iri, direct, label, knowrob)
+        folder = cache_folder()
+        parts: list[tuple[_Source, Graph | None]] = []
+        indexes: list[_Index] = []
+        for path in files:  # one file at a time: the first bad file is the one reported
+            source = _read_source(path, max_bytes)
+            key = _cache_key(source) if folder is not None else None
+            index = _cache_read(folder, key) if folder is not None and key else None
+            graph: Graph | None = None
+            if index is None:
+                graph = _parse_source(source)
+                index = _index(graph)
+                if folder is not None and key:
+                    _cache_write(folder, key, index, source)
+            parts.append((source, graph))
+            indexes.append(index)
+        iri, direct, label, knowrob = _merge(indexes)
+        return cls(_LazyGraph(parts), files, iri, direct, label, knowrob)
 
     def with_classes(self, extra: Mapping[str, Sequence[str]]) -> Ontology:
         """A copy that also knows the classes a world declares, with their superclasses.
@@ -337,9 +372,22 @@ class Ontology:
             iri.setdefault(name, DECLARED_NS + name)
             label.setdefault(name, name)
             direct.setdefault(name, set()).update(supers)
-        return Ontology(self.graph, self.files, iri, direct, label, self._knowrob)
+        return Ontology(self._graph, self.files, iri, direct, label, self._knowrob)
 
     # -- questions ----------------------------------------------------------------------
+
+    @property
+    def graph(self) -> Graph:
+        """The rdflib graph of all the files together (what the storage rules read).
+
+        Shared, not copied: do not modify it. When the index came from the cache, the
+        first access imports rdflib and parses the bytes that were read at load; a copy
+        from :meth:`with_classes` shares the same graph.
+
+        >>> len(default_ontology().graph) > 100
+        True
+        """
+        return self._graph.get()
 
     def known(self, name: str) -> bool:
         """Whether ``name`` is a class of this ontology.
@@ -495,8 +543,19 @@ def default_ontology() -> Ontology:
 # ---------------------------------------------------------------------------------------
 
 
-def _parse(path: Path, max_bytes: int) -> Graph:
-    """Read and parse one file, turning every failure into an InputError naming it."""
+class _Source(NamedTuple):
+    """One ontology file as read: everything its parse depends on."""
+
+    path: Path
+    fmt: str
+    """rdflib's parser name (:data:`FORMATS`)."""
+    data: bytes
+    base: str
+    """The base IRI relative IRIs resolve against: the file's own ``file:`` URI."""
+
+
+def _read_source(path: Path, max_bytes: int) -> _Source:
+    """Read one file and check it before any parser sees it (suffix, size, DTD)."""
     fmt = FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise InputError(f"unknown ontology format {path.suffix or '(no suffix)'!r}; "
@@ -505,19 +564,78 @@ def _parse(path: Path, max_bytes: int) -> Graph:
         data = read_bytes(path, limit=max_bytes, field="", what="ontology file", quote=False)
     except InputError as exc:
         raise exc.located(file=str(path)) from None
-
     if fmt == "xml":
         _check_dtd(data, path)
+    return _Source(path, fmt, data, path.resolve().as_uri())
+
+
+def _parse_source(source: _Source) -> Graph:
+    """Parse one file's bytes, turning every failure into an InputError naming it."""
     rdflib = _rdflib()
     graph = rdflib.Graph()
     try:
         # data= rather than the path: rdflib reads nothing but these bytes.
-        graph.parse(data=data, format=fmt, publicID=path.resolve().as_uri())
+        graph.parse(data=source.data, format=source.fmt, publicID=source.base)
     except Exception as exc:  # noqa: BLE001 - rdflib's parsers raise many unrelated types
         message, line = _describe(exc)
-        raise InputError(f"cannot parse as {_FORMAT_NAMES[fmt]}: {message}",
-                         file=str(path), line=line) from None
+        raise InputError(f"cannot parse as {_FORMAT_NAMES[source.fmt]}: {message}",
+                         file=str(source.path), line=line) from None
     return cast("Graph", graph)
+
+
+def _parse(path: Path, max_bytes: int) -> Graph:
+    """Read and parse one file, turning every failure into an InputError naming it."""
+    return _parse_source(_read_source(path, max_bytes))
+
+
+class _LazyGraph:
+    """The merged rdflib graph of an ontology's files, parsed when first asked for.
+
+    Holds, per file, its parsed graph or (when the index came from the cache) the bytes
+    read at load, so the graph is of the very bytes the index describes even if the file
+    has changed since. Thread-safe; a failed parse is retried at the next request.
+    """
+
+    __slots__ = ("_parts", "_graph", "_lock")
+
+    def __init__(self, parts: Sequence[tuple[_Source, Graph | None]]) -> None:
+        self._parts: list[tuple[_Source, Graph | None]] = list(parts)
+        self._graph: Graph | None = None
+        self._lock = threading.Lock()
+        if all(graph is not None for _, graph in self._parts):
+            self._merge([cast("Graph", graph) for _, graph in self._parts])
+
+    @classmethod
+    def of(cls, graph: Graph) -> _LazyGraph:
+        """A holder of a graph already parsed."""
+        lazy = cls([])
+        lazy._graph = graph
+        return lazy
+
+    @property
+    def parsed(self) -> bool:
+        """Whether the graph exists yet (then :meth:`get` parses nothing)."""
+        return self._graph is not None
+
+    def get(self) -> Graph:
+        """The graph, parsing the files whose graph is not there yet."""
+        with self._lock:
+            if self._graph is None:
+                self._merge([graph if graph is not None else _parse_source(source)
+                             for source, graph in self._parts])
+            return cast("Graph", self._graph)
+
+    def _merge(self, graphs: list[Graph]) -> None:
+        if len(graphs) == 1:
+            merged = graphs[0]
+        else:
+            merged = _rdflib().Graph()
+            for graph in graphs:
+                for prefix, namespace in graph.namespaces():
+                    merged.bind(prefix, namespace, override=False)
+                merged += graph
+        self._graph = merged
+        self._parts = []  # the bytes are not needed any more
 
 
 _DTD_START = re.compile(rb"<!DOCTYPE\s+[^\s\[>]+[^\[>]*\[")
@@ -612,6 +730,47 @@ def _near(exc: Exception) -> str:
     rest = text[at:at + 60].decode("utf-8", "replace").strip()
     rest = rest.splitlines()[0] if rest else ""
     return f" at {rest!r}" if rest else " at the end of the file"
+
+
+class _Index(NamedTuple):
+    """What :class:`Ontology` needs of one file: its named classes by local name, their
+    direct superclasses (each also a class of the file), labels and KnowRob links."""
+
+    iri: dict[str, str]
+    direct: dict[str, set[str]]
+    label: dict[str, str]
+    knowrob: dict[str, str]
+
+
+def _index(graph: Any) -> _Index:
+    """One file's graph indexed (:func:`_scan` into empty dicts)."""
+    index = _Index({}, {}, {}, {})
+    _scan(graph, *index)
+    return index
+
+
+def _merge(
+    indexes: Iterable[_Index],
+) -> tuple[dict[str, str], dict[str, set[str]], dict[str, str], dict[str, str]]:
+    """The files' indexes as one, earlier files first.
+
+    The same as scanning the files' graphs in turn into one index: IRIs, labels and
+    KnowRob links come from the first file that has one for the name, superclasses are
+    united. So a file's index can be cached on its own, whatever files it is loaded with.
+    """
+    iri: dict[str, str] = {}
+    direct: dict[str, set[str]] = {}
+    label: dict[str, str] = {}
+    knowrob: dict[str, str] = {}
+    for index in indexes:
+        for name, full in index.iri.items():
+            iri.setdefault(name, full)
+            direct.setdefault(name, set()).update(index.direct.get(name, ()))
+        for name, text in index.label.items():
+            label.setdefault(name, text)
+        for name, link in index.knowrob.items():
+            knowrob.setdefault(name, link)
+    return iri, direct, label, knowrob
 
 
 def _scan(
@@ -722,3 +881,156 @@ def _declared_cycle(declared: Mapping[str, Sequence[str]]) -> list[str] | None:
                     path.append(sup)
                     stack.append(iter(declared[sup]))
     return None
+
+
+# ---------------------------------------------------------------------------------------
+# the index cache
+# ---------------------------------------------------------------------------------------
+
+_CACHE_FORMAT = "kb-expect/ontology-index@1"
+"""The entries' format; a change to what an entry holds or means is a new version."""
+
+_CACHE_ENTRY_LIMIT = 1 << 28
+"""Largest entry read, in bytes (an index is far smaller than the largest ontology file)."""
+
+
+def cache_folder() -> Path | None:
+    """The folder of the ontology index cache, or ``None`` when there is none.
+
+    ``$KB_EXPECT_CACHE`` if set and not empty, else ``$XDG_CACHE_HOME/kb-expect`` (when
+    that is an absolute path, as the XDG specification asks), else ``~/.cache/kb-expect``;
+    ``None`` when the home folder is unknown. The folder need not exist: it is created
+    when an entry is first written, and nothing fails when it cannot be. Read at every
+    :meth:`Ontology.load`, so a change of the variables takes effect at the next load.
+    """
+    own = os.environ.get("KB_EXPECT_CACHE")
+    if own:
+        return Path(own)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg and os.path.isabs(xdg):
+        return Path(xdg) / "kb-expect"
+    try:
+        return Path.home() / ".cache" / "kb-expect"
+    except (RuntimeError, KeyError, OSError):  # no HOME and no password entry
+        return None
+
+
+@functools.cache
+def _code_fingerprint() -> str:
+    """The SHA-256 of this module's source: an edit to the indexing code is a new key.
+
+    Without a readable source (a zip or bytecode-only install) the package version
+    stands in, which changes with every release.
+    """
+    try:
+        return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    except OSError:
+        from . import __version__
+
+        return f"kb-expect {__version__}"
+
+
+def _cache_key(source: _Source) -> str | None:
+    """The cache key of one file: SHA-256 over what its index depends on and its bytes.
+
+    ``None`` when rdflib is not installed: then there is nothing to key on, and the load
+    fails as without the cache (:class:`~kb_expect.errors.MissingExtraError`).
+    """
+    import importlib.metadata  # already imported by the registry in a command
+
+    try:
+        rdflib_version = importlib.metadata.version("rdflib")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    digest = hashlib.sha256()
+    head = "\n".join([_CACHE_FORMAT, _code_fingerprint(), f"rdflib {rdflib_version}",
+                      source.fmt, source.base, ""])
+    digest.update(head.encode("utf-8", "surrogateescape"))
+    digest.update(source.data)
+    return digest.hexdigest()
+
+
+def _entry_path(folder: Path, key: str) -> Path:
+    return folder / f"ontology-{key}.idx"
+
+
+def _cache_read(folder: Path, key: str) -> _Index | None:
+    """The cached index under ``key``, or ``None`` when there is none that checks out.
+
+    The header must name this format and this key, and the body must have the length and
+    SHA-256 the header gives and the shape :func:`_index_from_rows` accepts. Anything else
+    (a missing, unreadable, truncated, corrupted or foreign file) is a miss.
+    """
+    try:
+        raw = read_bytes(_entry_path(folder, key), limit=_CACHE_ENTRY_LIMIT, field="",
+                         what="cache entry", quote=False)
+        head, newline, body = raw.partition(b"\n")
+        header = json.loads(head) if newline else None
+        if not isinstance(header, dict) or header.get("format") != _CACHE_FORMAT \
+                or header.get("key") != key or header.get("bytes") != len(body) \
+                or header.get("sha256") != hashlib.sha256(body).hexdigest():
+            return None
+        return _index_from_rows(json.loads(body))
+    except (InputError, ValueError, RecursionError):  # JSON or UTF-8 errors are ValueErrors
+        return None
+
+
+def _cache_write(folder: Path, key: str, index: _Index, source: _Source) -> None:
+    """Store ``index`` under ``key``: a temporary file renamed into place, so that readers
+    see a whole entry or none. Any failure leaves the cache as it was, silently."""
+    rows = [[name, index.iri[name], sorted(index.direct.get(name, ())),
+             index.label.get(name), index.knowrob.get(name)] for name in sorted(index.iri)]
+    body = json.dumps({"classes": rows}, separators=(",", ":")).encode("ascii") + b"\n"
+    header = json.dumps({"format": _CACHE_FORMAT, "key": key, "bytes": len(body),
+                         "sha256": hashlib.sha256(body).hexdigest(),
+                         "file": str(source.path)}).encode("ascii") + b"\n"
+    try:
+        import tempfile
+
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        fd, temp = tempfile.mkstemp(prefix=".ontology-", suffix=".tmp", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(header + body)
+            os.replace(temp, _entry_path(folder, key))
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(temp)
+            raise
+    except (OSError, ValueError):  # read-only, full, not a folder, a NUL in the path, ...
+        pass
+
+
+def _index_from_rows(doc: object) -> _Index | None:
+    """An index from an entry's body ``{"classes": [[name, iri, [superclass, ...], label,
+    knowrob], ...]}``, or ``None`` when it is not exactly that shape.
+
+    >>> _index_from_rows({"classes": [["A", "urn:x#A", ["B"], None, None],
+    ...                               ["B", "urn:x#B", [], "b", None]]}).direct
+    {'A': {'B'}, 'B': set()}
+    >>> _index_from_rows({"classes": [["A", "urn:x#A", ["Nosuch"], None, None]]}) is None
+    True
+    """
+    if not isinstance(doc, dict) or set(doc) != {"classes"} or \
+            not isinstance(doc["classes"], list):
+        return None
+    index = _Index({}, {}, {}, {})
+    for row in doc["classes"]:
+        if not isinstance(row, list) or len(row) != 5:
+            return None
+        name, full, supers, text, link = row
+        if not isinstance(name, str) or not name or name in index.iri \
+                or not isinstance(full, str) or not isinstance(supers, list) \
+                or not all(isinstance(sup, str) for sup in supers) \
+                or not isinstance(text, (str, type(None))) \
+                or not isinstance(link, (str, type(None))):
+            return None
+        index.iri[name] = full
+        index.direct[name] = set(supers)
+        if text is not None:
+            index.label[name] = text
+        if link is not None:
+            index.knowrob[name] = link
+    if any(sup not in index.iri for supers in index.direct.values() for sup in supers):
+        return None
+    return index
