@@ -422,8 +422,10 @@ _ORIGIN.flags.writeable = False
 
 
 def _item_line(item: Any) -> int | None:
+    """The first line of a region, entity or agent mapping (``None`` for anything else: a
+    list or a string there is located through its place in the document)."""
     lines = getattr(item, "lines", None)
-    return min(lines.values()) if lines else None
+    return min(lines.values()) if isinstance(lines, dict) and lines else None
 
 
 def _list(root: Mapping[str, Any], key: str) -> list[Any]:

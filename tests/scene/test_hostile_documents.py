@@ -276,3 +276,14 @@ def test_an_over_long_event_line_is_refused_and_the_next_line_read(tmp_path: Pat
     finally:
         use_limits(None)
     assert info.value.line == 2
+
+
+@pytest.mark.parametrize(("old", "new", "field", "line"), [
+    ("agents:\n  - id: person_1\n    type: Person\n    position: [0.5, 0.5, 0.0]\n",
+     "agents:\n  - [a, b]\n", "agents[0]", 15),
+    ("entities:\n", "regions:\n  - [a, b]\nentities:\n", "regions[0]", 4),
+])
+def test_a_region_or_agent_that_is_a_list_is_refused_with_its_line(  # found by tests/fuzz
+        tmp_path: Path, old: str, new: str, field: str, line: int) -> None:
+    err = refused(write(tmp_path, BASE.replace(old, new)))
+    assert (err.field, err.line, err.message) == (field, line, "must be a mapping, got a list")
