@@ -22,28 +22,28 @@ storage-place restrictions from :attr:`Ontology.graph`.
 
 The index cache
 ---------------
-Importing rdflib and parsing Turtle cost a fresh process about 0.15 s, which every
-``kb-expect check`` or ``replay`` paid before reading its world. So the index of each file
-(its classes' IRIs, direct superclasses, labels and KnowRob links) is kept on disk after
-the first parse, keyed by the SHA-256 of the file's bytes together with everything else
-the index depends on: the cache format, this module's own source (an edit to the indexing
-code is a new key), rdflib's version, the parser and the base IRI relative IRIs resolve
-against (the file's location). A later process that reads the same bytes finds the index
-under that key and does not import rdflib at all; :attr:`Ontology.graph` is then parsed
-from the same bytes only when something asks for it (the storage rules do). Any change to
-a file is a new key, so a stale index is never used.
+Importing rdflib and parsing the household ontology cost a fresh process 0.1 to 0.2 s
+(about 0.09 s of CPU), which every ``kb-expect check`` or ``replay`` paid to read its
+world. So the index of each file (its classes' IRIs, direct superclasses, labels and
+KnowRob links) is kept on disk after the first parse, keyed by the SHA-256 of the file's
+bytes together with everything else the index depends on: the cache format, this module's
+own source (an edit to the indexing code is a new key), rdflib's version, the parser, and
+the base IRI that relative IRIs resolve against (the file's location). A later process
+that reads the same bytes finds the index under that key and does not import rdflib at
+all; :attr:`Ontology.graph` is then parsed from those bytes only when something asks for
+it (the storage rules do). A changed file is a new key, so a stale index is never used.
 
 Where: ``$KB_EXPECT_CACHE`` if set, else ``$XDG_CACHE_HOME/kb-expect``, else
 ``~/.cache/kb-expect`` (:func:`cache_folder`); one file ``ontology-<key>.idx`` per ontology
-file, safe to delete at any time. Each is two lines of JSON, never pickle: a header with the
-format, the key and the SHA-256 of the second line, then the index. An entry that does not
-check out (truncated, corrupted, another format, another key, names a superclass it lacks)
-is ignored and written again. Entries are written to a temporary file and renamed into
-place, so a reader sees a whole entry or none. A folder that cannot be created or written,
-or an entry that cannot be read, only means parsing as without the cache: never an error.
-The answers are the same either way. An entry can only change answers, never run code; a
-folder shared with others (``KB_EXPECT_CACHE``) is trusted for the answers of those who can
-write to it.
+file, safe to delete at any time. Each is two lines of JSON, never pickle: a header with
+the format, the key and the length and SHA-256 of the second line, then the index. An
+entry that does not check out (truncated, corrupted, another format or key, a superclass
+it does not list) is ignored and written again. Entries are written to a temporary file
+and renamed into place, so a reader sees a whole entry or none (and the checksum catches a
+file a crash left torn). A folder that cannot be created or written, or an entry that
+cannot be read, only means parsing as without the cache: never an error. The answers are
+the same either way. An entry can change answers, never run code: a folder shared with
+others (``KB_EXPECT_CACHE``) is trusted for the answers by whoever reads it.
 
 Examples
 --------
@@ -593,7 +593,9 @@ class _LazyGraph:
 
     Holds, per file, its parsed graph or (when the index came from the cache) the bytes
     read at load, so the graph is of the very bytes the index describes even if the file
-    has changed since. Thread-safe; a failed parse is retried at the next request.
+    has changed since. Thread-safe; a failed parse is retried at the next request. Copies
+    and pickles (an :class:`Ontology` can be sent to another process) get a lock of their
+    own.
     """
 
     __slots__ = ("_parts", "_graph", "_lock")
@@ -611,6 +613,15 @@ class _LazyGraph:
         lazy = cls([])
         lazy._graph = graph
         return lazy
+
+    def __getstate__(self) -> tuple[list[tuple[_Source, Graph | None]], Graph | None]:
+        with self._lock:
+            return self._parts, self._graph
+
+    def __setstate__(self, state: tuple[list[tuple[_Source, Graph | None]], Graph | None],
+                     ) -> None:
+        self._parts, self._graph = state
+        self._lock = threading.Lock()
 
     @property
     def parsed(self) -> bool:

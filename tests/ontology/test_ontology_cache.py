@@ -378,3 +378,16 @@ def test_check_gives_the_same_output_whatever_the_cache(tmp_path: Path) -> None:
     assert [r.stderr.split() for r in runs] == [["True", "0"], ["False", "0"], ["True", "0"]]
     assert runs[0].stdout and runs[0].stdout == runs[1].stdout == runs[2].stdout
     assert not blocker.read_text()
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_warm_ontology_can_be_copied_and_pickled(cache: Path, user_file: Path,
+                                                   how: str) -> None:
+    # as before the cache: an ontology may be sent to another process
+    import copy
+
+    cold, warm = cold_then_warm([user_file], cache)
+    twin = pickle.loads(pickle.dumps(warm)) if how == "pickle" else copy.deepcopy(warm)
+    assert not twin._graph.parsed
+    assert answers(twin) == answers(cold) and same_graph(twin, cold)
+    assert not warm._graph.parsed  # the copy parsed its own graph
