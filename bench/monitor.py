@@ -16,7 +16,7 @@ ways, because a user's one command and a long-running monitor pay different cost
    installing kb-expect or changing the ontology or rdflib pays. The next
    ``--process-repeat`` processes find the index that one wrote: ``process_wall_s`` (their
    median), what every later run pays. ``process_cpu_s`` is their median CPU time
-   (user + system, the process and its children).
+   (user + system, the process and its children; ``process_no_cache_cpu_s`` the first's).
 2. **The cold replay**: the first ``replay`` inside this process (``kb_expect.cli`` is
    imported already, the ontology cache is warm): ``cold_wall_s``. It pays what only the
    first replay of a process pays: the lazy imports of the replay's modules, the first
@@ -35,16 +35,20 @@ ontology cache warm): ``breakfast_process_wall_s``, median of ``--process-repeat
 Where the figures do not hold:
 
 - ``events_per_s`` is the geometry source's throughput on cups that stand still but for
-  noise. Other sources cost more per validation (naive physics, the storage rules), and
-  ``projection`` far more; a scene where many bodies really move, or with people near
-  them, regenerates more. It does not include starting a process: for a short stream the
-  process figures are the ones a user sees.
-- ``cold_wall_s`` minus ``warm_median_wall_s`` is a first-replay cost only where the
-  process does one replay; it is not the interpreter's start (``process_wall_s`` has that).
+  noise. Other sources do other work per validation (naive physics its contact model,
+  projection simulated rollouts), not measured here; a scene where many bodies really
+  move, or with people near them, regenerates more. It leaves out starting a process: for
+  a short stream the process figures are the ones a user sees.
+- ``cold_wall_s`` minus ``warm_median_wall_s`` is what the first replay of a process pays
+  beyond the steady cost. It leaves out the interpreter's start and importing
+  ``kb_expect.cli`` (``process_wall_s`` has them), and the ontology's parse (the cache is
+  warm; ``process_no_cache_wall_s`` minus ``process_wall_s`` shows that).
 - The process figures are wall times of this machine as it is: on a loaded machine they
   include waiting for a core (compare ``process_cpu_s``; ``load_avg_1m`` gives the load at
-  the start and the end of the bench). ``breakfast_process_wall_s`` is mostly start-up and
-  the projection source's worker processes, not events: it has 9 lines.
+  the start and the end of the bench). They use a history file (``--db``), as the
+  in-process replays do; a user's replay without ``--out`` keeps it in memory.
+- ``breakfast_process_wall_s`` is mostly start-up (imports) and the projection source's
+  rollouts in its worker processes, not events: the stream has 9 lines.
 - A cache folder that cannot be written makes every run a no-cache run.
 
 Run: ``python bench/monitor.py [--entities 1000] [--events 100000] [--period 0.1]
@@ -246,6 +250,7 @@ def main() -> None:
                       "cold_wall_s": round(walls[0], 3),
                       "warm_median_wall_s": median_or_none(walls[1:]),
                       "process_no_cache_wall_s": round(first[0], 3),
+                      "process_no_cache_cpu_s": round(first[1], 3),
                       "process_wall_s": median_or_none([run[0] for run in runs]),
                       "process_walls_s": [round(run[0], 3) for run in runs],
                       "process_cpu_s": median_or_none([run[1] for run in runs]),
