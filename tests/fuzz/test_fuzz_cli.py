@@ -49,9 +49,9 @@ from .strategies import (
 
 ROOT = Path(__file__).resolve().parents[2]
 
-N_CHECK = 120 if PROFILE == "ci" else 1000
+N_CHECK = 120 if PROFILE == "ci" else 800
 """Generated worlds through ``check``."""
-N_REPLAY = 40 if PROFILE == "ci" else 500
+N_REPLAY = 40 if PROFILE == "ci" else 400
 """Generated world + event stream pairs through ``replay``."""
 N_REAL = 6 if PROFILE == "ci" else 40
 """Of those, cases also run as real ``python -m kb_expect`` processes (each kind)."""

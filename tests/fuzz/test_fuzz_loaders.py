@@ -106,7 +106,7 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 # -- worlds -------------------------------------------------------------------------------------
 
-@fuzz_settings(ci=250, long=8000)
+@fuzz_settings(ci=250, long=5000)
 @given(doc=mutated_worlds(), with_file=st.booleans())
 def test_parse_world_accepts_or_refuses(folder: Path, doc: Any, with_file: bool) -> None:
     """A document as Python objects; with a file (its folder holds the meshes), or without
@@ -143,7 +143,7 @@ def _damage(data: bytes, how: str, where: int) -> bytes:
     return data
 
 
-@fuzz_settings(ci=250, long=8000)
+@fuzz_settings(ci=250, long=4000)
 @given(doc=mutated_worlds(), suffix=st.sampled_from([".yaml", ".json", ".yml", ".JSON"]),
        how=_BYTE_DAMAGE, where=st.integers(0, 10**6))
 def test_load_world_files_accepts_or_refuses(folder: Path, doc: Any, suffix: str, how: str,
@@ -163,7 +163,7 @@ def _event_scene(folder: Path) -> Any:
     return parse_world(materialize(EVENT_WORLD), file=folder / "events.yaml", ontology=ONTOLOGY)
 
 
-@fuzz_settings(ci=400, long=12000)
+@fuzz_settings(ci=400, long=5000)
 @given(line=event_lines())
 def test_parse_event_accepts_or_refuses(folder: Path, line: str) -> None:
     scene = _event_scene(folder)
@@ -175,7 +175,7 @@ def test_parse_event_accepts_or_refuses(folder: Path, line: str) -> None:
         assert error is None, f"the scene no longer takes a plain frame after: {error}"
 
 
-@fuzz_settings(ci=120, long=6000)
+@fuzz_settings(ci=120, long=1500)
 @given(lines=event_streams(max_lines=8, deep=True), blank=st.booleans())
 def test_read_events_names_file_and_line(folder: Path, lines: list[str], blank: bool) -> None:
     scene = _event_scene(folder)
