@@ -77,6 +77,18 @@ def test_weighted_mean_bad_weights_refused(weights: dict, default: float) -> Non
         WeightedMean(weights, default=default)
 
 
+def test_a_bad_weight_is_named_by_its_key() -> None:
+    # the error names the offending weight: a listed key as itself, the default as
+    # "<default>" (a configuration file's reader shows this field to its author)
+    with pytest.raises(InputError) as info:
+        WeightedMean({"door": -1.0})
+    assert info.value.field == "weights['door']"
+    with pytest.raises(InputError) as info:
+        WeightedMean({"door": 1.0}, default=-0.5)
+    assert info.value.field == "weights['<default>']"
+    assert "at least 0" in str(info.value)
+
+
 def test_min_max() -> None:
     assert Min()(ITEMS) == 0.0
     assert Max()(ITEMS) == 1.0
@@ -106,8 +118,20 @@ def test_threshold_fraction_at_or_above() -> None:
 
 @pytest.mark.parametrize("bad", [-0.1, 1.1, math.nan, "0.5"])
 def test_threshold_out_of_range_refused(bad: object) -> None:
-    with pytest.raises(InputError, match="threshold"):
+    with pytest.raises(InputError, match="threshold") as info:
         Threshold(bad)  # type: ignore[arg-type]
+    assert info.value.field == "threshold"
+    assert f"must be in [0, 1], got {bad!r}" in str(info.value)
+
+
+def test_clip_bounds_a_value_to_the_unit_interval() -> None:
+    # the weighted mean and the product clip their result: with non-negative weights and
+    # values in [0, 1] neither can leave [0, 1] (rounding is monotone), so the combiners'
+    # own tests never reach the clip's branches; its contract is checked here directly
+    from kb_expect.combiners import _clip
+
+    assert [_clip(x) for x in (-0.5, 0.0, 0.3, 1.0, 1.5, 3.0)] == [
+        0.0, 0.0, 0.3, 1.0, 1.0, 1.0]
 
 
 @pytest.mark.parametrize("combiner", [Mean(), WeightedMean({"a": 2.0, "c": 0.5}), Min(), Max(),

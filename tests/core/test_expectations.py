@@ -374,6 +374,79 @@ def test_temporal_invalid_since(bad: float) -> None:
         TemporalExpectation("paper:d", "d", duration=1.0, since=bad)
 
 
+def test_temporal_at_the_moment_it_begins_is_met() -> None:
+    # elapsed 0 (t equal to since) is a situation just begun, not one still to come; and
+    # half a second in is well within T
+    e = cupboard(since=10.0)
+    assert e.validate(None, 10.0).normality == 1.0
+    assert e.validate(None, 10.0).status is Status.VALID
+    assert e.validate(None, 10.5).normality == 1.0
+
+
+def test_temporal_evidence_names_the_time_held_and_the_decay() -> None:
+    e = cupboard()
+    assert e.validate(None, 3.0).evidence == "held 3 s of an expected 4 s"
+    assert e.validate(None, 4.0).evidence == "held 4 s of an expected 4 s"  # x = 1: no decay
+    assert e.validate(None, 6.0).evidence == "held 6 s of an expected 4 s (linear decay)"
+    assert cupboard(decay=StepDecay()).validate(None, 4.4).evidence == \
+        "held 4.4 s of an expected 4 s (step decay)"
+    assert cupboard(since=10.0).validate(None, 5.0).evidence == \
+        "the situation begins at 10 s, after t = 5 s"
+    # validate() asks is_ready() first ("not ready yet"); measure() says why on its own
+    waiting = cupboard(since=lambda scene, t: None)
+    assert waiting.validate(None, 3.0).evidence == "not ready yet"
+    unknown = waiting.measure(None, 3.0)
+    assert isinstance(unknown, Unknown) and unknown.reason == "the situation has not begun"
+
+
+def test_temporal_since_function_is_asked_at_the_time_of_validation() -> None:
+    # a start that depends on t (here: "began 6 s before now" would be 0.5 for T = 4) and a
+    # start that is known only from t = 2 on
+    seen: list[float] = []
+
+    def since(scene: object, t: float) -> float | None:
+        seen.append(t)
+        return t - 6.0 if t >= 2.0 else None
+
+    e = cupboard(since=since)
+    assert e.validate(None, 1.0).status is Status.UNREADY
+    assert e.validate(None, 7.0).normality == 0.5
+    assert seen and all(t in (1.0, 7.0) for t in seen)
+
+
+def test_temporal_passes_the_common_options_on() -> None:
+    e = cupboard(critical=0.5, subjects=("person_1",))
+    assert e.critical == 0.5 and e.subjects == ("person_1",)
+
+
+def test_decay_errors_name_their_field() -> None:
+    for make, field in ((lambda: LinearDecay(slack=0), "decay.slack"),
+                        (lambda: ExponentialDecay(half_life=-1), "decay.half_life"),
+                        (lambda: TemporalExpectation("paper:d", "d", duration=0, since=0.0),
+                         "duration")):
+        with pytest.raises(InputError) as info:
+            make()
+        assert info.value.field == field
+    with pytest.raises(InputError) as info:
+        TemporalExpectation("paper:d", "d", duration=1.0, since=math.inf)
+    assert info.value.field == "since" and info.value.message == "must be a finite time, got inf"
+
+
+def test_step_decay_bounds_of_its_values() -> None:
+    # values and ``after`` may be 0 or 1 (the ends of [0, 1]), not beyond
+    assert StepDecay(steps=((1.5, 0.0), (2.0, 1.0)), after=1.0)(1.2) == 0.0
+    assert StepDecay(steps=((1.5, 0.0),), after=0.0)(3.0) == 0.0
+    for steps, after in ((((1.5, -0.1),), 0.0), (((1.5, 0.5),), 1.5), (((1.5, 0.5),), -0.5)):
+        with pytest.raises(InputError) as info:
+            StepDecay(steps=steps, after=after)
+        assert info.value.field == "decay.steps"
+        assert info.value.message == "step values must lie in [0, 1]"
+    with pytest.raises(InputError) as info:
+        StepDecay(steps=((1.5, 0.5), (1.2, 0.2)))
+    assert info.value.field == "decay.steps"
+    assert info.value.message == "step bounds must increase and exceed 1, got [1.5, 1.2]"
+
+
 # ---------------------------------------------------------------------------------------------
 # ProbabilisticExpectation
 # ---------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
-from kb_expect.sources.human_activity.stops import StopDetector, StopParameters
+from kb_expect.sources.human_activity.stops import Stop, StopDetector, StopParameters
 
 RATE = 15.0
 
@@ -173,4 +173,136 @@ def test_leave_is_honoured_to_the_sample(leave: float, jitter: int, departs: int
     det, events = run(excursions(("out", departs)), params)
     assert [k for k, _ in events] == ["start", "end", "start"]
     assert det.finished[0].end == 2.0
+
+
+# -- edge cases, each found by mutation testing (mutation/README.md) -----------------------------
+
+
+def stand(det: StopDetector, x: float, y: float, start: float, seconds: float,
+          rate: float = FAST) -> list[tuple[str, float]]:
+    """Feed ``seconds`` of samples at ``(x, y)`` from ``start`` at ``rate`` Hz."""
+    events = []
+    for k in range(int(seconds * rate)):
+        t = start + k / rate
+        events += [(kind, t) for kind in det.push(t, x, y)]
+    return events
+
+
+def test_the_centre_and_the_distance_are_measured_in_y_too() -> None:
+    # standing at y = 5 is a stop centred there; walking along y is never one, and walking
+    # off along y ends it
+    det = StopDetector()
+    events = stand(det, 0.0, 5.0, 0.0, 2.0)
+    assert events == [("start", 0.5)]
+    assert det.current is not None and (det.current.x, det.current.y) == (0.0, 5.0)
+    for k in range(64):  # 1 m/s along y for half a second
+        det.push(2.0 + k / FAST, 0.0, 5.0 + k / FAST)
+    assert det.current is None and det.finished[-1].end is not None
+    walker = StopDetector()
+    assert not [k for i in range(300) for k in walker.push(i / 30, 0.0, i / 30)]
+
+
+def test_a_window_spanning_exactly_the_distance_is_still() -> None:
+    # samples alternating 0 and 0.25 m apart: the bounding box's diagonal is exactly 0.25
+    det = StopDetector()
+    events = [(kind, k / FAST) for k in range(FAST // 2 + 1)
+              for kind in det.push(k / FAST, 0.25 * (k % 2), 0.0)]
+    assert events == [("start", 0.5)]
+    stop = det.current
+    # it began at the window's first sample; its latest is the one that completed it
+    assert stop is not None and stop.start == 0.0 and stop.last == 0.5
+    assert stop.n == 65 and stop.x == pytest.approx(0.25 * 32 / 65)
+
+
+def test_a_window_short_of_full_by_the_rounding_slack_is_full() -> None:
+    # "spans a full window" allows a relative 1e-9 for rounding: 0.5 · (1 − 1e-9) is full,
+    # less is not
+    full = 0.5 * (1.0 - 1e-9)
+    det = StopDetector()
+    assert det.push(0.0, 0.0, 0.0) == () and det.push(full / 2, 0.0, 0.0) == ()
+    assert det.push(full, 0.0, 0.0) == ("start",)
+    det = StopDetector()
+    det.push(0.0, 0.0, 0.0)
+    assert det.push(0.4999999, 0.0, 0.0) == ()
+
+
+def test_a_sample_exactly_at_the_distance_belongs_to_the_stop() -> None:
+    det = StopDetector()
+    stand(det, 0.0, 0.0, 0.0, 1.0)
+    stop = det.current
+    assert stop is not None and (stop.x, stop.n) == (0.0, 128 - 64 + 1 + 63)
+    n = stop.n
+    assert det.push(1.0, 0.25, 0.0) == ()  # exactly 0.25 m from the centre: in the stop
+    assert stop.n == n + 1 and stop.x == 0.25 / (n + 1)
+
+
+def test_a_sample_at_the_time_of_the_last_is_ignored() -> None:
+    det = StopDetector()
+    stand(det, 0.0, 0.0, 0.0, 1.0)
+    stop = det.current
+    assert stop is not None
+    n, last = stop.n, stop.last
+    assert det.push(last, 0.1, 0.0) == ()
+    assert (stop.n, stop.x, stop.last) == (n, 0.0, last)
+    assert det.push(last - 0.5, 0.1, 0.0) == ()  # earlier than the last: ignored too
+    assert (stop.n, stop.x, stop.last) == (n, 0.0, last)
+
+
+def test_a_gap_of_exactly_max_gap_is_bridged() -> None:
+    det = StopDetector()
+    stand(det, 0.0, 0.0, 0.0, 1.0)
+    last = det.current.last  # type: ignore[union-attr]
+    assert det.push(last + 1.0, 0.0, 0.0) == ()       # a gap of exactly 1 s: bridged
+    assert det.current is not None and det.current.last == last + 1.0
+    assert det.push(last + 2.0 + 1 / 16, 0.0, 0.0) == ("end",)  # 1.0625 s: ends it
+    assert det.finished[-1].end == last + 1.0
+
+
+def test_leaving_at_once_after_a_stop_is_detected() -> None:
+    # the person goes on at the very sample after each stop is detected, four times: each
+    # departure is timed from its own first sample, whatever came before it
+    det = StopDetector()
+    t, kinds = 0.0, []
+    for x in (0.0, 2.0, 4.0, 6.0):
+        for _ in range(4 * FAST):  # until the stop here is detected
+            got = det.push(t, x, 0.0)
+            kinds += got
+            t += 1 / FAST
+            if "start" in got:
+                break
+    assert kinds == ["start", "end", "start", "end", "start", "end", "start"]
+    # each stop ended at the first sample of the departure, where the next one began
+    stops = [*det.finished, det.current]
+    assert [s.end for s in stops[:-1]] == [s.start for s in stops[1:]]  # type: ignore[union-attr]
+
+
+def test_a_departure_that_stands_still_at_once_is_the_next_stop() -> None:
+    # home until t = 2, then at (1, 0) for good: stop 1 ends at 2.0; the departure's samples
+    # are the moving window, so stop 2 begins at 2.0 too and is detected at 2.5
+    det = StopDetector()
+    samples = [(k / FAST, 0.0 if k < 2 * FAST else 1.0, 0.0) for k in range(4 * FAST)]
+    events = [(kind, t) for t, x, y in samples for kind in det.push(t, x, y)]
+    assert events == [("start", 0.5), ("end", 2.0 + 26 / FAST), ("start", 2.5)]
+    assert det.finished[0].end == 2.0
+    assert det.current is not None and det.current.start == 2.0 and det.current.x == 1.0
+
+
+def test_only_the_last_keep_stops_are_kept() -> None:
+    # 70 stops, a metre apart, a second each: the detector keeps the latest 64 by default
+    det = StopDetector()
+    for i in range(70):
+        stand(det, float(i), 0.0, float(i), 1.0, rate=16)
+    assert len(det.finished) == 64
+    assert round(det.finished[0].x) == 5 and round(det.finished[-1].x) == 68
+    few = StopDetector(keep=3)
+    for i in range(5):
+        stand(few, float(i), 0.0, float(i), 1.0, rate=16)
+    assert [round(s.x) for s in few.finished] == [1, 2, 3]
+
+
+def test_a_stop_lasts_to_its_end_or_to_now() -> None:
+    ongoing = Stop(start=2.0, x=0.0, y=0.0)
+    assert ongoing.duration(5.5) == 3.5
+    ended = Stop(start=2.0, x=0.0, y=0.0, end=4.0)
+    assert ended.duration(10.0) == 2.0
 
