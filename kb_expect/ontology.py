@@ -35,15 +35,16 @@ it (the storage rules do). A changed file is a new key, so a stale index is neve
 
 Where: ``$KB_EXPECT_CACHE`` if set, else ``$XDG_CACHE_HOME/kb-expect``, else
 ``~/.cache/kb-expect`` (:func:`cache_folder`); one file ``ontology-<key>.idx`` per ontology
-file, safe to delete at any time. Each is two lines of JSON, never pickle: a header with
-the format, the key and the length and SHA-256 of the second line, then the index. An
-entry that does not check out (truncated, corrupted, another format or key, a superclass
-it does not list) is ignored and written again. Entries are written to a temporary file
-and renamed into place, so a reader sees a whole entry or none (and the checksum catches a
-file a crash left torn). A folder that cannot be created or written, or an entry that
-cannot be read, only means parsing as without the cache: never an error. The answers are
-the same either way. An entry can change answers, never run code: a folder shared with
-others (``KB_EXPECT_CACHE``) is trusted for the answers by whoever reads it.
+file, at most 128 of them (a write beyond removes the least recently used), safe to
+delete at any time. Each is two lines of JSON, never pickle: a header with the format, the
+key and the length and SHA-256 of the second line, then the index. An entry that does not
+check out (truncated, corrupted, another format or key, a superclass it does not list) is
+ignored and written again. Entries are written to a temporary file and renamed into place,
+so a reader sees a whole entry or none (and the checksum catches a file a crash left
+torn). A folder that cannot be created or written, or an entry that cannot be read, only
+means parsing as without the cache: never an error. The answers are the same either way.
+An entry can change answers, never run code: a folder shared with others
+(``KB_EXPECT_CACHE``) is trusted for the answers by whoever reads it.
 
 Examples
 --------
@@ -904,6 +905,14 @@ _CACHE_FORMAT = "kb-expect/ontology-index@1"
 _CACHE_ENTRY_LIMIT = 1 << 28
 """Largest entry read, in bytes (an index is far smaller than the largest ontology file)."""
 
+_CACHE_MAX_ENTRIES = 128
+"""Entries kept: a write beyond this many removes the least recently used. Every file ever
+loaded has an entry, temporary ones too (a test or a benchmark may write hundreds), so the
+cache is bounded; the household ontology's entry is 10 KB, KnowRob's 125 KB."""
+
+_CACHE_TEMP_AGE_S = 3600.0
+"""A temporary file older than this is left over from a process that died while writing."""
+
 
 def cache_folder() -> Path | None:
     """The folder of the ontology index cache, or ``None`` when there is none.
@@ -981,9 +990,13 @@ def _cache_read(folder: Path, key: str) -> _Index | None:
                 or header.get("key") != key or header.get("bytes") != len(body) \
                 or header.get("sha256") != hashlib.sha256(body).hexdigest():
             return None
-        return _index_from_rows(json.loads(body))
+        index = _index_from_rows(json.loads(body))
     except (InputError, ValueError, RecursionError):  # JSON or UTF-8 errors are ValueErrors
         return None
+    if index is not None:
+        with contextlib.suppress(OSError):  # recently used: the last to be pruned
+            os.utime(_entry_path(folder, key))
+    return index
 
 
 def _cache_write(folder: Path, key: str, index: _Index, source: _Source) -> None:
@@ -1009,7 +1022,37 @@ def _cache_write(folder: Path, key: str, index: _Index, source: _Source) -> None
                 os.unlink(temp)
             raise
     except (OSError, ValueError):  # read-only, full, not a folder, a NUL in the path, ...
-        pass
+        return
+    _cache_prune(folder)
+
+
+def _cache_prune(folder: Path) -> None:
+    """Remove the least recently used entries beyond :data:`_CACHE_MAX_ENTRIES`, and
+    temporary files left over (older than :data:`_CACHE_TEMP_AGE_S`). Other files are
+    left alone; a file another process removed first is no matter."""
+    import time
+
+    entries: list[tuple[int, str]] = []
+    try:
+        with os.scandir(folder) as scan:
+            for item in scan:
+                name = item.name
+                if not (name.startswith("ontology-") and name.endswith(".idx")
+                        or name.startswith(".ontology-") and name.endswith(".tmp")):
+                    continue
+                with contextlib.suppress(OSError):
+                    mtime = item.stat(follow_symlinks=False).st_mtime_ns
+                    if name.endswith(".tmp"):
+                        if time.time_ns() - mtime > _CACHE_TEMP_AGE_S * 1e9:
+                            os.unlink(item.path)
+                    else:
+                        entries.append((mtime, item.path))
+    except OSError:
+        return
+    entries.sort()
+    for _, path in entries[:max(0, len(entries) - _CACHE_MAX_ENTRIES)]:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
 
 
 def _index_from_rows(doc: object) -> _Index | None:

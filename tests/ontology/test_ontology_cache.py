@@ -112,9 +112,9 @@ def cold_then_warm(files: list[Path], cache: Path) -> tuple[Ontology, Ontology]:
     written = entries(cache)
     assert len(written) == len(set(files)), written
     assert all(p.name.startswith("ontology-") and p.suffix == ".idx" for p in written)
-    stamps = [(p.stat().st_mtime_ns, p.read_bytes()) for p in written]
+    stamps = [(p.stat().st_ino, p.read_bytes()) for p in written]  # a rewrite is a new inode
     warm = Ontology.load(files)
-    assert [(p.stat().st_mtime_ns, p.read_bytes()) for p in entries(cache)] == stamps
+    assert [(p.stat().st_ino, p.read_bytes()) for p in entries(cache)] == stamps
     assert not warm._graph.parsed  # the index came from the cache: nothing parsed yet
     return cold, warm
 
@@ -391,3 +391,38 @@ def test_a_warm_ontology_can_be_copied_and_pickled(cache: Path, user_file: Path,
     assert not twin._graph.parsed
     assert answers(twin) == answers(cold) and same_graph(twin, cold)
     assert not warm._graph.parsed  # the copy parsed its own graph
+
+
+def test_the_cache_keeps_the_most_recently_used_entries(cache: Path, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    # every file loaded gets an entry, temporary ones too: the cache must stay bounded
+    import time
+
+    from kb_expect import ontology
+
+    monkeypatch.setattr(ontology, "_CACHE_MAX_ENTRIES", 3)
+    files = []
+    for i in range(6):
+        path = tmp_path / f"o{i}.ttl"
+        path.write_text(f"<urn:x#C{i}> a <http://www.w3.org/2002/07/owl#Class> .\n")
+        files.append(path)
+    cache.mkdir()
+    stale = cache / ".ontology-dead.tmp"  # what a process killed while writing leaves
+    stale.write_text("half an entry")
+    os.utime(stale, (0, 0))
+    fresh = cache / ".ontology-busy.tmp"  # another process is writing this one now
+    fresh.write_text("")
+    other = cache / "notes.txt"
+    other.write_text("not the cache's")
+    for i, path in enumerate(files):
+        Ontology.load([path])
+        time.sleep(0.02)  # file times are as coarse as the kernel's tick
+        if i >= 1:
+            assert not Ontology.load([files[0]])._graph.parsed  # a hit: o0 is used again
+            time.sleep(0.02)
+    names = {p.name for p in entries(cache)}
+    assert names >= {".ontology-busy.tmp", "notes.txt"} and ".ontology-dead.tmp" not in names
+    kept = [p for p in entries(cache) if p.suffix == ".idx"]
+    assert len(kept) == 3
+    survivors = {json.loads(p.read_bytes().split(b"\n")[0])["file"] for p in kept}
+    assert survivors == {str(files[0]), str(files[4]), str(files[5])}
