@@ -19,7 +19,7 @@ from .errors import InputError
 from .limits import limits
 
 __all__ = ["check_number", "check_int", "check_probability", "check_finite_tree", "check_mapping",
-           "check_keys", "check_limit", "check_depth", "line_of", "reject_json_constant",
+           "check_keys", "check_limit", "check_document", "line_of", "reject_json_constant",
            "unique_pairs", "shown", "over_limit", "kind_of"]
 
 _SHOW = reprlib.Repr()
@@ -126,25 +126,40 @@ KB_EXPECT_LIMITS="mass=..." changes it)
     return x
 
 
-def check_depth(value: Any, field: str, depth: int | None = None) -> Any:
-    """``value`` unchanged, after checking (without recursion) that its mappings and lists
-    nest at most ``depth`` levels (default: the ``depth`` limit in force).
+def check_document(value: Any, field: str, depth: int | None = None) -> Any:
+    """``value`` unchanged, after checking, without recursion, what any parsed document
+    must hold before its fields are read: mappings and lists nest at most ``depth`` levels
+    (default: the ``depth`` limit in force), and no string (a key or a value) holds a lone
+    surrogate, which JSON's ``\\ud800`` and YAML's ``"\\ud800"`` escapes can make but no
+    UTF-8 output (a JSON line, the history database) can hold.
 
-    >>> check_depth([[1]], "context", 2)
+    >>> check_document([[1]], "context", 2)
     [[1]]
-    >>> check_depth([[[1]]], "context", 2)
+    >>> check_document([[[1]]], "context", 2)
     Traceback (most recent call last):
     ...
     kb_expect.errors.InputError: context: nested deeper than 2 levels (depth; \
 KB_EXPECT_LIMITS="depth=..." changes it)
+    >>> check_document({"name": "a\\ud800"}, "world")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: world: the text 'a\\ud800' holds a lone surrogate (U+D800), \
+which UTF-8 cannot encode
     """
     if depth is None:
         depth = limits().depth
     stack: list[tuple[Any, int]] = [(value, 0)]
     while stack:
         item, level = stack.pop()
+        if isinstance(item, str):
+            if not item.isascii():
+                _check_text(item, field)
+            continue
         if isinstance(item, Mapping):
             children: Any = item.values()
+            for key in item:
+                if isinstance(key, str) and not key.isascii():
+                    _check_text(key, field)
         elif isinstance(item, list | tuple):
             children = item
         else:
@@ -154,6 +169,15 @@ KB_EXPECT_LIMITS="depth=..." changes it)
                              f'KB_EXPECT_LIMITS="depth=..." changes it)', field=field)
         stack.extend((child, level + 1) for child in children)
     return value
+
+
+def _check_text(text: str, field: str) -> None:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise InputError(f"the text {shown(text)} holds a lone surrogate "
+                         f"(U+{ord(text[exc.start]):04X}), which UTF-8 cannot encode",
+                         field=field) from None
 
 
 def line_of(obj: Any, key: str) -> int | None:
@@ -210,7 +234,7 @@ def check_finite_tree(value: Any, field: str, depth: int | None = None) -> Any:
     ...
     kb_expect.errors.InputError: context.x[1]: must be a finite number, got an integer of 401 digits
     """
-    check_depth(value, field, depth)
+    check_document(value, field, depth)
     _check_facts(value, field)
     return value
 

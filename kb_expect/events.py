@@ -25,7 +25,7 @@ from typing import Any, BinaryIO, NamedTuple, TextIO
 import numpy as np
 
 from .checks import (
-    check_depth,
+    check_document,
     check_finite_tree,
     check_limit,
     reject_json_constant,
@@ -175,7 +175,7 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
         fast = _fast_pose_frame(obj, t, scene, bounds.coordinate)
         if fast is not None:
             return fast
-    check_depth(obj, "event", bounds.depth)
+    check_document(obj, "event", bounds.depth)
 
     check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
     base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())

@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from .checks import (
-    check_depth,
+    check_document,
     check_finite_tree,
     check_keys,
     check_limit,
@@ -187,7 +187,7 @@ def read_document(path: Path) -> Any:
         except ValueError as exc:
             raise InputError(f"invalid JSON: {exc}", file=file) from None
         try:
-            return check_depth(doc, "world")
+            return check_document(doc, "world")
         except InputError as exc:
             raise exc.located(file=file) from None
     try:
@@ -309,7 +309,7 @@ def parse_world(doc: Any, *, file: Path | None = None, ontology: Any = None,
     """
     fname = str(file) if file is not None else None
     try:
-        check_depth(doc, "world")  # a document built in Python may nest without bound too
+        check_document(doc, "world")  # a document built in Python may nest without bound too
         return _parse(doc, file, ontology, mesh_roots)
     except InputError as exc:
         line = exc.line if exc.line is not None else line_at(doc, exc.field)

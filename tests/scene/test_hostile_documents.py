@@ -287,3 +287,16 @@ def test_a_region_or_agent_that_is_a_list_is_refused_with_its_line(  # found by 
         tmp_path: Path, old: str, new: str, field: str, line: int) -> None:
     err = refused(write(tmp_path, BASE.replace(old, new)))
     assert (err.field, err.line, err.message) == (field, line, "must be a mapping, got a list")
+
+
+def test_a_lone_surrogate_in_a_world_is_refused(tmp_path: Path) -> None:  # found by tests/fuzz
+    # YAML's "\ud800" escape makes a string that no UTF-8 output can hold
+    err = refused(write(tmp_path, BASE.replace("name: hostile", 'name: "a\\ud800"')))
+    assert "lone surrogate (U+D800)" in err.message
+
+
+@pytest.mark.parametrize("line", ['{"t": 1, "context": {"x": "a\\ud800"}}',
+                                  '{"t": 1, "context": {"\\udfff": 1}}'])
+def test_a_lone_surrogate_in_an_event_is_refused(scene, line: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(InputError, match="lone surrogate"):
+        parse_event(line, scene)
