@@ -38,7 +38,7 @@ from .tree import NormalityNode
 from .world import load_world
 
 __all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "require_data",
-           "load_script"]
+           "chattr_immutable", "load_script"]
 
 
 def shared_data(*parts: str) -> Path:
@@ -66,6 +66,20 @@ def require_data(*paths: Path) -> None:
     if os.environ.get("CI"):
         pytest.fail(message + "; under CI, missing data fails", pytrace=False)
     pytest.skip(message)
+
+
+def chattr_immutable(on: bool, *paths: Path) -> bool:
+    """Make ``paths`` immutable (``chattr +i``) or mutable again (``on=False``); whether it
+    worked. An immutable file or folder cannot be written even by root, so a test running
+    as root (as CI does) can still show what a read-only file does; where the file system or
+    the machine has no ``chattr``, it returns ``False`` and the test says so."""
+    import subprocess
+
+    try:
+        return subprocess.run(["chattr", "+i" if on else "-i", *map(str, paths)],
+                              capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
 
 
 def load_script(path: str | Path, name: str) -> ModuleType:

@@ -10,11 +10,18 @@ examples a property. Select it with the environment variable ``HYPOTHESIS_PROFIL
     HYPOTHESIS_PROFILE=long nice -n 19 .venv/bin/python -m pytest tests/core/test_properties.py
 
 The fuzz suite (``tests/fuzz``) has profiles of its own, chosen by ``KB_EXPECT_FUZZ``.
+
+The ontology index cache (:func:`kb_expect.ontology.cache_folder`) points at a fresh folder
+for the session, inherited by every process a test starts: the suite neither writes into the
+user's ``~/.cache`` nor depends on what a previous run left there.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 from hypothesis import HealthCheck, settings
 
@@ -40,3 +47,7 @@ _chosen = os.environ.get("HYPOTHESIS_PROFILE", "").strip() or "kb-expect"
 if _chosen not in PROFILES:
     raise RuntimeError(f"HYPOTHESIS_PROFILE must be one of {PROFILES}, got {_chosen!r}")
 settings.load_profile(_chosen)
+
+_cache = tempfile.mkdtemp(prefix="kb-expect-test-cache-")
+os.environ["KB_EXPECT_CACHE"] = _cache
+atexit.register(shutil.rmtree, _cache, ignore_errors=True)

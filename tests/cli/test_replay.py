@@ -26,6 +26,7 @@ from typing import Any
 import pytest
 
 from kb_expect.history import HistoryStore
+from kb_expect.testing import chattr_immutable
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ROOT / "worlds"
@@ -348,16 +349,6 @@ def _tree(folder: Path) -> dict[str, tuple[int, int]]:
             for p in sorted(folder.rglob("*"))}
 
 
-def _chattr(flag: str, path: Path) -> bool:
-    """``chattr +i``/``-i``: an immutable file or folder, unwritable even for root, where
-    the file system allows it."""
-    try:
-        return subprocess.run(["chattr", flag, str(path)], capture_output=True,
-                              timeout=10).returncode == 0
-    except OSError:
-        return False
-
-
 # Root reads and writes whatever the permission bits say, by its capabilities
 # CAP_DAC_OVERRIDE (1) and CAP_DAC_READ_SEARCH (2). Dropped from the bounding set
 # (prctl PR_CAPBSET_DROP, 24) before exec, they are gone from the new program, which then
@@ -421,9 +412,9 @@ def _prepare(name: str, d: Path, undo: list[Callable[[], object]]
             f"error: --out: '{d}/notes.txt': exists and is not a folder", [sys.executable]
     if name == "out-under-an-immutable-folder":
         (d / "ro").mkdir()
-        if not _chattr("+i", d / "ro"):
+        if not chattr_immutable(True, d / "ro"):
             return "chattr +i is not available here"
-        undo.append(lambda: _chattr("-i", d / "ro"))
+        undo.append(lambda: chattr_immutable(False, d / "ro"))
         return _bump("--out", str(d / "ro" / "new")), \
             f"error: --out: '{d}/ro/new': cannot be created: permission denied", [sys.executable]
     if name == "out-under-a-read-only-folder":
@@ -441,9 +432,9 @@ def _prepare(name: str, d: Path, undo: list[Callable[[], object]]
              "(file is not a database)"), [sys.executable]
     if name == "db-immutable-file":
         db = history(d / "h.sqlite")
-        if not _chattr("+i", db):
+        if not chattr_immutable(True, db):
             return "chattr +i is not available here"
-        undo.append(lambda: _chattr("-i", db))
+        undo.append(lambda: chattr_immutable(False, db))
         return _bump("--db", str(db)), f"error: --db: '{db}': the file is read-only", \
             [sys.executable]
     if name == "db-read-only-file":

@@ -26,6 +26,7 @@ from kb_expect.history import (
     ResumePoint,
     StoredViolation,
 )
+from kb_expect.testing import chattr_immutable
 
 
 def violation(eid: str, normality: float | None = 0.0) -> dict[str, Any]:
@@ -567,27 +568,18 @@ def test_a_bad_database_path_is_one_error_naming_the_field_and_changes_nothing(
         assert plain.value.file == str(path)
 
 
-def _chattr(flag: str, *paths: Path) -> bool:
-    """``chattr +i``/``-i``: immutable even for root, where the file system allows it."""
-    try:
-        return subprocess.run(["chattr", flag, *map(str, paths)], capture_output=True,
-                              timeout=10).returncode == 0
-    except OSError:
-        return False
-
-
 @pytest.fixture
 def immutable(tmp_path: Path) -> Iterator[Callable[[Path], None]]:
     """Make paths immutable (``chattr +i``); undone at the end. Skips where impossible."""
     made: list[Path] = []
 
     def make(path: Path) -> None:
-        if not _chattr("+i", path):
+        if not chattr_immutable(True, path):
             pytest.skip("chattr +i is not available here")
         made.append(path)
     yield make
     if made:
-        _chattr("-i", *made)
+        chattr_immutable(False, *made)
 
 
 def test_a_read_only_database_or_folder_is_refused_before_sqlite_touches_it(
@@ -624,7 +616,7 @@ def test_a_write_that_fails_is_an_input_error_and_the_records_stay_pending(
         store.flush()
     assert info.value.field == "--db" and "cannot write the history" in info.value.message
     assert store.pending() == 1
-    _chattr("-i", path, Path(f"{path}-wal"))
+    chattr_immutable(False, path, Path(f"{path}-wal"))
     store.flush()                        # writable again: the same records go in
     assert store.resume_point(run) == ResumePoint(seq=0, t=0.0, line=0)
     store.close()

@@ -27,6 +27,7 @@ from rdflib.compare import isomorphic  # noqa: E402
 from kb_expect.errors import InputError  # noqa: E402
 from kb_expect.ontology import DEFAULT_ONTOLOGY, KNOWROB_NS, Ontology, cache_folder  # noqa: E402
 from kb_expect.storage_rules import StorageRules  # noqa: E402
+from kb_expect.testing import chattr_immutable
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -273,12 +274,17 @@ def test_an_unusable_folder_only_means_parsing(tmp_path: Path, monkeypatch: pyte
               "read-only": tmp_path / "ro", "a name too long": tmp_path / ("x" * 300)}[where]
     if where == "read-only":
         folder.mkdir(mode=0o500)
-        if os.access(folder, os.W_OK):
-            pytest.skip("this user can write to a read-only folder (root)")
+        # root writes past the mode bits; an immutable folder stops root too
+        if os.access(folder, os.W_OK) and not chattr_immutable(True, folder):
+            pytest.skip("this user can write to a read-only folder, and chattr +i fails")
     monkeypatch.setenv("KB_EXPECT_CACHE", str(folder))
-    for _ in range(2):
-        onto = Ontology.load([DEFAULT_ONTOLOGY, user_file])
-        assert onto._graph.parsed and answers(onto) == expected
+    try:
+        for _ in range(2):
+            onto = Ontology.load([DEFAULT_ONTOLOGY, user_file])
+            assert onto._graph.parsed and answers(onto) == expected
+    finally:
+        if where == "read-only":
+            chattr_immutable(False, folder)
     assert blocker.read_text() == "a file, not a folder"
     if where == "read-only":
         assert entries(folder) == []
