@@ -5,17 +5,39 @@ person's morning routine, people doing something else in the same kitchen (clean
 a routine that is interrupted. This module makes them in two stages, each with its own
 random generator passed in.
 
-**1. Stops.** A list of ``(location, dwell seconds)``, from the generator's *own* truth,
-not from the recogniser's model file, so the evaluation is not circular:
+**1. Stops.** A list of ``(location, dwell seconds)``, from the generator's own tables
+(:data:`TRUE_ACTIVITIES`, :func:`morning_plan`), not read from the recogniser's model file.
+They are not independent of it, though: an evaluation on these days is *partly circular*,
+and :mod:`.foreign` is the generator that does not know the model. Exactly what is shared:
+
+- **the same:** the ten activities' location sequences (10 of 10 equal the model file's);
+  the first drink (coffee 0.6, water 0.4: the model's ``start``); a meal prepared, then
+  eaten; after the meal a glass of water with 0.2, else clearing the table (the model's
+  ``eat_*`` → ``drink_water`` 0.2, ``clean_table`` 0.8); clearing the table, then
+  preparing for work, then the end (the model's 1.0 and 1.0); a skipped step with 0.05,
+  as the model's ``skip``.
+- **close:** the meal after the drink is uniform (1/3 each), where the model gives 0.3,
+  0.3 and 0.25 (coffee) or 0.15 (water) and keeps a little for eating straight away or
+  clearing the table; a reordered drink (0.15) makes the day begin with preparing the
+  meal, which the model's ``start`` never does, and puts the drink after preparing (the
+  model: 0.1, prepared meal → drink, then 0.15 drink → that meal) or after eating (the
+  model has only the glass of water there, 0.2); the glass of water after the meal is
+  always followed by clearing the table (the model: 0.1, the rest to a meal).
+- **different:** the true mean dwell times (10 to 35 % off the model's, both ways); their
+  spread (log-normal, 0.25, where the model assumes normal with its own sd); the
+  misdetection rate (0.05, the model assumes 0.1); one skipped step per activity at most.
+
+So such a day differs from the model's own samples in timing, and in order only where the
+drink is reordered or a location misdetected.
 
 - :data:`TRUE_ACTIVITIES` — the location sequences of the ten activities and their true
-  mean dwell times, which differ from the model file's (by 10 to 35 %, both ways).
+  mean dwell times.
 - :func:`morning_plan` — a day's activities: a drink (coffee 60 %, water 40 %), one of the
   three breakfasts (prepare, then eat), a glass of water after it on one day in five, then
   clean the table and prepare for work.
-- :class:`Noise` — what makes a day unlike the model: with ``reorder`` (0.15) the drink
-  comes later (after the meal is prepared, or after the meal); a step is skipped with
-  ``skip`` (0.05; one at most in an activity of several steps, so an activity is never
+- :class:`Noise` — what makes a day unlike the plain routine: with ``reorder`` (0.15) the
+  drink comes later (after the meal is prepared, or after the meal); a step is skipped
+  with ``skip`` (0.05; one at most in an activity of several steps, so an activity is never
   left out whole); a standing stop lands at another location, uniformly, with ``misdetect``
   (0.05: the person stood where the tracker places them elsewhere; a seated person at the
   table, inside its large region, is not misplaced); each dwell is its true mean times a
@@ -74,7 +96,8 @@ TRUE_ACTIVITIES: Mapping[str, tuple[tuple[str, float], ...]] = {
     "clean_table": (("fridge", 6.0), ("sink", 25.0), ("table", 25.0)),
     "prepare_for_work": (("drawer", 5.0), ("door", 15.0)),
 }
-"""The generator's truth: each activity's locations and true mean dwell times (s)."""
+"""The generator's truth: each activity's locations (the model file's own sequences) and
+true mean dwell times (s, not the model's)."""
 
 _MEALS = ("cereals", "bread", "curd_cheese")
 _SURFACES = ("table", "stove", "fridge", "cupboard", "drawer", "door")
