@@ -35,9 +35,11 @@ from kb_expect.limits import limits
 from kb_expect.probabilistic import check_mode
 from kb_expect.scene import SceneTolerances
 
-__all__ = ["ProjectionConfig", "check_at_most"]
+__all__ = ["ProjectionConfig", "check_at_most", "MAX_COPIES"]
 
 _SCENE = SceneTolerances()  # its movement tolerances are the defaults of a rollout's
+MAX_COPIES = 16
+"""The most copies of a scene in one PyBullet world (each has a collision bit of its own)."""
 
 
 def check_at_most(value: float, bound: float, field: str, limit: str | None = None, *,
@@ -72,7 +74,37 @@ class ProjectionConfig:
     Attributes
     ----------
     samples:
-        Noisy rollouts per projection (16).
+        The most noisy rollouts per projection (16); fewer are run when the verdicts are
+        clear sooner (``min_samples``, ``decision_error``).
+    min_samples:
+        Rollouts run in rounds of this many (8); after each round but the last, sampling
+        stops if every body's verdict (and the world's) is clear
+        (:mod:`kb_expect.sources.projection.sequential`). ``min_samples`` ≥ ``samples``
+        runs them all, always.
+    decision_error:
+        The stopping rule's bound (0.01): for a body whose true probability of moving is on
+        the other side of ``expect_move_at``, the chance that sampling stops early with its
+        ``p_moved`` on the wrong side is at most this. 0 never stops early.
+    copies:
+        The most samples simulated side by side in one PyBullet world, one copy of the
+        scene each, stepped together (8; at most 16): a round runs as one batch when it
+        fits. Fewer copies are made of a large scene, so that a world holds at most
+        ``copy_bodies`` (32) bodies; 1 simulates one sample at a time
+        (:mod:`kb_expect.sources.projection.world`).
+    copy_bodies:
+        See ``copies``.
+    settle:
+        ``"body"`` (default): each body sleeps once it has settled and nothing moving is
+        near, and is woken when something comes near; ``"scene"``: a sample's bodies sleep
+        only all together, once all of them have settled
+        (:mod:`kb_expect.sources.projection.settling`).
+    settle_margin:
+        A moving body is *near* a resting one when their bounding boxes, the moving one's
+        grown by this (5 cm) and by twice what it covers between two looks, overlap.
+    settle_check:
+        With ``settle="body"``, the bodies' neighbours are looked at every this many rest
+        checks (4, i.e. every 12 steps, 1/40 s); a copy whose bodies have all settled
+        sleeps at the rest check itself.
     horizon:
         Simulated seconds per rollout (2.0), unless every body comes to rest before.
     seed:
@@ -91,14 +123,24 @@ class ProjectionConfig:
     time_step:
         Simulation step in seconds (1/480).
     solver_iterations:
-        Iterations of Bullet's constraint solver per step (35).
+        The most iterations of Bullet's constraint solver per step (35).
+    solver_residual:
+        Bullet's solver stops iterating within a step once the squared residual of the
+        contacts is below this (1e-5; PyBullet's default is 1e-7). Contacts that have
+        settled (resting or sliding steadily, their impulses warm-started from the step
+        before) meet it in a few iterations, contacts that change (impacts, toppling) take
+        all of them: the solver is cheaper once contacts settle. Measured
+        (``python bench/projection.py``): it cuts the toppling tower's cost by a quarter and
+        keeps every stack's verdict of the benchmark; 1e-4 let 2 of 149 stable stacks
+        jitter apart.
     rest_speed, rest_spin:
         A body is at rest while its linear speed is below 5 mm/s and its angular speed below
         0.05 rad/s.
     rest_time:
-        A rollout stops early once every movable body has been at rest at every check for
-        the last 0.05 s of simulated time (checked every ``rest_check_steps`` steps); a
-        rollout never stops before ``rest_time`` has passed, since every body starts at rest.
+        A body has *settled* once it has been at rest at every check for the last 0.05 s of
+        simulated time (checked every ``rest_check_steps`` steps), and a rollout ends once
+        every movable body has settled; nothing settles before ``rest_time`` has passed,
+        since every body starts at rest.
     rest_check_steps:
         Steps between two rest checks (3, i.e. every 1/160 s).
     default_friction:
@@ -145,6 +187,13 @@ class ProjectionConfig:
     """
 
     samples: int = 16
+    min_samples: int = 8
+    decision_error: float = 0.01
+    copies: int = 8
+    copy_bodies: int = 32
+    settle: str = "body"
+    settle_margin: float = 0.05
+    settle_check: int = 4
     horizon: float = 2.0
     seed: int = 0
     position_noise: float = 0.002
@@ -153,6 +202,7 @@ class ProjectionConfig:
     moved_angle: float = _SCENE.moved_angle
     time_step: float = 1.0 / 480.0
     solver_iterations: int = 35
+    solver_residual: float = 1e-5
     rest_speed: float = 0.005
     rest_spin: float = 0.05
     rest_time: float = 0.05
@@ -174,20 +224,27 @@ class ProjectionConfig:
 
     def __post_init__(self) -> None:
         for name, least in (("samples", 1), ("solver_iterations", 1),
-                            ("rest_check_steps", 1), ("seed", 0)):
+                            ("rest_check_steps", 1), ("seed", 0), ("min_samples", 1),
+                            ("copies", 1), ("copy_bodies", 1), ("settle_check", 1)):
             check_int(getattr(self, name), name, minimum=least)
         for name in ("horizon", "time_step", "gravity"):
             check_number(getattr(self, name), name, positive=True)
         for name in ("position_noise", "yaw_noise", "moved_distance", "moved_angle",
                      "rest_speed", "rest_spin", "rest_time", "default_friction",
                      "floor_friction", "end_radius", "settle_distance", "settle_angle",
-                     "settle_time", "overlap_fraction", "overlap_slack"):
+                     "settle_time", "overlap_fraction", "overlap_slack", "settle_margin",
+                     "decision_error", "solver_residual"):
             check_number(getattr(self, name), name, minimum=0.0)
         check_number(self.end_falloff, "end_falloff", positive=True)
         self._check_bounds()
         if not 0.0 < check_number(self.expect_move_at, "expect_move_at") <= 1.0:
             raise InputError(f"must be in (0, 1], got {self.expect_move_at!r}",
                              field="expect_move_at")
+        if self.decision_error >= 1.0:
+            raise InputError(f"must be below 1, got {self.decision_error!r}",
+                             field="decision_error")
+        if self.settle not in ("body", "scene"):
+            raise InputError(f"must be body or scene, got {self.settle!r}", field="settle")
         if self.background not in ("process", "thread"):
             raise InputError(f"must be process or thread, got {self.background!r}",
                              field="background")
@@ -207,11 +264,24 @@ class ProjectionConfig:
             raise InputError(f"must be from 0.0001 to 0.1 s, got {self.time_step!r}",
                              field="time_step")
         check_at_most(self.solver_iterations, 1000, "solver_iterations")
+        check_at_most(self.solver_residual, 1.0, "solver_residual")
+        check_at_most(self.copies, MAX_COPIES, "copies")
+        check_at_most(self.settle_margin, lim.coordinate, "settle_margin", "coordinate")
         check_at_most(self.gravity, 100.0, "gravity")
 
     def moved(self, distance: float, angle: float) -> bool:
         """Whether a body that went ``distance`` (m) and turned ``angle`` (rad) moved."""
         return distance > self.moved_distance or angle > self.moved_angle
+
+    @property
+    def round_size(self) -> int:
+        """Rollouts per round of the sequential sampling."""
+        return min(self.min_samples, self.samples)
+
+    def copies_for(self, bodies: int) -> int:
+        """Copies of a scene of ``bodies`` simulated bodies in one world: at most
+        ``copies``, at most a round, and at most ``copy_bodies`` bodies in all."""
+        return max(1, min(self.copies, self.round_size, self.copy_bodies // max(1, bodies)))
 
     @property
     def max_steps(self) -> int:

@@ -104,7 +104,7 @@ class StaysExpectation(_Projected):
         assert isinstance(m, Measurement)
         return Measurement(m.normality, f"{m.evidence}; {d * 100:.1f} cm and {a * 57.29578:.1f}"
                            f"° from the pose projected at t = {taken.started_at:g} s "
-                           f"(p_moved {p:.3g} over {taken.projection.config.samples} samples)")
+                           f"(p_moved {p:.3g} over {taken.projection.samples_used} samples)")
 
 
 class EndsNearExpectation(_Projected):

@@ -1,8 +1,8 @@
 """Monte-Carlo projection: what will move, from noisy rollouts of one PyBullet world.
 
-Each of the ``samples`` rollouts
+Each of the rollouts
 
-1. restores the world's saved state (no velocities, no contacts: every rollout starts the
+1. starts from the world's saved state (no velocities, no contacts: every rollout starts the
    same, whatever ran before it);
 2. places every movable body at its observed pose plus noise drawn from its own generator,
    ``numpy.random.default_rng([seed, sample])``: Gaussian x/y offsets (σ =
@@ -10,21 +10,30 @@ Each of the ``samples`` rollouts
    movable bodies in the order of their sorted ids, so a sample's noise does not depend on
    the order of the samples, on ``--jobs`` or on dict order; fixed bodies go to their
    observed poses without noise (a bumped table is simulated where it is now);
-3. steps until the horizon, or until every body has been at rest for ``rest_time``;
+3. steps until the horizon, or until every body has settled, each body sleeping once it has
+   (:mod:`.settling`);
 4. compares each body's final pose with its (noisy) start pose: it *moved* when it went
    more than ``moved_distance`` or turned more than ``moved_angle``.
 
-Per body, ``p_moved`` is the fraction of rollouts in which it moved and
-``mean_displacement`` its mean final distance from its start pose (metres); ``p_any_moved``
-is the fraction of rollouts in which any body moved. For a body that moved in some
-rollout, ``expected_end`` is the mean of its final positions over those rollouts and
-``end_spread`` their root-mean-square distance from that mean: where it is expected to end
-up. All thresholds are in :class:`~kb_expect.sources.projection.config.ProjectionConfig`.
+**How many.** The rollouts run in rounds of ``min_samples`` (8) up to ``samples`` (16);
+after each round but the last, sampling stops once every verdict is clear
+(:mod:`.sequential`: an exact binomial test against ``expect_move_at``, with a stated
+bound ``decision_error`` on the chance of stopping on the wrong side). A round's samples
+run side by side, one per copy of the scene in the same world (:mod:`.world`), as one
+batch when there are enough copies. Which samples run together is fixed (samples 0-7,
+then 8-15), so the same seed gives the same numbers, for any ``--jobs``.
+
+Per body, ``p_moved`` is the fraction of the rollouts run in which it moved and
+``mean_displacement`` its mean final distance from its start pose (metres);
+``p_any_moved`` is the fraction of rollouts in which any body moved; ``samples_used`` says
+how many were run. For a body that moved in some rollout, ``expected_end`` is the mean of
+its final positions over those rollouts and ``end_spread`` their root-mean-square distance
+from that mean: where it is expected to end up. All thresholds are in
+:class:`~kb_expect.sources.projection.config.ProjectionConfig`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -34,9 +43,11 @@ from kb_expect.scene import Entity
 from kb_expect.transforms import Array, Pose, quaternion_multiply, yaw_quaternion
 
 from .config import ProjectionConfig
+from .sequential import decided, rounds
+from .settling import Rollout, run_batch
 from .world import BulletWorld
 
-__all__ = ["Projection", "project", "project_scene", "rollout"]
+__all__ = ["Projection", "project", "project_scene", "rollout", "world_for"]
 
 
 @dataclass(frozen=True)
@@ -55,7 +66,10 @@ class Projection:
         For each body that moved in at least one rollout: the mean final position over
         those rollouts and their RMS distance from it.
     steps:
-        Simulation steps taken, over all rollouts.
+        Simulation steps taken, over all rollouts (each rollout's steps until its bodies
+        had settled).
+    samples_used:
+        The rollouts run (at most ``config.samples``; see :mod:`.sequential`).
     """
 
     config: ProjectionConfig
@@ -66,9 +80,10 @@ class Projection:
     expected_end: Mapping[str, Array]
     end_spread: Mapping[str, float]
     steps: int
+    samples_used: int
 
     def to_line(self, world: str) -> dict[str, object]:
-        """The SPEC §4 ``project`` JSON line (plus ``steps``)."""
+        """The SPEC §4 ``project`` JSON line, plus ``samples_used`` and ``steps``."""
         cfg = self.config
         return {"world": world, "horizon": cfg.horizon, "samples": cfg.samples,
                 "seed": cfg.seed,
@@ -77,7 +92,7 @@ class Projection:
                             for id in sorted(self.p_moved)},
                 "p_any_moved": self.p_any_moved,
                 "normality": round(1.0 - self.p_any_moved, 12),
-                "steps": self.steps}
+                "samples_used": self.samples_used, "steps": self.steps}
 
 
 def _noisy(poses: Mapping[str, Pose], ids: tuple[str, ...], config: ProjectionConfig,
@@ -98,28 +113,10 @@ def _noisy(poses: Mapping[str, Pose], ids: tuple[str, ...], config: ProjectionCo
 def rollout(world: BulletWorld, start: Mapping[str, Pose], config: ProjectionConfig,
             fixed: Mapping[str, Pose] | None = None) -> tuple[dict[str, Pose], int]:
     """Run one rollout from ``start`` (the movable bodies' poses; fixed bodies at
-    ``fixed``, or where they were built); return the movable bodies' final poses and the
-    number of steps taken."""
-    world.restore()
-    if fixed:
-        world.place(fixed)
-    world.place(start)
-    max_steps, every = config.max_steps, config.rest_check_steps
-    rest_steps = max(1, math.ceil(config.rest_time / config.time_step))
-    rest_since: int | None = None
-    steps = 0
-    while steps < max_steps:
-        world.step()
-        steps += 1
-        if steps % every == 0:
-            if world.at_rest(config.rest_speed, config.rest_spin):
-                if rest_since is None:
-                    rest_since = steps
-                if steps >= rest_steps and steps - rest_since >= rest_steps:
-                    break
-            else:
-                rest_since = None
-    return world.poses(start), steps
+    ``fixed``, or where they were built) in the world's first copy; return the movable
+    bodies' final poses and the number of steps taken."""
+    (one,) = run_batch(world, [start], config, fixed)
+    return one.end, one.steps
 
 
 def project(world: BulletWorld, observed: Mapping[str, Pose],
@@ -130,20 +127,39 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
     ids = tuple(sorted(i for i in world.movable if i in observed))
     fixed = {i: observed[i] for i in sorted(observed)
              if i in world.bodies and i not in world.movable}
-    n = config.samples
+    outcomes: list[tuple[dict[str, Pose], Rollout]] = []
+    moved_rows: list[list[bool]] = []
+    for number, end in enumerate(rounds(config.samples, config.round_size), start=1):
+        for first in range(len(outcomes), end, world.copies):
+            starts = [_noisy(observed, ids, config, k)
+                      for k in range(first, min(end, first + world.copies))]
+            for start, done in zip(starts, run_batch(world, starts, config, fixed)):
+                outcomes.append((start, done))
+                moved_rows.append([config.moved(*start[id].distance(done.end[id]))
+                                   for id in ids])
+        n = len(outcomes)
+        if n < config.samples and config.decision_error > 0:
+            counts = [sum(row[j] for row in moved_rows) for j in range(len(ids))]
+            counts.append(sum(any(row) for row in moved_rows))
+            if decided(counts, n, config.expect_move_at, number, config.decision_error):
+                break
+    return _summary(world, observed, ids, config, outcomes)
+
+
+def _summary(world: BulletWorld, observed: Mapping[str, Pose], ids: tuple[str, ...],
+             config: ProjectionConfig,
+             outcomes: Sequence[tuple[Mapping[str, Pose], Rollout]]) -> Projection:
+    """The :class:`Projection` of these rollouts."""
+    n = len(outcomes)
     moved = np.zeros((n, len(ids)), dtype=bool)
     distance = np.zeros((n, len(ids)))
     finals = np.zeros((n, len(ids), 3))
-    steps = 0
-    for k in range(n):
-        start = _noisy(observed, ids, config, k)
-        end, taken = rollout(world, start, config, fixed)
-        steps += taken
+    for k, (start, done) in enumerate(outcomes):
         for j, id in enumerate(ids):
-            d, a = start[id].distance(end[id])
+            d, a = start[id].distance(done.end[id])
             distance[k, j] = d
             moved[k, j] = config.moved(d, a)
-            finals[k, j] = end[id].position
+            finals[k, j] = done.end[id].position
     p_moved = {id: float(moved[:, j].sum()) / n for j, id in enumerate(ids)}
     expected_end: dict[str, Array] = {}
     spread: dict[str, float] = {}
@@ -156,17 +172,21 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
     return Projection(config, {id: observed[id] for id in ids}, p_moved,
                       {id: float(distance[:, j].mean()) for j, id in enumerate(ids)},
                       float(moved.any(axis=1).sum()) / n if ids else 0.0,
-                      expected_end, spread, steps)
+                      expected_end, spread, sum(done.steps for _, done in outcomes), n)
 
 
 def world_for(entities: Sequence[Entity], config: ProjectionConfig) -> BulletWorld:
-    """A PyBullet world of ``entities`` with the configuration's physics."""
+    """A PyBullet world of ``entities`` with the configuration's physics, holding as many
+    copies of the scene as :meth:`ProjectionConfig.copies_for` allows."""
+    bodies = sum(1 for e in entities if e.shape is not None)
     return BulletWorld(entities, time_step=config.time_step,
                        solver_iterations=config.solver_iterations, gravity=config.gravity,
                        default_friction=config.default_friction,
                        floor_friction=config.floor_friction,
                        overlap_fraction=config.overlap_fraction,
-                       overlap_slack=config.overlap_slack)
+                       overlap_slack=config.overlap_slack,
+                       copies=config.copies_for(bodies),
+                       solver_residual=config.solver_residual)
 
 
 def project_entities(world: BulletWorld, entities: Sequence[Entity],

@@ -23,10 +23,29 @@ its vertices' bounding box; that of a compound the bounding-box-volume-weighted 
 parts' centres. PyBullet's base pose is the centre-of-mass frame, so poses are converted at
 this boundary: callers always give and get the entity's own pose (SPEC §1).
 
-Sleeping is disabled on every body, because save/restore is deterministic only without it
-(bullet3 issue #3993), and overlapping pairs are kept in a deterministic order. The state
+Bullet's own sleeping is disabled on every movable body (its criterion, 2 s below
+0.22 m/s, is not the projection's), and overlapping pairs are kept in a deterministic
+order. The projection puts bodies to sleep itself, once they have settled
+(:mod:`kb_expect.sources.projection.settling`): :meth:`BulletWorld.sleep` and
+:meth:`BulletWorld.wake`. Fixed bodies sleep from the start: a sleeping static body costs
+nothing while the bodies on it sleep too, and still collides with every awake one. The state
 right after building is saved once; :meth:`BulletWorld.restore` returns to it (no
-velocities, no contacts) before each rollout.
+velocities, no contacts) and wakes every movable body, because ``restoreState`` restores
+neither Bullet's activation states nor its sleep timers (bullet3 issue #3993): after it, a
+rollout runs exactly as in a freshly built world.
+
+**Copies.** With ``copies`` = N > 1 the world holds N copies of every body except the
+floor plane, copy k shifted by k × ``spacing`` along x (at least 100 m, and more than twice
+the scene's size), so that N samples are simulated side by side by one ``stepSimulation``
+(the per-step overhead is shared). Copies cannot touch: every body of copy k has
+collision group and mask bit k (the shared floor has all of them), so they do not interact
+even if a body rolls out of its copy's place. Poses given to and read from a copy are in
+the scene's frame (:meth:`BulletWorld.place`, :meth:`BulletWorld.poses`). A copy's result
+is the same as that of a world of its own to within about 10 µm, not bit for bit: Bullet
+solves all contacts of a step together and stops iterating once the residual of all of
+them is small, so one copy can take an iteration more or less because of another.
+All copies of an entity are made by one ``createMultiBody`` call (``batchPositions``) and
+share one collision shape, which keeps building them cheap.
 
 **Worlds that are refused before they are simulated** (each an
 :class:`~kb_expect.errors.InputError`, which ``kb-expect project`` prints as the world's
@@ -76,8 +95,13 @@ from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local
 from kb_expect.source import require
 from kb_expect.transforms import Array, Pose, quaternion_to_matrix
 
+from .config import MAX_COPIES
+
 __all__ = ["BulletWorld", "PhysicsLoadError", "StartOverlapError", "Body", "load_pybullet",
-           "stdout_muted", "check_body_count"]
+           "stdout_muted", "check_body_count", "copy_spacing", "MAX_COPIES"]
+
+MIN_SPACING = 100.0
+"""Copies of a scene are at least this far apart (m)."""
 
 
 @contextlib.contextmanager
@@ -137,17 +161,40 @@ def check_body_count(entities: Iterable[Entity]) -> None:
         raise over_limit(n, "entities", "project_bodies", bound, unit=" bodies")
 
 
+def copy_spacing(entities: Iterable[Entity]) -> float:
+    """How far apart copies of the scene are put (m): :data:`MIN_SPACING`, or more than
+    twice the size of the scene's bodies (their bounds' largest extent) when that is
+    more."""
+    boxes = []
+    for e in entities:
+        if e.shape is not None:
+            try:
+                boxes.append(e.bounds())
+            except NotImplementedError:  # a shape Bullet cannot build either: it says so
+                continue
+    if not boxes:
+        return MIN_SPACING
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    return max(MIN_SPACING, float(np.ceil(2.0 * float(np.max(hi - lo)) + 10.0)))
+
+
 @dataclass(frozen=True, slots=True)
 class Body:
-    """One simulated entity: its PyBullet body id and its centre-of-mass offset (in the
-    entity's frame)."""
+    """One simulated entity: its PyBullet body ids (one per copy of the world; the floor,
+    shared by all copies, has one) and its centre-of-mass offset (in the entity's frame)."""
 
     id: str
-    uid: int
+    uids: tuple[int, ...]
     movable: bool
     com: Array
     thickness: float = 0.0
     """The smallest extent of the body's bounding box in its own frame (m)."""
+
+    @property
+    def uid(self) -> int:
+        """The body id in the first copy."""
+        return self.uids[0]
 
 
 def _com_of(shape: Shape) -> Array:
@@ -180,11 +227,17 @@ class BulletWorld:
         The scene's entities (the one with id ``floor`` becomes the floor plane).
     time_step, solver_iterations, gravity:
         The engine's settings.
+    solver_residual:
+        The squared residual at which Bullet's solver stops iterating within a step
+        (``None``: PyBullet's default, 1e-7).
     default_friction, floor_friction:
         Lateral frictions of bodies that give none, and of the floor.
     overlap_fraction, overlap_slack:
         How deep two movable bodies may start inside one another (see the module
         docstring); ``overlap_fraction=None`` skips the check.
+    copies:
+        How many copies of the scene the world holds (1 to :data:`MAX_COPIES`; see the
+        module docstring).
 
     Raises
     ------
@@ -199,9 +252,15 @@ class BulletWorld:
     def __init__(self, entities: Iterable[Entity], *, time_step: float,
                  solver_iterations: int, gravity: float = 9.8,
                  default_friction: float = 0.5, floor_friction: float = 1.0,
-                 overlap_fraction: float | None = 0.5, overlap_slack: float = 0.01) -> None:
+                 overlap_fraction: float | None = 0.5, overlap_slack: float = 0.01,
+                 copies: int = 1, solver_residual: float | None = None) -> None:
         entities = list(entities)
         check_body_count(entities)
+        if not 1 <= copies <= MAX_COPIES:
+            raise ValueError(f"copies must be from 1 to {MAX_COPIES}, got {copies}")
+        self.copies = copies
+        self.spacing = copy_spacing(entities) if copies > 1 else MIN_SPACING
+        self.offsets: Array = np.array([[k * self.spacing, 0.0, 0.0] for k in range(copies)])
         self.pb: Any = load_pybullet()
         pb = self.pb
         self.client: int = pb.connect(pb.DIRECT)
@@ -215,6 +274,9 @@ class BulletWorld:
                                          numSolverIterations=solver_iterations,
                                          numSubSteps=0, deterministicOverlappingPairs=1,
                                          physicsClientId=self.client)
+            if solver_residual is not None:
+                pb.setPhysicsEngineParameter(solverResidualThreshold=solver_residual,
+                                             physicsClientId=self.client)
             pb.setGravity(0.0, 0.0, -gravity, physicsClientId=self.client)
             for e in sorted(entities, key=lambda e: e.id):
                 self._add(e, default_friction, floor_friction)
@@ -222,6 +284,11 @@ class BulletWorld:
                                                   if b.movable)
             if overlap_fraction is not None:
                 self._refuse_deep_overlaps(overlap_fraction, overlap_slack)
+            if copies > 1:
+                self._separate_copies()
+            self._movable_uids = [u for i in self.movable for u in self.bodies[i].uids]
+            self._fixed_uids = [u for b in self.bodies.values() if not b.movable
+                                for u in b.uids]
             self._state: int = pb.saveState(physicsClientId=self.client)
         except BaseException:
             self.close()
@@ -299,24 +366,42 @@ class BulletWorld:
                                pb.GEOM_PLANE, planeNormal=[0.0, 0.0, 1.0])
             uid = self._call(entity.id, "build the floor", pb.createMultiBody, 0.0, plane)
             friction = floor_friction
-            body = Body(entity.id, int(uid), False, np.zeros(3))
+            body = Body(entity.id, (int(uid),), False, np.zeros(3))
         elif entity.shape is None:
             return
         else:
             com = _com_of(entity.shape)
             shape = self._shape(entity)
-            position, orientation = _com_pose(entity.pose, com)
-            uid = self._call(entity.id, "create its body", pb.createMultiBody,
-                             float(entity.mass), shape, basePosition=position,
-                             baseOrientation=orientation,
-                             baseInertialFramePosition=com.tolist())
+            # createMultiBody places the body's own frame (the entity's); reading and
+            # resetting a pose later use the centre-of-mass frame (_com_pose)
+            origin = [float(x) for x in entity.pose.position]
+            where: dict[str, Any] = (
+                {"basePosition": origin} if self.copies == 1 else
+                {"batchPositions": [[x + dx for x, dx in zip(origin, offset)]
+                                    for offset in self.offsets.tolist()]})
+            made = self._call(entity.id, "create its body", pb.createMultiBody,
+                              float(entity.mass), shape,
+                              baseOrientation=[float(x) for x in entity.pose.orientation],
+                              baseInertialFramePosition=com.tolist(), **where)
+            uids = (int(made),) if self.copies == 1 else tuple(int(u) for u in made)
             friction = default_friction if entity.friction is None else entity.friction
             lo, hi = local_bounds(entity.shape)
-            body = Body(entity.id, int(uid), not entity.fixed, com, float(np.min(hi - lo)))
-        self._call(entity.id, "set its dynamics", pb.changeDynamics, body.uid, -1,
-                   lateralFriction=float(friction),
-                   activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
+            body = Body(entity.id, uids, not entity.fixed, com, float(np.min(hi - lo)))
+        for uid in body.uids:
+            self._call(entity.id, "set its dynamics", pb.changeDynamics, uid, -1,
+                       lateralFriction=float(friction),
+                       activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
         self.bodies[entity.id] = body
+
+    def _separate_copies(self) -> None:
+        """Give every body of copy k collision group and mask bit k, the floor all bits:
+        bodies of different copies never collide."""
+        pb, client = self.pb, self.client
+        every = (1 << self.copies) - 1
+        for body in self.bodies.values():
+            for k, uid in enumerate(body.uids):
+                bits = every if len(body.uids) == 1 else 1 << k
+                pb.setCollisionFilterGroupMask(uid, -1, bits, bits, physicsClientId=client)
 
     def _refuse_deep_overlaps(self, fraction: float, slack: float) -> None:
         """Raise :class:`StartOverlapError` for the first pair of movable bodies (in the
@@ -346,49 +431,64 @@ class BulletWorld:
 
     # -- using -------------------------------------------------------------------------------
     def restore(self) -> None:
-        """Return to the state saved right after building (no velocities, no contacts)."""
+        """Return to the state saved right after building (no velocities, no contacts),
+        every movable body awake and fixed bodies asleep (see the module docstring)."""
         self.pb.restoreState(stateId=self._state, physicsClientId=self.client)
+        self.wake(self._movable_uids)
+        self.sleep(self._fixed_uids)
 
-    def place(self, poses: Mapping[str, Pose]) -> None:
-        """Put the named movable bodies at these entity poses, at rest."""
+    def place(self, poses: Mapping[str, Pose], copy: int = 0) -> None:
+        """Put the named bodies of copy ``copy`` at these entity poses (in the scene's
+        frame), at rest. The floor plane, shared by all copies, is placed with copy 0."""
         pb, client = self.pb, self.client
+        offset = self.offsets[copy]
         for id, pose in poses.items():
             body = self.bodies[id]
+            if copy >= len(body.uids):
+                continue
             position, orientation = _com_pose(pose, body.com)
-            pb.resetBasePositionAndOrientation(body.uid, position, orientation,
+            if copy:
+                position = [x + float(dx) for x, dx in zip(position, offset)]
+            uid = body.uids[copy]
+            pb.resetBasePositionAndOrientation(uid, position, orientation,
                                                physicsClientId=client)
-            pb.resetBaseVelocity(body.uid, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+            pb.resetBaseVelocity(uid, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
                                  physicsClientId=client)
 
     def step(self) -> None:
-        """One simulation step."""
+        """One simulation step (of every copy)."""
         self.pb.stepSimulation(physicsClientId=self.client)
 
-    def at_rest(self, speed: float, spin: float) -> bool:
-        """Whether every movable body moves slower than ``speed`` m/s and turns slower than
-        ``spin`` rad/s."""
+    def sleep(self, uids: Iterable[int]) -> None:
+        """Put these bodies to sleep: Bullet no longer moves them or solves their contacts
+        while no awake body's bounding box overlaps theirs."""
         pb, client = self.pb, self.client
-        s2, w2 = speed * speed, spin * spin
-        for id in self.movable:
-            (vx, vy, vz), (wx, wy, wz) = pb.getBaseVelocity(self.bodies[id].uid,
-                                                             physicsClientId=client)
-            if vx * vx + vy * vy + vz * vz >= s2 or wx * wx + wy * wy + wz * wz >= w2:
-                return False
-        return True
+        state = pb.ACTIVATION_STATE_ENABLE_SLEEPING | pb.ACTIVATION_STATE_SLEEP
+        for uid in uids:
+            pb.changeDynamics(uid, -1, activationState=state, physicsClientId=client)
 
-    def poses(self, ids: Iterable[str]) -> dict[str, Pose]:
-        """The current entity poses of the named bodies."""
+    def wake(self, uids: Iterable[int]) -> None:
+        """Wake these bodies, with Bullet's own sleeping disabled again."""
         pb, client = self.pb, self.client
+        state = pb.ACTIVATION_STATE_WAKE_UP | pb.ACTIVATION_STATE_DISABLE_SLEEPING
+        for uid in uids:
+            pb.changeDynamics(uid, -1, activationState=state, physicsClientId=client)
+
+    def poses(self, ids: Iterable[str], copy: int = 0) -> dict[str, Pose]:
+        """The current entity poses of the named bodies of copy ``copy``, in the scene's
+        frame."""
+        pb, client = self.pb, self.client
+        offset = self.offsets[copy]
         out = {}
         for id in ids:
             body = self.bodies[id]
-            position, orientation = pb.getBasePositionAndOrientation(body.uid,
+            position, orientation = pb.getBasePositionAndOrientation(body.uids[copy],
                                                                      physicsClientId=client)
             q = np.array(orientation, dtype=float)
             q = q / np.linalg.norm(q)
             if q[3] < 0:
                 q = -q
-            p = np.array(position, dtype=float) - quaternion_to_matrix(q) @ body.com
+            p = np.array(position, dtype=float) - quaternion_to_matrix(q) @ body.com - offset
             out[id] = Pose(p, q)
         return out
 

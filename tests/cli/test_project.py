@@ -70,6 +70,7 @@ def test_the_same_seed_gives_identical_lines_for_jobs_1_and_2(worlds: list[Path]
     for line in lines:
         assert list(line)[:len(SPEC_FIELDS)] == SPEC_FIELDS
         assert (line["horizon"], line["samples"], line["seed"]) == (1.0, 6, 5)
+        assert line["samples_used"] == 6  # fewer than a round (8): all of them
         assert line["normality"] == pytest.approx(1.0 - line["p_any_moved"])
     floating, resting, tower, leaning = lines
     assert floating["objects"]["cup_1"]["p_moved"] == 1.0
@@ -266,10 +267,15 @@ def test_any_failure_inside_a_worker_is_that_worlds_line_never_a_traceback(
 
 
 def _slow_and_quick(folder: Path) -> tuple[Path, Path]:
-    """A box that falls for the whole horizon from 100 m (every rollout runs to the end:
-    5000 samples take about a minute), and a world with nothing movable (each rollout
-    stops at once: 5000 samples take about a second)."""
-    slow = _world(folder, "slow", [_box("box_1", [0.0, 0.0, 100.0])])
+    """A cube balanced on the edge of a table, its centre of mass right above the edge, so
+    the noise decides whether it falls (p_moved about 0.47) and sequential sampling never
+    finds the verdict clear: all 5000 samples are run, several seconds. And a world with
+    nothing movable (its verdict is clear after the first round: a fraction of a
+    second)."""
+    slow = _world(folder, "slow", [
+        {"id": "table_1", "type": "Table", "pose": {"position": [0, 0, 0.4]},
+         "shape": {"box": {"size": [1, 1, 0.8]}}, "mass": 0},
+        _box("box_1", [0.5, 0.0, 0.85])])
     quick = _world(folder, "quick", [{"id": "table_1", "type": "Table",
                                       "pose": {"position": [0, 0, 0.4]},
                                       "shape": {"box": {"size": [1, 1, 0.8]}}, "mass": 0}])
@@ -291,7 +297,7 @@ def test_a_world_over_its_budget_is_ended_and_the_others_go_on(tmp_path: Path) -
         "ended (--budget sets the budget)")}
     assert lines[1]["world"] == "quick" and lines[1]["samples"] == 5000
     assert res.stderr == f"error: {lines[0]['error']}\n"
-    assert took < 30, took  # not the minute the slow world would take
+    assert took < 30, took  # not the seconds the slow world would take
 
 
 def _pile(folder: Path, n: int, spacing: float) -> Path:
