@@ -1,13 +1,14 @@
 """The ``storage`` source on real activities: BEHAVIOR-1K's kitchen tasks and TidyBot.
 
-Five figures, each with what it measures and where it does not hold. Every one runs the
-real monitor with the ``storage`` source alone, phase ``after_meal``, on worlds built from
-the data (below), with the rules of the household ontology (``ontology/household.ttl``).
+Five figures on the household ontology's rules (``ontology/household.ttl``), each with
+what it measures and where it does not hold, and the TidyBot accuracy (below). Every one
+runs the real monitor with the ``storage`` source alone, phase ``after_meal``, on worlds
+built from the data (below).
 
 1. **Coverage** (``bddl.covered`` of ``bddl.placements``): a BDDL placement is *covered*
    when the rules give its object's class at least one storage place. It measures
-   :data:`LEXICON` and the ontology's reach together; what is not covered gets no
-   expectation at all.
+   :data:`LEXICON` and the ontology's reach together, on ten activities' objects (food
+   and dishes); what is not covered gets no expectation at all.
 2. **Goal placements normal** (``bddl.goal_normal`` of ``bddl.goal_covered``): of the
    covered goal placements, how many the source finds normal (normality 1) after the
    activity. The goals that are no storage (food served on a plate, dishes in the sink)
@@ -60,7 +61,9 @@ the data (below), with the rules of the household ontology (``ontology/household
    own objects, the predicted places the activity has at all. Precision is low by
    construction where the rules give several places and an activity offers one (a plate:
    Cupboard, Dishwasher or Drawer, in an activity with a cabinet only): read it beside
-   ``precision_offered``. ``classes`` lists each class's goal and predicted places.
+   ``precision_offered``. ``classes`` lists each class's goal and predicted places;
+   ``goal_placements_elsewhere`` counts the goal placements left out because their chain
+   ends outside every storage place (dishes in the sink, toast on a plate).
 
 **BDDL** (``../shared/data/bddl/activity_definitions``, ten kitchen activities). Each
 activity's ``problem0.bddl`` gives the objects (instances of WordNet-style synsets), the
