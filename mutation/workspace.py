@@ -9,7 +9,7 @@ script copies the package into the plain layout Python finds on ``sys.path`` by 
     work/kb_expect/                the package (kb_expect/)
     work/kb_expect/sources/        sources/
     work/kb_expect/ontology_files/ ontology/
-    work/tests/  work/worlds/  work/ontology/
+    work/tests/  work/worlds/  work/ontology/  work/docs/  work/examples/
     work/pyproject.toml            pytest's settings, and mutmut's (from mutation/mutmut.toml)
 
 Run from anywhere with the project's interpreter::
@@ -63,7 +63,8 @@ def make(tests_only: bool = False) -> Path:
         _copy(ROOT / "sources", WORK / "kb_expect" / "sources")
         _copy(ROOT / "ontology", WORK / "kb_expect" / "ontology_files")
         _copy(ROOT / "ontology", WORK / "ontology")
-        _copy(ROOT / "worlds", WORK / "worlds")
+        for folder in ("worlds", "docs", "examples"):  # read by some tests
+            _copy(ROOT / folder, WORK / folder)
     _copy(ROOT / "tests", WORK / "tests")
     (WORK / "pyproject.toml").write_text(pyproject(), encoding="utf-8")
     return WORK

@@ -498,6 +498,10 @@ def test_pvalue_counts_outcomes_tied_to_rounding_as_tied() -> None:
     assert n(prob(tied, "b", "pvalue")) == pytest.approx(0.6, abs=1e-12)
     assert n(prob(tied, "a", "pvalue")) == pytest.approx(0.6, abs=1e-12)
     # the slack is a relative 1e-12: an outcome likelier by a relative 1e-9 is likelier
+    # and it is inclusive: an outcome exactly at the slack's edge is tied
+    edge = 0.3 * (1.0 + 1e-12)
+    assert n(prob({"a": edge, "b": 0.3, "c": 0.4}, "b", "pvalue")) == \
+        pytest.approx(0.6, abs=1e-12)
     apart = {"a": 0.3 * (1 + 1e-9), "b": 0.3, "c": 0.4 - 0.3e-9}
     assert n(prob(apart, "b", "pvalue")) == pytest.approx(0.3, abs=1e-12)
     assert n(prob(apart, "a", "pvalue")) == pytest.approx(0.6 + 0.3e-9, abs=1e-12)
@@ -556,6 +560,52 @@ def test_distribution_sum_within_tolerance_is_accepted() -> None:
         prob({"a": 0.5, "b": 0.5 + 1e-5}, observed="a")
 
 
+@pytest.mark.parametrize("bad, message", [
+    ({"a": math.nan, "b": 0.5}, "P('a') must be a finite number, got nan"),
+    ({"a": 1.5, "b": -0.5}, "P('b') must not be negative, got -0.5"),
+    ({"a": 0.5, "b": 0.4}, "probabilities must sum to 1 (within 1e-06), they sum to 0.9"),
+    ({}, "must be a non-empty mapping of outcomes to probabilities, got {}"),
+])
+def test_bad_distributions_say_what_is_wrong(bad: dict, message: str) -> None:
+    with pytest.raises(DistributionError) as info:
+        prob(bad, observed="a")
+    assert info.value.message == message
+
+
+def test_a_distribution_may_give_an_outcome_no_probability() -> None:
+    e = prob({"a": 1.0, "b": 0.0}, observed="b", mode="pvalue")
+    assert n(e) == 0.0 and e.probability("b") == 0.0
+
+
+def test_the_sum_tolerance_is_inclusive() -> None:
+    from kb_expect.probabilistic import check_distribution
+
+    # 0.75 is exactly 0.25 from 1: accepted with a tolerance of 0.25, refused with less
+    assert check_distribution({"a": 0.5, "b": 0.25}, tolerance=0.25) == {"a": 0.5, "b": 0.25}
+    with pytest.raises(DistributionError):
+        check_distribution({"a": 0.5, "b": 0.25}, tolerance=0.2499)
+
+
+def test_a_pvalue_never_exceeds_one() -> None:
+    # the probabilities may sum to a little more than 1 (within the tolerance): the most
+    # probable outcome still scores exactly 1, not 1 + 1e-7
+    e = prob({"a": 0.5, "b": 0.5 + 1e-7}, observed="b", mode="pvalue")
+    assert e.score("b") == 1.0 and n(e) == 1.0
+
+
+def test_probabilistic_evidence_and_reasons() -> None:
+    assert prob(D2, "drawer", "pvalue").validate(None, 0.0).evidence == \
+        "observed drawer: P = 0.15, surprise 1.9 nats (pvalue)"
+    e = ProbabilisticExpectation("paper:next", "n", distribution=D2, observe=lambda s, t: None)
+    unknown = e.measure(None, 0.0)
+    assert isinstance(unknown, Unknown) and unknown.reason == "the outcome is not observed yet"
+    with pytest.raises(InputError) as info:
+        prob(D2, mode="bayesian")
+    assert info.value.field == "mode"
+    assert info.value.message == \
+        "must be one of ['raw', 'pvalue', 'relative'], got 'bayesian'"
+
+
 def test_distribution_is_copied() -> None:
     d = dict(D2)
     e = prob(d)
@@ -573,10 +623,21 @@ def test_observe_function() -> None:
     assert e.validate(scene, 1.0).normality == pytest.approx(0.2)
 
 
+def test_observe_is_asked_at_the_time_of_validation() -> None:
+    # the outcome may depend on the time: nothing is observed before t = 5, then the oven
+    e = ProbabilisticExpectation("paper:next", "the next location", distribution=D2,
+                                 observe=lambda s, t: "oven" if t >= 5.0 else None,
+                                 mode="relative")
+    assert e.validate(None, 1.0).status is Status.UNREADY
+    assert e.outcome(None, 7.0) == "oven" and e.validate(None, 7.0).normality == 1.0
+
+
 def test_observe_and_observed_together_is_refused() -> None:
-    with pytest.raises(InputError, match="observe"):
+    with pytest.raises(InputError, match="observe") as info:
         ProbabilisticExpectation("paper:next", "n", distribution=D2, observed="oven",
                                  observe=lambda s, t: "oven")
+    assert info.value.field == "observe"
+    assert info.value.message == "give either observe or observed, not both"
 
 
 def test_unknown_mode_is_refused() -> None:

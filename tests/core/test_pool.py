@@ -87,11 +87,36 @@ def test_add_duplicate_id_is_refused() -> None:
 
 def test_add_refuses_non_expectations_and_paths_through_leaves() -> None:
     pool = ExpectationPool()
-    with pytest.raises(InputError):
+    with pytest.raises(InputError) as info:
         pool.add("p:cup")  # type: ignore[arg-type]
+    assert info.value.field == "expectation"
+    assert info.value.message == "must be an Expectation, got 'p:cup'"
     pool.add(logical("p:cup"), category="objects")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError) as info:
         pool.add(logical("p:x"), category=("objects", "p:cup"))
+    assert info.value.field == "category"
+    assert info.value.message == "'p:cup' is an expectation, not a category"
+
+
+def test_category_gives_its_combiner_to_the_last_name_only() -> None:
+    # the categories made on the way are means; the one at the end of the path gets the
+    # combiner, whether it is made now or already there
+    pool = ExpectationPool()
+    deepest = pool.category(("house", "kitchen", "fridge"), Min())
+    assert deepest.name == "fridge" and isinstance(deepest.combiner, Min)
+    house = pool.root.find("house")
+    kitchen = pool.root.find("kitchen")
+    assert type(house.combiner).__name__ == "Mean" and type(kitchen.combiner).__name__ == "Mean"
+    alone = pool.category("hall", Max())  # a path of one name: that one is the last
+    assert isinstance(alone.combiner, Max)
+    again = pool.category(("house", "kitchen"), Max())
+    assert again is kitchen and isinstance(kitchen.combiner, Max)
+
+
+def test_reading_views_before_a_validation_is_a_tree_error() -> None:
+    with pytest.raises(TreeError) as info:
+        ExpectationPool().by_source()
+    assert str(info.value) == "the pool has not been validated yet: call validate() first"
 
 
 def test_adapt_keeps_the_category_and_revalidates() -> None:
@@ -247,6 +272,45 @@ def test_group_with_an_id_twice_is_refused() -> None:
     with pytest.raises(DuplicateIdError):
         pool.add_group("g", [logical("a:1"), logical("a:2"), logical("a:1", False)])
     assert len(pool) == 0 and pool.groups == {}
+
+
+def test_group_errors_name_the_group_and_the_ids() -> None:
+    pool = ExpectationPool()
+    pool.add(logical("h:there"), category="human")
+    pool.add(logical("h:here"), category="human")
+    assert pool.add_group("a", [logical("a:1")]).name == "a"
+    with pytest.raises(NotFoundError) as missing:
+        pool.remove_group("nobody")
+    assert str(missing.value) == "no group 'nobody'"
+    pool.add_group("one", [logical("h:there")], when=lambda ctx: ctx.get("go"))
+    pool.add_group("two", [logical("h:here")], when=lambda ctx: ctx.get("go"))
+    with pytest.raises(DuplicateIdError) as clash:
+        pool.update_context({"go": True})
+    assert str(clash.value) == (
+        "group 'one': expectation id 'h:there' is already in the pool; "
+        "group 'two': expectation id 'h:here' is already in the pool")
+
+
+def test_a_group_that_stays_is_left_alone_by_a_new_context() -> None:
+    # the context changes but the group still wants to be there: it is not taken out and
+    # put back (which would forget its members' validations)
+    pool = ExpectationPool()
+    pool.add_group("human", [logical("h:calm")], when=lambda ctx: ctx.get("person", False))
+    pool.update_context({"person": True})
+    pool.validate(None, 1.0)
+    pool.update_context({"person": True, "light": "on"})
+    assert pool.validation("h:calm").time == 1.0
+    assert pool.groups == {"human": True}
+
+
+def test_a_group_taken_out_by_the_context_can_be_removed() -> None:
+    pool = ExpectationPool()
+    group = pool.add_group("human", [logical("h:calm")], when=lambda ctx: ctx.get("person"))
+    pool.update_context({"person": True})
+    pool.update_context({"person": False})
+    assert group.ids == [] and not group.active
+    pool.remove_group("human")
+    assert pool.groups == {} and len(pool) == 0
 
 
 def test_context_group_that_clashes_adds_none_of_its_members() -> None:

@@ -679,3 +679,56 @@ def test_diagnose_shares_lifted_roots_only_where_they_are_equal() -> None:
         lifted = _lifted_root(chain, leaf)
         want[leaf.key] = 0.0 if lifted is None else max(0.0, lifted - tree.normality)
     assert got == want and len(got) == 7
+
+
+# -- found by mutation testing (mutation/README.md) ---------------------------------------------
+
+
+def test_combine_leaves_out_the_unknown_and_caps_by_the_alarms() -> None:
+    from kb_expect.tree import combine
+
+    items = [("a", 1.0), ("b", None), ("c", 0.5)]
+    assert combine(Mean(), items) == 0.75                      # b is left out, not 0
+    assert combine(Min(), items) == 0.5
+    assert combine(Mean(), items, alarm_values=(0.4, 0.2)) == 0.2  # the lowest alarm caps
+    assert combine(Mean(), items, alarm_values=(0.9,)) == 0.75     # a cap above changes nothing
+    assert combine(Mean(), [("b", None)]) is None              # nothing known: unknown
+    assert combine(Mean(), [("b", None)], alarm_values=(0.3,)) == 0.3  # unless an alarm says
+    assert combine(Mean(), []) is None
+
+
+def _patched() -> NormalityNode:
+    """A big mean category after one change: a patched node whose children are not made."""
+    from kb_expect.tree import (
+        _PATCH_MIN,
+        _PatchedNode,
+        category_node,
+        leaf_node,
+        patched_category,
+    )
+
+    exps = [Const(f"c:{i}", 1.0) for i in range(2 * _PATCH_MIN)]
+    kids = [leaf_node(e, e.validate(None, 0.0)) for e in exps]
+    first = patched_category(category_node("big", Mean(), kids),
+                             {0: leaf_node(exps[0], Const("c:0", 0.0).validate(None, 0.0))})
+    node = patched_category(first, {1: leaf_node(exps[1],
+                                                 Const("c:1", 0.5).validate(None, 0.0))})
+    assert type(node) is _PatchedNode
+    return node
+
+
+def test_a_patched_node_copies_as_the_plain_node_it_stands_for() -> None:
+    import copy
+
+    node = _patched()
+    plain = copy.copy(node)
+    assert type(plain) is NormalityNode
+    _same_node(plain, node)
+    assert [c.normality for c in plain.children[:3]] == [0.0, 0.5, 1.0]
+    assert plain.normality == node.normality == (0.0 + 0.5 + 126) / 128
+
+
+def test_a_patched_node_has_no_other_attribute() -> None:
+    with pytest.raises(AttributeError, match="'_PatchedNode' object has no attribute 'nope'"):
+        _patched().nope  # noqa: B018
+

@@ -15,10 +15,12 @@ from hypothesis import strategies as st
 
 from kb_expect.sources.naive_physics.support import (
     Face,
+    centroid,
     clip,
     convex_hull,
     grade,
     margin,
+    rectangle_margin,
     shared,
     split,
 )
@@ -247,3 +249,49 @@ def test_split_follows_the_lever_rule() -> None:
     assert sum(three) == pytest.approx(1.0)
     assert three == pytest.approx([0.5, 0.25, 0.25])
     assert split((1.0, 1.0), [(0.0, 0.0)]) == [1.0]
+
+
+def test_split_between_two_supports_anywhere_in_the_plane() -> None:
+    # the lever rule along the segment between the supports, wherever it lies: along y,
+    # away from the origin (1/4 of the way from the first: it bears 3/4), and diagonally
+    # (the point (2, 1) projects a quarter of the way from (1, 1) to (3, 3))
+    assert split((1.0, 3.0), [(1.0, 2.0), (1.0, 6.0)]) == [0.75, 0.25]
+    assert split((5.0, 3.0), [(1.0, 2.0), (1.0, 6.0)]) == [0.75, 0.25]  # off the segment
+    assert split((2.0, 1.0), [(1.0, 1.0), (3.0, 3.0)]) == [0.75, 0.25]
+    assert split((7.0, 3.0), [(4.0, 1.0), (8.0, 1.0)]) == [0.25, 0.75]
+    # two supports at one point share equally, wherever the load acts
+    assert split((4.0, 4.0), [(1.0, 1.0), (1.0, 1.0)]) == [0.5, 0.5]
+
+
+def test_split_over_three_supports_drops_negative_weights() -> None:
+    tri = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]
+    assert split((0.5, 0.25), tri) == pytest.approx([0.25, 0.5, 0.25])
+    # outside the triangle the exact weights are (−1, 2, 0): the negative one is dropped and
+    # the rest renormalised, so the support nearest the load bears all of it
+    assert split((2.0, 0.0), tri) == pytest.approx([0.0, 1.0, 0.0])
+    # three supports at one point and a load far on the other side: every least-squares
+    # weight is negative, none is left, and they share equally
+    assert split((-10.0, 0.0), [(1.0, 0.0)] * 3) == [1 / 3] * 3
+
+
+def test_centroid_is_the_mean_of_each_coordinate() -> None:
+    assert centroid([(0.0, 1.0), (2.0, 1.0), (4.0, 7.0)]) == (2.0, 3.0)
+    assert centroid([(1.5, -2.0)]) == (1.5, -2.0)
+
+
+def test_rectangle_margin_inside_on_the_edge_and_outside() -> None:
+    lo, hi = (0.0, 0.0), (4.0, 2.0)
+    assert rectangle_margin((1.0, 0.5), lo, hi) == 0.5      # nearest the bottom edge
+    assert rectangle_margin((3.5, 1.0), lo, hi) == 0.5      # nearest the right edge
+    assert rectangle_margin((2.0, 1.0), lo, hi) == 1.0      # the centre
+    assert rectangle_margin((4.0, 1.0), lo, hi) == 0.0      # on the edge
+    assert rectangle_margin((6.0, 1.0), lo, hi) == -2.0     # beside it
+    assert rectangle_margin((7.0, 6.0), lo, hi) == -5.0     # off a corner: 3-4-5
+    assert rectangle_margin((-3.0, -4.0), lo, hi) == -5.0
+    for p in [(1.0, 0.5), (3.9, 1.9), (6.0, 1.0), (7.0, 6.0), (-1.0, 1.0)]:
+        assert rectangle_margin(p, lo, hi) == pytest.approx(margin(p, square_of(lo, hi)))
+
+
+def square_of(lo: tuple[float, float], hi: tuple[float, float]) -> list[tuple[float, float]]:
+    return [lo, (hi[0], lo[1]), hi, (lo[0], hi[1])]
+
