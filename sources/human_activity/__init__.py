@@ -22,8 +22,9 @@ The pipeline, one module each:
    ``human activity/<P>``.
 5. :mod:`.learn` — the model learned from stop sequences: supervised (counts with additive
    smoothing) or unsupervised (Baum-Welch on the flattened HMM).
-6. :mod:`.generator` — synthetic routines and 15 Hz trajectories for the benchmark
-   (``python bench/activity.py``).
+6. :mod:`.generator` and :mod:`.foreign` — synthetic routines (the model's own sequences,
+   and another household's that the model does not describe) and 15 Hz trajectories for
+   the benchmark (``python bench/activity.py``).
 
 **Online.** The source overrides :meth:`kb_expect.source.KnowledgeSource.observe`, so the
 monitor hands it the scene after every event, not only at validations; it answers ``True``
