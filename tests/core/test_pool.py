@@ -667,3 +667,78 @@ def test_a_trigger_is_asked_once_per_validation_for_all_its_expectations() -> No
     pool.remove("p:b")
     pool.remove("p:c")
     assert pool._triggered == {} and pool._tokens == {}  # forgotten with its last expectation
+
+
+# -- found by mutation testing (mutation/README.md) ---------------------------------------------
+
+
+def test_validate_errors_name_their_field() -> None:
+    pool = ExpectationPool()
+    with pytest.raises(InputError) as info:
+        pool.validate(None, float("nan"))
+    assert info.value.field == "t" and info.value.message == "must be a finite time, got nan"
+    for kwargs, field in (({"changed": "pose:cup"}, "changed"), ({"events": "door"}, "events")):
+        with pytest.raises(InputError) as info:
+            pool.validate(None, 0.0, **kwargs)  # type: ignore[arg-type]
+        assert info.value.field == field
+        assert info.value.message == "must be a collection of keys or names, not one string"
+    with pytest.raises(NotFoundError) as missing:
+        pool.get("p:none")
+    assert str(missing.value) == "no expectation 'p:none' in the pool"
+
+
+def test_a_combiner_set_on_the_category_itself_is_seen() -> None:
+    # the category's combiner is a plain attribute: set it directly and change a leaf, and
+    # the next validation recombines with the new combiner (not patches the old one)
+    pool = ExpectationPool()
+    pool.add(Reader("x:a", "a", hooks=(OnChange(),), reads=("a",)), category="c")
+    pool.add(Const("x:b", 0.8), category="c")
+    assert pool.validate({"a": 0.2}, 0.0).normality == pytest.approx(0.5)
+    pool.root.find("c").combiner = Min()
+    assert pool.validate({"a": 0.4}, 1.0, changed={"a"}).normality == 0.4
+
+
+def test_a_removed_expectation_is_forgotten_by_every_hook() -> None:
+    # removing expectations with each kind of hook leaves nothing due and nothing behind:
+    # reads that no OnChange indexes, an event, a trigger never yet asked
+    from kb_expect import OnTrigger
+
+    trigger = Counter()
+    pool = ExpectationPool()
+    pool.add(Recorder("p:always", hooks=(Always(),), reads=("x",)))
+    pool.add(Recorder("p:change", hooks=(OnChange(),), reads=("x",)))
+    pool.add(Recorder("p:event", hooks=(OnEvent("door"),)))
+    pool.add(Recorder("p:trigger", hooks=(OnTrigger(trigger, "k"),)))
+    pool.remove("p:trigger")  # before the trigger was ever asked
+    pool.validate({}, 0.0)
+    for id in ("p:always", "p:change", "p:event"):
+        pool.remove(id)
+    assert pool.due(1.0, changed=None, events=("door",)) == set()
+    assert len(pool) == 0 and pool.validate({}, 1.0, events=("door",)).normality is None
+
+
+def test_an_id_added_again_is_a_new_expectation() -> None:
+    pool = ExpectationPool()
+    first = Const("p:cup", 1.0, statement="the cup is on the table")
+    pool.add(first)
+    pool.validate(None, 0.0)
+    pool.remove("p:cup")
+    second = Const("p:cup", 1.0, statement="the cup is in the cupboard")
+    pool.add(second)
+    tree = pool.validate(None, 1.0)
+    assert tree.find("p:cup").expectation is second  # type: ignore[union-attr]
+
+
+def test_a_trigger_and_other_hooks_are_due_together() -> None:
+    from kb_expect import OnTrigger
+
+    trigger = Counter()
+    on_trigger = Recorder("p:t", hooks=(OnTrigger(trigger, "k"),))
+    always = Recorder("p:a", hooks=(Always(),))
+    pool = ExpectationPool()
+    pool.add(on_trigger)
+    pool.add(always)
+    pool.validate({}, 0.0)
+    trigger.bump("k")
+    assert pool.due(1.0, changed=set()) == {"p:t", "p:a"}
+    assert pool.due(2.0, changed=set()) == {"p:a"}  # the trigger's own set was not changed

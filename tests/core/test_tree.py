@@ -732,3 +732,40 @@ def test_a_patched_node_has_no_other_attribute() -> None:
     with pytest.raises(AttributeError, match="'_PatchedNode' object has no attribute 'nope'"):
         _patched().nope  # noqa: B018
 
+
+
+def test_a_lowering_is_the_rise_of_the_root_were_the_leaf_met() -> None:
+    # root mean of 0.0 and 0.5 is 0.25; met, the first lifts it to 0.75 (lowering 0.5), the
+    # second to 0.5 (lowering 0.25): "met" is normality 1, not "left out"
+    tree = ExpectationCategory("root", [Const("a:0", 0.0), Const("a:1", 0.5)]).validate(
+        None, 0.0)
+    assert [(v.node.key, v.lowering) for v in diagnose(tree)] == [("a:0", 0.5), ("a:1", 0.25)]
+    # one level down, under a min: lifting a:0 leaves the min at a:1's 0.5
+    nested = ExpectationCategory("root", [
+        ExpectationCategory("inner", [Const("a:0", 0.0), Const("a:1", 0.5)], combiner=Min()),
+        Const("b:0", 1.0)]).validate(None, 0.0)
+    assert {v.node.key: v.lowering for v in diagnose(nested)} == {"a:0": 0.25, "a:1": 0.0}
+
+
+def test_diagnose_of_a_lone_leaf() -> None:
+    from kb_expect.tree import leaf_node
+
+    def alone(value: float | None) -> NormalityNode:
+        e = Const("a:0", value)
+        return leaf_node(e, e.validate(None, 0.0))
+
+    assert diagnose(alone(None)) == [] and diagnose(alone(1.0)) == []
+    [only] = diagnose(alone(0.25))
+    assert only.node.key == "a:0" and only.lowering == 0.75 and only.path == ("0",)  # its name
+
+
+def test_lowerings_equal_to_twelve_decimals_are_tied() -> None:
+    # a weighted mean where b's lowering exceeds a's by about 3e-13 (rounding noise at
+    # this size): they tie, and the tie goes to the lower normality (a), not to b
+    w = 2.0 * (1 + 1e-12)
+    tree = ExpectationCategory("root", [Const("a:0", 0.0), Const("b:0", 0.5)],
+                               combiner=WeightedMean({"b:0": w})).validate(None, 0.0)
+    low = {v.node.key: v.lowering for v in diagnose(tree)}
+    assert 1e-13 < low["b:0"] - low["a:0"] < 1e-12
+    assert round(low["a:0"], 12) == round(low["b:0"], 12)
+    assert [v.node.key for v in diagnose(tree)] == ["a:0", "b:0"]
