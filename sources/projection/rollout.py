@@ -2,8 +2,9 @@
 
 Each of the rollouts
 
-1. starts from the world's saved state (no velocities, no contacts: every rollout starts the
-   same, whatever ran before it);
+1. starts from the world's saved state (the built poses, no velocities; PyBullet keeps the
+   solver's contact cache, so a rollout after others differs from one in a fresh world by
+   about 0.1 mm at most: :mod:`.world`);
 2. places every movable body at its observed pose plus noise drawn from its own generator,
    ``numpy.random.default_rng([seed, sample])``: Gaussian x/y offsets (σ =
    ``position_noise``) and a Gaussian turn about z (σ = ``yaw_noise``), drawn for the
@@ -43,7 +44,7 @@ from kb_expect.scene import Entity
 from kb_expect.transforms import Array, Pose, quaternion_multiply, yaw_quaternion
 
 from .config import ProjectionConfig
-from .sequential import decided, rounds
+from .sequential import sample
 from .settling import Rollout, run_batch
 from .world import BulletWorld
 
@@ -128,21 +129,21 @@ def project(world: BulletWorld, observed: Mapping[str, Pose],
     fixed = {i: observed[i] for i in sorted(observed)
              if i in world.bodies and i not in world.movable}
     outcomes: list[tuple[dict[str, Pose], Rollout]] = []
-    moved_rows: list[list[bool]] = []
-    for number, end in enumerate(rounds(config.samples, config.round_size), start=1):
-        for first in range(len(outcomes), end, world.copies):
+
+    def run(first: int, end: int) -> list[list[bool]]:
+        """Rollouts ``first`` ... ``end`` − 1, as many at a time as the world has copies;
+        whether each body moved in each."""
+        rows = []
+        for lo in range(first, end, world.copies):
             starts = [_noisy(observed, ids, config, k)
-                      for k in range(first, min(end, first + world.copies))]
+                      for k in range(lo, min(end, lo + world.copies))]
             for start, done in zip(starts, run_batch(world, starts, config, fixed)):
                 outcomes.append((start, done))
-                moved_rows.append([config.moved(*start[id].distance(done.end[id]))
-                                   for id in ids])
-        n = len(outcomes)
-        if n < config.samples and config.decision_error > 0:
-            counts = [sum(row[j] for row in moved_rows) for j in range(len(ids))]
-            counts.append(sum(any(row) for row in moved_rows))
-            if decided(counts, n, config.expect_move_at, number, config.decision_error):
-                break
+                rows.append([config.moved(*start[id].distance(done.end[id])) for id in ids])
+        return rows
+
+    sample(run, config.samples, config.round_size, config.expect_move_at,
+           config.decision_error)
     return _summary(world, observed, ids, config, outcomes)
 
 

@@ -41,9 +41,12 @@ body moved; the rule decides only how many are run.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 
-__all__ = ["binomial_cdf", "clear", "look_level", "rounds", "decided"]
+__all__ = ["binomial_cdf", "clear", "look_level", "rounds", "decided", "sample"]
+
+Rows = Sequence[Sequence[bool]]
+"""Per rollout, whether each body moved in it (the same bodies, in the same order)."""
 
 
 def binomial_cdf(k: int, n: int, p: float) -> float:
@@ -95,3 +98,32 @@ def decided(counts: Iterable[int], n: int, threshold: float, round_: int,
     """Whether every count (of ``n`` rollouts) is clear after round ``round_``."""
     level = look_level(round_, error)
     return all(clear(k, n, threshold, level) for k in counts)
+
+
+def sample(run: Callable[[int, int], Rows], samples: int, size: int, threshold: float,
+           error: float) -> int:
+    """Run rollouts in rounds until every verdict is clear or ``samples`` have run; return
+    how many ran. ``run(first, end)`` runs rollouts ``first`` ... ``end`` − 1 and returns,
+    for each, whether each body moved. After each round but the last, the count of every
+    body and the count of rollouts in which any body moved are tested (:func:`decided`);
+    ``error`` = 0 runs them all.
+
+    >>> sample(lambda first, end: [[True, False]] * (end - first), 16, 8, 0.5, 0.01)
+    8
+    >>> sample(lambda first, end: [[k % 2 == 0] for k in range(first, end)], 16, 8, 0.5, 0.01)
+    16
+    """
+    moved: list[list[int]] = []
+    n = 0
+    for number, end in enumerate(rounds(samples, size), start=1):
+        rows = run(n, end)
+        if len(rows) != end - n:
+            raise ValueError(f"asked for {end - n} rollouts, got {len(rows)}")
+        moved.extend([int(flag) for flag in row] for row in rows)
+        n = end
+        if n < samples and error > 0:
+            counts = [sum(column) for column in zip(*moved)]
+            counts.append(sum(any(row) for row in moved))
+            if decided(counts, n, threshold, number, error):
+                break
+    return n

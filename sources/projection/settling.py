@@ -52,10 +52,12 @@ __all__ = ["Rollout", "run_batch"]
 
 @dataclass(frozen=True, slots=True)
 class Rollout:
-    """One sample's outcome: the movable bodies' final poses and the steps it took."""
+    """One sample's outcome: the movable bodies' final poses, the steps it took, and how
+    many times one of its sleeping bodies was woken (by something that came near)."""
 
     end: dict[str, Pose]
     steps: int
+    wakes: int = 0
 
 
 def run_batch(world: BulletWorld, starts: Sequence[Mapping[str, Pose]],
@@ -64,8 +66,8 @@ def run_batch(world: BulletWorld, starts: Sequence[Mapping[str, Pose]],
     """Simulate ``starts[c]`` (the movable bodies' start poses) in copy ``c`` of ``world``,
     all at once, each until its bodies have settled or the horizon (see the module
     docstring); fixed bodies go to ``fixed`` (or stay where they were built). Copies beyond
-    ``len(starts)`` sleep throughout. Every batch starts from the world's saved state, so
-    its outcome does not depend on what ran before."""
+    ``len(starts)`` sleep throughout. Every batch starts from the world's saved state
+    (:meth:`BulletWorld.restore`)."""
     n_copies = len(starts)
     if not 1 <= n_copies <= world.copies:
         raise ValueError(f"a batch of {n_copies} samples needs 1 to {world.copies} of them")
@@ -88,6 +90,7 @@ def run_batch(world: BulletWorld, starts: Sequence[Mapping[str, Pose]],
     boxes = np.zeros((rows, 6))
     speed = np.zeros(rows)
     done_at = np.zeros(n_copies, dtype=np.int64)
+    wakes = np.zeros(n_copies, dtype=np.int64)
     max_steps, every = config.max_steps, config.rest_check_steps
     rest_steps = max(1, math.ceil(config.rest_time / config.time_step))
     s2, w2 = config.rest_speed ** 2, config.rest_spin ** 2
@@ -132,11 +135,12 @@ def run_batch(world: BulletWorld, starts: Sequence[Mapping[str, Pose]],
             world.wake(uids[r] for r in np.flatnonzero(to_wake).tolist())
             awake = (awake & ~to_sleep) | to_wake
             rest_since[to_wake] = -1
+            np.add.at(wakes, copy_of[to_wake], 1)
             awake_rows = np.flatnonzero(awake).tolist()
             done_at[(done_at == 0) & ~busy & ~np.isin(np.arange(n_copies),
                                                       copy_of[awake])] = steps
     done_at[done_at == 0] = steps
-    return [Rollout(world.poses(sorted(start), c), int(done_at[c]))
+    return [Rollout(world.poses(sorted(start), c), int(done_at[c]), int(wakes[c]))
             for c, start in enumerate(starts)]
 
 

@@ -29,10 +29,15 @@ order. The projection puts bodies to sleep itself, once they have settled
 (:mod:`kb_expect.sources.projection.settling`): :meth:`BulletWorld.sleep` and
 :meth:`BulletWorld.wake`. Fixed bodies sleep from the start: a sleeping static body costs
 nothing while the bodies on it sleep too, and still collides with every awake one. The state
-right after building is saved once; :meth:`BulletWorld.restore` returns to it (no
-velocities, no contacts) and wakes every movable body, because ``restoreState`` restores
-neither Bullet's activation states nor its sleep timers (bullet3 issue #3993): after it, a
-rollout runs exactly as in a freshly built world.
+right after building is saved once; :meth:`BulletWorld.restore` returns to it (the poses
+and velocities) and wakes every movable body, because ``restoreState`` restores neither
+Bullet's activation states nor its sleep timers (bullet3 issue #3993). Nor does it clear
+the contact cache with which Bullet warm-starts its solver: a contact that existed at the
+end of the rollout before (a cup resting on the table) starts the next one with that
+rollout's last impulses, where a fresh world starts from none. So a rollout after others is
+the same as in a fresh world to within about 0.1 mm, not bit for bit (measured on the
+tests' table scene; this was so before copies and sleeping too), and the same sequence of
+rollouts in the same world always gives the same numbers.
 
 **Copies.** With ``copies`` = N > 1 the world holds N copies of every body except the
 floor plane, copy k shifted by k × ``spacing`` along x (at least 100 m, and more than twice

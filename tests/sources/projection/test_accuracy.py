@@ -1,7 +1,9 @@
 """The fast engine settings against a fine reference and against labelled stacks.
 
-The source simulates at 1/480 s with 35 solver iterations; the reference at 1/1000 s with
-150 (both with the same early stop at rest). Both judge 40 random three-box towers,
+The source simulates at 1/480 s with at most 35 solver iterations (it stops iterating at a
+squared residual of 1e-5) and lets each body sleep once it has settled; the reference at
+1/1000 s with 150 (PyBullet's residual, 1e-7), its bodies sleeping only all together, once
+everything rests. Both judge 40 random three-box towers,
 noise-free; they must agree on at least 95 % (measured: 40 of 40, 20 of them toppling).
 On the upstream-labelled block stacks (the first 40 of each class, noise off, the upstream
 criterion: a box moved more than 0.1 m over 500 steps of 1/240 s) the fast settings must
@@ -28,7 +30,8 @@ from kb_expect.sources.projection.rollout import project_scene  # noqa: E402
 
 FAST = ProjectionConfig(samples=1, horizon=2.0, position_noise=0.0, yaw_noise=0.0)
 REFERENCE = ProjectionConfig(samples=1, horizon=2.0, position_noise=0.0, yaw_noise=0.0,
-                             time_step=1 / 1000, solver_iterations=150)
+                             time_step=1 / 1000, solver_iterations=150, solver_residual=1e-7,
+                             settle="scene")
 STACKS = shared_data() / "stacks" / "stacks.npz"
 
 
