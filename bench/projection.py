@@ -82,16 +82,17 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 
 from stacks_worlds import write_worlds  # noqa: E402
 
+from kb_expect.errors import InputError  # noqa: E402
 from kb_expect.scene import Entity  # noqa: E402
 from kb_expect.sources.projection import ProjectionConfig  # noqa: E402
-from kb_expect.sources.projection.rollout import project_scene  # noqa: E402
+from kb_expect.sources.projection.rollout import Projection, project_scene  # noqa: E402
 from kb_expect.sources.projection.world import BulletWorld, load_pybullet  # noqa: E402
 from kb_expect.testing import shared_data  # noqa: E402
 from kb_expect.world import load_world  # noqa: E402
@@ -105,6 +106,7 @@ BEFORE = {"min_samples": 16, "copies": 1, "settle": "scene"}
 """The rules the defaults replaced: 16 samples always, one world per sample, a sample
 ending only once all of its bodies rest together."""
 HORIZON = 2.0
+T = TypeVar("T")
 DEFAULT_STEPS = 480  # 2 s at PyBullet's default 1/240 s
 
 
@@ -180,9 +182,10 @@ def default_rollout(entities: Sequence[Entity]) -> None:
             world.step()
 
 
-def _cpu(fn: Callable[[], Any]) -> tuple[float, Any]:
+def _cpu(fn: Callable[..., T], *args: Any) -> tuple[float, T]:
+    """The CPU time of ``fn(*args)`` in this process, and what it returned."""
     t0 = time.process_time()
-    out = fn()
+    out = fn(*args)
     return time.process_time() - t0, out
 
 
@@ -195,15 +198,15 @@ def time_scenes(paths: dict[str, Path], repeat: int) -> dict[str, dict[str, Any]
                "before": ProjectionConfig(horizon=HORIZON, **BEFORE)}
     times: dict[str, dict[str, list[float]]] = {
         name: {"baseline": [], "after": [], "before": []} for name in scenes}
-    results: dict[str, dict[str, Any]] = {}
-    for name, entities in scenes.items():  # warm-up: first calls pay for imports
+    results: dict[str, Projection] = {}
+    for entities in scenes.values():  # warm-up: first calls pay for imports
         default_rollout(entities)
         project_scene(entities, configs["after"])
     for _ in range(repeat):
         for name, entities in scenes.items():
-            times[name]["baseline"].append(_cpu(lambda: default_rollout(entities))[0])
+            times[name]["baseline"].append(_cpu(default_rollout, entities)[0])
             for kind, config in configs.items():
-                elapsed, projection = _cpu(lambda: project_scene(entities, config))
+                elapsed, projection = _cpu(project_scene, entities, config)
                 times[name][kind].append(elapsed)
                 results[f"{name}/{kind}"] = projection
     out = {}
@@ -228,7 +231,7 @@ def time_scenes(paths: dict[str, Path], repeat: int) -> dict[str, dict[str, Any]
 def run_project(files: list[Path], options: list[str], jobs: int
                 ) -> tuple[float, list[str], float]:
     """Run ``kb-expect project`` on ``files``; (wall time, output lines, CPU time of the
-    command and its workers)."""
+    command and its workers). Status 2 (a world refused) is fine; its line says why."""
     command = [sys.executable, "-m", "kb_expect", "project", *map(str, files), *options,
                "--jobs", str(jobs), "--format", "json"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -236,23 +239,31 @@ def run_project(files: list[Path], options: list[str], jobs: int
     proc = subprocess.run(command, capture_output=True, text=True, check=False)
     elapsed = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
+    if proc.returncode not in (0, 2) or not proc.stdout:
         raise SystemExit(f"kb-expect project failed ({proc.returncode}): {proc.stderr}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return elapsed, proc.stdout.splitlines(), cpu
 
 
-def agreement(lines: list[str], labels: list[str]) -> dict[str, object]:
-    """Per-class agreement and the confusion matrix of 'p_any_moved ≥ 0.5' vs the labels."""
+def agreement(lines: list[str], labels: list[str]) -> dict[str, Any]:
+    """Per-class agreement and the confusion matrix of 'p_any_moved ≥ 0.5' vs the labels.
+    A stack the projection refuses (two boxes that start deep inside one another: one of
+    the first 300 stable ones) is counted apart, not as agreeing."""
     matrix = {"stable": {"stable": 0, "unstable": 0}, "unstable": {"stable": 0, "unstable": 0}}
+    refused = {"stable": 0, "unstable": 0}
     threshold = ProjectionConfig().expect_move_at
     for line, label in zip(lines, labels, strict=True):
-        judged = "unstable" if json.loads(line)["p_any_moved"] >= threshold else "stable"
+        result = json.loads(line)
+        if "error" in result:
+            refused[label] += 1
+            continue
+        judged = "unstable" if result["p_any_moved"] >= threshold else "stable"
         matrix[label][judged] += 1
-    return {"stable": round(matrix["stable"]["stable"] / sum(matrix["stable"].values()), 4),
+    return {"stable": round(matrix["stable"]["stable"] / max(1, sum(matrix["stable"].values())),
+                            4),
             "unstable": round(matrix["unstable"]["unstable"]
-                              / sum(matrix["unstable"].values()), 4),
-            "stacks_per_class": sum(matrix["stable"].values()),
+                              / max(1, sum(matrix["unstable"].values())), 4),
+            "stacks_per_class": labels.count("stable"), "refused": refused,
             "confusion": {f"label_{k}": {f"judged_{j}": n for j, n in v.items()}
                           for k, v in matrix.items()}}
 
@@ -268,16 +279,21 @@ def sequential_on_stacks(written: list[tuple[Path, str]], per_class: int
     for label in ("stable", "unstable"):
         files = [p for p, lab in written if lab == label][:per_class]
         same = right_a = right_f = used = 0
+        refused = 0
         for path in files:
             entities = load_world(path).entities()
-            a, f = project_scene(entities, adaptive), project_scene(entities, fixed)
+            try:
+                a, f = project_scene(entities, adaptive), project_scene(entities, fixed)
+            except InputError:  # refused (boxes deep inside one another)
+                refused += 1
+                continue
             ja, jf = a.p_any_moved >= 0.5, f.p_any_moved >= 0.5
             same += ja == jf
             right_a += ja == (label == "unstable")
             right_f += jf == (label == "unstable")
             used += a.samples_used
-        n = max(1, len(files))
-        out[label] = {"stacks": len(files), "verdicts_agree": round(same / n, 4),
+        n = max(1, len(files) - refused)
+        out[label] = {"stacks": len(files) - refused, "verdicts_agree": round(same / n, 4),
                       "sequential_vs_label": round(right_a / n, 4),
                       "fixed16_vs_label": round(right_f / n, 4),
                       "mean_samples_used": round(used / n, 2)}

@@ -17,21 +17,39 @@ worker (a process by default: PyBullet holds the GIL), only when the scene chang
 way that matters, and are taken up at fixed points so that ``replay`` is deterministic
 (:mod:`.projector`).
 
-Thresholds (:class:`ProjectionConfig`, all documented there): 16 samples over a 2 s horizon;
-pose noise σ = 2 mm in x and y and 1° about z; a body *moved* beyond 2 cm or 5°; time step
-1/480 s with 35 solver iterations; a rollout ends early once every body has moved slower
-than 5 mm/s and 0.05 rad/s for 0.05 s.
+Thresholds (:class:`ProjectionConfig`, all documented there): at most 16 samples over a 2 s
+horizon; pose noise σ = 2 mm in x and y and 1° about z; a body *moved* beyond 2 cm or 5°;
+time step 1/480 s with at most 35 solver iterations; a body has *settled* once it has
+moved slower than 5 mm/s and 0.05 rad/s for 0.05 s.
+
+How many samples (:mod:`.sequential`): the rollouts run in rounds of 8. After the first
+round, sampling stops if every body moved in all 8 rollouts or in none (and the same for
+"anything moved"); otherwise all 16 run. In general, a round's counts must pass an exact
+binomial test against ``expect_move_at`` at level 1 %/2^i after round i, which bounds the
+chance of stopping early with a body's ``p_moved`` on the wrong side of 0.5 by 1 %
+(``decision_error``). ``p_moved`` is the fraction of the rollouts run; ``samples_used``
+says how many ran.
 
 Why these engine settings: on the upstream-labelled block stacks (``../shared/data/stacks``,
 tall 10-box stacks) the fine reference (1/1000 s, 150 iterations) agreed with every label
 we tried, while 1/120 s with 20 iterations called more than half of the stable stacks
 unstable, and even PyBullet's default (1/240 s, 50) let 2 % of them jitter apart. 1/480 s
 with 35 iterations agreed like the reference (``python bench/projection.py``: 299 of 300
-stable and 300 of 300 unstable stacks, noise off, one sample, the upstream criterion); the
-early stop keeps a scene at rest cheap (a 16-sample projection of a 20-object table took
-0.93-1.07 times as long as one plain 2 s rollout at PyBullet's defaults).
+stable and 300 of 300 unstable stacks, noise off, one sample, the upstream criterion).
+The solver stops iterating once its squared residual is below 1e-5 (PyBullet's default
+1e-7): settled contacts meet that in a few iterations, which made the toppling tower of
+the benchmark about a quarter cheaper and kept every stack's verdict; 1e-4 did not.
 ``tests/sources/projection/test_accuracy.py`` checks the settings against the reference on
 random towers.
+
+Why it is cheap (:mod:`.settling`, :mod:`.world`): a body that has settled is put to sleep
+unless something moving is near (and woken when something comes near), so bodies at rest
+cost next to nothing while another falls; a round's samples run side by side as copies of
+the scene in one PyBullet world (up to 8, for scenes of up to 4 bodies; 32 bodies in all),
+one ``stepSimulation`` for all. ``python bench/projection.py`` measures the CPU time of a
+projection against one plain 2 s rollout at PyBullet's defaults, building included: a
+table of 20 resting objects, the same with a cup falling 30 cm onto it, and a toppling
+three-box tower (see that benchmark for the figures and where they do not hold).
 
 Requires the extra ``projection`` (pybullet); meshes are read through trimesh (``physics``).
 """

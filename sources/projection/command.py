@@ -5,7 +5,9 @@ imports this module when the command runs), and no other framework module import
 
 Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
 projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line
-(SPEC §4), in the order the worlds were given, whatever finished first. The worlds are
+(SPEC §4, plus ``samples_used``, the rollouts run, at most ``--samples``: sequential
+sampling stops once every verdict is clear, :mod:`kb_expect.sources.projection.sequential`;
+and ``steps``), in the order the worlds were given, whatever finished first. The worlds are
 shared out to ``jobs`` worker processes (at most four per processor) started with the
 ``spawn`` method (nothing of the parent is inherited; each worker opens its own PyBullet
 client per world, so no client is ever shared across processes), also for ``jobs`` = 1,
@@ -325,7 +327,7 @@ def _text(line: dict[str, Any]) -> str:
     moving = [f"{id} {o['p_moved']:.2f} ({o['mean_displacement']:.3f} m)"
               for id, o in line["objects"].items() if o["p_moved"] > 0]
     head = (f"{line['world']}: p_any_moved {line['p_any_moved']:.2f}, normality "
-            f"{line['normality']:.2f}")
+            f"{line['normality']:.2f} ({line['samples_used']} of {line['samples']} samples)")
     return head + (": " + ", ".join(moving) if moving else ": nothing moves")
 
 

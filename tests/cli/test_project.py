@@ -86,6 +86,22 @@ def test_the_same_seed_gives_identical_lines_for_jobs_1_and_2(worlds: list[Path]
     assert json.loads(other.stdout)["objects"] != tower["objects"]
 
 
+def test_sequential_sampling_says_how_many_ran_and_is_the_same_for_any_jobs(
+        worlds: list[Path]) -> None:
+    # the floating and the resting cup are clear after the first round of 8; the tower at
+    # its critical offset is not (the noise decides), so it runs all 16
+    args = [str(worlds[0]), str(worlds[1]), str(worlds[2]), "--horizon", "1.0",
+            "--format", "json"]
+    one, two = _run(*args, "--jobs", "1"), _run(*args, "--jobs", "2")
+    assert one.returncode == 0 and two.returncode == 0, one.stderr + two.stderr
+    assert one.stdout == two.stdout
+    lines = [json.loads(line) for line in one.stdout.splitlines()]
+    assert [(line["samples"], line["samples_used"]) for line in lines] == \
+        [(16, 8), (16, 8), (16, 16)]
+    assert lines[0]["p_any_moved"] == 1.0 and lines[1]["p_any_moved"] == 0.0
+    assert 0.0 < lines[2]["p_any_moved"] < 1.0
+
+
 def test_a_broken_world_is_reported_and_the_others_go_on(tmp_path: Path,
                                                          worlds: list[Path]) -> None:
     (tmp_path / "garbage.obj").write_text("this is not a mesh\n\x00\x01\x02", encoding="latin-1")
@@ -131,7 +147,7 @@ def test_the_progress_bar_goes_to_a_terminal_only(worlds: list[Path]) -> None:
     assert err.getvalue() == ""  # not a terminal: no bar
     assert out.getvalue().splitlines()[0].startswith("floating: p_any_moved 1.00")
     assert out.getvalue().splitlines()[1] == \
-        "resting: p_any_moved 0.00, normality 1.00: nothing moves"
+        "resting: p_any_moved 0.00, normality 1.00 (1 of 1 samples): nothing moves"
 
 
 def test_the_core_imports_no_pybullet() -> None:
