@@ -26,9 +26,10 @@ Prints one JSON object with
     so other work on the machine does not count, the cache and scheduler effects of it
     do), ``--repeat`` times interleaved; the ratio is that of the medians. ``before`` is
     the same ratio for the rules this replaced, run in the same code: 16 samples always,
-    one world per sample, a sample ending only once all of its bodies rest together
-    (``min_samples=16, copies=1, settle="scene"``). Targets: ≤ 2 at rest, ≤ 3 where
-    something falls or topples.
+    one world per sample, a sample ending only once all of its bodies rest together,
+    PyBullet's solver residual (``min_samples=16, copies=1, settle="scene",
+    solver_residual=1e-7``); it is close to the code before issue 13, not the same (fixed
+    bodies sleep). Targets: ≤ 2 at rest, ≤ 3 where something falls or topples.
 
     **Where the figure does not hold.** The cost of a projection is that of the motion it
     has to simulate, the plain rollout's that of 480 steps whatever happens. So the ratio
@@ -55,17 +56,23 @@ Prints one JSON object with
     1/240 s (2.0833 s), and a stack is *unstable* when ``p_any_moved`` ≥ 0.5. The labels
     come from one noise-free simulation, so the noise is off and one sample is enough; the
     engine settings are the source's (1/480 s, 35 iterations, per-body settling). Target:
-    ≥ 98 % in each class.
+    ≥ 98 % in each class. A stack the projection refuses (its boxes start deep inside one
+    another) is counted under ``refused``, not in the agreement. The figure is that of the
+    engine settings on tall box stacks; it says nothing of the noise or of the sampling
+    (one sample, no noise: sequential sampling never starts), nor of other shapes.
 ``stacks_sequential``
     With the source's default noise and up to 16 samples, the first ``--sequential-stacks``
     (40) stacks of each class projected twice: with sequential sampling (the default) and
     with all 16 samples always. Per class: how often the two verdicts agree, each one's
     agreement with the labels (the labels are noise-free, so a stack near the edge may
-    honestly differ) and the mean ``samples_used``.
+    honestly differ) and the mean ``samples_used``. Forty stacks a class show a
+    disagreement of a few per cent at best; the stopping rule's own bound is tested in
+    ``tests/sources/projection/test_sequential.py``.
 
 Run: ``python bench/projection.py [--data DIR] [--per-class N] [--repeat R]`` (several
-minutes on two idle cores); ``python bench/projection.py --quick`` is the smoke run (a few
-stacks, three repeats; under half a minute).
+minutes on two idle cores); ``python bench/projection.py --quick`` is the smoke run (10
+stacks a class, 2 for the sequential comparison, no speed-up, three repeats; under half a
+minute on an idle machine).
 """
 
 from __future__ import annotations
@@ -102,9 +109,9 @@ STACK_OPTIONS = ["--samples", "1", "--position-noise", "0", "--yaw-noise", "0",
                  "--horizon", str(500 / 240)]
 SPEEDUP_OPTIONS = ["--samples", "4"]
 TARGETS = {"rest": 2.0, "fall": 3.0, "topple": 3.0}
-BEFORE = {"min_samples": 16, "copies": 1, "settle": "scene"}
+BEFORE = {"min_samples": 16, "copies": 1, "settle": "scene", "solver_residual": 1e-7}
 """The rules the defaults replaced: 16 samples always, one world per sample, a sample
-ending only once all of its bodies rest together."""
+ending only once all of its bodies rest together, PyBullet's solver residual."""
 HORIZON = 2.0
 T = TypeVar("T")
 DEFAULT_STEPS = 480  # 2 s at PyBullet's default 1/240 s
@@ -268,6 +275,21 @@ def agreement(lines: list[str], labels: list[str]) -> dict[str, Any]:
                           for k, v in matrix.items()}}
 
 
+def speedup(files: list[Path]) -> dict[str, Any]:
+    """``kb-expect project`` on ``files`` with ``--jobs 1`` and ``--jobs 2`` (see the module
+    docstring)."""
+    load_before = os.getloadavg()[0]
+    t1, out1, cpu1 = run_project(files, SPEEDUP_OPTIONS, jobs=1)
+    t2, out2, cpu2 = run_project(files, SPEEDUP_OPTIONS, jobs=2)
+    if out1 != out2:
+        raise SystemExit("--jobs 1 and --jobs 2 printed different lines")
+    return {"speedup": round(t1 / t2, 3), "stacks": len(files), "options": SPEEDUP_OPTIONS,
+            "jobs1_s": round(t1, 2), "jobs2_s": round(t2, 2),
+            "cpu_s": [round(cpu1, 2), round(cpu2, 2)],
+            "cores_used": [round(cpu1 / t1, 2), round(cpu2 / t2, 2)],
+            "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)]}
+
+
 def sequential_on_stacks(written: list[tuple[Path, str]], per_class: int
                          ) -> dict[str, dict[str, float]]:
     """Sequential against fixed sampling on the first ``per_class`` stacks of each class,
@@ -308,11 +330,11 @@ def main() -> None:
     parser.add_argument("--sequential-stacks", type=int, default=40)
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--quick", action="store_true",
-                        help="the smoke run: 20 stacks a class, 10 for the speed-up and "
-                             "the sequential comparison, 3 repeats")
+                        help="the smoke run: 10 stacks a class, 2 for the sequential "
+                             "comparison, no speed-up, 3 repeats")
     args = parser.parse_args()
     if args.quick:
-        args.per_class, args.jobs_stacks, args.sequential_stacks, args.repeat = 20, 10, 3, 3
+        args.per_class, args.jobs_stacks, args.sequential_stacks, args.repeat = 10, 0, 2, 3
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -331,23 +353,16 @@ def main() -> None:
         agree = agreement(lines, labels)
         sequential = sequential_on_stacks(written, args.sequential_stacks)
         subset = stacks["stable"][:args.jobs_stacks] + stacks["unstable"][:args.jobs_stacks]
-        load_jobs = os.getloadavg()[0]
-        t1, out1, cpu1 = run_project(subset, SPEEDUP_OPTIONS, jobs=1)
-        t2, out2, cpu2 = run_project(subset, SPEEDUP_OPTIONS, jobs=2)
+        jobs = speedup(subset) if subset else None
         load_after = os.getloadavg()[0]
-        if out1 != out2:
-            raise SystemExit("--jobs 1 and --jobs 2 printed different lines")
     print(json.dumps({
         "cost": cost,
         "cost_targets_met": all(c["ratio"] <= c["target"] for c in cost.values()),
-        "jobs2_speedup": round(t1 / t2, 3),
+        "jobs2_speedup": jobs["speedup"] if jobs else None,
         "stacks_agreement": agree,
         "stacks_agreement_target_met": min(agree["stable"], agree["unstable"]) >= 0.98,
         "stacks_sequential": sequential,
-        "jobs": {"stacks": len(subset), "options": SPEEDUP_OPTIONS, "jobs1_s": round(t1, 2),
-                 "jobs2_s": round(t2, 2), "cpu_s": [round(cpu1, 2), round(cpu2, 2)],
-                 "cores_used": [round(cpu1 / t1, 2), round(cpu2 / t2, 2)],
-                 "load_average_1min": [round(load_jobs, 2), round(load_after, 2)]},
+        "jobs": jobs,
         "machine": {"cpus": os.cpu_count(), "repeat": args.repeat,
                     "load_average_1min": {"before": round(load_before, 2),
                                           "after_cost": round(load_mid, 2),

@@ -27,11 +27,15 @@ moves).
 
 Why sleeping is safe here: Bullet keeps a sleeping body's contacts and wakes nothing by
 itself (its own sleeping is disabled), and a sleeping body is woken before anything reaches
-it, so an awake body never meets a body that does not respond. Measured against rollouts
-without sleeping (``python bench/projection.py``, and the tests): the same *moved* verdicts
-on every sample of the benchmark scenes and of 40 random towers; final positions equal to
-about 10 µm where nothing is chaotic, and as different as two runs of a chaotic bounce
-(a cup bouncing off a stack) can be where something is.
+it, so an awake body never meets a body that does not respond. Measured against
+``settle="scene"`` (one world per sample, the same noise): the same *moved* verdict in all
+1,520 sample-body pairs of the benchmark scenes (a table at rest, a cup falling onto it, a
+toppling tower, a cup bouncing off a stack of cubes: 16 samples each) and of 40 random
+three-box towers (4 samples each); final positions within 30 µm at rest and 0.5 mm for the
+falling cup, and as different as chaotic motion makes two runs where things topple or
+bounce (1.5 cm in the toppling tower, 24 cm for the bouncing cup). What sleeping changes is
+the solver's work: Bullet solves all contacts of a step together and stops at one residual,
+so a body's jitter at rest depends a little on which others are still awake.
 """
 
 from __future__ import annotations
