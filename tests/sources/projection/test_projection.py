@@ -183,3 +183,18 @@ def test_a_body_pybullet_cannot_build_names_the_entity(tmp_path: Path) -> None:
     broken = replace(entity, shape=Shape())
     with pytest.raises(PhysicsLoadError, match="box_1"):
         BulletWorld([broken], time_step=1 / 240, solver_iterations=10)
+
+
+def test_a_body_is_built_where_its_entity_is_whatever_its_centre_of_mass(
+        tmp_path: Path) -> None:
+    # two cubes as parts, 30 cm apart: the centre of mass is 15 cm from the entity's frame.
+    # createMultiBody places the body's own frame, not the centre of mass; building at the
+    # centre of mass put the body 15 cm off, where the start-overlap check then looked
+    parts = [{"shape": CUBE, "pose": {"position": [0.3, 0.0, 0.0]}},
+             {"shape": CUBE, "pose": {"position": [0.0, 0.0, 0.0]}}]
+    entity = {"id": "lump", "type": "Box", "parts": parts, "mass": 1.0,
+              "pose": {"position": [1.0, 2.0, 0.5], "orientation": [0, 0, 0.7071068, 0.7071068]}}
+    scene = load_world(write_world(tmp_path, [entity]))
+    with BulletWorld(scene.entities(), time_step=1 / 480, solver_iterations=35) as world:
+        built = world.poses(["lump"])["lump"]
+    assert np.abs(built.position - scene.entity("lump").pose.position).max() < 1e-9
