@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import pytest
@@ -742,3 +743,162 @@ def test_a_trigger_and_other_hooks_are_due_together() -> None:
     trigger.bump("k")
     assert pool.due(1.0, changed=set()) == {"p:t", "p:a"}
     assert pool.due(2.0, changed=set()) == {"p:a"}  # the trigger's own set was not changed
+
+
+def test_the_root_must_be_a_free_root_category() -> None:
+    inner = ExpectationCategory("inner")
+    ExpectationCategory("outer", [inner])
+    with pytest.raises(InputError) as info:
+        ExpectationPool(inner)
+    assert info.value.field == "root"
+    assert info.value.message == "the pool's root must be a root category"
+    root = ExpectationCategory("house")
+    ExpectationPool(root)
+    with pytest.raises(InputError) as info:
+        ExpectationPool(root)  # a second pool over the same tree
+    assert info.value.field == "root"
+    assert info.value.message == ("this category tree already belongs to a pool (the pool "
+                                  "caches its snapshots on the categories)")
+
+
+class AfterTen:
+    """A hook of the user's own kind: due from t = 10 on, recording what it was asked."""
+
+    def __init__(self) -> None:
+        self.asked: list[dict[str, Any]] = []
+
+    def due(self, *, last_time: float, t: float, changed: Any, events: Any,
+            reads: Any) -> bool:
+        self.asked.append(dict(last_time=last_time, t=t, changed=changed, events=events,
+                               reads=reads))
+        return t >= 10.0
+
+
+def test_a_custom_hook_is_asked_with_everything_it_may_need() -> None:
+    hook = AfterTen()
+    pool = ExpectationPool()
+    pool.add(Recorder("p:late", hooks=(hook,), reads=("pose:cup",)))
+    pool.validate(None, 0.0)                       # new: validated (the hook is asked too)
+    pool.validate(None, 10.0, changed={"pose:cup"}, events=("door",))
+    pool.validate(None, 12.0)
+    first, second, third = hook.asked
+    assert math.isnan(first["last_time"])          # never validated yet
+    assert second == dict(last_time=0.0, t=10.0, changed=frozenset({"pose:cup"}),
+                          events=frozenset({"door"}), reads=frozenset({"pose:cup"}))
+    assert third["last_time"] == 10.0 and third["changed"] is None
+    assert third["events"] == frozenset()
+
+
+def test_an_event_and_other_hooks_are_due_together() -> None:
+    pool = ExpectationPool()
+    pool.add(Recorder("p:door", hooks=(OnEvent("door"),)))
+    pool.add(Recorder("p:a", hooks=(Always(),)))
+    pool.validate({}, 0.0)
+    assert pool.due(1.0, changed=set(), events=("door",)) == {"p:door", "p:a"}
+    assert pool.due(2.0, changed=set(), events=("door",)) == {"p:door", "p:a"}  # not aliased
+
+
+def test_removing_expectations_leaves_no_index_behind() -> None:
+    # a monitor adds and removes groups for hours: every index forgets a removed one
+    from kb_expect import OnTrigger
+
+    trigger = Counter()
+    pool = ExpectationPool()
+    members = [Recorder("p:always", hooks=(Always(),), reads=("x",)),
+               Recorder("p:change", hooks=(OnChange(),), reads=("x", "y")),
+               Recorder("p:event", hooks=(OnEvent("door", "bell"),)),
+               Recorder("p:period", hooks=(Periodic(2.0),)),
+               Recorder("p:custom", hooks=(AfterTen(),)),
+               Recorder("p:twice", hooks=(OnTrigger(trigger, "k"), OnTrigger(trigger, "k"))),
+               Recorder("p:other", hooks=(OnTrigger(trigger, "j"),))]
+    for e in members:
+        pool.add(e)
+    pool.validate({}, 0.0)
+    pool.add(Recorder("p:never"))                  # removed before it was ever validated
+    pool.remove("p:never")
+    pool.remove("p:twice")
+    trigger.bump("j")                              # the other one on the trigger stays
+    assert pool.due(1.0, changed=set()) == {"p:always", "p:other"}
+    for e in members:
+        if e.id != "p:twice":
+            pool.remove(e.id)
+    assert pool.due(20.0, changed=None, events=("door", "bell")) == set()
+    assert pool.validate({}, 20.0, events=("door",)).normality is None
+    assert not pool._entries and not pool._leaves and not pool._validations
+    assert not pool._pending and not pool._always and not pool._on_change
+    assert not pool._custom and not pool._next_due and not pool._queued
+    assert not any(pool._by_read.values()) and not any(pool._by_event.values())
+    assert pool._triggered == {} and pool._tokens == {}
+
+
+class Hinted(Expectation):
+    """Met; its staleness hint is the next of ``hints`` (a number, ``None``, or an exception
+    to raise), and it records the scenes its hint was asked with."""
+
+    type = "hinted"
+
+    def __init__(self, id: str, hints: list[Any], **kwargs: Any) -> None:
+        super().__init__(id, "hinted", **kwargs)
+        self.hints = hints
+        self.times: list[float] = []
+        self.scenes: list[Any] = []
+
+    def measure(self, scene: Any, t: float) -> Measurement:
+        self.times.append(t)
+        return Measurement(1.0, "met")
+
+    def revalidate_at(self, scene: Any, t: float) -> float | None:
+        self.scenes.append(scene)
+        hint = self.hints.pop(0) if self.hints else None
+        if isinstance(hint, Exception):
+            raise hint
+        return hint  # type: ignore[no-any-return]
+
+
+def test_a_staleness_hint_reminds_at_its_time_exactly() -> None:
+    e = Hinted("p:h", [5.0, 5.0, 5.0], hooks=(OnEvent("look"),))
+    pool = ExpectationPool()
+    pool.add(e)
+    scene = {"k": 1}
+    pool.validate(scene, 0.0)                       # new: validated, reminded at 5
+    assert e.scenes == [scene]                      # the hint reads the scene
+    pool.validate(scene, 1.0, events=("look",))     # the same hint again: no new heap entry
+    pool.validate(scene, 2.0, events=("look",))
+    assert len(pool._periodic) == 1
+    pool.validate(scene, 4.9, changed=set())
+    pool.validate(scene, 5.0, changed=set())
+    assert e.times == [0.0, 1.0, 2.0, 5.0]
+
+
+def test_a_hint_that_is_now_or_fails_is_no_reminder() -> None:
+    for hints in ([0.0], [RuntimeError("no clock")], [float("inf")], [None]):
+        e = Hinted("p:h", list(hints), hooks=(OnEvent("look"),))
+        pool = ExpectationPool()
+        pool.add(e)
+        pool.validate(None, 0.0)
+        assert pool._next_due == {} and pool._periodic == [], hints
+        pool.validate(None, 100.0, changed=set())
+        assert e.times == [0.0], hints
+
+
+def test_a_hint_sooner_than_the_period_wins_and_a_later_one_does_not() -> None:
+    e = Hinted("p:h", [3.0, 50.0], hooks=(Periodic(10.0),))
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.validate(None, 0.0)                        # period: 10; hint: 3
+    assert pool._next_due == {"p:h": 3.0}
+    pool.validate(None, 3.0, changed=set())         # period: 13; hint: 50
+    assert pool._next_due == {"p:h": 13.0}
+
+
+def test_a_superseded_reminder_does_not_hold_up_the_others() -> None:
+    # p:h is first reminded at 10, then (seen again) at 5: its entry for 10 is stale. When
+    # both have passed, the stale one is skipped and p:p, due at 12, is still found
+    e = Hinted("p:h", [10.0, 5.0], hooks=(OnEvent("look"),))
+    p = Recorder("p:p", hooks=(Periodic(12.0),))
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.add(p)
+    pool.validate(None, 0.0)
+    pool.validate(None, 1.0, events=("look",))
+    assert pool.due(20.0, changed=set()) == {"p:h", "p:p"}
