@@ -769,3 +769,86 @@ def test_lowerings_equal_to_twelve_decimals_are_tied() -> None:
     assert 1e-13 < low["b:0"] - low["a:0"] < 1e-12
     assert round(low["a:0"], 12) == round(low["b:0"], 12)
     assert [v.node.key for v in diagnose(tree)] == ["a:0", "b:0"]
+
+
+def test_is_close_tree_compares_shape_status_and_values() -> None:
+    from kb_expect.tree import is_close_tree
+
+    def tree(*values: float | None, name: str = "root") -> NormalityNode:
+        return ExpectationCategory(name, [Const(f"a:{i}", v) for i, v in enumerate(values)]
+                                   ).validate(None, 0.0)
+
+    assert is_close_tree(tree(0.5, 1.0), tree(0.5, 1.0))
+    assert is_close_tree(tree(0.0, 1.0), tree(1e-13, 1.0))        # within 1e-12, absolute
+    assert not is_close_tree(tree(0.5, 1.0), tree(0.25, 1.0))     # a leaf and the root differ
+    assert not is_close_tree(tree(0.5, 1.0), tree(0.5))           # another shape
+    assert not is_close_tree(tree(0.5), tree(0.5, name="other"))  # another key
+    assert not is_close_tree(tree(0.5, None), tree(0.5, 0.5))     # unknown against known
+    # the tolerance applies all the way down
+    assert is_close_tree(tree(0.5, 1.0), tree(0.55, 1.0), tol=0.1)
+    assert not is_close_tree(tree(0.5, 1.0), tree(0.55, 1.0))
+
+
+def test_a_leaf_node_counts_itself_violated_only_below_one() -> None:
+    from kb_expect.tree import leaf_node
+
+    def node(value: float | None) -> NormalityNode:
+        e = Const("a:0", value)
+        return leaf_node(e, e.validate(None, 0.0))
+
+    assert [node(v).violated for v in (1.0, 0.5, 0.0, None)] == [0, 1, 1, 0]
+    assert node(0.5).combined == 0.5 and node(0.5).unknown == () and node(0.5).alarms == ()
+
+
+def test_lifting_one_alarm_leaves_the_other_capping() -> None:
+    # two alarms (0.2 and 0.4, critical below 0.5): the root is capped at 0.2; meeting the
+    # first lifts it only to the second alarm's 0.4, and meeting the second lifts nothing
+    tree = ExpectationCategory("root", [Const("a:0", 0.2, critical=0.5),
+                                        Const("a:1", 0.4, critical=0.5),
+                                        Const("a:2", 1.0)]).validate(None, 0.0)
+    assert tree.normality == 0.2
+    assert {v.node.key: v.lowering for v in diagnose(tree)} == {
+        "a:0": pytest.approx(0.2), "a:1": 0.0}
+
+
+def test_an_alarm_and_a_plain_leaf_of_equal_value_do_not_share_a_lifted_root() -> None:
+    # the alarm comes first: its lifted root (the cap gone) must not be reused for the
+    # plain leaf of the same value after it (whose lifting leaves the cap in place)
+    tree = ExpectationCategory("root", [Const("a:0", 0.2, critical=0.5), Const("a:1", 0.2),
+                                        Const("a:2", 1.0)]).validate(None, 0.0)
+    low = {v.node.key: v.lowering for v in diagnose(tree)}
+    assert low["a:1"] == 0.0                       # still capped at 0.2 by a:0
+    assert low["a:0"] == pytest.approx((0.2 + 1.0 + 1.0) / 3 - 0.2)
+
+
+def test_an_incremental_change_keeps_the_cap_of_an_unchanged_alarm() -> None:
+    from kb_expect import ExpectationPool, OnChange
+
+    from .helpers import Reader
+
+    pool = ExpectationPool()
+    pool.add(Const("a:alarm", 0.1, critical=0.5), category="c")
+    pool.add(Reader("a:r", "r", hooks=(OnChange(),), reads=("r",)), category="c")
+    assert pool.validate({"r": 1.0}, 0.0).normality == 0.1
+    assert pool.validate({"r": 0.5}, 1.0, changed={"r"}).normality == 0.1
+    # and an alarm that recovers lifts its cap
+    pool.add(Reader("a:crit", "k", hooks=(OnChange(),), reads=("k",), critical=0.5),
+             category="d")
+    pool.validate({"r": 0.5, "k": 0.2}, 2.0, changed={"k"})
+    tree = pool.validate({"r": 0.5, "k": 0.9}, 3.0, changed={"k"})
+    assert tree.find("d").normality == 0.9          # type: ignore[union-attr]
+
+
+def test_a_min_category_whose_only_leaf_stays_unknown() -> None:
+    # unknown (not ready), then unknown again (failed): nothing known, so still unknown
+    from kb_expect import ExpectationPool, OnChange
+
+    from .helpers import Reader
+
+    pool = ExpectationPool()
+    pool.category("c", Min())
+    pool.add(Reader("a:r", "r", hooks=(OnChange(),), reads=("r",)), category="c")
+    assert pool.validate({"r": None}, 0.0).normality is None
+    tree = pool.validate({}, 1.0, changed={"r"})   # KeyError: the leaf fails
+    assert tree.find("a:r").status is Status.FAILED  # type: ignore[union-attr]
+    assert tree.find("c").normality is None        # type: ignore[union-attr]
