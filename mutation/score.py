@@ -4,6 +4,11 @@ Run from ``mutation/work/`` after ``mutmut run`` (see README.md)::
 
     ../../.venv/bin/python ../score.py            # the table
     ../../.venv/bin/python ../score.py --survivors  # and each survivor's name
+    ../../.venv/bin/python ../score.py --before ../results/survivors-before.txt
+
+``--before`` reads the survivors of an earlier full run (``--survivors`` output): a mutant
+not run this time ("not checked") counts as that run found it, killed unless listed. So a
+run of only the earlier survivors, with new tests, gives the whole table again.
 
 Mutants listed in ``equivalent.txt`` (one name a line, ``#`` comments) are counted as
 equivalent, not as survivors: each is explained in README.md. The score is
@@ -53,8 +58,14 @@ def equivalent() -> set[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--survivors", action="store_true", help="list each survivor")
+    parser.add_argument("--before", type=Path, help="survivors of an earlier full run")
     args = parser.parse_args()
     status = results()
+    if args.before is not None:
+        earlier = {line.split()[0]: ("no tests" if "(no tests)" in line else "survived")
+                   for line in args.before.read_text("utf-8").splitlines() if line.strip()}
+        status = {name: (earlier.get(name, "killed") if s == "not checked" else s)
+                  for name, s in status.items()}
     same = equivalent()
     table: dict[str, Counter[str]] = defaultdict(Counter)
     for name, s in status.items():

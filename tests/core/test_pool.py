@@ -802,14 +802,14 @@ def test_removing_expectations_leaves_no_index_behind() -> None:
     # a monitor adds and removes groups for hours: every index forgets a removed one
     from kb_expect import OnTrigger
 
-    trigger = Counter()
+    trigger, alone = Counter(), Counter()
     pool = ExpectationPool()
-    members = [Recorder("p:always", hooks=(Always(),), reads=("x",)),
+    members = [Recorder("p:always", hooks=(Always(),), reads=("z",)),  # z: no OnChange reads it
                Recorder("p:change", hooks=(OnChange(),), reads=("x", "y")),
                Recorder("p:event", hooks=(OnEvent("door", "bell"),)),
                Recorder("p:period", hooks=(Periodic(2.0),)),
                Recorder("p:custom", hooks=(AfterTen(),)),
-               Recorder("p:twice", hooks=(OnTrigger(trigger, "k"), OnTrigger(trigger, "k"))),
+               Recorder("p:twice", hooks=(OnTrigger(alone, "k"), OnTrigger(alone, "k"))),
                Recorder("p:other", hooks=(OnTrigger(trigger, "j"),))]
     for e in members:
         pool.add(e)
@@ -822,13 +822,13 @@ def test_removing_expectations_leaves_no_index_behind() -> None:
     for e in members:
         if e.id != "p:twice":
             pool.remove(e.id)
-    assert pool.due(20.0, changed=None, events=("door", "bell")) == set()
-    assert pool.validate({}, 20.0, events=("door",)).normality is None
     assert not pool._entries and not pool._leaves and not pool._validations
     assert not pool._pending and not pool._always and not pool._on_change
     assert not pool._custom and not pool._next_due and not pool._queued
     assert not any(pool._by_read.values()) and not any(pool._by_event.values())
     assert pool._triggered == {} and pool._tokens == {}
+    assert pool.due(20.0, changed=None, events=("door", "bell")) == set()
+    assert pool.validate({}, 20.0, events=("door",)).normality is None
 
 
 class Hinted(Expectation):
@@ -902,3 +902,18 @@ def test_a_superseded_reminder_does_not_hold_up_the_others() -> None:
     pool.validate(None, 0.0)
     pool.validate(None, 1.0, events=("look",))
     assert pool.due(20.0, changed=set()) == {"p:h", "p:p"}
+
+
+def test_a_withdrawn_reminder_fires_no_validation_and_holds_up_no_other() -> None:
+    # reminded at 5, then (seen again at 1) no longer: nothing at 6; p:p, due at 8, is
+    # still found behind the withdrawn entry
+    e = Hinted("p:h", [5.0, None], hooks=(OnEvent("look"),))
+    p = Recorder("p:p", hooks=(Periodic(8.0),))
+    pool = ExpectationPool()
+    pool.add(e)
+    pool.add(p)
+    pool.validate(None, 0.0)
+    pool.validate(None, 1.0, events=("look",))
+    assert "p:h" not in pool._next_due
+    assert pool.due(9.0, changed=set()) == {"p:p"}
+

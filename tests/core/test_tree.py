@@ -826,11 +826,16 @@ def test_an_incremental_change_keeps_the_cap_of_an_unchanged_alarm() -> None:
 
     from .helpers import Reader
 
+    # a mean (patched from its exact sum) and a max (recombined) under an unchanged alarm:
+    # each category itself stays capped, not only the root above
     pool = ExpectationPool()
-    pool.add(Const("a:alarm", 0.1, critical=0.5), category="c")
-    pool.add(Reader("a:r", "r", hooks=(OnChange(),), reads=("r",)), category="c")
+    pool.category("m", Max())
+    for cat in ("c", "m"):
+        pool.add(Const(f"{cat}:alarm", 0.1, critical=0.5), category=cat)
+        pool.add(Reader(f"{cat}:r", "r", hooks=(OnChange(),), reads=("r",)), category=cat)
     assert pool.validate({"r": 1.0}, 0.0).normality == 0.1
-    assert pool.validate({"r": 0.5}, 1.0, changed={"r"}).normality == 0.1
+    tree = pool.validate({"r": 0.5}, 1.0, changed={"r"})
+    assert tree.find("c").normality == 0.1 and tree.find("m").normality == 0.1  # type: ignore[union-attr]
     # and an alarm that recovers lifts its cap
     pool.add(Reader("a:crit", "k", hooks=(OnChange(),), reads=("k",), critical=0.5),
              category="d")
