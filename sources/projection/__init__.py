@@ -34,11 +34,14 @@ Why these engine settings: on the upstream-labelled block stacks (``../shared/da
 tall 10-box stacks) the fine reference (1/1000 s, 150 iterations) agreed with every label
 we tried, while 1/120 s with 20 iterations called more than half of the stable stacks
 unstable, and even PyBullet's default (1/240 s, 50) let 2 % of them jitter apart. 1/480 s
-with 35 iterations agreed like the reference (``python bench/projection.py``: 299 of 300
-stable and 300 of 300 unstable stacks, noise off, one sample, the upstream criterion).
-The solver stops iterating once its squared residual is below 1e-5 (PyBullet's default
-1e-7): settled contacts meet that in a few iterations, which made the toppling tower of
-the benchmark about a quarter cheaper and kept every stack's verdict; 1e-4 did not.
+with 35 iterations agreed like the reference (noise off, one sample, the upstream
+criterion; over all 4,157 stacks, of which one of each class is refused for boxes that
+start deep inside one another: 2,147 of 2,154 stable and 2,000 of 2,001 unstable, 99.7 %
+and 99.95 %, the same stacks before and after the changes of issue 13; upstream's own
+replay in PyBullet 3.2.7 agreed on 99.3 % and 100 %). The solver stops iterating once its
+squared residual is below 1e-5 (PyBullet's default 1e-7): settled contacts meet that in a
+few iterations, which made the toppling tower of the benchmark about a quarter cheaper and
+kept every stack's verdict; 1e-4 let 2 of the first 149 stable stacks jitter apart.
 ``tests/sources/projection/test_accuracy.py`` checks the settings against the reference on
 random towers.
 

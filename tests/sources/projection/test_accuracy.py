@@ -3,12 +3,12 @@
 The source simulates at 1/480 s with at most 35 solver iterations (it stops iterating at a
 squared residual of 1e-5) and lets each body sleep once it has settled; the reference at
 1/1000 s with 150 (PyBullet's residual, 1e-7), its bodies sleeping only all together, once
-everything rests. Both judge 40 random three-box towers,
-noise-free; they must agree on at least 95 % (measured: 40 of 40, 20 of them toppling).
-On the upstream-labelled block stacks (the first 40 of each class, noise off, the upstream
-criterion: a box moved more than 0.1 m over 500 steps of 1/240 s) the fast settings must
-agree on at least 39 of 40 of each class (measured: 40 and 40; ``python
-bench/projection.py`` scores 300 of each).
+everything rests. Both judge 40 random three-box towers, noise-free; they must agree on
+at least 95 % (measured: 40 of 40, 20 of them toppling). On the upstream-labelled block
+stacks (the first 40 of each class, noise off, the upstream criterion: a box moved more
+than 0.1 m over 500 steps of 1/240 s) the fast settings must agree on at least 39 of 40 of
+each class (measured: 40 and 40; over all 4,157 stacks, 99.7 % of the stable and 99.95 % of
+the unstable ones: see :mod:`kb_expect.sources.projection`).
 """
 
 from __future__ import annotations
