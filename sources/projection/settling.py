@@ -2,20 +2,23 @@
 
 :func:`run_batch` simulates a batch of samples at once, sample ``c`` in copy ``c`` of the
 world (:class:`~kb_expect.sources.projection.world.BulletWorld` with ``copies``), all
-stepped by one ``stepSimulation``. Every ``rest_check_steps`` steps it reads the velocity
-and the bounding box of every awake movable body and decides:
+stepped by one ``stepSimulation``. Every ``rest_check_steps`` (3) steps it reads the
+velocity of every awake movable body, and at every ``settle_check``-th (4th) of those checks,
+a *look* (every 1/40 s), also its bounding box. It decides:
 
 1. **At rest.** A body is *at rest* while it moves slower than ``rest_speed`` and turns
    slower than ``rest_spin``; it has *settled* once it has been at rest at every check for
    ``rest_time`` (and ``rest_time`` has passed since the start: every body starts at rest).
-2. **Asleep.** A settled body is put to sleep (Bullet then neither moves it nor solves its
-   contacts) unless a body of its copy that has not settled is *near*: their bounding boxes,
-   the moving one's grown by ``settle_margin`` plus twice the distance it covers between two
-   checks at its current speed, overlap. So the cup that falls on a table of twenty resting
-   things costs what the cup costs, once the twenty have been at rest for ``rest_time``.
-3. **Woken.** A sleeping body that a moving body comes near is woken before they touch (the
-   margin is larger than what the moving body covers before the next check), and has to
-   settle again before it sleeps again.
+2. **Asleep.** At a look, a settled body is put to sleep (Bullet then neither moves it nor
+   solves its contacts) unless a body of its copy that has not settled is *near*: their
+   bounding boxes, the moving one's grown by ``settle_margin`` (5 cm) plus twice the
+   distance it covers between two looks at its current speed, overlap. So the cup that
+   falls on a table of twenty resting things costs what the cup costs, once the twenty
+   have been at rest for ``rest_time``. A copy all of whose bodies have settled sleeps at
+   once, at any check.
+3. **Woken.** At a look, a sleeping body that a moving body has come near is woken, before
+   they touch (the margin is larger than what the moving body covers before the next look),
+   and has to settle again before it sleeps again.
 4. **Done.** A sample ends once every movable body of its copy sleeps, or at the horizon. A
    sample's ``steps`` are those until then.
 

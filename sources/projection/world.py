@@ -50,7 +50,11 @@ is the same as that of a world of its own to within about 10 µm, not bit for bi
 solves all contacts of a step together and stops iterating once the residual of all of
 them is small, so one copy can take an iteration more or less because of another.
 All copies of an entity are made by one ``createMultiBody`` call (``batchPositions``) and
-share one collision shape, which keeps building them cheap.
+share one collision shape. Building is still not free (measured: a box about 0.03 ms a
+copy, a cylinder about 0.5 ms, because PyBullet turns each one into a convex hull, a mesh
+next to nothing once its hull is made; connecting and the floor plane about 25 and 15 ms,
+once per world), while a copy saves some 15 µs of per-step overhead, so only small scenes
+get many copies (:meth:`~kb_expect.sources.projection.config.ProjectionConfig.copies_for`).
 
 **Worlds that are refused before they are simulated** (each an
 :class:`~kb_expect.errors.InputError`, which ``kb-expect project`` prints as the world's
