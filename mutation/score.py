@@ -12,8 +12,8 @@ run of only the earlier survivors, with new tests, gives the whole table again.
 
 Mutants listed in ``equivalent.txt`` (one name a line, ``#`` comments) are counted as
 equivalent, not as survivors: each is explained in README.md. The score is
-killed / (total − equivalent), timeouts counting as killed (the mutant hangs a test) and
-mutants that no selected test reaches ("no tests") as survivors.
+killed / (total − equivalent), and the raw score killed / total; timeouts count as killed
+(the mutant hangs a test), mutants that no selected test reaches ("no tests") as survivors.
 """
 
 from __future__ import annotations
@@ -73,15 +73,16 @@ def main() -> None:
             "killed" if s in KILLED else "survived" if s in SURVIVED else s
         table[module_of(name)][kind] += 1
     cols = ["total", "killed", "survived", "equivalent", "other"]
-    print(f"{'module':48} " + " ".join(f"{c:>10}" for c in cols) + "      score")
+    print(f"{'module':48} " + " ".join(f"{c:>10}" for c in cols) + "   raw score      score")
     for module in sorted(table):
         c = table[module]
         other = sum(v for k, v in c.items() if k not in ("killed", "survived", "equivalent"))
         total = sum(c.values())
         judged = total - c["equivalent"] - other
         score = f"{100 * c['killed'] / judged:6.1f} %" if judged else "     -"
+        raw = f"{100 * c['killed'] / total:6.1f} %"  # killed / total, equivalents included
         print(f"{module:48} " + " ".join(f"{v:>10}" for v in (
-            total, c["killed"], c["survived"], c["equivalent"], other)) + f"   {score}")
+            total, c["killed"], c["survived"], c["equivalent"], other)) + f"    {raw}   {score}")
     if args.survivors:
         for name, s in sorted(status.items()):
             if s in SURVIVED and name not in same:

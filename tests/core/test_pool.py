@@ -917,3 +917,18 @@ def test_a_withdrawn_reminder_fires_no_validation_and_holds_up_no_other() -> Non
     assert "p:h" not in pool._next_due
     assert pool.due(9.0, changed=set()) == {"p:p"}
 
+
+
+def test_removing_one_of_two_expectations_on_a_trigger_keeps_the_other() -> None:
+    from kb_expect import OnTrigger
+
+    trigger = Counter()
+    pool = ExpectationPool()
+    pool.add(Recorder("p:a", hooks=(OnTrigger(trigger, "a"),)))
+    pool.add(Recorder("p:b", hooks=(OnTrigger(trigger, "b"),)))
+    pool.validate({}, 0.0)
+    pool.remove("p:a")
+    trigger.bump("a")
+    trigger.bump("b")
+    assert pool.due(1.0, changed=set()) == {"p:b"}
+    assert list(pool._triggered[trigger]) == ["b"]
