@@ -73,7 +73,11 @@ def _runs(p: np.ndarray, trials: int, samples: int, seed: int,
     used, estimates = [], []
     for _ in range(trials):
         draws = rng.random((samples, len(p))) < p
-        n = sample(lambda first, end: draws[first:end].tolist(), samples, 8, 0.5, error)
+
+        def run(first: int, end: int, draws: np.ndarray = draws) -> list[list[bool]]:
+            return draws[first:end].tolist()  # type: ignore[no-any-return]
+
+        n = sample(run, samples, 8, 0.5, error)
         used.append(n)
         estimates.append(draws[:n].mean(axis=0))
     return np.array(used), np.array(estimates)
