@@ -30,7 +30,10 @@ With the defaults, the first round stops exactly when each body moved in all 8 r
 in none (and the same for "anything"): a body with p = 0.5 does that with probability
 2 × 0.5^8 = 0.8 %, and the wrong half of those is 0.4 % ≤ α_1 = 0.5 %. Otherwise all 16
 are run. ``p_moved`` is what it always was, the fraction of the rollouts run in which the
-body moved; the rule decides only how many are run.
+body moved; the rule decides only how many are run. Stopping when the first 8 agree pulls
+the mean of that fraction towards 0 or 1, by p(1 − p)(p^7 − (1 − p)^7)/2 for one body: at
+most 0.022 (at p = 1/9 and 8/9), a fifth of the spread of a 16-rollout estimate (tested in
+``tests/sources/projection/test_sequential.py``).
 
 >>> clear(0, 8, 0.5, 0.005), clear(8, 8, 0.5, 0.005), clear(1, 8, 0.5, 0.005)
 (True, True, False)
