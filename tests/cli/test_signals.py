@@ -86,11 +86,16 @@ def running(recorded: dict[int, int]) -> list[str]:
 
 
 def _world(folder: Path, name: str, z: float) -> Path:
-    """A box that falls from ``z`` for the whole horizon: every rollout runs to its end."""
+    """A cube balanced on the edge of a table ``z`` cm high, its centre of mass right above
+    the edge: the noise decides whether it falls (p_moved about 0.5), so sequential
+    sampling never finds the verdict clear and all the samples are run."""
     path = folder / f"{name}.json"
+    height = z / 100.0
     path.write_text(json.dumps({"format": "kb-expect/world@1", "name": name, "entities": [
-        {"id": "box_1", "type": "Box", "pose": {"position": [0, 0, z]}, "mass": 0.2,
-         "shape": {"box": {"size": [0.1, 0.1, 0.1]}}}]}), encoding="utf-8")
+        {"id": "table_1", "type": "Table", "pose": {"position": [0, 0, height / 2]},
+         "mass": 0, "shape": {"box": {"size": [1.0, 1.0, height]}}},
+        {"id": "box_1", "type": "Box", "pose": {"position": [0.5, 0, height + 0.05]},
+         "mass": 0.2, "shape": {"box": {"size": [0.1, 0.1, 0.1]}}}]}), encoding="utf-8")
     return path
 
 
