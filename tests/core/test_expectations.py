@@ -623,6 +623,13 @@ def test_observe_function() -> None:
     assert e.validate(scene, 1.0).normality == pytest.approx(0.2)
 
 
+def test_probabilistic_passes_the_common_options_on() -> None:
+    # found by mutation testing: only the property test over random trees (its critical
+    # probabilistic leaves) caught these options being dropped
+    e = prob(D2, critical=0.5, subjects=("person_1",))
+    assert e.critical == 0.5 and e.subjects == ("person_1",)
+
+
 def test_observe_is_asked_at_the_time_of_validation() -> None:
     # the outcome may depend on the time: nothing is observed before t = 5, then the oven
     e = ProbabilisticExpectation("paper:next", "the next location", distribution=D2,

@@ -857,3 +857,15 @@ def test_a_min_category_whose_only_leaf_stays_unknown() -> None:
     tree = pool.validate({}, 1.0, changed={"r"})   # KeyError: the leaf fails
     assert tree.find("a:r").status is Status.FAILED  # type: ignore[union-attr]
     assert tree.find("c").normality is None        # type: ignore[union-attr]
+
+
+def test_an_alarm_caps_a_category_but_never_raises_it() -> None:
+    # found by mutation testing: only the property test over random trees caught a cap that
+    # always gave the alarm's value. Mean of 0.4 (an alarm, critical 0.5), 0.0 and 0.0 is
+    # 0.133: already below the alarm, so it stays; the alarm caps only what lies above it
+    low = ExpectationCategory("root", [Const("a:0", 0.4, critical=0.5), Const("a:1", 0.0),
+                                       Const("a:2", 0.0)]).validate(None, 0.0)
+    assert low.normality == pytest.approx(0.4 / 3)
+    high = ExpectationCategory("root", [Const("a:0", 0.4, critical=0.5), Const("a:1", 1.0),
+                                        Const("a:2", 1.0)]).validate(None, 0.0)
+    assert high.normality == 0.4
