@@ -7,6 +7,13 @@ revalidates that leaf and recombines only its ancestors.
 
 Run: ``python bench/core.py [--leaves N] [--repeat R]``; prints one JSON line.
 Targets (issue 2): ``full_us_per_leaf`` ≤ 10, ``incremental_speedup`` ≥ 100 at 10,000 leaves.
+
+Where the figures do not hold: the leaves are the cheapest possible (a dict look-up and a
+comparison), so the figures price the framework's traversal and combination, not any real
+expectation; a knowledge source's own measurement (fcl contacts, a PyBullet projection, an
+HMM forecast) costs far more per leaf. The tree is balanced and every category uses the
+mean; a deep chain, weighted combiners or many critical leaves change the constant. The
+runs are warm: the same process repeats them, with the interpreter's caches filled.
 """
 
 from __future__ import annotations

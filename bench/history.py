@@ -8,6 +8,13 @@ starts: the figure is the store's cost, not the monitor's.
 
 Run: ``python bench/history.py [--snapshots N] [--violations V] [--commit-every C]``; prints
 one JSON line. Target: ``snapshots_per_s`` well over 20,000.
+
+Where the figure does not hold: the violations are the same dicts at every snapshot, which
+the store encodes once and stores once (a snapshot whose list equals the previous one's
+stores no rows), so a stream whose violations change at every snapshot records more slowly;
+the file lies in a temporary folder (usually a local disk or tmpfs) with
+``synchronous=NORMAL``, so ``FULL`` (one fsync a commit) or a network file system costs far
+more; and the figure leaves out the monitor that makes the snapshots.
 """
 
 from __future__ import annotations

@@ -10,6 +10,12 @@ labels (``unstable`` = positive) this prints precision, recall and accuracy of b
 Run: ``python bench/stacks_naive.py [--data DIR] [--sets main|pretest|all] [--limit N]``;
 prints one JSON line. The data folder defaults to ``$KB_EXPECT_DATA`` or ``../shared/data``
 beside the checkout.
+
+Where the figures do not hold: the stacks are boxes of one size and mass, placed exactly
+(no perception noise), ten at a time on a flat fixed ground; the labels come from
+PyBullet rollouts, so the figures measure agreement with one simulator, not with the world
+(about 0.7 % of the labels are borderline, see ../shared/data/README.md). Meshes, friction
+that matters, leaning bodies and noisy poses are not exercised here.
 """
 
 from __future__ import annotations
