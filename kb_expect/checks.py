@@ -16,11 +16,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from .errors import InputError
-from .limits import limits
+from .limits import change_hint, limits
 
 __all__ = ["check_number", "check_int", "check_probability", "check_finite_tree", "check_mapping",
            "check_keys", "check_limit", "check_document", "line_of", "reject_json_constant",
-           "unique_pairs", "shown", "over_limit", "kind_of"]
+           "unique_pairs", "shown", "over_limit", "kind_of", "too_deep"]
 
 _SHOW = reprlib.Repr()
 _SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother = 3, 60, 60
@@ -50,8 +50,8 @@ KB_EXPECT_LIMITS="size_max=..." changes it)
     """
     text = f"{value:g}" if isinstance(value, float) else shown(value)
     word = "less" if below else "more"
-    return InputError(f"{text} is {word} than the limit of {bound:g}{unit} ({limit}; "
-                      f'KB_EXPECT_LIMITS="{limit}=..." changes it)', field=field)
+    return InputError(f"{text} is {word} than the limit of {bound:g}{unit} "
+                      f"{change_hint(limit)}", field=field)
 
 
 def check_number(value: Any, field: str, *, minimum: float | None = None,
@@ -165,10 +165,19 @@ which UTF-8 cannot encode
         else:
             continue
         if level >= depth:
-            raise InputError(f"nested deeper than {depth} levels (depth; "
-                             f'KB_EXPECT_LIMITS="depth=..." changes it)', field=field)
+            raise InputError(too_deep(depth), field=field)
         stack.extend((child, level + 1) for child in children)
     return value
+
+
+def too_deep(depth: int) -> str:
+    """The message for a document nested deeper than ``depth`` levels, wherever the
+    nesting is found (a YAML composer, a JSON decoder's recursion, a walk of a document).
+
+    >>> too_deep(32)
+    'nested deeper than 32 levels (depth; KB_EXPECT_LIMITS="depth=..." changes it)'
+    """
+    return f"nested deeper than {depth} levels {change_hint('depth')}"
 
 
 def _check_text(text: str, field: str) -> None:

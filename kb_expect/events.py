@@ -30,11 +30,12 @@ from .checks import (
     check_limit,
     reject_json_constant,
     shown,
+    too_deep,
     unique_pairs,
 )
 from .errors import InputError
 from .files import os_problem
-from .limits import Limits, limits
+from .limits import Limits, change_hint, limits
 from .scene import FLOOR_ID, Agent, Entity, SceneGraph
 from .transforms import (
     Array,
@@ -150,8 +151,7 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
     except RecursionError:
-        raise InputError(f"invalid JSON: nested deeper than {limits().depth} levels (depth; "
-                         'KB_EXPECT_LIMITS="depth=..." changes it)') from None
+        raise InputError(f"invalid JSON: {too_deep(limits().depth)}") from None
     except ValueError as exc:  # NaN or Infinity, a key given twice
         raise InputError(f"invalid JSON: {exc}") from None
     obj = _dict(raw, "event")
@@ -335,8 +335,7 @@ def _text_line(raw: str | bytes, longest: int) -> str:
     """One line as text: decoded from UTF-8 if it is bytes, refused if too long."""
     if len(raw) > longest and raw[-1:] not in ("\n", b"\n"):
         raise InputError(f"the line is longer than the limit of {longest:,} bytes "
-                         '(event_line_bytes; KB_EXPECT_LIMITS="event_line_bytes=..." '
-                         "changes it)")
+                         f"{change_hint('event_line_bytes')}")
     if isinstance(raw, bytes):
         try:
             return raw.decode("utf-8")

@@ -23,6 +23,7 @@ import stat
 from pathlib import Path
 
 from .errors import InputError
+from .limits import change_hint
 
 __all__ = ["os_problem", "show_path", "check_path_text", "read_bytes", "check_folder",
            "output_folder", "output_file"]
@@ -86,8 +87,7 @@ def read_bytes(path: str | os.PathLike[str], *, limit: int, field: str,
     """
     p = check_path_text(path, field)
     where = f"{show_path(p)}: " if quote else ""
-    how = f' ({limit_name}; KB_EXPECT_LIMITS="{limit_name}=..." changes it)' \
-        if limit_name else ""
+    how = f" {change_hint(limit_name)}" if limit_name else ""
     try:
         # O_NONBLOCK: opening a named pipe must not wait for a writer; it is refused below
         fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["Limits", "DEFAULT_LIMITS", "limits", "use_limits", "ENV_VAR"]
+__all__ = ["Limits", "DEFAULT_LIMITS", "limits", "use_limits", "change_hint", "ENV_VAR"]
 
 ENV_VAR = "KB_EXPECT_LIMITS"
 
@@ -146,6 +146,16 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits()
+
+def change_hint(name: str) -> str:
+    """How a message about the bound ``name`` says which bound it is and how to change it:
+    the one wording every limit error ends with.
+
+    >>> change_hint("depth")
+    '(depth; KB_EXPECT_LIMITS="depth=..." changes it)'
+    """
+    return f'({name}; {ENV_VAR}="{name}=..." changes it)'
+
 
 _override: Limits | None = None
 _cached: tuple[str, Limits] = ("", DEFAULT_LIMITS)

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 from .checks import check_number, over_limit
 from .errors import InputError
 from .files import check_path_text, os_problem, read_bytes, show_path
-from .limits import Limits, limits
+from .limits import Limits, change_hint, limits
 from .source import require
 from .transforms import IDENTITY_QUATERNION, Array, Pose
 
@@ -85,8 +85,7 @@ def _beyond(bound: float, limit: str, unit: str = "", *, below: bool = False,
     'more than the limit of 1000 m (size_max; KB_EXPECT_LIMITS="size_max=..." changes it)'
     """
     word = "less" if below else "more"
-    return (f"{word} than the limit of {bound:{form}}{unit} ({limit}; "
-            f'KB_EXPECT_LIMITS="{limit}=..." changes it)')
+    return f"{word} than the limit of {bound:{form}}{unit} {change_hint(limit)}"
 
 
 def _in_range(value: object, field: str, low: float, high: float, names: tuple[str, str],

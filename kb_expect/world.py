@@ -33,11 +33,12 @@ from .checks import (
     line_of,
     reject_json_constant,
     shown,
+    too_deep,
     unique_pairs,
 )
 from .errors import InputError
 from .files import check_folder, read_bytes
-from .limits import limits
+from .limits import change_hint, limits
 from .scene import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from .shapes import Compound, Shape, parse_shape
 from .transforms import Pose, check_vector
@@ -98,8 +99,7 @@ class _LineLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         self._depth += 1
         if self._depth > self._max_depth:
-            raise InputError(f"nested deeper than {self._max_depth} levels (depth; "
-                             'KB_EXPECT_LIMITS="depth=..." changes it)', line=line)
+            raise InputError(too_deep(self._max_depth), line=line)
         start = self._nodes
         self._count(1, line)
         node = super().compose_node(parent, index)
@@ -111,8 +111,7 @@ class _LineLoader(yaml.SafeLoader):
         self._nodes += n
         if self._nodes > self._max_nodes:
             raise InputError(f"has more than {self._max_nodes:,} nodes once its aliases are "
-                             'expanded (yaml_nodes; KB_EXPECT_LIMITS="yaml_nodes=..." changes '
-                             "it)", line=line)
+                             f"expanded {change_hint('yaml_nodes')}", line=line)
 
 
 def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> _Lines:
@@ -181,9 +180,7 @@ def read_document(path: Path) -> Any:
         except json.JSONDecodeError as exc:
             raise InputError(f"invalid JSON: {exc.msg}", file=file, line=exc.lineno) from None
         except RecursionError:
-            raise InputError(f"invalid JSON: nested deeper than {limits().depth} levels "
-                             '(depth; KB_EXPECT_LIMITS="depth=..." changes it)',
-                             file=file) from None
+            raise InputError(f"invalid JSON: {too_deep(limits().depth)}", file=file) from None
         except ValueError as exc:
             raise InputError(f"invalid JSON: {exc}", file=file) from None
         try:
