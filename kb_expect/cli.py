@@ -401,6 +401,14 @@ def _end_children(grace: float = 2.0) -> None:
         if child.is_alive():
             child.kill()
             child.join(1.0)
+    # A process pool whose worker was ended notices it on its manager thread, which then
+    # closes the pool's wake-up pipe. Python 3.11's exit hook for process pools writes to
+    # that pipe without the pool's lock: if the two race, the exit prints "Exception
+    # ignored ... Bad file descriptor" with a traceback. Let the manager threads finish
+    # first (they end within moments of their workers).
+    pools = sys.modules.get("concurrent.futures.process")
+    for thread in list(getattr(pools, "_threads_wakeups", {}).keys()):
+        thread.join(max(0.5, deadline - time.monotonic()))
 
 
 def _interrupted_by(exc: BaseException) -> BaseException | None:
