@@ -109,9 +109,10 @@ from typing import Any
 
 import numpy as np
 
-from kb_expect.events import read_events
-from kb_expect.monitor import Monitor
-from kb_expect.replay import validations
+from kb_expect.io.events import read_events
+from kb_expect.io.world import PROJECT_WORLDS, load_world
+from kb_expect.runtime.monitor import Monitor
+from kb_expect.runtime.replay import validations
 from kb_expect.sources.human_activity import (
     DEFAULT_MODEL,
     HumanActivityConfig,
@@ -139,7 +140,6 @@ from kb_expect.sources.human_activity.generator import (
 from kb_expect.sources.human_activity.hmm import ForwardFilter
 from kb_expect.sources.human_activity.locations import LocationMap
 from kb_expect.sources.human_activity.model import Activity, ActivityModel, Step, load_model
-from kb_expect.world import PROJECT_WORLDS, load_world
 
 WORLD = PROJECT_WORLDS / "kitchen_morning.yaml"
 MODES = ("raw", "pvalue")
@@ -154,7 +154,7 @@ Stops = list[tuple[str, float]]
 def replay(events: Path, mode: str, period: float = 1.0
            ) -> tuple[list[tuple[float, float | None]], HumanActivitySource]:
     """Feed ``events`` through a monitor as ``kb-expect replay --period`` does
-    (:func:`kb_expect.replay.validations`, without the history database); the root's
+    (:func:`kb_expect.runtime.replay.validations`, without the history database); the root's
     normality at each validation, and the source."""
     scene = load_world(WORLD)
     source = HumanActivitySource(HumanActivityConfig(mode=mode))

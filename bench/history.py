@@ -2,7 +2,8 @@
 
 Records ``--snapshots`` snapshots (100,000 by default), each with ``--violations`` violations
 (2 by default, SPEC §4 dicts), into a fresh SQLite file in a temporary folder, through
-:meth:`kb_expect.history.HistoryStore.record` with the default batching, and closes the store
+:meth:`kb_expect.runtime.history.HistoryStore.record` with the default batching, and closes the
+store
 (so the time includes the last commit). The violation dicts are built before the clock
 starts: the figure is the store's cost, not the monitor's.
 
@@ -26,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from kb_expect.history import HistoryStore
+from kb_expect.runtime.history import HistoryStore
 
 
 def make_violations(count: int) -> list[list[dict[str, Any]]]:

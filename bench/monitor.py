@@ -17,7 +17,7 @@ ways, because a user's one command and a long-running monitor pay different cost
    ``--process-repeat`` processes find the index that one wrote: ``process_wall_s`` (their
    median), what every later run pays. ``process_cpu_s`` is their median CPU time
    (user + system, the process and its children; ``process_no_cache_cpu_s`` the first's).
-2. **The cold replay**: the first ``replay`` inside this process (``kb_expect.cli`` is
+2. **The cold replay**: the first ``replay`` inside this process (``kb_expect.cli.main`` is
    imported already, the ontology cache is warm): ``cold_wall_s``. It pays what only the
    first replay of a process pays: the lazy imports of the replay's modules, the first
    load of the ontology (from the cache), the first world read and the first allocations.
@@ -41,7 +41,7 @@ Where the figures do not hold:
   a short stream the process figures are the ones a user sees.
 - ``cold_wall_s`` minus ``warm_median_wall_s`` is what the first replay of a process pays
   beyond the steady cost. It leaves out the interpreter's start and importing
-  ``kb_expect.cli`` (``process_wall_s`` has them), and the ontology's parse (the cache is
+  ``kb_expect.cli.main`` (``process_wall_s`` has them), and the ontology's parse (the cache is
   warm; ``process_no_cache_wall_s`` minus ``process_wall_s`` shows that).
 - The process figures are wall times of this machine as it is: on a loaded machine they
   include waiting for a core (compare ``process_cpu_s``; ``load_avg_1m`` gives the load at
@@ -74,7 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kb_expect.cli import main as cli_main
+from kb_expect.cli.main import main as cli_main
 
 ROOT = Path(__file__).resolve().parents[1]
 BREAKFAST = ["worlds/breakfast.yaml", "worlds/breakfast_bump.jsonl"]

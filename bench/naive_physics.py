@@ -67,12 +67,12 @@ from typing import Any
 import numpy as np
 
 from kb_expect import ExpectationCategory, ExpectationPool
-from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
-from kb_expect.shapes import Box, Cylinder, Shape, Sphere
+from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph
+from kb_expect.scene.shapes import Box, Cylinder, Shape, Sphere
+from kb_expect.scene.transforms import Pose
 from kb_expect.sources.naive_physics import NaivePhysicsSource
 from kb_expect.sources.naive_physics.fcl_shapes import fcl_parts, fcl_transform
 from kb_expect.sources.naive_physics.rules import RULES
-from kb_expect.transforms import Pose
 
 TABLE = Box((1.2, 0.8, 0.05))
 TABLE_TOP = 0.75

@@ -97,12 +97,12 @@ sys.path.insert(0, str(BENCH))
 from stacks_worlds import write_worlds  # noqa: E402
 
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.scene import Entity  # noqa: E402
+from kb_expect.io.world import load_world  # noqa: E402
+from kb_expect.scene.graph import Entity  # noqa: E402
 from kb_expect.sources.projection import ProjectionConfig  # noqa: E402
 from kb_expect.sources.projection.rollout import Projection, project_scene  # noqa: E402
 from kb_expect.sources.projection.world import BulletWorld, load_pybullet  # noqa: E402
 from kb_expect.testing import shared_data  # noqa: E402
-from kb_expect.world import load_world  # noqa: E402
 
 STACK_OPTIONS = ["--samples", "1", "--position-noise", "0", "--yaw-noise", "0",
                  "--moved-distance", "0.1", "--moved-angle", "180",

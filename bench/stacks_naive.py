@@ -32,11 +32,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from stacks_worlds import BOX_MASS, SETS  # noqa: E402  (the stacks as upstream labelled them)
 
-from kb_expect.scene import Entity, SceneGraph  # noqa: E402
-from kb_expect.shapes import Box, Cylinder  # noqa: E402
+from kb_expect.scene.graph import Entity, SceneGraph  # noqa: E402
+from kb_expect.scene.shapes import Box, Cylinder  # noqa: E402
+from kb_expect.scene.transforms import Array, Pose  # noqa: E402
 from kb_expect.sources.naive_physics import NaivePhysicsSource  # noqa: E402
 from kb_expect.testing import shared_data  # noqa: E402
-from kb_expect.transforms import Array, Pose  # noqa: E402
 
 RULES = ("supported", "stack_stable")
 

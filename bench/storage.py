@@ -93,7 +93,7 @@ become synsets of ``synsets.csv`` (the whole name as a lemma, else its longest w
 suffix that is one, a plural ``s`` dropped), placed in the ``synsets.csv`` taxonomy. A
 seen placement (object o, receptacle r) becomes the OWL rule ``r ⊑
 ∃typePrimaryFunction-StoragePlaceFor.H`` for o's synset and each of its hypernyms H, in a
-Turtle ontology per scenario that :class:`kb_expect.storage_rules.StorageRules` reads like
+Turtle ontology per scenario that :class:`kb_expect.sources.storage.rules.StorageRules` reads like
 any other. An unseen object's expectation is its storage places with the shortest
 justifying chain (the most specific class it shares with a seen object); the accuracy
 credits 1/k when the true receptacle is one of k tied places. An object with no synset or
@@ -416,11 +416,11 @@ def run_bddl(data: Path, limit: int | None = None, only: Sequence[str] = (),
              onto: Any = None) -> tuple[list[ActivityResult], dict[str, Any]]:
     """Every activity's figures (the first ``limit``, or those named in ``only``), and the
     totals; the rules are read from ``onto`` (default: the household ontology)."""
-    from kb_expect.monitor import Monitor
-    from kb_expect.ontology import default_ontology
+    from kb_expect.io.world import parse_world
+    from kb_expect.ontology.hierarchy import default_ontology
+    from kb_expect.runtime.monitor import Monitor
     from kb_expect.sources.storage import StorageSource
-    from kb_expect.storage_rules import StorageRules
-    from kb_expect.world import parse_world
+    from kb_expect.sources.storage.rules import StorageRules
 
     onto = onto if onto is not None else default_ontology()
     rules = StorageRules.of(onto)
@@ -575,8 +575,8 @@ def predict(seen: Sequence[tuple[str, str]], objects: Sequence[str], taxonomy: T
     """Each object's expected receptacles (the storage places with the shortest chain), or
     ``None`` when it has no synset or no rule applies; the scenario's ontology is written
     to ``folder``."""
-    from kb_expect.ontology import Ontology, local_name
-    from kb_expect.storage_rules import StorageRules
+    from kb_expect.ontology.hierarchy import Ontology, local_name
+    from kb_expect.sources.storage.rules import StorageRules
 
     path = folder / "scenario.ttl"
     path.write_text(scenario_ontology(seen, objects, taxonomy, lemmas))
@@ -665,7 +665,7 @@ def bddl_place_tests(data: Path, limit: int | None = None, only: Sequence[str] =
     placement whose object has a class and ends in a storage place is a right test, and a
     wrong test for every other storage place the goals use that they never use for its
     class. The storage rules play no part."""
-    from kb_expect.ontology import default_ontology
+    from kb_expect.ontology.hierarchy import default_ontology
 
     hierarchy = default_ontology()  # only to tell fixtures from movables, never its rules
     taxonomy = Taxonomy.load(data / "bddl" / "synsets.csv")
@@ -736,10 +736,10 @@ def judge_places(tests: Sequence[PlaceTest], onto: Any = None) -> list[float | N
     ``after_meal``) on one world where every test is a 6 cm box inside a region of its
     place's class; ``None`` when the rules give the class no storage place (no
     expectation)."""
-    from kb_expect.monitor import Monitor
-    from kb_expect.ontology import default_ontology
+    from kb_expect.io.world import parse_world
+    from kb_expect.ontology.hierarchy import default_ontology
+    from kb_expect.runtime.monitor import Monitor
     from kb_expect.sources.storage import StorageSource
-    from kb_expect.world import parse_world
 
     onto = onto if onto is not None else default_ontology()
     places = sorted({t.place for t in tests})
@@ -823,8 +823,8 @@ def place_match(data: Path, limit: int | None = None, only: Sequence[str] = (),
                 onto: Any = None) -> dict[str, Any]:
     """Precision and recall of the rules' places against the BDDL goals' storage places
     (defined in the module docstring), with the rules of ``onto``."""
-    from kb_expect.ontology import default_ontology
-    from kb_expect.storage_rules import StorageRules
+    from kb_expect.ontology.hierarchy import default_ontology
+    from kb_expect.sources.storage.rules import StorageRules
 
     rules = StorageRules.of(onto if onto is not None else default_ontology())
     hierarchy = default_ontology()

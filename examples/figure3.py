@@ -20,7 +20,7 @@ from kb_expect import (
     render_dot,
     render_text,
 )
-from kb_expect.display import dumps
+from kb_expect.tree.display import dumps
 
 
 def figure3() -> ExpectationCategory:

@@ -10,10 +10,8 @@ The core imports no physics library: numpy, networkx and PyYAML are its only dep
 
 from __future__ import annotations
 
-from .category import ExpectationCategory
-from .combiners import Max, Mean, Min, Product, Threshold, WeightedMean, combiner_from_name
-from .display import check_report, node_to_dict, render_dot, render_text
-from .errors import (
+from kb_expect._version import __version__
+from kb_expect.errors import (
                      DistributionError,
                      DuplicateIdError,
                      InputError,
@@ -24,19 +22,33 @@ from .errors import (
                      TreeError,
                      UnknownSourceError,
 )
-from .expectation import Expectation, Measurement, Unknown
-from .hooks import Always, OnChange, OnEvent, OnTrigger, Periodic, Trigger
-from .logical import LogicalExpectation
-from .pool import ExpectationPool
-from .probabilistic import Mode, ProbabilisticExpectation
-from .registry import SourceRegistry
-from .source import KnowledgeSource, Reads
-from .status import Evidence, Status, Validation
-from .temporal import ExponentialDecay, LinearDecay, StepDecay, TemporalExpectation
-from .tree import NormalityNode, Violation, diagnose
-from .views import by_source, by_subject
-
-__version__ = "0.1.0"
+from kb_expect.expectations.expectation import Expectation, Measurement, Unknown
+from kb_expect.expectations.hooks import Always, OnChange, OnEvent, OnTrigger, Periodic, Trigger
+from kb_expect.expectations.logical import LogicalExpectation
+from kb_expect.expectations.probabilistic import Mode, ProbabilisticExpectation
+from kb_expect.expectations.status import Evidence, Status, Validation
+from kb_expect.expectations.temporal import (
+                     ExponentialDecay,
+                     LinearDecay,
+                     StepDecay,
+                     TemporalExpectation,
+)
+from kb_expect.plugins.registry import SourceRegistry
+from kb_expect.plugins.source import KnowledgeSource, Reads
+from kb_expect.tree.category import ExpectationCategory
+from kb_expect.tree.combiners import (
+                     Max,
+                     Mean,
+                     Min,
+                     Product,
+                     Threshold,
+                     WeightedMean,
+                     combiner_from_name,
+)
+from kb_expect.tree.display import check_report, node_to_dict, render_dot, render_text
+from kb_expect.tree.nodes import NormalityNode, Violation, diagnose
+from kb_expect.tree.pool import ExpectationPool
+from kb_expect.tree.views import by_source, by_subject
 
 __all__ = [
     "__version__",

@@ -1,5 +1,5 @@
 """``python -m kb_expect`` is the ``kb-expect`` command."""
 
-from .cli import main
+from kb_expect.cli.main import main
 
 raise SystemExit(main())

@@ -78,7 +78,7 @@ class InputError(KbExpectError, ValueError):
 
 class DistributionError(InputError):
     """Raised when a probability distribution is negative, non-finite, empty, or does not
-    sum to 1 within :attr:`kb_expect.tolerances.Tolerances.distribution_sum`."""
+    sum to 1 within :attr:`kb_expect.base.tolerances.Tolerances.distribution_sum`."""
 
 
 class TreeError(KbExpectError):

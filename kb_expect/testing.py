@@ -30,12 +30,12 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from .events import parse_event
-from .monitor import Monitor, Snapshot
-from .scene import SceneGraph
-from .source import KnowledgeSource
-from .tree import NormalityNode
-from .world import load_world
+from kb_expect.io.events import parse_event
+from kb_expect.io.world import load_world
+from kb_expect.plugins.source import KnowledgeSource
+from kb_expect.runtime.monitor import Monitor, Snapshot
+from kb_expect.scene.graph import SceneGraph
+from kb_expect.tree.nodes import NormalityNode
 
 __all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "require_data",
            "chattr_immutable", "load_script"]

@@ -3,7 +3,7 @@
 The machine this was first run on was shared and slow, so the big modules were sampled::
 
     ../../.venv/bin/mutmut run --max-children 1 $(../../.venv/bin/python ../sample.py \\
-        kb_expect.tree=100 kb_expect.pool=100)
+        kb_expect.tree.nodes=100 kb_expect.tree.pool=100)
 
 Each ``module=k`` draws ``k`` of that module's unchecked mutants (all of them if fewer), with
 a fixed seed, so the sample is the same on every run.

@@ -32,7 +32,7 @@ SURVIVED = {"survived", "no tests"}  # "no tests": no selected test reaches the 
 
 
 def module_of(name: str) -> str:
-    """``kb_expect.tree.x_combine__mutmut_3`` → ``kb_expect.tree``."""
+    """``kb_expect.tree.nodes.x_combine__mutmut_3`` → ``kb_expect.tree.nodes``."""
     return re.split(r"\.x[_ǁ]", name, maxsplit=1)[0]
 
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Print each surviving mutant of a module (a name prefix, e.g. kb_expect.temporal) with the
+# Print each surviving mutant of a module (a name prefix, e.g. kb_expect.expectations.temporal) with the
 # lines it changes. Run from mutation/work/ after mutmut run.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"

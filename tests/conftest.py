@@ -11,7 +11,8 @@ examples a property. Select it with the environment variable ``HYPOTHESIS_PROFIL
 
 The fuzz suite (``tests/fuzz``) has profiles of its own, chosen by ``KB_EXPECT_FUZZ``.
 
-The ontology index cache (:func:`kb_expect.ontology.cache_folder`) points at a fresh folder
+The ontology index cache (:func:`kb_expect.ontology.hierarchy.cache_folder`) points at a fresh
+folder
 for the session, inherited by every process a test starts: the suite neither writes into the
 user's ``~/.cache`` nor depends on what a previous run left there.
 """

@@ -12,7 +12,7 @@ Rules (each expectation's evidence says what was measured):
     Movable objects are not expected to move while no person is near: violated when X has
     moved (beyond the scene's movement tolerances, 2 cm / 5°) away from where it was last
     put while a person was within ``near_distance`` (1.0 m, see
-    :class:`kb_expect.scene.SceneTolerances`).
+    :class:`kb_expect.scene.graph.SceneTolerances`).
 ``in_region(X)``
     An object is expected in the region the context places it in (``context:
     expected_regions: {X: region_id}``), else the smallest region its world-file pose lies
@@ -35,11 +35,11 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from kb_expect.expectation import Expectation, SceneView
-from kb_expect.hooks import OnChange
-from kb_expect.observed import ObservedFact
-from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads, by_rule
+from kb_expect.expectations.expectation import Expectation, SceneView
+from kb_expect.expectations.hooks import OnChange
+from kb_expect.expectations.observed import ObservedFact
+from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
+from kb_expect.scene.graph import FLOOR_ID
 
 __all__ = ["GeometrySource", "GeometryConfig"]
 

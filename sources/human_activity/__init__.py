@@ -26,7 +26,7 @@ The pipeline, one module each:
    and another household's that the model does not describe) and 15 Hz trajectories for
    the benchmark (``python bench/activity.py``).
 
-**Online.** The source overrides :meth:`kb_expect.source.KnowledgeSource.observe`, so the
+**Online.** The source overrides :meth:`kb_expect.plugins.source.KnowledgeSource.observe`, so the
 monitor hands it the scene after every event, not only at validations; it answers ``True``
 when a visit began, merged or ended, and the monitor then regenerates it and adapts the
 pool's expectations whose content changed.
@@ -40,7 +40,7 @@ accepted too. The benchmark reports both ``raw`` and ``pvalue``.
 Examples
 --------
 >>> from kb_expect.testing import start, step
->>> from kb_expect.world import PROJECT_WORLDS
+>>> from kb_expect.io.world import PROJECT_WORLDS
 >>> source = HumanActivitySource()
 >>> scene, monitor, first = start(PROJECT_WORLDS / "kitchen_morning.yaml", source)
 >>> first.normality is None  # nobody has stopped anywhere yet
@@ -63,11 +63,11 @@ from typing import ClassVar
 import numpy as np
 
 from kb_expect.errors import InputError
-from kb_expect.expectation import Expectation, SceneView
-from kb_expect.hooks import Always
-from kb_expect.probabilistic import check_mode
-from kb_expect.source import KnowledgeSource, Reads
-from kb_expect.world import PROJECT_WORLDS
+from kb_expect.expectations.expectation import Expectation, SceneView
+from kb_expect.expectations.hooks import Always
+from kb_expect.expectations.probabilistic import check_mode
+from kb_expect.io.world import PROJECT_WORLDS
+from kb_expect.plugins.source import KnowledgeSource, Reads
 
 from .expectations import DwellExpectation, NextLocationExpectation
 from .hmm import FlatHMM, ForwardFilter

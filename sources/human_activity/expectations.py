@@ -7,18 +7,19 @@
     expectation holds that forecast, and is *ready once the person stops somewhere new*:
     its outcome is that new stop's location, judged in the source's probabilistic mode
     (``raw`` = P(observed), ``pvalue`` = Σ P(o) over outcomes no likelier than the observed
-    one, see :mod:`kb_expect.probabilistic`). At that stop the source makes the next
+    one, see :mod:`kb_expect.expectations.probabilistic`). At that stop the source makes the next
     forecast; the judged one stays in the tree (its value, and its evidence with the new
     forecast) until the person stops somewhere new again.
 ``human_activity:dwell(P)`` (temporal)
     How long P stays where they are: at most the *expected maximum* T = Σ_s P(s | stops) ·
     (mean_s + z · sd_s) over the flattened states s (z = 2 by default), from the visit's
     start. Validated continually: normality 1 up to T, then linear decay to 0 at 2T
-    (:class:`kb_expect.temporal.LinearDecay`). Once P walks off, the elapsed time stops at
+    (:class:`kb_expect.expectations.temporal.LinearDecay`). Once P walks off, the elapsed time
+    stops at
     the visit's end.
 
 Both carry ``content``, the numbers they stand for, so that the monitor adapts the pool when
-one changes (:func:`kb_expect.monitor.signature`).
+one changes (:func:`kb_expect.runtime.monitor.signature`).
 
 Examples
 --------
@@ -36,9 +37,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from kb_expect.expectation import Measurement, SceneView, Unknown
-from kb_expect.probabilistic import ProbabilisticExpectation
-from kb_expect.temporal import TemporalExpectation
+from kb_expect.expectations.expectation import Measurement, SceneView, Unknown
+from kb_expect.expectations.probabilistic import ProbabilisticExpectation
+from kb_expect.expectations.temporal import TemporalExpectation
 
 __all__ = ["NextLocationExpectation", "DwellExpectation"]
 

@@ -51,7 +51,7 @@ uniform start and transitions, accuracy 0.7, skip 0.2 and dwell 10 ± 5 s):
 Examples
 --------
 >>> import numpy as np
->>> from kb_expect.world import PROJECT_WORLDS
+>>> from kb_expect.io.world import PROJECT_WORLDS
 >>> from .model import load_model
 >>> true = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
 >>> rng = np.random.default_rng(0)

@@ -20,7 +20,7 @@ person stands to use the fridge, the sink, and so on. :class:`LocationMap` links
 Examples
 --------
 >>> import numpy as np
->>> from kb_expect.scene import Region
+>>> from kb_expect.scene.graph import Region
 >>> sink = Region("sink", "Sink", np.array([1.0, 0.0, 1.0]), np.array([0.6, 0.6, 2.0]))
 >>> table = Region("table", "Table", np.array([3.0, 0.0, 1.0]), np.array([1.0, 1.0, 2.0]))
 >>> where = LocationMap.from_regions(["sink", "table", "door"], [sink, table])
@@ -34,7 +34,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from kb_expect.scene import Region
+from kb_expect.scene.graph import Region
 
 __all__ = ["LocationMap"]
 

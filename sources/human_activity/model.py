@@ -39,7 +39,7 @@ goes to the start distribution.
 
 Examples
 --------
->>> from kb_expect.world import PROJECT_WORLDS
+>>> from kb_expect.io.world import PROJECT_WORLDS
 >>> m = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
 >>> len(m.activities), m.locations[:3]
 (10, ('fridge', 'cupboard', 'drawer'))
@@ -57,7 +57,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from kb_expect.checks import (
+from kb_expect.base.checks import (
     check_keys,
     check_limit,
     check_mapping,
@@ -65,8 +65,8 @@ from kb_expect.checks import (
     check_probability,
     line_of,
 )
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
-from kb_expect.tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["ActivityModel", "Activity", "Step", "LabelledStop", "load_model", "parse_model",
            "MODEL_FORMAT", "END"]
@@ -197,7 +197,7 @@ def _draw(rng: np.random.Generator, dist: Mapping[str, float]) -> str:
 def load_model(path: str | Path) -> ActivityModel:
     """Read and check an activity model file (YAML or JSON); errors name the file, line and
     field."""
-    from kb_expect.world import read_document
+    from kb_expect.io.world import read_document
 
     path = Path(path)
     doc = read_document(path)

@@ -45,7 +45,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
-from kb_expect.checks import check_number
+from kb_expect.base.checks import check_number
 
 __all__ = ["Stop", "StopDetector", "StopParameters"]
 

@@ -42,7 +42,7 @@ attached (the monitor does it); each a sorted tuple of ids, empty for a body wit
     shelf board it touches from underneath).
 ``resting_on``
     Its carriers from below, when the centre of mass of its load lies inside its support
-    polygon (margin above 0); else none. :meth:`kb_expect.scene.SceneGraph.on` answers with
+    polygon (margin above 0); else none. :meth:`kb_expect.scene.graph.SceneGraph.on` answers with
     this relation once the provider is attached.
 
 Ids: ``naive_physics:<rule>(<id>)``; tree paths ``naive_physics/<rule>``. Expectations are
@@ -73,10 +73,10 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from kb_expect.errors import NotFoundError
-from kb_expect.expectation import Expectation, SceneView
-from kb_expect.relations import RelationProvider
-from kb_expect.scene import FLOOR_ID, SceneGraph
-from kb_expect.source import KnowledgeSource, Reads, by_rule
+from kb_expect.expectations.expectation import Expectation, SceneView
+from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
+from kb_expect.scene.graph import FLOOR_ID, SceneGraph
+from kb_expect.scene.relations import RelationProvider
 
 from .analysis import Analysis, graph_of
 from .rules import RULES, make

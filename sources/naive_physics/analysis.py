@@ -44,10 +44,10 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from kb_expect.errors import SourceError
-from kb_expect.expectation import SceneView
-from kb_expect.scene import FLOOR_ID, SceneGraph
-from kb_expect.shapes import Shape
-from kb_expect.transforms import IDENTITY_QUATERNION
+from kb_expect.expectations.expectation import SceneView
+from kb_expect.scene.graph import FLOOR_ID, SceneGraph
+from kb_expect.scene.shapes import Shape
+from kb_expect.scene.transforms import IDENTITY_QUATERNION
 
 from .contacts import Body, Contact, ContactModel, local_face, paused_gc
 from .fcl_shapes import shape_frame

@@ -50,10 +50,10 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
-from kb_expect.shapes import Shape, hull_of, local_com
-from kb_expect.source import require
-from kb_expect.transforms import IDENTITY_QUATERNION, Array, Pose
+from kb_expect.base.extras import require
+from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph
+from kb_expect.scene.shapes import Shape, hull_of, local_com
+from kb_expect.scene.transforms import IDENTITY_QUATERNION, Array, Pose
 
 from .broadphase import Broadphase
 from .fcl_shapes import Triple, fcl_parts, fcl_transform, shape_frame

@@ -1,6 +1,6 @@
 """Our shapes as python-fcl geometry, and the mass properties the support rules need.
 
-Each :class:`kb_expect.shapes.Shape` becomes a tuple of *parts*: ``(fcl geometry, local
+Each :class:`kb_expect.scene.shapes.Shape` becomes a tuple of *parts*: ``(fcl geometry, local
 pose)`` pairs, the local pose relative to the body (``None`` for the body's own frame).
 
 =========== ===========================================================================
@@ -15,7 +15,7 @@ Compound    one part per sub-shape, with the sub-shape's pose composed in
 
 The geometry is built once per shape and shared by every body of that shape (python-fcl
 objects hold their geometry alive). fcl wants quaternions as ``[w, x, y, z]``; our poses are
-``[x, y, z, w]`` (:mod:`kb_expect.transforms`): :func:`fcl_transform` converts.
+``[x, y, z, w]`` (:mod:`kb_expect.scene.transforms`): :func:`fcl_transform` converts.
 
 The centre of mass is the shape's volume centroid at uniform density: the origin of a box,
 cylinder or sphere; a closed mesh's volume centroid (through trimesh), else the centre of
@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from kb_expect.base.extras import require
 from kb_expect.errors import InputError
-from kb_expect.shapes import (
+from kb_expect.scene.shapes import (
     Box,
     Compound,
     Cylinder,
@@ -40,8 +41,7 @@ from kb_expect.shapes import (
     local_bounds,
     local_com,
 )
-from kb_expect.source import require
-from kb_expect.transforms import Pose
+from kb_expect.scene.transforms import Pose
 
 __all__ = ["fcl_parts", "fcl_transform", "shape_frame"]
 

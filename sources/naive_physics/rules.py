@@ -4,7 +4,7 @@ Each expectation is about one movable body and measures it through the source's
 :class:`~.analysis.Analysis` of the scene (see the package docstring for the rules and
 thresholds). A body's support changes when a neighbour moves, and its neighbours change as
 things move, so a fixed list of ``reads`` keys cannot say when it must be revalidated:
-each expectation has an :class:`kb_expect.hooks.OnTrigger` hook on its analysis's
+each expectation has an :class:`kb_expect.expectations.hooks.OnTrigger` hook on its analysis's
 :class:`StampTrigger`, which the pool asks once per validation which bodies' contacts, loads
 or stacks changed.
 """
@@ -16,9 +16,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
-from kb_expect.hooks import OnTrigger
-from kb_expect.status import Evidence
+from kb_expect.expectations.expectation import Expectation, Measurement, SceneView, Unknown
+from kb_expect.expectations.hooks import OnTrigger
+from kb_expect.expectations.status import Evidence
 
 from .analysis import Analysis
 from .contacts import Contact
@@ -32,7 +32,8 @@ Rule = Callable[[Analysis, str], Measurement]
 @dataclass(frozen=True, eq=False)
 class StampTrigger:
     """The question a pool asks once per validation for all the rules of one kind (a
-    :class:`kb_expect.hooks.Trigger`): which bodies were stamped ``stamps`` after a token,
+    :class:`kb_expect.expectations.hooks.Trigger`): which bodies were stamped ``stamps`` after a
+    token,
     the contact model's revision when the pool last asked."""
 
     analysis: Analysis
@@ -94,7 +95,8 @@ def _position(m: float) -> str:
     return f"{abs(m):.3f} m {'inside' if m >= 0 else 'outside'} its support polygon"
 
 
-# The evidence of each rule, formatted only when read (see kb_expect.status.Evidence): a
+# The evidence of each rule, formatted only when read (see kb_expect.expectations.status.Evidence):
+# a
 # monitor validates every body's rules and reports the few that are violated.
 
 def _supported_text(m: float, corners: int, carriers: tuple[str, ...], full: float,

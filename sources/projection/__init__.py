@@ -62,9 +62,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import ClassVar
 
-from kb_expect.expectation import Expectation, SceneView
-from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads, by_rule
+from kb_expect.expectations.expectation import Expectation, SceneView
+from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
+from kb_expect.scene.graph import FLOOR_ID
 
 from .config import ProjectionConfig
 from .expectations import EndsNearExpectation, StaysExpectation

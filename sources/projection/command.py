@@ -70,10 +70,10 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, TextIO
 
-from kb_expect.checks import check_number
-from kb_expect.display import dumps
+from kb_expect.base.checks import check_number
 from kb_expect.errors import InputError, KbExpectError, SourceError
-from kb_expect.progress import Progress
+from kb_expect.runtime.progress import Progress
+from kb_expect.tree.display import dumps
 
 from .workers import worker_started
 
@@ -98,7 +98,7 @@ def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict
     warnings are kept off standard output meanwhile (see
     :func:`kb_expect.sources.projection.world.stdout_muted`).
     """
-    from kb_expect.world import load_world
+    from kb_expect.io.world import load_world
 
     from .rollout import project_scene
     from .world import load_pybullet, stdout_muted
@@ -136,7 +136,7 @@ def _one_line(text: str, limit: int = 300) -> str:
 
 def _warm_up() -> None:
     """Import what a world needs, so that a world's budget counts its own work only."""
-    import kb_expect.world  # noqa: F401
+    import kb_expect.io.world  # noqa: F401
 
     from . import rollout  # noqa: F401
     from .world import load_pybullet

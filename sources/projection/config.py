@@ -11,7 +11,7 @@ stable jitter apart.
 ``time_step`` simulation steps, so the settings that multiply the work are bounded where a
 configuration is made, for the Python API, the command line and the HTTP service alike:
 ``samples``, ``horizon``, ``position_noise`` and ``yaw_noise`` by
-:func:`kb_expect.limits.limits` (10,000 rollouts, 600 s, 1 m, π rad by default; the
+:func:`kb_expect.base.limits.limits` (10,000 rollouts, 600 s, 1 m, π rad by default; the
 environment variable ``KB_EXPECT_LIMITS`` raises them), ``moved_distance`` by the largest
 coordinate of the same limits (10 km), ``moved_angle`` and ``settle_angle`` by π (no two
 orientations are farther apart), and the engine's own settings by plausible ranges
@@ -29,11 +29,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from kb_expect.checks import check_int, check_number, over_limit
+from kb_expect.base.checks import check_int, check_number, over_limit
+from kb_expect.base.limits import limits
 from kb_expect.errors import InputError
-from kb_expect.limits import limits
-from kb_expect.probabilistic import check_mode
-from kb_expect.scene import SceneTolerances
+from kb_expect.expectations.probabilistic import check_mode
+from kb_expect.scene.graph import SceneTolerances
 
 __all__ = ["ProjectionConfig", "check_at_most", "MAX_COPIES"]
 
@@ -45,8 +45,8 @@ MAX_COPIES = 16
 def check_at_most(value: float, bound: float, field: str, limit: str | None = None, *,
                   unit: str = "") -> None:
     """Refuse ``value`` above ``bound`` with an :class:`InputError` naming ``field``; when
-    the bound is the limit ``limit`` of :class:`kb_expect.limits.Limits`, the message is
-    :func:`kb_expect.checks.over_limit`'s, which says how to change it.
+    the bound is the limit ``limit`` of :class:`kb_expect.base.limits.Limits`, the message is
+    :func:`kb_expect.base.checks.over_limit`'s, which says how to change it.
 
     >>> check_at_most(1_000_000_000, 10_000, "samples", "samples")
     Traceback (most recent call last):
@@ -171,7 +171,7 @@ class ProjectionConfig:
         changes only). A body that moved beyond the moved tolerance is re-projected only
         once it has settled.
     stays_mode:
-        The normality mode of ``stays`` (:class:`kb_expect.probabilistic.Mode`):
+        The normality mode of ``stays`` (:class:`kb_expect.expectations.probabilistic.Mode`):
         ``pvalue`` by default, so the likelier outcome scores 1 and the less likely one its
         probability (see :mod:`kb_expect.sources.projection.expectations`).
     wait_for_first:

@@ -4,7 +4,8 @@
     The projection gives X the outcomes ``stays`` with probability 1 − p_moved and
     ``moves`` with p_moved. The observed outcome is ``moves`` when X is now more than the
     moved tolerance (2 cm / 5°) away from the pose the projection started from, else
-    ``stays``. It is scored by :class:`~kb_expect.probabilistic.ProbabilisticExpectation`
+    ``stays``. It is scored by
+    :class:`~kb_expect.expectations.probabilistic.ProbabilisticExpectation`
     in the mode ``stays_mode``, ``pvalue`` by default: the likelier outcome scores 1 and the
     less likely one its probability. So a body the projection expects to stay (p_moved
     0.06) scores 1 while it stays and 0.06 if it moves; a body it expects to fall (p_moved
@@ -25,18 +26,19 @@
     (``unready``) while X has not moved, while it is still moving, and for a body the
     projection does not expect to move.
 
-Both read ``pose:X`` (``ends_near`` also ``seen:X``; hook :class:`~kb_expect.hooks.OnChange`)
-and follow the projector (an :class:`~kb_expect.hooks.OnTrigger` hook on it, the pool's
-:class:`~kb_expect.hooks.Trigger`). While no projection
+Both read ``pose:X`` (``ends_near`` also ``seen:X``; hook
+:class:`~kb_expect.expectations.hooks.OnChange`)
+and follow the projector (an :class:`~kb_expect.expectations.hooks.OnTrigger` hook on it, the pool's
+:class:`~kb_expect.expectations.hooks.Trigger`). While no projection
 exists they are unknown (``unready``); when the projection failed, ``failed``.
 """
 
 from __future__ import annotations
 
-from kb_expect.expectation import Expectation, Measurement, SceneView, Unknown
-from kb_expect.hooks import OnChange, OnTrigger
-from kb_expect.probabilistic import ProbabilisticExpectation
-from kb_expect.status import Status
+from kb_expect.expectations.expectation import Expectation, Measurement, SceneView, Unknown
+from kb_expect.expectations.hooks import OnChange, OnTrigger
+from kb_expect.expectations.probabilistic import ProbabilisticExpectation
+from kb_expect.expectations.status import Status
 
 from .projector import Projector, Taken
 

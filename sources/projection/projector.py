@@ -22,7 +22,8 @@ and serves all of its expectations. Its policy:
 * **When a result is taken up.** Deterministically: a projection started at validation k
   is joined (waiting for it if it has not finished) at the next validation in which any of
   the source's expectations is validated, and the source's expectations are due at that
-  validation (the projector is their :class:`kb_expect.hooks.Trigger`). Whether a result
+  validation (the projector is their :class:`kb_expect.expectations.hooks.Trigger`). Whether a
+  result
   is taken up therefore never depends on how fast the machine is, and ``replay`` gives the
   same lines on every run. The first projection of a scene is waited for at once when
   ``wait_for_first`` is set (the default); otherwise the expectations are unknown
@@ -61,10 +62,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from kb_expect.errors import KbExpectError
-from kb_expect.expectation import SceneView
-from kb_expect.scene import Entity
-from kb_expect.shapes import Compound, Mesh, Shape
-from kb_expect.transforms import Pose
+from kb_expect.expectations.expectation import SceneView
+from kb_expect.scene.graph import Entity
+from kb_expect.scene.shapes import Compound, Mesh, Shape
+from kb_expect.scene.transforms import Pose
 
 from .config import ProjectionConfig
 from .rollout import Projection, project_entities, world_for
@@ -181,7 +182,8 @@ class Projector:
         """Whether a projection was started and not yet taken up."""
         return self._pending is not None
 
-    # -- as a trigger of the pool (kb_expect.hooks.Trigger) ----------------------------------
+    # -- as a trigger of the pool (kb_expect.expectations.hooks.Trigger)
+    # ----------------------------------
     def mark(self) -> Hashable:
         """A token for the projections seen so far (started or taken up)."""
         return self._epoch

@@ -40,8 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kb_expect.scene import Entity
-from kb_expect.transforms import Array, Pose, quaternion_multiply, yaw_quaternion
+from kb_expect.scene.graph import Entity
+from kb_expect.scene.transforms import Array, Pose, quaternion_multiply, yaw_quaternion
 
 from .config import ProjectionConfig
 from .sequential import sample

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kb_expect.transforms import Pose
+from kb_expect.scene.transforms import Pose
 
 from .config import ProjectionConfig
 from .world import BulletWorld

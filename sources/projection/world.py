@@ -60,7 +60,7 @@ get many copies (:meth:`~kb_expect.sources.projection.config.ProjectionConfig.co
 :class:`~kb_expect.errors.InputError`, which ``kb-expect project`` prints as the world's
 error line and the monitor reports as the source's failure):
 
-* more bodies than :attr:`kb_expect.limits.Limits.project_bodies` (1,000;
+* more bodies than :attr:`kb_expect.base.limits.Limits.project_bodies` (1,000;
   ``KB_EXPECT_LIMITS="project_bodies=..."`` changes it);
 * movable bodies that *start deep inside one another* (:class:`StartOverlapError`): two
   movable bodies whose penetration, as Bullet's own narrow phase measures it
@@ -96,13 +96,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kb_expect.checks import over_limit
+from kb_expect.base.checks import over_limit
+from kb_expect.base.extras import require
+from kb_expect.base.limits import limits
 from kb_expect.errors import InputError
-from kb_expect.limits import limits
-from kb_expect.scene import FLOOR_ID, Entity
-from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
-from kb_expect.source import require
-from kb_expect.transforms import Array, Pose, quaternion_to_matrix
+from kb_expect.scene.graph import FLOOR_ID, Entity
+from kb_expect.scene.shapes import Box, Compound, Cylinder, Mesh, Shape, Sphere, local_bounds
+from kb_expect.scene.transforms import Array, Pose, quaternion_to_matrix
 
 from .config import MAX_COPIES
 
@@ -163,7 +163,7 @@ class StartOverlapError(PhysicsLoadError):
 
 def check_body_count(entities: Iterable[Entity]) -> None:
     """Refuse a world with more simulated bodies (the entities with a shape; the floor
-    plane is not counted) than :attr:`kb_expect.limits.Limits.project_bodies`."""
+    plane is not counted) than :attr:`kb_expect.base.limits.Limits.project_bodies`."""
     n = sum(1 for e in entities if e.shape is not None)
     bound = limits().project_bodies
     if n > bound:
@@ -209,7 +209,7 @@ class Body:
 def _com_of(shape: Shape) -> Array:
     """The centre of mass of ``shape`` in its own frame (see the module docstring): the
     bounds' centre, volume-weighted over parts by their bounds. Known difference, left for
-    its own change: naive_physics uses :func:`kb_expect.shapes.local_com` (a closed mesh's
+    its own change: naive_physics uses :func:`kb_expect.scene.shapes.local_com` (a closed mesh's
     volume centroid, parts weighted by their volume), up to 2.8 cm away on the shared
     meshes, so the two sources judge slightly different bodies."""
     if isinstance(shape, Mesh):

@@ -2,7 +2,7 @@
 
 KnowRob inferred where an object is kept from storage-place rules in its ontology
 (``Refrigerator ⊑ ∃typePrimaryFunction-StoragePlaceFor.Perishable``). This source does the
-same with :mod:`kb_expect.storage_rules` over the world's ontology (the household ontology,
+same with :mod:`kb_expect.sources.storage.rules` over the world's ontology (the household ontology,
 ``ontology/household.ttl``, plus the world's declared types): every movable object whose
 class has storage places is expected in one of them, *when the context says things should
 be put away*.
@@ -45,12 +45,12 @@ from collections.abc import Hashable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from kb_expect.checks import check_number, check_probability
+from kb_expect.base.checks import check_number, check_probability
 from kb_expect.errors import InputError
-from kb_expect.expectation import Expectation, SceneView
-from kb_expect.probabilistic import check_mode
-from kb_expect.scene import FLOOR_ID
-from kb_expect.source import KnowledgeSource, Reads, by_rule
+from kb_expect.expectations.expectation import Expectation, SceneView
+from kb_expect.expectations.probabilistic import check_mode
+from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
+from kb_expect.scene.graph import FLOOR_ID
 
 from .expectation import ELSEWHERE, OTHER, StoredExpectation
 from .locate import Location, locate
@@ -114,7 +114,7 @@ class StorageSource(KnowledgeSource):
         self.config = config or StorageConfig()
         self._ontology: Any = None
         if self.config.ontology_files:
-            from kb_expect.ontology import Ontology
+            from kb_expect.ontology.hierarchy import Ontology
 
             self._ontology = Ontology.load(list(self.config.ontology_files))
 
@@ -130,8 +130,8 @@ class StorageSource(KnowledgeSource):
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
         if not self.put_away(scene.context):
             return
-        from kb_expect.ontology import default_ontology
-        from kb_expect.storage_rules import StorageRules, or_join
+        from kb_expect.ontology.hierarchy import default_ontology
+        from kb_expect.sources.storage.rules import StorageRules, or_join
 
         onto = self._ontology if self._ontology is not None else scene.ontology
         if onto is None:  # a world loaded without an ontology

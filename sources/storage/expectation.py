@@ -11,7 +11,8 @@ outcomes are
 - each forbidden class (``Floor``, from a placement rule of the ontology): the least
   probable outcome.
 
-It is a :class:`~kb_expect.probabilistic.ProbabilisticExpectation`, so the mode decides how
+It is a :class:`~kb_expect.expectations.probabilistic.ProbabilisticExpectation`, so the mode
+decides how
 the observed outcome's probability becomes a normality (``pvalue`` by default: any most
 probable place scores 1). The evidence names the place found, its probability and the
 reason the object belongs where it does.
@@ -22,10 +23,10 @@ from __future__ import annotations
 from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
-from kb_expect.expectation import Measurement, SceneView, Unknown
-from kb_expect.observed import stale
-from kb_expect.probabilistic import ProbabilisticExpectation
-from kb_expect.storage_rules import Forbidden, Placement, reasons
+from kb_expect.expectations.expectation import Measurement, SceneView, Unknown
+from kb_expect.expectations.observed import stale
+from kb_expect.expectations.probabilistic import ProbabilisticExpectation
+from kb_expect.sources.storage.rules import Forbidden, Placement, reasons
 
 from .locate import locate
 

@@ -8,7 +8,7 @@
    passed over.
 2. **What it rests on** (``scene.on(id)``: the ``resting_on`` relation of naive_physics
    when that source runs, the geometric placeholder otherwise, see
-   :mod:`kb_expect.relations`).
+   :mod:`kb_expect.scene.relations`).
    An entity whose type is a surface storage place (a Shelf) puts the object *on* that
    place; one of another storage place (a hollow cupboard) only when the object's centre
    is within its bounds (on its bottom, not on its top). The floor (or an entity of a
@@ -28,8 +28,8 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
-from kb_expect.expectation import SceneView
-from kb_expect.scene import FLOOR_ID
+from kb_expect.expectations.expectation import SceneView
+from kb_expect.scene.graph import FLOOR_ID
 
 __all__ = ["Location", "locate"]
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from kb_expect.cli import main
+from kb_expect.cli.main import main
 from kb_expect.testing import modules_loaded
 
 pytest.importorskip("pybullet")
@@ -151,7 +151,7 @@ def test_the_progress_bar_goes_to_a_terminal_only(worlds: list[Path]) -> None:
 
 
 def test_the_core_imports_no_pybullet() -> None:
-    code = "import kb_expect, kb_expect.cli, kb_expect.sources.projection.command"
+    code = "import kb_expect, kb_expect.cli.main, kb_expect.sources.projection.command"
     assert modules_loaded(code, ["pybullet"]) == []
 
 
@@ -236,7 +236,7 @@ def test_the_limits_hold_for_the_python_api_and_the_environment_raises_them(
 
 
 def test_the_help_states_the_default_budget() -> None:
-    from kb_expect.cli import build_parser
+    from kb_expect.cli.main import build_parser
     from kb_expect.sources.projection.command import BUDGET
 
     parser = build_parser()

@@ -25,7 +25,7 @@ from typing import Any
 
 import pytest
 
-from kb_expect.history import HistoryStore
+from kb_expect.runtime.history import HistoryStore
 from kb_expect.testing import chattr_immutable
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -288,7 +288,7 @@ def test_alert_option_raises_once_with_hysteresis(tmp_path: Path) -> None:
                                   "s=0.2:1.5"])
 def test_a_bad_alert_rule_names_the_option(text: str) -> None:
     from kb_expect.errors import InputError
-    from kb_expect.replay import parse_alert
+    from kb_expect.runtime.replay import parse_alert
 
     with pytest.raises(InputError) as caught:
         parse_alert(text)
@@ -565,7 +565,7 @@ def test_a_nul_in_a_path_is_one_error_line(option: str, tmp_path: Path,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     """A NUL cannot reach a process through its arguments (``execve`` ends each at the
     first NUL), but it can through the Python API, which :func:`kb_expect.cli.main` is."""
-    from kb_expect.cli import main
+    from kb_expect.cli.main import main
 
     bad = str(tmp_path / "a\0b")
     args = ["replay", str(BREAKFAST), bad if option == "events" else str(BUMP),

@@ -89,7 +89,7 @@ def test_help_stays_as_it_was_and_no_command_prints_it_with_status_2() -> None:
 
 
 BOOM = '''
-from kb_expect.source import KnowledgeSource
+from kb_expect.plugins.source import KnowledgeSource
 
 
 class BoomSource(KnowledgeSource):
@@ -142,7 +142,7 @@ def test_a_bug_is_one_line_with_status_1_and_the_traceback_only_with_debug(
 
 INTERRUPTED = '''
 import sys
-from kb_expect import cli
+from kb_expect.cli import main as cli
 
 
 def add(sub):

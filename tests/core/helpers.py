@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from kb_expect import Expectation, LogicalExpectation, Measurement, Unknown
-from kb_expect.status import Status
+from kb_expect.expectations.status import Status
 
 
 class Const(Expectation):

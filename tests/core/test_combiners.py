@@ -128,7 +128,7 @@ def test_clip_bounds_a_value_to_the_unit_interval() -> None:
     # the weighted mean and the product clip their result: with non-negative weights and
     # values in [0, 1] neither can leave [0, 1] (rounding is monotone), so the combiners'
     # own tests never reach the clip's branches; its contract is checked here directly
-    from kb_expect.combiners import _clip
+    from kb_expect.tree.combiners import _clip
 
     assert [_clip(x) for x in (-0.5, 0.0, 0.3, 1.0, 1.5, 3.0)] == [
         0.0, 0.0, 0.3, 1.0, 1.0, 1.0]

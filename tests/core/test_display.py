@@ -17,9 +17,9 @@ from kb_expect import (
     render_dot,
     render_text,
 )
-from kb_expect.display import ASCII, UNICODE, dumps, format_normality
-from kb_expect.status import Status
-from kb_expect.tree import NormalityNode
+from kb_expect.expectations.status import Status
+from kb_expect.tree.display import ASCII, UNICODE, dumps, format_normality
+from kb_expect.tree.nodes import NormalityNode
 
 from .helpers import Const
 

@@ -21,7 +21,7 @@ from kb_expect import (
     TemporalExpectation,
     Unknown,
 )
-from kb_expect.tolerances import DEFAULT_TOLERANCES
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 
 from .helpers import logical
 
@@ -578,7 +578,7 @@ def test_a_distribution_may_give_an_outcome_no_probability() -> None:
 
 
 def test_the_sum_tolerance_is_inclusive() -> None:
-    from kb_expect.probabilistic import check_distribution
+    from kb_expect.expectations.probabilistic import check_distribution
 
     # 0.75 is exactly 0.25 from 1: accepted with a tolerance of 0.25, refused with less
     assert check_distribution({"a": 0.5, "b": 0.25}, tolerance=0.25) == {"a": 0.5, "b": 0.25}

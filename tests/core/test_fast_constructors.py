@@ -8,11 +8,11 @@ from typing import Any
 import numpy as np
 
 from kb_expect import LogicalExpectation
-from kb_expect.events import Event, _frame_event
-from kb_expect.scene import Entity
-from kb_expect.shapes import Box
-from kb_expect.transforms import Pose
-from kb_expect.tree import NormalityNode, _node, leaf_node
+from kb_expect.io.events import Event, _frame_event
+from kb_expect.scene.graph import Entity
+from kb_expect.scene.shapes import Box
+from kb_expect.scene.transforms import Pose
+from kb_expect.tree.nodes import NormalityNode, _node, leaf_node
 
 
 def _same(a: Any, b: Any) -> None:
@@ -58,7 +58,7 @@ def test_the_one_encoder_of_display_dumps_equals_json_dumps() -> None:
 
     import pytest
 
-    from kb_expect.display import dumps
+    from kb_expect.tree.display import dumps
 
     line = {"t": 2.5, "normality": None, "violations": ["geometry:in_region(tasse_é)", "x"],
             "alerts": [{"t": 1e-7, "normality": 0.1 + 0.2, "node": "a/b"}]}
@@ -72,8 +72,8 @@ def test_the_one_encoder_of_display_dumps_equals_json_dumps() -> None:
 
 
 def test_bottom_equals_the_lower_z_of_the_bounds() -> None:
-    from kb_expect.shapes import Cylinder
-    from kb_expect.transforms import yaw_quaternion
+    from kb_expect.scene.shapes import Cylinder
+    from kb_expect.scene.transforms import yaw_quaternion
     turned = np.array([0.3826834, 0.0, 0.0, 0.9238795])  # 45° about x
     for shape in (Box((0.2, 0.4, 0.6)), Cylinder(0.03, 0.1), None):
         for q in (None, yaw_quaternion(0.7), turned):

@@ -1,5 +1,5 @@
 """The limits are documented where a user looks for them: every field of
-:class:`kb_expect.limits.Limits` has a row in docs/interfaces.md with its default."""
+:class:`kb_expect.base.limits.Limits` has a row in docs/interfaces.md with its default."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import dataclasses
 import re
 from pathlib import Path
 
-from kb_expect.limits import DEFAULT_LIMITS, Limits
+from kb_expect.base.limits import DEFAULT_LIMITS, Limits
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "interfaces.md"
 

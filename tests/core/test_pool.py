@@ -25,9 +25,9 @@ from kb_expect import (
     Status,
     TreeError,
 )
-from kb_expect.display import node_to_dict
-from kb_expect.observed import ObservedFact
-from kb_expect.tree import is_close_tree
+from kb_expect.expectations.observed import ObservedFact
+from kb_expect.tree.display import node_to_dict
+from kb_expect.tree.nodes import is_close_tree
 
 from .helpers import Const, Reader, logical
 

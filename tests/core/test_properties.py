@@ -29,8 +29,8 @@ from kb_expect import (
     Threshold,
     WeightedMean,
 )
-from kb_expect.display import node_to_dict
-from kb_expect.tree import NormalityNode, is_close_tree
+from kb_expect.tree.display import node_to_dict
+from kb_expect.tree.nodes import NormalityNode, is_close_tree
 
 from .helpers import Const, Reader
 

@@ -19,7 +19,7 @@ import pytest
 
 import kb_expect
 from kb_expect import InputError, KnowledgeSource, SourceError, SourceRegistry, UnknownSourceError
-from kb_expect.status import Status
+from kb_expect.expectations.status import Status
 from kb_expect.testing import modules_loaded
 
 FAKE_SOURCE = '''
@@ -276,7 +276,8 @@ HEAVY = ("fcl", "pybullet", "rdflib", "trimesh", "matplotlib", "scipy")
 
 
 def test_importing_the_core_loads_no_heavy_library() -> None:
-    code = ("import kb_expect, kb_expect.cli, kb_expect.registry, kb_expect.display\n"
+    code = ("import kb_expect, kb_expect.cli.main, kb_expect.plugins.registry, "
+            "kb_expect.tree.display\n"
             "kb_expect.SourceRegistry().names()")
     assert modules_loaded(code, HEAVY) == []
 

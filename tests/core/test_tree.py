@@ -24,7 +24,7 @@ from kb_expect import (
     by_subject,
     diagnose,
 )
-from kb_expect.tree import NormalityNode, iter_violations
+from kb_expect.tree.nodes import NormalityNode, iter_violations
 
 from .helpers import Const, logical
 
@@ -624,7 +624,7 @@ def _same_node(a: NormalityNode, b: NormalityNode) -> None:
 def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
     import random
 
-    from kb_expect.tree import (
+    from kb_expect.tree.nodes import (
         category_node,
         leaf_node,
         patched_category,
@@ -662,7 +662,7 @@ def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
 
 
 def test_diagnose_shares_lifted_roots_only_where_they_are_equal() -> None:
-    from kb_expect.tree import _lifted_root
+    from kb_expect.tree.nodes import _lifted_root
 
     inner = ExpectationCategory("inner", [Const("a:0", 0.0), Const("a:1", 0.0),
                                           Const("a:2", 0.5), Const("a:3", 0.5, critical=0.9),
@@ -685,7 +685,7 @@ def test_diagnose_shares_lifted_roots_only_where_they_are_equal() -> None:
 
 
 def test_combine_leaves_out_the_unknown_and_caps_by_the_alarms() -> None:
-    from kb_expect.tree import combine
+    from kb_expect.tree.nodes import combine
 
     items = [("a", 1.0), ("b", None), ("c", 0.5)]
     assert combine(Mean(), items) == 0.75                      # b is left out, not 0
@@ -699,7 +699,7 @@ def test_combine_leaves_out_the_unknown_and_caps_by_the_alarms() -> None:
 
 def _patched() -> NormalityNode:
     """A big mean category after one change: a patched node whose children are not made."""
-    from kb_expect.tree import (
+    from kb_expect.tree.nodes import (
         _PATCH_MIN,
         _PatchedNode,
         category_node,
@@ -748,7 +748,7 @@ def test_a_lowering_is_the_rise_of_the_root_were_the_leaf_met() -> None:
 
 
 def test_diagnose_of_a_lone_leaf() -> None:
-    from kb_expect.tree import leaf_node
+    from kb_expect.tree.nodes import leaf_node
 
     def alone(value: float | None) -> NormalityNode:
         e = Const("a:0", value)
@@ -772,7 +772,7 @@ def test_lowerings_equal_to_twelve_decimals_are_tied() -> None:
 
 
 def test_is_close_tree_compares_shape_status_and_values() -> None:
-    from kb_expect.tree import is_close_tree
+    from kb_expect.tree.nodes import is_close_tree
 
     def tree(*values: float | None, name: str = "root") -> NormalityNode:
         return ExpectationCategory(name, [Const(f"a:{i}", v) for i, v in enumerate(values)]
@@ -790,7 +790,7 @@ def test_is_close_tree_compares_shape_status_and_values() -> None:
 
 
 def test_a_leaf_node_counts_itself_violated_only_below_one() -> None:
-    from kb_expect.tree import leaf_node
+    from kb_expect.tree.nodes import leaf_node
 
     def node(value: float | None) -> NormalityNode:
         e = Const("a:0", value)

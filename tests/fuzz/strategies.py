@@ -770,7 +770,7 @@ _EDGE_MASSES = [0, 1e-12, 1e-6, 1.0, 1e5]
 
 @st.composite
 def edge_worlds(draw: Any) -> dict[str, Any]:
-    """Worlds of valid shape whose numbers sit at the limits (``kb_expect.limits``): a
+    """Worlds of valid shape whose numbers sit at the limits (``kb_expect.base.limits``): a
     micron or a kilometre wide, 10 km out, 100 t heavy, frictionless or glued, stacked in
     one spot. They are accepted, so they reach FCL and PyBullet: what a native crash needs."""
     edge = st.sampled_from(_EDGE_COORDS)

@@ -63,7 +63,7 @@ DRIVER = textwrap.dedent('''
     import contextlib, io, json, re, signal, sys, time, traceback
     cases_file, results_file, first, limit = sys.argv[1], sys.argv[2], int(sys.argv[3]), \\
         float(sys.argv[4])
-    from kb_expect.cli import main
+    from kb_expect.cli.main import main
 
     class Hang(BaseException):
         pass

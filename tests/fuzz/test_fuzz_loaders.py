@@ -31,9 +31,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from kb_expect.errors import InputError
-from kb_expect.events import apply_event, parse_event, read_events
-from kb_expect.ontology import default_ontology
-from kb_expect.world import load_world, parse_world
+from kb_expect.io.events import apply_event, parse_event, read_events
+from kb_expect.io.world import load_world, parse_world
+from kb_expect.ontology.hierarchy import default_ontology
 
 from .strategies import (
     EVENT_WORLD,

@@ -19,7 +19,7 @@ import pytest
 
 import kb_expect
 from kb_expect.errors import InputError
-from kb_expect.history import (
+from kb_expect.runtime.history import (
     SCHEMA_VERSION,
     HistoryError,
     HistoryStore,
@@ -252,7 +252,7 @@ def test_intervals_of_a_hand_made_sequence() -> None:
 
 CHILD = textwrap.dedent("""
     import sys
-    from kb_expect.history import HistoryStore
+    from kb_expect.runtime.history import HistoryStore
 
     def committed(seqs):
         sys.stdout.write("".join(f"{s}\\n" for s in seqs))
@@ -411,7 +411,7 @@ def test_a_version_1_database_is_upgraded_in_place(tmp_path: Path) -> None:
 
 def alert(t: float, state: str, node: str = "situation",
           normality: float | None = 0.4) -> dict[str, Any]:
-    """An :meth:`kb_expect.alerts.Alert.to_dict` of a threshold alert."""
+    """An :meth:`kb_expect.runtime.alerts.Alert.to_dict` of a threshold alert."""
     return {"t": t, "kind": "threshold", "state": state, "node": node, "normality": normality}
 
 

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from kb_expect.history import HistoryStore
-from kb_expect.plots import plot_normality, short_name, write_normality_csv
+from kb_expect.runtime.history import HistoryStore
+from kb_expect.runtime.plots import plot_normality, short_name, write_normality_csv
 from kb_expect.testing import modules_loaded
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -72,7 +72,8 @@ def test_short_names() -> None:
 
 
 def test_importing_plots_does_not_import_matplotlib() -> None:
-    assert modules_loaded("import kb_expect.plots, kb_expect.history, kb_expect.progress",
+    assert modules_loaded("import kb_expect.runtime.plots, kb_expect.runtime.history, "
+                          "kb_expect.runtime.progress",
                           ["matplotlib"]) == []
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import time
 
-from kb_expect.progress import Progress
+from kb_expect.runtime.progress import Progress
 
 
 class FakeTerminal(io.StringIO):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from kb_expect import ExpectationCategory, InputError, LogicalExpectation
-from kb_expect.alerts import AlertRule, AlertTracker
-from kb_expect.expectation import Expectation, Measurement
+from kb_expect.expectations.expectation import Expectation, Measurement
+from kb_expect.runtime.alerts import AlertRule, AlertTracker
 
 
 class Level(Expectation):

@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 
 from kb_expect import KnowledgeSource, LogicalExpectation, Reads, Status
-from kb_expect.monitor import Monitor
+from kb_expect.io.world import load_world
+from kb_expect.runtime.monitor import Monitor
 from kb_expect.sources.geometry import GeometrySource
-from kb_expect.world import load_world
 
 WORLD = Path(__file__).resolve().parents[2] / "worlds" / "breakfast.yaml"
 
@@ -120,7 +120,7 @@ class Counting(KnowledgeSource):
 
 
 def test_source_regenerates_only_for_the_types_and_context_it_reads() -> None:
-    from kb_expect.events import apply_event, parse_event
+    from kb_expect.io.events import apply_event, parse_event
 
     source = Counting()
     monitor = Monitor(load_world(WORLD), [source])

@@ -31,14 +31,14 @@ from typing import Any
 import pytest
 
 from kb_expect import KnowledgeSource, LogicalExpectation
-from kb_expect.events import Event, read_events
-from kb_expect.expectation import Expectation
-from kb_expect.history import HistoryStore, ResumePoint
-from kb_expect.monitor import Monitor
-from kb_expect.replay import indexed_validations
-from kb_expect.scene import SceneGraph
-from kb_expect.source import Reads
-from kb_expect.world import load_world
+from kb_expect.expectations.expectation import Expectation
+from kb_expect.io.events import Event, read_events
+from kb_expect.io.world import load_world
+from kb_expect.plugins.source import Reads
+from kb_expect.runtime.history import HistoryStore, ResumePoint
+from kb_expect.runtime.monitor import Monitor
+from kb_expect.runtime.replay import indexed_validations
+from kb_expect.scene.graph import SceneGraph
 
 ROOT = Path(__file__).resolve().parents[2]
 BREAKFAST = ROOT / "worlds" / "breakfast.yaml"

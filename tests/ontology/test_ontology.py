@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("rdflib")
 
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.ontology import (  # noqa: E402
+from kb_expect.ontology.hierarchy import (  # noqa: E402
     DEFAULT_ONTOLOGY,
     KNOWROB_NS,
     Ontology,
@@ -380,7 +380,7 @@ def test_external_xml_entities_are_not_fetched(tmp_path: Path, no_network: None)
 
 
 def test_importing_the_module_does_not_import_rdflib() -> None:
-    code = ("import sys, kb_expect.ontology as o; "
+    code = ("import sys, kb_expect.ontology.hierarchy as o; "
             "assert o.DEFAULT_ONTOLOGY.is_file(); "
             "assert 'rdflib' not in sys.modules, 'rdflib was imported'")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -25,8 +25,8 @@ pytest.importorskip("rdflib")
 from rdflib.compare import isomorphic  # noqa: E402
 
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.ontology import DEFAULT_ONTOLOGY, KNOWROB_NS, Ontology, cache_folder  # noqa: E402
-from kb_expect.storage_rules import StorageRules  # noqa: E402
+from kb_expect.ontology.hierarchy import DEFAULT_ONTOLOGY, KNOWROB_NS, Ontology, cache_folder  # noqa: E402
+from kb_expect.sources.storage.rules import StorageRules  # noqa: E402
 from kb_expect.testing import chattr_immutable
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -360,7 +360,7 @@ def _run(code: str, folder: Path) -> subprocess.CompletedProcess[str]:
 
 
 def test_a_warm_process_loads_a_world_without_rdflib(tmp_path: Path) -> None:
-    code = ("import sys; from kb_expect.world import load_world; "
+    code = ("import sys; from kb_expect.io.world import load_world; "
             "scene = load_world('worlds/breakfast.yaml'); "
             "print(len(scene.ontology), 'rdflib' in sys.modules)")
     folder = tmp_path / "cache"
@@ -374,7 +374,7 @@ def test_a_warm_process_loads_a_world_without_rdflib(tmp_path: Path) -> None:
 
 def test_check_gives_the_same_output_whatever_the_cache(tmp_path: Path) -> None:
     # cold, warm, and with a folder that cannot be used: same output, no error
-    code = ("import sys; from kb_expect.cli import main; "
+    code = ("import sys; from kb_expect.cli.main import main; "
             "rc = main(['check', 'worlds/breakfast.yaml', '--format', 'json']); "
             "print('rdflib' in sys.modules, rc, file=sys.stderr)")
     blocker = tmp_path / "blocker"
@@ -404,7 +404,7 @@ def test_the_cache_keeps_the_most_recently_used_entries(cache: Path, tmp_path: P
     # every file loaded gets an entry, temporary ones too: the cache must stay bounded
     import time
 
-    from kb_expect import ontology
+    from kb_expect.ontology import hierarchy as ontology
 
     monkeypatch.setattr(ontology, "_CACHE_MAX_ENTRIES", 3)
     files = []

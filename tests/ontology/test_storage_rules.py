@@ -11,8 +11,8 @@ import pytest
 pytest.importorskip("rdflib")
 
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.ontology import DEFAULT_ONTOLOGY, Ontology, default_ontology, local_name  # noqa: E402
-from kb_expect.storage_rules import StorageRules  # noqa: E402
+from kb_expect.ontology.hierarchy import DEFAULT_ONTOLOGY, Ontology, default_ontology, local_name  # noqa: E402
+from kb_expect.sources.storage.rules import StorageRules  # noqa: E402
 from kb_expect.testing import require_data, shared_data
 
 DATA = shared_data()

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError, KbExpectError
-from kb_expect.events import apply_event, parse_event, read_events
-from kb_expect.scene import Agent, Entity, SceneGraph
-from kb_expect.world import load_world
+from kb_expect.io.events import apply_event, parse_event, read_events
+from kb_expect.io.world import load_world
+from kb_expect.scene.graph import Agent, Entity, SceneGraph
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ROOT / "worlds"

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
+from kb_expect.base.limits import DEFAULT_LIMITS, Limits, use_limits
 from kb_expect.errors import InputError
-from kb_expect.events import parse_event, read_events
-from kb_expect.limits import DEFAULT_LIMITS, Limits, use_limits
-from kb_expect.world import load_world
+from kb_expect.io.events import parse_event, read_events
+from kb_expect.io.world import load_world
 
 BASE = """\
 format: kb-expect/world@1

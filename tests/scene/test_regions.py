@@ -7,7 +7,7 @@ import random
 
 import numpy as np
 
-from kb_expect.scene import Agent, Region, SceneGraph
+from kb_expect.scene.graph import Agent, Region, SceneGraph
 
 
 def test_regions_at_equals_contains_sorted_by_volume_then_id() -> None:

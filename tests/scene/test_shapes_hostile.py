@@ -25,10 +25,10 @@ from typing import Any
 
 import pytest
 
+from kb_expect.base.limits import ENV_VAR, limits, use_limits
 from kb_expect.errors import InputError
-from kb_expect.limits import ENV_VAR, limits, use_limits
-from kb_expect.shapes import Box, Cylinder, Mesh, Sphere, mesh_counts, parse_shape
-from kb_expect.world import load_world
+from kb_expect.io.world import load_world
+from kb_expect.scene.shapes import Box, Cylinder, Mesh, Sphere, mesh_counts, parse_shape
 
 pytest.importorskip("trimesh")
 pytest.importorskip("fcl")

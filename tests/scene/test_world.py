@@ -13,10 +13,10 @@ import pytest
 import yaml
 
 from kb_expect.errors import InputError
-from kb_expect.scene import FLOOR_ID, Entity
-from kb_expect.shapes import Box, Compound, Cylinder, Mesh, Sphere, load_mesh
+from kb_expect.io.world import load_world
+from kb_expect.scene.graph import FLOOR_ID, Entity
+from kb_expect.scene.shapes import Box, Compound, Cylinder, Mesh, Sphere, load_mesh
 from kb_expect.testing import shared_data
-from kb_expect.world import load_world
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ROOT / "worlds"

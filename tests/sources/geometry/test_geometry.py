@@ -1,6 +1,6 @@
 """The ``geometry`` knowledge source, rule by rule, through the monitor.
 
-Each test builds a real world file, runs a :class:`kb_expect.monitor.Monitor` with the
+Each test builds a real world file, runs a :class:`kb_expect.runtime.monitor.Monitor` with the
 :class:`GeometrySource`, feeds it event lines and reads the validated tree.
 """
 
@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 
 from kb_expect import testing
-from kb_expect.monitor import Monitor, Snapshot
-from kb_expect.scene import SceneGraph
+from kb_expect.expectations.status import Status
+from kb_expect.runtime.monitor import Monitor, Snapshot
+from kb_expect.scene.graph import SceneGraph
 from kb_expect.sources.geometry import GeometrySource
-from kb_expect.status import Status
 from kb_expect.testing import leaf, step
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -14,6 +14,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from kb_expect.io.world import PROJECT_WORLDS, load_world
 from kb_expect.sources.human_activity import DEFAULT_MODEL
 from kb_expect.sources.human_activity.foreign import (
     FOREIGN_ACTIVITIES,
@@ -26,7 +27,6 @@ from kb_expect.sources.human_activity.foreign import (
 from kb_expect.sources.human_activity.generator import TRUE_ACTIVITIES, stand_points
 from kb_expect.sources.human_activity.locations import LocationMap
 from kb_expect.sources.human_activity.model import load_model
-from kb_expect.world import PROJECT_WORLDS, load_world
 
 MODEL = load_model(DEFAULT_MODEL)
 KITCHEN = load_world(PROJECT_WORLDS / "kitchen_morning.yaml")

@@ -72,7 +72,7 @@ def test_posteriors_equal_hmmlearn_predict_proba_on_each_prefix(seed: int) -> No
 
 def test_flattened_activity_model_equals_hmmlearn_too() -> None:
     hmm_mod = pytest.importorskip("hmmlearn.hmm")
-    from kb_expect.world import PROJECT_WORLDS
+    from kb_expect.io.world import PROJECT_WORLDS
 
     h = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml").flatten()
     ref = hmm_mod.CategoricalHMM(n_components=h.n_states, n_features=h.B.shape[1],

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
+from kb_expect.io.world import PROJECT_WORLDS
 from kb_expect.sources.human_activity import HumanActivitySource
 from kb_expect.sources.human_activity.hmm import forward
 from kb_expect.sources.human_activity.learn import _instances, baum_welch, learn_supervised
@@ -27,7 +28,6 @@ from kb_expect.sources.human_activity.model import (
     Step,
     load_model,
 )
-from kb_expect.world import PROJECT_WORLDS
 
 from .helpers import write
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from kb_expect.scene import Region
+from kb_expect.scene.graph import Region
 from kb_expect.sources.human_activity.locations import LocationMap
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
+from kb_expect.io.world import PROJECT_WORLDS
 from kb_expect.sources.human_activity.model import load_model, parse_model
-from kb_expect.world import PROJECT_WORLDS
 
 from .helpers import TINY_MODEL, write
 

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from kb_expect.events import parse_event
-from kb_expect.logical import LogicalExpectation
-from kb_expect.monitor import Monitor
-from kb_expect.registry import SourceRegistry
-from kb_expect.source import KnowledgeSource
+from kb_expect.expectations.logical import LogicalExpectation
+from kb_expect.io.events import parse_event
+from kb_expect.io.world import PROJECT_WORLDS, load_world
+from kb_expect.plugins.registry import SourceRegistry
+from kb_expect.plugins.source import KnowledgeSource
+from kb_expect.runtime.monitor import Monitor
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.human_activity import HumanActivityConfig, HumanActivitySource
 from kb_expect.sources.human_activity.generator import (
@@ -31,7 +32,6 @@ from kb_expect.sources.human_activity.generator import (
     write_events,
 )
 from kb_expect.testing import leaf, modules_loaded, start, step
-from kb_expect.world import PROJECT_WORLDS, load_world
 
 from .helpers import stand, write
 

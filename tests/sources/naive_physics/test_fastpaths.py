@@ -13,9 +13,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from kb_expect.scene import FLOOR_ID, Entity, SceneGraph
-from kb_expect.shapes import Box, Cylinder, Shape, Sphere, local_bounds
-from kb_expect.transforms import Pose
+from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph
+from kb_expect.scene.shapes import Box, Cylinder, Shape, Sphere, local_bounds
+from kb_expect.scene.transforms import Pose
 
 pytest.importorskip("fcl")
 

@@ -1,7 +1,8 @@
 """The ``naive_physics`` source, scenario by scenario, on real python-fcl.
 
-Each test writes a world file, loads it with :func:`kb_expect.world.load_world`, runs a
-:class:`kb_expect.monitor.Monitor` with the source (which attaches its relation provider) and
+Each test writes a world file, loads it with :func:`kb_expect.io.world.load_world`, runs a
+:class:`kb_expect.runtime.monitor.Monitor` with the source (which attaches its relation provider)
+and
 reads the validated tree. The table's top is at z = 0.75 m (centre 0.725, 5 cm thick) and
 spans x in [0.4, 1.6], y in [0.6, 1.4].
 """
@@ -19,16 +20,16 @@ import numpy as np
 import pytest
 
 from kb_expect import testing
-from kb_expect.events import parse_event
-from kb_expect.monitor import Monitor, Snapshot
-from kb_expect.scene import FLOOR_ID, SceneGraph
-from kb_expect.shapes import load_mesh
+from kb_expect.expectations.status import Status
+from kb_expect.io.events import parse_event
+from kb_expect.io.world import load_world
+from kb_expect.runtime.monitor import Monitor, Snapshot
+from kb_expect.scene.graph import FLOOR_ID, SceneGraph
+from kb_expect.scene.shapes import load_mesh
+from kb_expect.scene.transforms import quaternion_to_matrix
 from kb_expect.sources.geometry import GeometrySource
 from kb_expect.sources.naive_physics import NaivePhysicsSource
-from kb_expect.status import Status
 from kb_expect.testing import leaf, modules_loaded, require_data, shared_data, step
-from kb_expect.transforms import quaternion_to_matrix
-from kb_expect.world import load_world
 
 pytest.importorskip("fcl")
 pytest.importorskip("trimesh")

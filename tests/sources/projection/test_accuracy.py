@@ -18,10 +18,10 @@ import math
 import numpy as np
 import pytest
 
-from kb_expect.scene import Entity, SceneGraph
-from kb_expect.shapes import Box, Cylinder
+from kb_expect.scene.graph import Entity, SceneGraph
+from kb_expect.scene.shapes import Box, Cylinder
+from kb_expect.scene.transforms import Pose, yaw_quaternion
 from kb_expect.testing import require_data, shared_data
-from kb_expect.transforms import Pose, yaw_quaternion
 
 pytest.importorskip("pybullet")
 

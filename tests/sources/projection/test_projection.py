@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
-from kb_expect.shapes import local_bounds
+from kb_expect.io.world import load_world
+from kb_expect.scene.shapes import local_bounds
 from kb_expect.testing import require_data, shared_data
-from kb_expect.world import load_world
 
 from .helpers import CUBE, CUP, TABLE, TABLE_TOP, body, tower, write_world
 
@@ -122,7 +122,7 @@ def test_shared_meshes_load_rest_and_fall(tmp_path: Path) -> None:
     mug_file = MESHES / "ocrtoc" / "mug" / "collision.obj"
     milk_file = MESHES / "robosuite" / "meshes" / "milk.stl"
     require_data(mug_file, milk_file)
-    from kb_expect.shapes import load_mesh
+    from kb_expect.scene.shapes import load_mesh
 
     mug_bottom = float(local_bounds(load_mesh(mug_file, 1.0, "mug"))[0][2])
     entities = [TABLE,
@@ -175,7 +175,7 @@ def test_a_mesh_without_faces_is_refused_before_pybullet(tmp_path: Path) -> None
 def test_a_body_pybullet_cannot_build_names_the_entity(tmp_path: Path) -> None:
     from dataclasses import replace
 
-    from kb_expect.shapes import Shape
+    from kb_expect.scene.shapes import Shape
 
     scene = load_world(write_world(tmp_path, [body("box_1", "Box", [0, 0, 0.05], CUBE,
                                                    0.2)]))

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kb_expect.world import load_world
+from kb_expect.io.world import load_world
 
 from .helpers import body, write_world
 

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kb_expect.scene import Entity
-from kb_expect.transforms import Pose
-from kb_expect.world import load_world
+from kb_expect.io.world import load_world
+from kb_expect.scene.graph import Entity
+from kb_expect.scene.transforms import Pose
 
 from .helpers import CUBE, CUP, TABLE, TABLE_TOP, body, tower, write_world
 

@@ -12,15 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kb_expect.cli import main
-from kb_expect.events import parse_event
-from kb_expect.monitor import Monitor
-from kb_expect.scene import Entity
-from kb_expect.shapes import Shape
-from kb_expect.status import Status
-from kb_expect.transforms import Pose
-from kb_expect.tree import NormalityNode
-from kb_expect.world import load_world
+from kb_expect.cli.main import main
+from kb_expect.expectations.status import Status
+from kb_expect.io.events import parse_event
+from kb_expect.io.world import load_world
+from kb_expect.runtime.monitor import Monitor
+from kb_expect.scene.graph import Entity
+from kb_expect.scene.shapes import Shape
+from kb_expect.scene.transforms import Pose
+from kb_expect.tree.nodes import NormalityNode
 
 from .helpers import CUP, TABLE, TABLE_TOP, body, write_world
 

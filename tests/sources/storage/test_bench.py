@@ -165,8 +165,8 @@ def _altered_household(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     drops it, ``dishware`` adds Dishware to it."""
     from rdflib import OWL, RDF, RDFS, BNode, Graph, URIRef
 
-    from kb_expect.ontology import DEFAULT_ONTOLOGY, HOUSEHOLD_NS, Ontology
-    from kb_expect.storage_rules import STORAGE_PLACE_FOR
+    from kb_expect.ontology.hierarchy import DEFAULT_ONTOLOGY, HOUSEHOLD_NS, Ontology
+    from kb_expect.sources.storage.rules import STORAGE_PLACE_FOR
 
     monkeypatch.setenv("KB_EXPECT_CACHE", str(tmp_path / "cache"))
     graph = Graph()

@@ -14,12 +14,12 @@ import pytest
 pytest.importorskip("rdflib")
 
 from kb_expect import testing  # noqa: E402
-from kb_expect.cli import main  # noqa: E402
+from kb_expect.cli.main import main  # noqa: E402
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.semantic_map import import_map, read_map  # noqa: E402
+from kb_expect.io.semantic_map import import_map, read_map  # noqa: E402
+from kb_expect.io.world import load_world  # noqa: E402
 from kb_expect.sources.storage import StorageSource  # noqa: E402
 from kb_expect.testing import leaf, require_data, shared_data, step  # noqa: E402
-from kb_expect.world import load_world  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 WORLD = ROOT / "worlds" / "iai_kitchen.yaml"
@@ -167,7 +167,7 @@ def test_a_malformed_pose_names_the_part(tmp_path: Path, owl: Path) -> None:
 
 def test_import_map_without_rdflib_names_the_extra(owl: Path, tmp_path: Path) -> None:
     code = ("import sys; sys.modules['rdflib'] = None\n"
-            "from kb_expect.cli import main\n"
+            "from kb_expect.cli.main import main\n"
             f"sys.exit(main(['import-map', {str(owl)!r}, '--out', {str(tmp_path / 'w.yaml')!r}]))")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 2, run.stderr

@@ -14,14 +14,14 @@ import pytest
 pytest.importorskip("rdflib")
 
 from kb_expect import testing  # noqa: E402
-from kb_expect.cli import main  # noqa: E402
+from kb_expect.cli.main import main  # noqa: E402
 from kb_expect.errors import InputError  # noqa: E402
-from kb_expect.ontology import DEFAULT_ONTOLOGY  # noqa: E402
-from kb_expect.registry import SourceRegistry  # noqa: E402
+from kb_expect.expectations.status import Status  # noqa: E402
+from kb_expect.ontology.hierarchy import DEFAULT_ONTOLOGY  # noqa: E402
+from kb_expect.plugins.registry import SourceRegistry  # noqa: E402
 from kb_expect.sources.storage import StorageConfig, StorageSource  # noqa: E402
-from kb_expect.status import Status  # noqa: E402
 from kb_expect.testing import leaf, require_data, shared_data, step  # noqa: E402
-from kb_expect.tree import NormalityNode  # noqa: E402
+from kb_expect.tree.nodes import NormalityNode  # noqa: E402
 
 KNOWROB_OWL = shared_data("knowrob", "knowrob_hydro.owl")
 
@@ -387,5 +387,6 @@ entities:
 
 
 def test_importing_the_source_loads_no_rdflib() -> None:
-    assert testing.modules_loaded("import kb_expect.sources.storage, kb_expect.storage_rules, "
-                                  "kb_expect.semantic_map", ["rdflib"]) == []
+    assert testing.modules_loaded("import kb_expect.sources.storage, "
+                                  "kb_expect.sources.storage.rules, "
+                                  "kb_expect.io.semantic_map", ["rdflib"]) == []

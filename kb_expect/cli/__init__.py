@@ -1,0 +1,1 @@
+"""The ``kb-expect`` command line (:mod:`.main`)."""

@@ -1,0 +1,345 @@
+"""The event stream (SPEC §3): JSON Lines of perception frames, checked, then applied.
+
+Each line is parsed and checked completely against the scene *before* anything is applied,
+so a rejected line changes nothing. Within a line, changes apply in this order: ``add``,
+``remove``, ``pose``, ``agents``, ``state``, ``context``, ``seen``. An entity given a pose
+counts as seen. A line with only ``t`` changes nothing and asks for validation.
+
+Examples
+--------
+>>> from kb_expect.scene.graph import SceneGraph
+>>> scene = SceneGraph()
+>>> ev = parse_event('{"t": 1.5, "context": {"phase": "night"}}', scene)
+>>> apply_event(scene, ev); scene.context["phase"], scene.time
+('night', 1.5)
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, BinaryIO, NamedTuple, TextIO
+
+import numpy as np
+
+from kb_expect.base.checks import (
+    check_document,
+    check_finite_tree,
+    check_limit,
+    reject_json_constant,
+    shown,
+    too_deep,
+    unique_pairs,
+)
+from kb_expect.base.files import os_problem
+from kb_expect.base.limits import Limits, change_hint, limits
+from kb_expect.errors import InputError
+from kb_expect.io.world import parse_agent, parse_entity
+from kb_expect.scene.graph import FLOOR_ID, Agent, Entity, SceneGraph
+from kb_expect.scene.transforms import (
+    Array,
+    Pose,
+    check_quaternion,
+    check_vector,
+)
+
+__all__ = ["Event", "parse_event", "apply_event", "read_events"]
+
+_KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
+_FRAME_KEYS = {"t", "pose", "seen"}
+
+
+_NO_CONTEXT: Mapping[str, Any] = MappingProxyType({})
+
+
+class Event(NamedTuple):
+    """One checked line of the event stream (immutable; a named tuple, so the perception
+    frames that are most of a stream are made at the cost of a tuple)."""
+
+    t: float
+    poses: tuple[tuple[str, Pose], ...] = ()
+    agents: tuple[tuple[str, Array, Array | None], ...] = ()
+    state: tuple[tuple[str, dict[str, Any]], ...] = ()
+    context: Mapping[str, Any] = _NO_CONTEXT
+    add: tuple[Entity | Agent, ...] = ()
+    remove: tuple[str, ...] = ()
+    seen: tuple[str, ...] = ()
+
+    @property
+    def only_time(self) -> bool:
+        """True for a line with only ``t``: a request for validation."""
+        return not (self.poses or self.agents or self.state or self.context or self.add
+                    or self.remove or self.seen)
+
+
+_DECODER = json.JSONDecoder(parse_constant=reject_json_constant, object_pairs_hook=unique_pairs)
+
+
+def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph, bound: float
+                     ) -> Event | None:
+    """The common perception frame ``{t, pose, seen}`` of known movable entities, checked
+    quickly (every coordinate within ``bound``); ``None`` sends anything else (or anything
+    wrong) to the full check, which names the problem."""
+    poses_in = obj.get("pose", {})
+    seen = obj.get("seen", [])
+    if type(poses_in) is not dict or type(seen) is not list:
+        return None
+    attrs = scene._attrs
+    poses = []
+    for id, p in poses_in.items():
+        a = attrs.get(id)
+        if a is None or a["kind"] != "entity" or id == FLOOR_ID or type(p) is not dict:
+            return None
+        pos = p.get("position")
+        if len(p) != 1 or type(pos) is not list or len(pos) != 3:
+            return None
+        x, y, z = pos
+        tx, ty, tz = type(x), type(y), type(z)
+        if not ((tx is float or tx is int) and (ty is float or ty is int)
+                and (tz is float or tz is int)
+                and -bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+            return None  # a bool, a string, NaN or too far: the full check names it
+        arr = np.array(pos, dtype=float)
+        arr.setflags(write=False)  # read-only, as check_vector makes it
+        poses.append((id, Pose.at(arr)))
+    for id in seen:
+        if type(id) is not str or id not in attrs:
+            return None
+    return _frame_event(t, tuple(poses), tuple(seen))
+
+
+def _frame_event(t: float, poses: tuple[tuple[str, Pose], ...], seen: tuple[str, ...]
+                 ) -> Event:
+    """``Event(t, poses=poses, seen=seen)``, made without the named tuple's ``__new__``."""
+    return _tuple_new(Event, (t, poses, (), (), _NO_CONTEXT, (), (), seen))
+
+
+_tuple_new = tuple.__new__
+
+
+def _dict(value: Any, field: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InputError(f"must be an object, got {type(value).__name__}", field=field)
+    return value
+
+
+def _ids(value: Any, field: str) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise InputError(f"must be a list of ids, got {shown(value)}", field=field)
+    return value
+
+
+def _finite_facts(facts: dict[str, Any], field: str) -> dict[str, Any]:
+    return check_finite_tree(facts, field)  # type: ignore[no-any-return]
+
+
+def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
+                bounds: Limits | None = None) -> Event:
+    """Parse and check one line against ``scene`` (nothing is applied).
+
+    Raises :class:`~kb_expect.errors.InputError` naming the field: invalid JSON, NaN or
+    infinite numbers, a key given twice, unknown keys, a decreasing ``t``, an unknown id, a
+    bad pose, a number beyond the limits of :mod:`kb_expect.base.limits`, nesting deeper than
+    the ``depth`` limit (``bounds``: the limits to apply, default those in force). The
+    checks of the values an event shares with a world file (an
+    added entity, free facts, positions) are the world file's own.
+    """
+    try:
+        raw = _DECODER.decode(line)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})") from None
+    except RecursionError:
+        raise InputError(f"invalid JSON: {too_deep(limits().depth)}") from None
+    except ValueError as exc:  # NaN or Infinity, a key given twice
+        raise InputError(f"invalid JSON: {exc}") from None
+    obj = _dict(raw, "event")
+    if bounds is None:
+        bounds = limits()
+    frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
+    if not frame:
+        extra = set(obj) - _KEYS
+        if extra:
+            raise InputError(f"unknown key {sorted(extra)[0]!r}; expected {sorted(_KEYS)}",
+                             field=sorted(extra)[0])
+    if "t" not in obj:
+        raise InputError("is missing", field="t")
+    t = obj["t"]
+    if not (type(t) is float and -bounds.time <= t <= bounds.time):  # else: check, name it
+        t = check_limit(t, "t", "time", unit=" s")
+    floor_t = scene.time if last_t is None else max(scene.time, last_t)
+    if t < floor_t:
+        raise InputError(f"must not decrease: {t:g} after {floor_t:g}", field="t")
+    if frame:
+        fast = _fast_pose_frame(obj, t, scene, bounds.coordinate)
+        if fast is not None:
+            return fast
+    check_document(obj, "event", bounds.depth)
+
+    check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
+    base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())
+    added: list[Entity | Agent] = []
+    if "add" in obj and not isinstance(obj["add"], list):
+        raise InputError("must be a list of entities", field="add")
+    for i, item in enumerate(obj.get("add") or []):
+        f = f"add[{i}]"
+        spec = _dict(item, f)
+        ty = spec.get("type")
+        is_agent = isinstance(ty, str) and scene.ontology is not None and \
+            scene.ontology.known(ty) and scene.is_a(ty, "Agent")
+        node: Entity | Agent = parse_agent(spec, f, check_type, t) if is_agent else \
+            parse_entity(spec, f, check_type, base, allowed, t, scene.has_floor)
+        if node.id in scene or any(a.id == node.id for a in added):
+            raise InputError(f"duplicate id {node.id!r}", field=f"{f}.id")
+        added.append(node)
+    if "add" in obj and not isinstance(obj["add"], list):
+        raise InputError("must be a list of entities", field="add")
+    removed = _ids(obj.get("remove", []), "remove")
+    if len(set(removed)) != len(removed):
+        twice = next(r for r in removed if removed.count(r) > 1)
+        raise InputError(f"{twice!r} is listed twice", field="remove")
+    new_ids = {a.id for a in added}
+    for i, id in enumerate(removed):
+        if id not in scene and id not in new_ids:
+            raise InputError(f"unknown id {id!r}", field=f"remove[{i}]")
+        if id == FLOOR_ID or (id in scene and scene.kind(id) == "region"):
+            raise InputError(f"{id!r} cannot be removed", field=f"remove[{i}]")
+
+    gone = set(removed)
+
+    def entity_id(id: str, f: str) -> str:
+        if id in gone:
+            raise InputError(f"{id!r} is removed in the same line", field=f)
+        if id in new_ids:
+            if not any(isinstance(a, Entity) and a.id == id for a in added):
+                raise InputError(f"{id!r} is not an entity", field=f)
+            return id
+        if id not in scene:
+            raise InputError(f"unknown entity {id!r}", field=f)
+        if scene.kind(id) != "entity" or id == FLOOR_ID:
+            raise InputError(f"{id!r} is a {scene.kind(id)}, not a movable entity", field=f)
+        return id
+
+    poses = tuple((entity_id(id, f"pose.{id}"), Pose.parse(p, f"pose.{id}"))
+                  for id, p in _dict(obj.get("pose", {}), "pose").items())
+    agents: list[tuple[str, Array, Array | None]] = []
+    for id, spec in _dict(obj.get("agents", {}), "agents").items():
+        f = f"agents.{id}"
+        if id in gone or (id not in scene and id not in new_ids) or (
+                id in scene and scene.kind(id) != "agent") or (
+                id in new_ids and not any(isinstance(a, Agent) and a.id == id for a in added)):
+            raise InputError(f"unknown agent {id!r}", field=f)
+        spec = _dict(spec, f)
+        pose = spec.get("pose")
+        if set(spec) - {"position", "orientation", "pose"}:
+            raise InputError("expected position (and orientation) or pose", field=f)
+        if pose is not None:
+            p = Pose.parse(pose, f"{f}.pose")
+            agents.append((id, p.position, p.orientation))
+        else:
+            ori = check_quaternion(spec["orientation"], f"{f}.orientation") \
+                if "orientation" in spec else None
+            agents.append((id, check_vector(spec.get("position"), f"{f}.position",
+                                            bound=bounds.coordinate), ori))
+    state = tuple((entity_id(id, f"state.{id}"), _finite_facts(_dict(s, f"state.{id}"),
+                                                                f"state.{id}"))
+                  for id, s in _dict(obj.get("state", {}), "state").items())
+    context = _finite_facts(_dict(obj.get("context", {}), "context"), "context")
+    seen = _ids(obj.get("seen", []), "seen")
+    for i, id in enumerate(seen):
+        if id in gone or (id not in scene and id not in new_ids):
+            raise InputError(f"unknown id {id!r}", field=f"seen[{i}]")
+    return Event(t, poses, tuple(agents), state, context, tuple(added), tuple(removed),
+                 tuple(seen))
+
+
+def apply_event(scene: SceneGraph, event: Event) -> None:
+    """Apply a checked event to the scene (see the module docstring for the order)."""
+    scene.set_time(event.t)
+    for node in event.add:
+        if isinstance(node, Agent):
+            scene.add_agent(node)
+        else:
+            scene.add_entity(node)
+    for id in event.remove:
+        scene.remove(id)
+    for id, pose in event.poses:
+        scene.set_pose(id, pose, event.t)
+    for id, position, orientation in event.agents:
+        scene.set_agent(id, position, event.t, orientation)
+    for id, facts in event.state:
+        scene.set_state(id, facts)
+    if event.context:
+        scene.set_context(event.context)
+    if event.seen:
+        posed = {id for id, _ in event.poses}
+        for id in event.seen:
+            if id not in posed:  # a pose observation already counts as a sighting
+                scene.see(id, event.t)
+
+
+def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
+                file: str | Path | None = None, apply: bool = True) -> Iterator[Event]:
+    """Parse (and, by default, apply) each non-blank line of ``stream`` in turn.
+
+    ``stream`` is text, or bytes (a file opened with ``"rb"``: then each line is decoded
+    here, so invalid UTF-8 is an error naming its line, not a failure of the reader). A
+    line longer than the ``event_line_bytes`` limit is refused before it is parsed. Errors
+    carry the file and the line number. The line that fails changes nothing.
+    """
+    last: float | None = None
+    where = str(file) if file is not None else None
+    bounds = limits()
+    longest = bounds.event_line_bytes
+    for number, raw in enumerate(_lines(stream, longest, where), 1):
+        try:
+            line = _text_line(raw, longest)
+        except InputError as exc:
+            raise exc.located(file=where, line=number) from None
+        if not line.strip():
+            continue
+        try:
+            event = parse_event(line, scene, last_t=last, bounds=bounds)
+        except InputError as exc:
+            raise exc.located(file=where, line=number) from None
+        last = event.t
+        if apply:
+            apply_event(scene, event)
+        yield event
+
+
+def _lines(stream: TextIO | BinaryIO, longest: int, file: str | None) -> Iterator[str | bytes]:
+    """The lines of ``stream``; one longer than ``longest`` is cut there (and refused by
+    :func:`_text_line`), so a stream without line breaks is never read whole. A read that
+    fails (an I/O error, a file gone) is an :class:`InputError` naming ``file``."""
+
+    def readline(size: int) -> str | bytes:
+        try:
+            return stream.readline(size)
+        except OSError as exc:
+            raise InputError(f"cannot be read: {os_problem(exc)}", file=file) from None
+
+    while True:
+        raw = readline(longest + 1)
+        if not raw:
+            return
+        if len(raw) > longest and raw[-1:] not in ("\n", b"\n"):
+            skip = raw
+            while skip and skip[-1:] not in ("\n", b"\n"):  # the rest of the long line
+                skip = readline(1 << 16)
+        yield raw
+
+
+def _text_line(raw: str | bytes, longest: int) -> str:
+    """One line as text: decoded from UTF-8 if it is bytes, refused if too long."""
+    if len(raw) > longest and raw[-1:] not in ("\n", b"\n"):
+        raise InputError(f"the line is longer than the limit of {longest:,} bytes "
+                         f"{change_hint('event_line_bytes')}")
+    if isinstance(raw, bytes):
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(f"invalid UTF-8 (byte {raw[exc.start]:#04x} at column "
+                             f"{exc.start + 1})") from None
+    return raw

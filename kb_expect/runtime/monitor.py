@@ -1,0 +1,310 @@
+"""The monitor: events in, expectations (re)generated, validated, snapshots out.
+
+The monitor owns a scene graph and an expectation pool. It feeds events into the scene,
+asks each knowledge source to regenerate its expectations only when something the source
+reads changed (``structure``, or a context key it names in
+:class:`~kb_expect.plugins.source.Reads`),
+validates the pool with the set of keys that changed (so only the affected expectations are
+revalidated), turns the trees into alerts, and records every snapshot in the history.
+
+A source may also *observe* every event (:meth:`KnowledgeSource.observe`, for online
+sources such as a stop detector that needs each tracked position): the monitor calls it
+after each :meth:`Monitor.feed` for the sources that override it, and regenerates at the next
+validation a source that answered ``True``. The new expectations are adapted into the pool
+when their :func:`signature` changed.
+
+A source that raises, hangs (longer than ``timeout`` seconds) or returns nonsense does not
+take the monitor down: its expectations are replaced by one placeholder,
+``<source>:source``, that is unknown (status ``failed``) with the reason, and the other
+sources go on. A hung source's thread is abandoned (Python threads cannot be killed) and the
+source is not called again in this run.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from kb_expect.expectations.expectation import Expectation, Measurement, SceneView, Unknown
+from kb_expect.expectations.status import Status
+from kb_expect.io.events import Event, apply_event
+from kb_expect.plugins.source import KnowledgeSource
+from kb_expect.runtime.alerts import Alert, AlertRule, AlertTracker
+from kb_expect.runtime.history import StoredViolation
+from kb_expect.scene.graph import SceneGraph
+from kb_expect.tree.category import ExpectationCategory
+from kb_expect.tree.nodes import NormalityNode, Violation, diagnose
+from kb_expect.tree.pool import ExpectationPool
+
+__all__ = ["Monitor", "Snapshot", "SourceFailure", "signature"]
+
+
+class SourceFailure(Expectation):
+    """Stands for a source's expectations when the source failed: always unknown."""
+
+    type = "source"
+    __slots__ = ("reason",)
+
+    def __init__(self, source: str, reason: str) -> None:
+        super().__init__(f"{source}:source", f"the {source} source generates its expectations",
+                         hooks=())
+        self.reason = reason
+
+    def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
+        return Unknown(self.reason, Status.FAILED)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """One validation: the time, the tree, its ranked violations and the alert changes."""
+
+    t: float
+    tree: NormalityNode
+    violations: list[Violation]
+    alerts: list[Alert] = field(default_factory=list)
+
+    @property
+    def normality(self) -> float | None:
+        """The root's normality."""
+        return self.tree.normality
+
+    def to_line(self) -> dict[str, Any]:
+        """The SPEC §4 ``replay`` JSON line (``alerts`` added when there are any)."""
+        d: dict[str, Any] = {"t": self.t, "normality": self.normality,
+                             "violations": [v.node.key for v in self.violations]}
+        if self.alerts:
+            d["alerts"] = [a.to_dict() for a in self.alerts]
+        return d
+
+
+class Monitor:
+    """Watches a scene with a set of knowledge sources.
+
+    Parameters
+    ----------
+    scene:
+        The scene graph (from :func:`kb_expect.io.world.load_world`).
+    sources:
+        Instances of knowledge sources.
+    alerts:
+        Threshold rules; critical expectations always alarm.
+    history:
+        A :class:`kb_expect.runtime.history.HistoryStore` (or anything with ``record(t, normality,
+        violations)``) that every snapshot is written to.
+    timeout:
+        Seconds a source's ``generate`` may take before it counts as hung.
+    """
+
+    def __init__(self, scene: SceneGraph, sources: Sequence[KnowledgeSource], *,
+                 alerts: Iterable[AlertRule] = (), history: Any = None,
+                 timeout: float = 10.0) -> None:
+        self.scene = scene
+        self.view = scene.view()
+        self.sources = list(sources)
+        names = [s.name for s in self.sources]
+        if len(set(names)) != len(names):
+            raise ValueError(f"a source is given twice: {names}")
+        for s in self.sources:  # derived relations (supported_by, ...) for every source
+            provider = s.relation_provider()
+            if provider is not None:
+                scene.provide(provider)
+        self.pool = ExpectationPool(ExpectationCategory("situation"))
+        self.history = history
+        self.timeout = timeout
+        self.tracker = AlertTracker(tuple(alerts))
+        self._generated: dict[str, int] = {}
+        self._owned: dict[str, dict[str, tuple[str, ...]]] = {s.name: {} for s in self.sources}
+        self._dead: set[str] = set()
+        self._observers = [s for s in self.sources
+                           if type(s).observe is not KnowledgeSource.observe]
+        """The sources that override :meth:`KnowledgeSource.observe` (asked at every feed)."""
+        self._stirred: set[str] = set()  # sources whose observe asked for a regeneration
+        self._observe_failed: dict[str, str] = {}  # source -> why its observe failed
+        self._hung: set[str] = set()  # sources whose observe took longer than the timeout
+        self._validated_rev = -1
+        self.snapshot: Snapshot | None = None
+        self._rows: dict[NormalityNode, StoredViolation] = {}
+        self._rows_of: list[Violation] | None = None  # the violations _row_list is made of
+        self._row_list: list[StoredViolation] = []
+        self.last_record: Any = None
+        """What the history returned for the latest snapshot (its sequence number)."""
+
+    # -- generation --------------------------------------------------------------------------
+    def _needs(self, source: KnowledgeSource, changes: set[str]) -> bool:
+        """Whether a change concerns what the source declares it reads: an added or removed
+        entity of one of its types (``"*"``: any), an agent coming or going if it reads
+        agents, a region (they bound what sources see), or one of its context keys."""
+        reads = source.reads
+        if "structure" in changes:
+            if "*" in reads.entity_types or (reads.agents and "agents" in changes):
+                return True
+            for k in changes:
+                if k.startswith("region:"):
+                    return True
+                if k.startswith("type:") and any(self.scene.is_a(k[5:], c)
+                                                 for c in reads.entity_types):
+                    return True
+        return any(k.startswith("context:") and k[8:] in reads.context for k in changes)
+
+    def _run(self, source: KnowledgeSource) -> list[Expectation] | str:
+        """The source's expectations, or why they could not be had."""
+        result: list[Any] = []
+        error: list[str] = []
+
+        def work() -> None:
+            try:
+                result.extend(source.generate(self.view))
+            except Exception as exc:  # a failing source must not take the monitor down
+                error.append(f"generate raised {type(exc).__name__}: {exc}")
+
+        worker = threading.Thread(target=work, name=f"kb-expect:{source.name}", daemon=True)
+        worker.start()
+        worker.join(self.timeout)
+        if worker.is_alive():
+            self._dead.add(source.name)
+            return f"generate did not finish within {self.timeout:g} s"
+        if error:
+            return error[0]
+        seen: set[str] = set()
+        for e in result:
+            if not isinstance(e, Expectation):
+                return f"generate returned {type(e).__name__}, not an Expectation"
+            if e.source != source.name:
+                return f"expectation {e.id!r} does not belong to source {source.name!r}"
+            if e.id in seen:
+                return f"generate returned the id {e.id!r} twice"
+            seen.add(e.id)
+        return result
+
+    def regenerate(self, *, force: bool = False, changed: set[str] | None = None) -> None:
+        """Regenerate the expectations of every source whose inputs changed.
+
+        ``changed`` is the set of keys changed since the last call (``None``: look it up
+        per source from when it last generated).
+        """
+        for source in self.sources:
+            rev = self._generated.get(source.name)
+            if source.name in self._dead:
+                continue
+            failed = self._observe_failed.pop(source.name, None) if self._observe_failed \
+                else None
+            if failed is not None:  # observe raised: like a failing generate
+                self._stirred.discard(source.name)
+                self._generated[source.name] = self.scene.revision
+                self._replace(source, [SourceFailure(source.name, failed)])
+                if source.name in self._hung:
+                    self._dead.add(source.name)
+                continue
+            stirred = source.name in self._stirred
+            delta = changed if changed is not None or rev is None else \
+                self.scene.changes_since(rev)
+            if not force and rev is not None and not stirred and \
+                    not self._needs(source, delta or set()):
+                continue
+            self._stirred.discard(source.name)
+            self._generated[source.name] = self.scene.revision
+            got = self._run(source)
+            if isinstance(got, str):
+                self._replace(source, [SourceFailure(source.name, got)])
+            else:
+                self._replace(source, got)
+
+    def _replace(self, source: KnowledgeSource, new: list[Expectation]) -> None:
+        owned = self._owned[source.name]
+        category_of = getattr(source, "category_of", None)
+        wanted = {e.id: e for e in new}
+        for id in [i for i in owned if i not in wanted]:
+            self.pool.remove(id)
+            del owned[id]
+        for e in new:
+            path = tuple(category_of(e)) if category_of else (source.name,)
+            if e.id in owned:
+                old = self.pool.get(e.id)
+                if owned[e.id] != path:
+                    self.pool.remove(e.id)
+                    self.pool.add(e, path)
+                elif signature(old) != signature(e):
+                    self.pool.adapt(e)
+            else:
+                self.pool.add(e, path)
+            owned[e.id] = path
+
+    # -- running -----------------------------------------------------------------------------
+    def feed(self, event: Event) -> None:
+        """Apply a checked event to the scene, then let the observing sources look at it
+        (:meth:`KnowledgeSource.observe`)."""
+        apply_event(self.scene, event)
+        if self._observers:
+            self._observe(event.t)
+
+    def _observe(self, t: float) -> None:
+        view = self.view
+        for source in self._observers:
+            name = source.name
+            if name in self._dead or name in self._observe_failed:
+                continue
+            began = time.perf_counter()
+            try:
+                if source.observe(view, t):
+                    self._stirred.add(name)
+            except Exception as exc:  # a failing source must not take the monitor down
+                self._observe_failed[name] = f"observe raised {type(exc).__name__}: {exc}"
+            took = time.perf_counter() - began
+            if took > self.timeout:  # it runs on this thread: one that slow is not asked again
+                self._observe_failed[name] = (f"observe took {took:.3g} s, more than the "
+                                              f"timeout of {self.timeout:g} s")
+                self._hung.add(name)
+
+    def validate(self, t: float | None = None, events: Iterable[str] = ()) -> Snapshot:
+        """Regenerate what is needed, validate, record, and return the snapshot."""
+        if t is not None and t > self.scene.time:
+            self.scene.set_time(t)
+        t = self.scene.time
+        changed = None if self._validated_rev < 0 else \
+            self.scene.changes_since(self._validated_rev)
+        self.regenerate(force=not self._generated, changed=changed)
+        self._validated_rev = self.scene.revision
+        tree = self.pool.validate(self.view, t, changed=changed, events=events)
+        last = self.snapshot
+        # an unchanged tree (the pool shares what did not change) has the same diagnosis
+        violations = last.violations if last is not None and last.tree is tree \
+            else diagnose(tree)
+        snap = Snapshot(t, tree, violations, self.tracker.update(t, tree))
+        if self.history is not None:
+            self.last_record = self.history.record(t, tree.normality,
+                                                   self._violation_rows(violations))
+        self.snapshot = snap
+        return snap
+
+    def _violation_rows(self, violations: list[Violation]) -> list[StoredViolation]:
+        """The violations for the history. A leaf node is immutable and sits at one path,
+        so the record made for it at the previous snapshot is handed in again while it
+        lasts, and the store encodes a lasting violation once, not at every snapshot."""
+        if violations is self._rows_of:  # the diagnosis of an unchanged tree: the same rows
+            return self._row_list
+        previous = self._rows
+        rows = {v.node: previous.get(v.node) or StoredViolation(v.to_dict())
+                for v in violations}
+        self._rows, self._rows_of, self._row_list = rows, violations, list(rows.values())
+        return self._row_list
+
+    def expectations(self) -> list[Expectation]:
+        """Every expectation now in the pool, generated fresh if none was yet."""
+        if self.snapshot is None and not self._generated:
+            self.regenerate(force=True)
+        return list(self.pool)
+
+
+def signature(e: Expectation) -> tuple[Any, ...]:
+    """What the monitor compares to tell whether a regenerated expectation differs from the
+    one in the pool with the same id (then it adapts the pool to the new one): its type,
+    statement, subjects, critical threshold, read keys, and its ``content`` attribute if it
+    has one. An expectation whose meaning lies in numbers the statement does not show (an
+    online source's distribution or expected duration) sets ``content`` to something
+    comparable with ``==`` (a tuple of them), so a changed number is adapted.
+    """
+    return (type(e), e.statement, e.subjects, e.critical, e.reads,
+            getattr(e, "content", None))

@@ -1,0 +1,447 @@
+"""``kb-expect replay``: an event stream through the monitor, into the history and out.
+
+Validation happens after every line (``--period 0``), or whenever ``--period`` seconds of
+stream time have passed since the last one; a line with only ``t`` always validates, and
+the stream's end validates once more if anything came after the last validation. Each
+validation is a JSON line on stdout, printed only after its snapshot is committed to the
+history database, so every printed line is also stored (see :mod:`kb_expect.runtime.history`).
+
+Resuming (``--resume``)
+-----------------------
+Each snapshot is stored with its event *line*: the 0-based index of the last event line fed
+before it (blank lines are not counted), and with the alerts it raised or cleared, in the
+same commit. ``--resume`` continues the latest run of the world in the database:
+
+1. Every event is fed to the monitor again: the scene, and the sources that observe each
+   event, need the whole stream. None is validated up to the last stored line, whatever
+   the times (many lines may share one ``t``).
+2. Just before the first line after it, the monitor validates once without storing or
+   printing: its pool and the alarms of critical expectations are then what they were
+   after the last stored snapshot. The threshold alerts that the run had raised and not
+   cleared (their hysteresis) are restored from the stored alerts.
+3. The schedule goes on as the run's would have: its last validation was at that line's
+   time. The run's ``--period`` is kept in its ``meta``; resuming with another is refused.
+
+So the lines a run killed by ``SIGKILL`` printed, followed by those its resume prints, are
+byte for byte those of one uninterrupted run, and the database then holds the same
+snapshots. A run that had finished prints nothing more; a database without a run of the
+world starts a new one. A run stored before schema 3 has no lines: its resume falls back to
+times, and takes every event at or before the last stored ``t`` as done.
+
+One gap remains, and no ordering can close it: a line is printed right *after* the commit
+that stores it, so a process killed between the two (most likely when whatever reads the
+output has stopped reading, and the write blocks) has stored lines it never printed, and
+the resume does not print them again. They are in the database
+(:meth:`~kb_expect.runtime.history.HistoryStore.snapshots`).
+
+Paths
+-----
+Every path is checked before anything is created, and every problem is one
+:class:`~kb_expect.errors.InputError` (exit status 2): ``EVENTS`` missing, a folder or
+unreadable names the file; a bad ``--out`` (an existing file, a folder that cannot be
+created, a NUL, a name too long) or ``--db`` (a folder, a missing folder, a read-only file,
+not a database, a newer schema) names the option. A folder made for ``--out`` is removed
+again if the database cannot be opened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import itertools
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from kb_expect.base.files import check_path_text, os_problem, output_folder, show_path
+from kb_expect.errors import InputError
+from kb_expect.io.events import Event, read_events
+from kb_expect.runtime.alerts import AlertRule, AlertTracker
+from kb_expect.runtime.history import HistoryStore, ResumePoint
+from kb_expect.runtime.monitor import Monitor, Snapshot
+from kb_expect.runtime.progress import Progress
+from kb_expect.tree.display import dumps, format_normality
+
+__all__ = ["replay", "validations", "indexed_validations", "parse_alert"]
+
+
+def parse_alert(text: str) -> AlertRule:
+    """An alert rule from ``PATH=BELOW[:CLEAR]`` (``situation/geometry=0.5:0.7``).
+
+    >>> parse_alert("situation=0.6")
+    AlertRule(path=('situation',), below=0.6, clear_above=0.7)
+    """
+    path, sep, values = text.partition("=")
+    below_text, _, clear_text = values.partition(":")
+    try:
+        below = float(below_text)
+        clear = float(clear_text) if clear_text else min(1.0, below + 0.1)
+    except ValueError:
+        below = clear = float("nan")
+    names = tuple(p for p in path.split("/") if p)
+    try:
+        if not sep or not names:
+            raise InputError("no path")
+        return AlertRule(names, round(below, 12), round(clear, 12))  # checks the numbers
+    except InputError:
+        raise InputError(f"expected PATH=BELOW[:CLEAR] with 0 <= BELOW <= CLEAR <= 1, got "
+                         f"{text!r}", field="--alert") from None
+
+
+def _count_lines(path: Path) -> int | None:
+    try:
+        with path.open("rb") as f:
+            return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b""))
+    except OSError:
+        return None
+
+
+# -- checking the command line -------------------------------------------------------------
+
+
+def _check_period(period: float) -> float:
+    """``--period`` as given, if it is a finite number >= 0."""
+    if not (math.isfinite(period) and period >= 0):
+        raise InputError(f"must be a finite number >= 0, got {period!r}", field="--period")
+    return period
+
+
+def _shown_file(path: Path) -> str:
+    """``path`` as the ``file`` of an error: as given, unless it is very long."""
+    text = str(path)
+    return text if len(text) <= 120 else show_path(text)
+
+
+def _events_file(text: str) -> Path:
+    """The events file, checked: a regular file that can be opened for reading. Missing,
+    a folder, a device or unreadable is one :class:`InputError` naming the file."""
+    path = check_path_text(text, "EVENTS")
+    try:
+        if path.is_dir():
+            raise InputError("is a folder, not a file", file=_shown_file(path))
+        if not path.exists():
+            raise InputError("no such file", file=_shown_file(path))
+        if not path.is_file():
+            raise InputError("is not a regular file", file=_shown_file(path))
+        with path.open("rb"):
+            pass
+    except InputError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise InputError(os_problem(exc), file=_shown_file(path)) from None
+    return path
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first: what
+    ``mkdir(parents=True)`` may create."""
+    missing = []
+    for p in (path, *path.parents):
+        try:
+            if p.exists():
+                break
+        except (OSError, ValueError):  # too long, say: it does not exist either
+            pass
+        missing.append(p)
+    return missing
+
+
+def _remove_folders(folders: Sequence[Path]) -> None:
+    """Remove the ``folders`` (deepest first) that are there and empty: undo a ``mkdir``."""
+    for p in folders:
+        try:
+            p.rmdir()
+        except OSError:
+            pass
+
+
+def _open_outputs(args: argparse.Namespace,
+                  on_commit: Callable[[list[int]], object]) -> tuple[Path | None, HistoryStore]:
+    """The ``--out`` folder, created, and the history store, opened (``--db``; by default
+    ``DIR/history.sqlite`` with ``--out``, else in memory). A problem with either is one
+    :class:`InputError` naming the option, and leaves nothing created."""
+    out = check_path_text(args.out, "--out") if args.out is not None else None
+    made = _missing_folders(out) if out is not None else []
+    try:
+        if out is not None:
+            output_folder(out, "--out")
+        if args.db is not None:  # checked by the store, which names the option
+            db, field = str(args.db), "--db"
+        elif out is not None:
+            db, field = str(out / "history.sqlite"), "--out"
+        else:
+            db, field = ":memory:", "--db"
+        return out, HistoryStore(db, commit_every=64, on_commit=on_commit, field=field)
+    except InputError:
+        _remove_folders(made)
+        raise
+
+
+# -- resuming ------------------------------------------------------------------------------
+
+
+def _raised_alerts(alerts: Iterable[Mapping[str, Any]]) -> set[str]:
+    """The threshold alerts that stored ``alerts`` (in order) leave raised.
+
+    >>> _raised_alerts([{"kind": "threshold", "state": "raised", "node": "situation"},
+    ...                 {"kind": "critical", "state": "raised", "node": "g:door"},
+    ...                 {"kind": "threshold", "state": "raised", "node": "situation/g"},
+    ...                 {"kind": "threshold", "state": "cleared", "node": "situation"}])
+    {'situation/g'}
+    """
+    raised: set[str] = set()
+    for a in alerts:
+        if a["kind"] == "threshold":
+            if a["state"] == "raised":
+                raised.add(a["node"])
+            else:
+                raised.discard(a["node"])
+    return raised
+
+
+def _start_run(store: HistoryStore, world: str, args: argparse.Namespace, period: float,
+               events: Path) -> tuple[int, ResumePoint | None]:
+    """Begin a run, or resume the latest of ``world``: its id and where it stopped
+    (``None``: from the beginning)."""
+    run = store.start_run(world, resume=args.resume,
+                          meta={"world": str(args.world), "events": str(events),
+                                "period": period})
+    if not args.resume:
+        return run, None
+    recorded = store.meta(run).get("period")
+    if isinstance(recorded, int | float) and recorded != period:
+        raise InputError(f"the run being resumed (run {run}) validated with --period "
+                         f"{recorded:g}; resume it with the same period, got {period:g}",
+                         field="--period")
+    return run, store.resume_point(run)
+
+
+# -- printing ------------------------------------------------------------------------------
+
+
+class _Printer:
+    """Writes each snapshot's line once the commit that stores it is done (``on_commit``):
+    every printed line is in the database.
+
+    A line is staged just before its snapshot is recorded, so the commit that a record
+    sets off writes that record's line too. The lines of one commit go out in *one*
+    ``write`` system call when ``out`` has a file descriptor (the text layer would cut
+    them into 8 KiB writes): a reader then gets all of a batch or none of it, and a
+    ``SIGKILL`` cannot fall between two parts of a batch that is stored already. What
+    remains is the moment between the commit and that call.
+    """
+
+    __slots__ = ("_out", "_fd", "_encoding", "_errors", "_pending")
+
+    def __init__(self, out: TextIO) -> None:
+        self._out = out
+        try:
+            self._fd: int | None = out.fileno()
+        except (AttributeError, OSError, ValueError):  # a StringIO, say
+            self._fd = None
+        self._encoding = getattr(out, "encoding", None) or "utf-8"
+        self._errors = getattr(out, "errors", None) or "strict"
+        self._pending: list[str] = []
+
+    def stage(self, line: str) -> None:
+        """The line of the snapshot about to be recorded: printed at the next commit."""
+        self._pending.append(line + "\n")
+
+    def unstage(self) -> None:
+        """Drop the line staged last: its record was refused. (If the record's commit went
+        through and the write after it failed, nothing is pending any more.)"""
+        if self._pending:
+            self._pending.pop()
+
+    def committed(self, seqs: list[int]) -> None:
+        """``on_commit``: every staged line's snapshot is in this commit or an earlier one."""
+        if self._pending:
+            self._write()
+
+    def _write(self) -> None:
+        text = "".join(self._pending)
+        self._pending.clear()
+        out = self._out
+        if self._fd is None:
+            out.write(text)
+            out.flush()
+            return
+        data = memoryview(text.encode(self._encoding, self._errors))
+        try:
+            out.flush()  # whatever was written to the stream before goes first
+            while data:
+                data = data[os.write(self._fd, data):]
+        except BrokenPipeError:
+            raise  # the reader has gone: the command line ends quietly
+        except OSError as exc:  # a full disk, say
+            raise InputError(f"cannot be written: {os_problem(exc)}",
+                             field="standard output") from None
+
+
+class _Deferred:
+    """The monitor's history during a replay: it keeps the arguments of the monitor's
+    ``record`` until the replay knows the snapshot's event line and alerts, and records
+    them then (a warm-up validation is never recorded)."""
+
+    __slots__ = ("args",)
+
+    def __init__(self) -> None:
+        self.args: tuple[float, float | None, Sequence[Mapping[str, Any]]] | None = None
+
+    def record(self, t: float, normality: float | None,
+               violations: Sequence[Mapping[str, Any]]) -> None:
+        self.args = (t, normality, violations)
+
+
+# -- the command ---------------------------------------------------------------------------
+
+
+def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
+    """Run the replay described by the parsed command-line ``args``; return the status."""
+    from kb_expect.cli.main import _scene, _sources
+
+    period = _check_period(args.period)
+    events_path = _events_file(args.events)
+    scene = _scene(args)
+    sources = _sources(args)
+    rules = tuple(parse_alert(a) for a in args.alert or ())
+    printer = _Printer(sys.stdout)
+    out, store = _open_outputs(args, printer.committed)
+    thresholds = gc.get_threshold()
+    try:
+        run, point = _start_run(store, scene.name, args, period, events_path)
+        deferred = _Deferred()
+        monitor = Monitor(scene, sources, history=deferred, alerts=rules)
+        if point is not None:
+            monitor.tracker = AlertTracker(rules, raised=_raised_alerts(store.alerts(run)))
+        record, stage = store.record, printer.stage
+
+        def render(snap: Snapshot) -> str:
+            if json_lines:
+                return dumps(snap.to_line())
+            return (f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
+                    f"violations={len(snap.violations)}")
+
+        total = _count_lines(events_path)
+        # The world, the sources and the pool live for the whole replay: keep them out of the
+        # cyclic collector's scans, and collect young objects less often (restored below).
+        monitor.expectations()  # generate now, so the expectations are frozen with the world
+        gc.freeze()
+        gc.set_threshold(50_000, thresholds[1], thresholds[2])
+        with events_path.open("rb") as stream, \
+                Progress(total, label="replay") as progress:
+            update = progress.update
+
+            def counted(events: Iterable[Event]) -> Iterator[Event]:
+                for event in events:
+                    update()
+                    yield event
+
+            for line, snap in indexed_validations(monitor, counted(read_events(
+                    stream, scene, file=events_path, apply=False)), period, resume=point):
+                assert deferred.args is not None
+                t, normality, violations = deferred.args
+                stage(render(snap))
+                try:
+                    record(t, normality, violations, line=line,
+                           alerts=[a.to_dict() for a in snap.alerts] if snap.alerts else ())
+                except BaseException:
+                    printer.unstage()
+                    raise
+        store.flush()
+        if out is not None:
+            _write_outputs(out, store, run, scene.name, monitor)
+    finally:
+        store.close()
+        gc.unfreeze()
+        gc.set_threshold(*thresholds)
+    return 0
+
+
+def indexed_validations(monitor: Monitor, events: Iterable[Event], period: float, *,
+                        resume: ResumePoint | None = None) -> Iterator[tuple[int, Snapshot]]:
+    """Feed ``events`` to ``monitor`` and validate as ``kb-expect replay --period`` does
+    (see the module docstring), yielding each snapshot with its event line: the 0-based
+    index of the last event fed before it (``-1`` if none was).
+
+    Every event is fed. A validation follows the first event, then whenever ``period``
+    seconds of stream time have passed since the last one (``0``: after every event), and
+    after any line with only ``t``; the end validates once more if anything came after the
+    last validation, or if nothing was validated at all.
+
+    With ``resume`` (where a stored run stopped), the events it covers are fed but not
+    validated, and the first one after them is preceded by one validation that is not
+    yielded (the pool and the alarms are then as they were after the stored run's last
+    snapshot); from there the schedule goes on as if the stored run's validations had
+    happened here. If no event comes after them, nothing is yielded.
+    """
+    step = period * (1.0 - 1e-9)  # the period, less the rounding of t
+    feed, validate = monitor.feed, monitor.validate
+    numbered: Iterator[tuple[int, Event]] = enumerate(events)
+    last: float | None = None
+    dirty = validated = False
+    index = -1
+    if resume is not None:
+        last, first = _feed_covered(feed, numbered, resume)
+        if first is None:
+            return  # the stored run had validated everything there is
+        validate()  # the warm-up: not yielded, so neither stored nor printed
+        validated = True
+        numbered = itertools.chain((first,), numbered)
+    for index, event in numbered:
+        feed(event)
+        dirty = True
+        if last is None or event.t - last >= step or event.only_time:
+            yield index, validate()
+            last, dirty, validated = event.t, False, True
+    if dirty or not validated:
+        yield index, validate()
+
+
+def _feed_covered(feed: Callable[[Event], None], numbered: Iterator[tuple[int, Event]],
+                  resume: ResumePoint) -> tuple[float, tuple[int, Event] | None]:
+    """Feed the events that ``resume`` covers; return the time of the stored run's last
+    validation (its last covered event's), and the first event it does not cover, unfed
+    (``None`` when the stream ends first)."""
+    last = resume.t
+    covers = resume.covers
+    for index, event in numbered:
+        if not covers(index, event.t):
+            return last, (index, event)
+        feed(event)
+        last = event.t
+    return last, None
+
+
+def validations(monitor: Monitor, events: Iterable[Event], period: float, *,
+                resume: ResumePoint | None = None) -> Iterator[Snapshot]:
+    """The snapshots of :func:`indexed_validations`, without their event lines."""
+    for _, snap in indexed_validations(monitor, events, period, resume=resume):
+        yield snap
+
+
+def _write_outputs(out: Path, store: HistoryStore, run: int, world: str,
+                   monitor: Monitor) -> None:
+    """``normality.csv``, ``normality.png`` (the whole run, from the database) and
+    ``tree_final.json`` (the last tree; validated now if this process validated nothing,
+    as when resuming a run that had finished) in ``out``."""
+    from kb_expect.runtime.plots import plot_normality, write_normality_csv
+    from kb_expect.tree.display import check_report
+
+    snapshots = store.snapshots(run)
+    intervals = store.intervals(run)
+    final = monitor.snapshot or monitor.validate()  # the monitor's history is not the store
+    try:
+        write_normality_csv(out / "normality.csv", snapshots)
+        plot_normality(out / "normality.png", snapshots, intervals,
+                       title=f"{world}: normality over time")
+        (out / "tree_final.json").write_text(
+            json.dumps(check_report(world, final.t, final.tree), indent=2, allow_nan=False)
+            + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{show_path(out)}: cannot write the outputs: {os_problem(exc)}",
+                         field="--out") from None
