@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import networkx as nx
 import pytest
 
 from .imports import ROOT, graph, modules
@@ -75,40 +76,33 @@ def test_each_layer_imports_only_the_layers_below_it() -> None:
     assert not wrong, "upward or sideways imports:\n" + "\n".join(wrong)
 
 
-def _cycle(g: dict[str, set[str]]) -> list[str] | None:
-    """One import circle of ``g`` (its modules in order, the first repeated at the end), or
-    ``None``; iterative depth-first search, deterministic."""
-    state: dict[str, int] = {}  # 1 on the stack, 2 done
-    for start in sorted(g):
-        if start in state:
+def circles(g: dict[str, set[str]]) -> list[list[str]]:
+    """One import circle through each group of modules that import each other (a strongly
+    connected component of more than one module, or a module importing itself): its modules
+    in order, the first repeated at the end. Sorted, so the message is deterministic."""
+    graph = nx.DiGraph()
+    graph.add_nodes_from(g)
+    graph.add_edges_from((a, b) for a, targets in g.items() for b in targets)
+    found = []
+    for group in nx.strongly_connected_components(graph):
+        first = min(group)
+        if len(group) == 1 and not graph.has_edge(first, first):
             continue
-        path = [start]
-        iters = [iter(sorted(g[start]))]
-        state[start] = 1
-        while iters:
-            nxt = next(iters[-1], None)
-            if nxt is None:
-                state[path.pop()] = 2
-                iters.pop()
-            elif state.get(nxt) == 1:
-                return path[path.index(nxt):] + [nxt]
-            elif nxt not in state:
-                state[nxt] = 1
-                path.append(nxt)
-                iters.append(iter(sorted(g.get(nxt, ()))))
-    return None
+        edges = nx.find_cycle(graph.subgraph(group), source=first)
+        found.append([a for a, _ in edges] + [edges[0][0]])
+    return sorted(found)
 
 
 def test_there_is_no_import_circle() -> None:
-    circle = _cycle(graph())
-    assert circle is None, "import circle: " + " -> ".join(circle or ())
+    found = circles(graph())
+    assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
 
 
 def test_the_circle_finder_finds_circles() -> None:
     # the test above cannot pass by a finder that never finds anything
-    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-    assert _cycle({"a": {"b"}, "b": set(), "c": {"b"}}) is None
-    assert _cycle({"x": {"x"}}) == ["x", "x"]
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+    assert circles({"a": {"b"}, "b": set(), "c": {"b"}}) == []
+    assert circles({"x": {"x"}, "y": {"z"}, "z": {"y"}}) == [["x", "x"], ["y", "z", "y"]]
 
 
 def test_the_import_reader_sees_relative_lazy_and_skips_type_checking(tmp_path: Path) -> None:
