@@ -39,16 +39,15 @@ from kb_expect.base.checks import (
 from kb_expect.base.files import check_folder, read_bytes
 from kb_expect.base.limits import change_hint, limits
 from kb_expect.errors import InputError
+from kb_expect.io.bundled import bundled_folder
 from kb_expect.scene.graph import FLOOR_ID, Agent, Entity, Region, SceneGraph
 from kb_expect.scene.shapes import Compound, Shape, parse_shape
 from kb_expect.scene.transforms import Pose, check_vector
 
 __all__ = ["load_world", "parse_world", "read_document", "parse_entity", "parse_agent",
-           "WORLD_FORMAT", "PROJECT_WORLDS"]
+           "WORLD_FORMAT"]
 
 WORLD_FORMAT = "kb-expect/world@1"
-PROJECT_WORLDS = Path(__file__).resolve().parents[2] / "worlds"
-"""The project's ``worlds/`` folder: mesh files may also come from here."""
 
 _TOP = {"format", "name", "time", "context", "regions", "entities", "agents", "floor", "types"}
 _REGION = {"id", "type", "box"}
@@ -301,8 +300,11 @@ def parse_world(doc: Any, *, file: Path | None = None, ontology: Any = None,
                 mesh_roots: Sequence[Path] = ()) -> SceneGraph:
     """Build the scene graph from a parsed world document.
 
-    ``ontology`` checks the types (``None`` skips the check); mesh files may come from the
-    world file's folder tree, the project's ``worlds/`` folder and ``mesh_roots``.
+    ``ontology`` checks the types (``None`` skips the check). Mesh files may come from the
+    world file's folder tree, the bundled worlds' folder (inside the installed package:
+    :func:`kb_expect.io.bundled.bundled_folder`) and the ``mesh_roots``; never from a folder
+    found relative to a source checkout, so a wheel installed anywhere reads what the
+    checkout reads.
     """
     fname = str(file) if file is not None else None
     try:
@@ -331,7 +333,7 @@ def _parse(doc: Any, file: Path | None, ontology: Any, mesh_roots: Sequence[Path
                        context=_facts(root.get("context", {}), "context"),
                        ontology=types.ontology, floor=floor != "none" and floor is not None)
     base = file.resolve().parent if file is not None else None
-    allowed = [p for p in ([base] if base else []) + [PROJECT_WORLDS] + list(mesh_roots)]
+    allowed = [*([base] if base else []), bundled_folder(), *mesh_roots]
     t0 = scene.time
 
     for i, item in enumerate(_list(root, "regions")):

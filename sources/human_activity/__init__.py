@@ -12,10 +12,10 @@ The pipeline, one module each:
 2. :mod:`.locations` — a stop is at the location whose region contains its centre, else the
    nearest within 0.5 m, else nowhere (ignored). Consecutive stops at the same location are
    one *visit*.
-3. :mod:`.model` and :mod:`.hmm` — the activity model (a YAML file in ``worlds/``, checked on
-   load), flattened into an HMM, is filtered over the visits' locations: after each visit
-   the source knows P(activity), P(next location) and the expected dwell at the current one
-   (:meth:`HumanActivitySource.belief`).
+3. :mod:`.model` and :mod:`.hmm` — the activity model (a YAML file, checked on load; by
+   default the bundled :data:`DEFAULT_MODEL`), flattened into an HMM, is filtered over the
+   visits' locations: after each visit the source knows P(activity), P(next location) and
+   the expected dwell at the current one (:meth:`HumanActivitySource.belief`).
 4. :mod:`.expectations` — per person, ``human_activity:next_location(P)`` (probabilistic,
    ready once the person stops somewhere new) and ``human_activity:dwell(P)`` (temporal,
    linear decay after the expected maximum, validated continually), in the tree's category
@@ -40,9 +40,9 @@ accepted too. The benchmark reports both ``raw`` and ``pvalue``.
 Examples
 --------
 >>> from kb_expect.testing import start, step
->>> from kb_expect.io.world import PROJECT_WORLDS
+>>> from kb_expect.io.bundled import bundled_file
 >>> source = HumanActivitySource()
->>> scene, monitor, first = start(PROJECT_WORLDS / "kitchen_morning.yaml", source)
+>>> scene, monitor, first = start(bundled_file("kitchen_morning.yaml"), source)
 >>> first.normality is None  # nobody has stopped anywhere yet
 True
 >>> for i in range(15):  # person_1 stands 1 s at the cupboard
@@ -66,7 +66,7 @@ from kb_expect.errors import InputError
 from kb_expect.expectations.expectation import Expectation, SceneView
 from kb_expect.expectations.hooks import Always
 from kb_expect.expectations.probabilistic import check_mode
-from kb_expect.io.world import PROJECT_WORLDS
+from kb_expect.io.bundled import bundled_file
 from kb_expect.plugins.source import KnowledgeSource, Reads
 
 from .expectations import DwellExpectation, NextLocationExpectation
@@ -77,8 +77,9 @@ from .stops import StopDetector, StopParameters
 
 __all__ = ["HumanActivitySource", "HumanActivityConfig", "Belief", "DEFAULT_MODEL"]
 
-DEFAULT_MODEL = PROJECT_WORLDS / "morning_routine.activities.yaml"
-"""The project's morning-routine model, used when the configuration names none."""
+DEFAULT_MODEL = bundled_file("morning_routine.activities.yaml")
+"""The morning-routine model that ships inside the package (a bundled file, see
+:mod:`kb_expect.io.bundled`), used when the configuration names none."""
 
 CATEGORY = "human activity"
 
@@ -183,7 +184,7 @@ class HumanActivitySource(KnowledgeSource):
             model = load_model(self.config.model or DEFAULT_MODEL)
         if isinstance(model, ActivityModel):
             self.model_name = model.name
-            self.hmm = model.flatten()
+            self.hmm = FlatHMM.from_model(model)
         else:
             if model.dwell_mean.shape != (model.n_states,):
                 raise InputError("a flattened model needs every state's dwell time",

@@ -39,13 +39,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from .model import ActivityModel
+from .model import END, ActivityModel
 
 __all__ = ["FlatHMM", "ForwardFilter", "emissions", "forward"]
 
@@ -92,8 +90,6 @@ class FlatHMM:
     @classmethod
     def from_model(cls, model: ActivityModel) -> FlatHMM:
         """Flatten an activity model (see the module docstring)."""
-        from .model import END
-
         loc_index = {x: i for i, x in enumerate(model.locations)}
         act_index = {a.name: i for i, a in enumerate(model.activities)}
         first: list[int] = []

@@ -51,9 +51,9 @@ uniform start and transitions, accuracy 0.7, skip 0.2 and dwell 10 ± 5 s):
 Examples
 --------
 >>> import numpy as np
->>> from kb_expect.io.world import PROJECT_WORLDS
+>>> from kb_expect.io.bundled import bundled_file
 >>> from .model import load_model
->>> true = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
+>>> true = load_model(bundled_file("morning_routine.activities.yaml"))
 >>> rng = np.random.default_rng(0)
 >>> data = [true.sample(rng) for _ in range(50)]
 >>> learned = learn_supervised(true, data)
@@ -70,7 +70,7 @@ import numpy as np
 
 from kb_expect.errors import InputError
 
-from .hmm import Array, emissions
+from .hmm import Array, FlatHMM, emissions
 from .model import END, Activity, ActivityModel, LabelledStop, Step
 
 __all__ = ["learn_supervised", "baum_welch"]
@@ -266,7 +266,7 @@ def baum_welch(model: ActivityModel, sequences: Sequence[Sequence[int]], *,
     terms = _Terms(model)
     T, start = _parameters(model)
     skip, acc = model.skip, model.accuracy
-    own = model.flatten().state_location
+    own = FlatHMM.from_model(model).state_location
     history: list[float] = []
     for _ in range(n_iter + 1):
         pi, A = terms.matrices(T, start, skip)

@@ -30,8 +30,12 @@ unknown locations or activities, probabilities that are not in [0, 1] or do not 
 
 **Skipping.** Each time the person moves on from a step (or enters an activity), the next
 step is left out with probability ``skip``, where another step or the activity's end lies
-beyond it; entering an activity never skips all of it. :meth:`ActivityModel.flatten`
-(in :mod:`.hmm`) encodes exactly this, and :meth:`ActivityModel.sample` samples it.
+beyond it; entering an activity never skips all of it. :meth:`.hmm.FlatHMM.from_model`
+encodes exactly this, and :meth:`ActivityModel.sample` samples it.
+
+**What depends on what.** This module is the model as data: reading, checking and sampling
+it. It does not know the HMM: :mod:`.hmm` imports it (``FlatHMM.from_model(model)`` is the
+one flattening), never the other way round.
 
 **The end.** ``next: {end: p}`` is the probability that the routine ends after the activity.
 The filter sees a routine that goes on after an end as a new routine: the end's probability
@@ -39,8 +43,8 @@ goes to the start distribution.
 
 Examples
 --------
->>> from kb_expect.io.world import PROJECT_WORLDS
->>> m = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
+>>> from kb_expect.io.bundled import bundled_file
+>>> m = load_model(bundled_file("morning_routine.activities.yaml"))
 >>> len(m.activities), m.locations[:3]
 (10, ('fridge', 'cupboard', 'drawer'))
 >>> [s.location for s in m.activity("prepare_cereals").steps]
@@ -129,12 +133,6 @@ class ActivityModel:
     def activity_names(self) -> tuple[str, ...]:
         """The activities' names, in file order."""
         return tuple(a.name for a in self.activities)
-
-    def flatten(self) -> Any:
-        """The equivalent one-level HMM (:class:`.hmm.FlatHMM`)."""
-        from .hmm import FlatHMM
-
-        return FlatHMM.from_model(self)
 
     def sample(self, rng: np.random.Generator, *, max_activities: int = 50
                ) -> list[LabelledStop]:

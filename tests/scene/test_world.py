@@ -13,7 +13,8 @@ import pytest
 import yaml
 
 from kb_expect.errors import InputError
-from kb_expect.io.world import load_world
+from kb_expect.io.bundled import bundled_folder
+from kb_expect.io.world import load_world, parse_world
 from kb_expect.scene.graph import FLOOR_ID, Entity
 from kb_expect.scene.shapes import Box, Compound, Cylinder, Mesh, Sphere, load_mesh
 from kb_expect.testing import shared_data
@@ -458,6 +459,17 @@ entities:
     shape = scene.entity("milk_1").shape
     assert isinstance(shape, Mesh) and shape.file == milk
     assert np.isfinite(shape.vertices).all()
+
+
+def test_the_allowed_mesh_folders(tmp_path: Path) -> None:
+    """The world file's folder, the bundled worlds' folder (found through the installed
+    package, not from a checkout path), then the mesh roots, in that order."""
+    path = write_world(tmp_path, "entities: []\n")
+    assert load_world(path).meta["allowed"] == (tmp_path.resolve(), bundled_folder())
+    scene = load_world(path, mesh_roots=[MESHES])
+    assert scene.meta["allowed"] == (tmp_path.resolve(), bundled_folder(), MESHES)
+    assert parse_world({"format": "kb-expect/world@1"}).meta["allowed"] == (bundled_folder(),)
+    assert (bundled_folder() / "breakfast.yaml").is_file()
 
 
 @pytest.mark.parametrize("file,problem", [("meshes/none.obj", "missing"),

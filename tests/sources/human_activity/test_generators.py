@@ -14,7 +14,8 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from kb_expect.io.world import PROJECT_WORLDS, load_world
+from kb_expect.io.bundled import bundled_file
+from kb_expect.io.world import load_world
 from kb_expect.sources.human_activity import DEFAULT_MODEL
 from kb_expect.sources.human_activity.foreign import (
     FOREIGN_ACTIVITIES,
@@ -29,7 +30,7 @@ from kb_expect.sources.human_activity.locations import LocationMap
 from kb_expect.sources.human_activity.model import load_model
 
 MODEL = load_model(DEFAULT_MODEL)
-KITCHEN = load_world(PROJECT_WORLDS / "kitchen_morning.yaml")
+KITCHEN = load_world(bundled_file("kitchen_morning.yaml"))
 
 
 def _sequence(steps: tuple[tuple[str, float], ...]) -> tuple[str, ...]:

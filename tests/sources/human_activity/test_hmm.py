@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kb_expect.io.bundled import bundled_file
 from kb_expect.sources.human_activity.hmm import FlatHMM, ForwardFilter, forward
 from kb_expect.sources.human_activity.model import load_model
 
@@ -15,7 +16,7 @@ from .helpers import write
 
 
 def test_filter_on_the_tiny_model_by_hand(tmp_path: Path) -> None:
-    f = ForwardFilter(load_model(write(tmp_path)[0]).flatten())
+    f = ForwardFilter(FlatHMM.from_model(load_model(write(tmp_path)[0])))
     # first stop at a: pi * B[:, a] = [0.75 * 0.8, 0, 0.25 * 0.8, 0] -> [0.75, 0, 0.25, 0]
     assert np.allclose(f.update(0), [0.75, 0, 0.25, 0])
     assert np.allclose(f.activity_probabilities(), [0.75, 0.25])
@@ -72,9 +73,7 @@ def test_posteriors_equal_hmmlearn_predict_proba_on_each_prefix(seed: int) -> No
 
 def test_flattened_activity_model_equals_hmmlearn_too() -> None:
     hmm_mod = pytest.importorskip("hmmlearn.hmm")
-    from kb_expect.io.world import PROJECT_WORLDS
-
-    h = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml").flatten()
+    h = FlatHMM.from_model(load_model(bundled_file("morning_routine.activities.yaml")))
     ref = hmm_mod.CategoricalHMM(n_components=h.n_states, n_features=h.B.shape[1],
                                  init_params="", params="")
     ref.startprob_, ref.transmat_, ref.emissionprob_ = h.pi, h.A, h.B

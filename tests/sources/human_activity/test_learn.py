@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
-from kb_expect.io.world import PROJECT_WORLDS
+from kb_expect.io.bundled import bundled_file
 from kb_expect.sources.human_activity import HumanActivitySource
-from kb_expect.sources.human_activity.hmm import forward
+from kb_expect.sources.human_activity.hmm import FlatHMM, forward
 from kb_expect.sources.human_activity.learn import _instances, baum_welch, learn_supervised
 from kb_expect.sources.human_activity.model import (
     END,
@@ -31,7 +31,7 @@ from kb_expect.sources.human_activity.model import (
 
 from .helpers import write
 
-TRUE = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
+TRUE = load_model(bundled_file("morning_routine.activities.yaml"))
 NAMES = TRUE.activity_names
 
 
@@ -109,7 +109,7 @@ def test_baum_welch_recovers_the_model() -> None:
     held = [[TRUE.locations.index(s.location) for s in d] for d in sample(100)]
 
     def loglik(m: ActivityModel) -> float:
-        return sum(forward(m.flatten(), s)[1] for s in held)
+        return sum(forward(FlatHMM.from_model(m), s)[1] for s in held)
 
     true_ll, learned_ll, start_ll = loglik(TRUE), loglik(learned), loglik(wrong_numbers(TRUE))
     assert abs(learned_ll - true_ll) <= 0.02 * abs(true_ll)
@@ -135,9 +135,9 @@ def test_baum_welch_optimises_the_model_the_filter_runs(which: str, tmp_path: Pa
     """The tied E-step's path terms rebuild π and A of the flattening the filter uses."""
     from kb_expect.sources.human_activity.learn import _parameters, _Terms
 
-    model = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml") if which == "morning" \
+    model = load_model(bundled_file("morning_routine.activities.yaml")) if which == "morning" \
         else load_model(write(tmp_path)[0])
-    flat = model.flatten()
+    flat = FlatHMM.from_model(model)
     pi, A = _Terms(model).matrices(*_parameters(model), model.skip)
     assert np.allclose(pi, flat.pi, rtol=0, atol=1e-15)
     assert np.allclose(A, flat.A, rtol=0, atol=1e-15)

@@ -3,24 +3,28 @@ its flattening into an HMM."""
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
 
 from kb_expect.errors import InputError
-from kb_expect.io.world import PROJECT_WORLDS
-from kb_expect.sources.human_activity.model import load_model, parse_model
+from kb_expect.io.bundled import bundled_file, bundled_folder
+from kb_expect.sources.human_activity import DEFAULT_MODEL, HumanActivitySource
+from kb_expect.sources.human_activity.hmm import FlatHMM
+from kb_expect.sources.human_activity.model import ActivityModel, load_model, parse_model
 
 from .helpers import TINY_MODEL, write
 
 
 def test_the_project_model_loads_and_flattens() -> None:
-    m = load_model(PROJECT_WORLDS / "morning_routine.activities.yaml")
+    m = load_model(bundled_file("morning_routine.activities.yaml"))
     assert len(m.activities) == 10
     assert set(m.locations) == {"fridge", "cupboard", "drawer", "table", "sink", "stove",
                                 "door"}
-    h = m.flatten()
+    h = FlatHMM.from_model(m)
     assert h.n_states == sum(len(a.steps) for a in m.activities)
     assert np.allclose(h.A.sum(axis=1), 1.0) and np.isclose(h.pi.sum(), 1.0)
     assert np.allclose(h.B.sum(axis=1), 1.0)
@@ -28,7 +32,7 @@ def test_the_project_model_loads_and_flattens() -> None:
 
 def test_tiny_model_flattens_to_the_hand_made_hmm(tmp_path: Path) -> None:
     m = load_model(write(tmp_path)[0])
-    h = m.flatten()
+    h = FlatHMM.from_model(m)
     assert h.pi.tolist() == [0.75, 0.0, 0.25, 0.0]
     assert h.A.tolist() == [[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0]]
     assert np.allclose(h.B, [[0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.8, 0.1, 0.1],
@@ -45,10 +49,32 @@ def test_skip_flattening_by_hand() -> None:
                                for x in "abc"], "next": {"Y": 1.0}},
                "Y": {"steps": [{"location": "a", "dwell": {"mean": 1, "sd": 1}}],
                      "next": {"X": 1.0}}}}
-    h = parse_model(doc).flatten()
+    h = FlatHMM.from_model(parse_model(doc))
     assert np.allclose(h.pi, [0.9, 0.1, 0, 0])
     assert np.allclose(h.A, [[0, 0.9, 0.1, 0], [0, 0, 0.9, 0.1], [0, 0, 0, 1],
                              [0.9, 0.1, 0, 0]])
+
+
+def test_the_model_does_not_know_the_hmm() -> None:
+    """One direction: hmm.py imports model.py (``FlatHMM.from_model``), model.py imports
+    nothing of hmm.py, not even inside a function, and keeps no second flattening."""
+    import kb_expect.sources.human_activity.hmm as hmm_module
+    import kb_expect.sources.human_activity.model as model_module
+
+    def relative_imports(module: ModuleType) -> set[str]:
+        tree = ast.parse(Path(str(module.__file__)).read_text(encoding="utf-8"))
+        return {node.module or "" for node in ast.walk(tree)
+                if isinstance(node, ast.ImportFrom) and node.level == 1}
+
+    assert "hmm" not in relative_imports(model_module)
+    assert "model" in relative_imports(hmm_module)
+    assert not hasattr(ActivityModel, "flatten")
+
+
+def test_the_default_model_is_the_bundled_file() -> None:
+    assert DEFAULT_MODEL == bundled_folder() / "morning_routine.activities.yaml"
+    assert DEFAULT_MODEL.is_file()
+    assert HumanActivitySource().model_name == "morning_routine"
 
 
 def _bad(tmp_path: Path, old: str, new: str) -> InputError:

@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from kb_expect.expectations.logical import LogicalExpectation
+from kb_expect.io.bundled import bundled_file
 from kb_expect.io.events import parse_event
-from kb_expect.io.world import PROJECT_WORLDS, load_world
+from kb_expect.io.world import load_world
 from kb_expect.plugins.registry import SourceRegistry
 from kb_expect.plugins.source import KnowledgeSource
 from kb_expect.runtime.monitor import Monitor
@@ -35,7 +36,7 @@ from kb_expect.testing import leaf, modules_loaded, start, step
 
 from .helpers import stand, write
 
-KITCHEN = PROJECT_WORLDS / "kitchen_morning.yaml"
+KITCHEN = bundled_file("kitchen_morning.yaml")
 NEXT = "human_activity:next_location(person_1)"
 
 
@@ -119,7 +120,7 @@ class _Counting(GeometrySource):
 
 
 def test_observe_is_called_per_event_and_true_regenerates() -> None:
-    scene = load_world(PROJECT_WORLDS / "breakfast.yaml")
+    scene = load_world(bundled_file("breakfast.yaml"))
     src = _Counting()
     monitor = Monitor(scene, [src])
     monitor.validate()
@@ -135,7 +136,7 @@ def test_observe_is_called_per_event_and_true_regenerates() -> None:
 
 
 def test_sources_without_observe_are_not_asked() -> None:
-    monitor = Monitor(load_world(PROJECT_WORLDS / "breakfast.yaml"), [GeometrySource()])
+    monitor = Monitor(load_world(bundled_file("breakfast.yaml")), [GeometrySource()])
     assert monitor._observers == []  # the per-event cost for them is one empty check
 
 
@@ -219,7 +220,7 @@ class _Slow(KnowledgeSource):
 
 
 def test_an_observe_slower_than_the_timeout_is_a_failure_not_asked_again() -> None:
-    scene = load_world(PROJECT_WORLDS / "breakfast.yaml")
+    scene = load_world(bundled_file("breakfast.yaml"))
     slow, other = _Slow(), _Counting()
     monitor = Monitor(scene, [slow, other], timeout=0.1)
     first = monitor.validate()
