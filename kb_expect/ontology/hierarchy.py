@@ -174,13 +174,13 @@ class Ontology:
     :meth:`chain`, :meth:`knowrob_class`) accept unknown names; the others raise
     :class:`~kb_expect.errors.InputError` for them, suggesting close names.
 
+    The rdflib graph of the files is :attr:`graph`, parsed on first use when the index
+    came from the cache.
+
     Attributes
     ----------
     files:
         The files it was loaded from, in order.
-
-    The rdflib graph of the files is :attr:`graph`, parsed on first use when the index
-    came from the cache.
 
     Examples
     --------
