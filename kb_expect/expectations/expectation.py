@@ -91,6 +91,17 @@ class Expectation(ABC):
     type: ClassVar[str] = "expectation"
     """The type name shown in JSON (``logical``, ``temporal``, ``probabilistic``, ...)."""
 
+    content: object = None
+    """What the expectation stands for beyond its statement, subjects, reads and threshold,
+    as a value compared with ``==``; ``None`` by default. When a source regenerates an
+    expectation with an id already in the pool, the monitor adapts the pool to the new one
+    only if something it compares changed (:func:`kb_expect.runtime.monitor.signature`),
+    and this is the part a type chooses: one whose meaning lies in numbers the statement
+    does not show (an online source's distribution, an expected duration) sets it to a
+    tuple of them, so a changed number reaches the pool. A subclass sets it in
+    ``__init__`` (with ``"content"`` in its ``__slots__``) or overrides it with a
+    property."""
+
     __slots__ = ("id", "statement", "source", "subjects", "name", "reads", "hooks", "critical")
 
     def __init__(
@@ -148,6 +159,17 @@ class Expectation(ABC):
     def is_ready(self, scene: SceneView, t: float) -> bool:
         """True when the expectation can be validated now. Default: always."""
         return True
+
+    @property
+    def confidence(self) -> float:
+        """How certain this prediction is, in [0, 1]; 1 by default.
+
+        A measure of the expectation itself, not of the situation: a logical rule is
+        certain (1), while a prediction from a spread-out distribution is less so (a
+        probabilistic type overrides this). A combiner may weigh its children by it; the
+        normality does not include it.
+        """
+        return 1.0
 
     def revalidate_at(self, scene: SceneView, t: float) -> float | None:
         """A later time at which the result may change by itself (a fact going stale), so

@@ -9,6 +9,19 @@ A source's module must import without its heavy dependencies: it lists them in
 ``requires`` and imports them inside its methods, so the registry can say "not available:
 install kb-expect[physics]" instead of failing.
 
+Everything the runtime asks of a source is declared on :class:`KnowledgeSource`, with a
+default; the monitor (:class:`kb_expect.runtime.monitor.Monitor`) never probes for
+anything else. Its life in a monitor, in order:
+
+1. :meth:`~KnowledgeSource.relation_provider`, once, when the monitor is made: the derived
+   relations it computes for everyone, attached to the scene.
+2. :meth:`~KnowledgeSource.setup`, once, right after: preparation that needs the scene.
+3. :meth:`~KnowledgeSource.observe` after every event (only if the source overrides it),
+   :meth:`~KnowledgeSource.generate` whenever something it :class:`Reads` changed (or its
+   ``observe`` asked), and :meth:`~KnowledgeSource.category_of` for each expectation it
+   generated: where in the tree it goes.
+4. :meth:`~KnowledgeSource.close`, once, when the monitor is closed: release what it holds.
+
 Examples
 --------
 >>> from kb_expect import LogicalExpectation
@@ -19,6 +32,8 @@ Examples
 ...         yield LogicalExpectation("lights:off", "the lights are off at night", holds=True)
 >>> [e.id for e in Lights().generate(None)]
 ['lights:off']
+>>> Lights().category_of(LogicalExpectation("lights:off", "the lights are off", holds=True))
+('lights',)
 """
 
 from __future__ import annotations
@@ -64,18 +79,33 @@ class Reads:
 
 
 class KnowledgeSource(ABC):
-    """Base class of knowledge sources.
+    """Base class of knowledge sources: the whole contract between a source and the runtime.
+
+    A new source subclasses this, sets :attr:`name`, and implements :meth:`generate`; every
+    other member has a default that a source overrides only when it needs to. The monitor
+    calls them in this order (see the module docstring): :meth:`relation_provider` and
+    :meth:`setup` once, then :meth:`observe`, :meth:`generate` and :meth:`category_of` as
+    the scene changes, and :meth:`close` once at the end.
 
     Class attributes
     ----------------
     name:
         The registered name; every expectation id it raises begins with ``name:``.
     reads:
-        What it reads (:class:`Reads`).
+        What it reads (:class:`Reads`): the monitor calls :meth:`generate` again only when
+        one of these changed.
     requires:
         ``(module, extra)`` pairs it needs at run time, e.g. ``(("fcl", "physics"),)``.
     description:
         One line for ``kb-expect sources``.
+
+    Notes
+    -----
+    A source runs on the monitor's behalf and must not take it down: when
+    :meth:`setup`, :meth:`generate` or :meth:`observe` raises or takes longer than the
+    monitor's timeout, its expectations become one ``<name>:source`` failure (unknown,
+    status ``failed``, with the reason) and the other sources go on. An exception from
+    :meth:`close` becomes a warning and does not stop the other sources closing.
     """
 
     name: ClassVar[str]
@@ -113,6 +143,39 @@ class KnowledgeSource(ABC):
         default) for a source that only generates expectations."""
         return None
 
+    def setup(self, scene: SceneView) -> None:
+        """Prepare for watching ``scene`` (its read-only view); the default does nothing.
+
+        The monitor calls this once, when it is made (after attaching the relation
+        providers), before any :meth:`observe` or :meth:`generate`. It is the place for
+        one-off work that needs the scene: building a model of it that :meth:`generate`
+        and the expectations then keep up to date (the naive-physics source builds its
+        contact model here), or checking that the scene has what the source needs. Work
+        that needs no scene belongs in ``__init__``. It runs under the same protection as
+        :meth:`generate`: if it raises or takes longer than the monitor's timeout, the
+        source's expectations are one ``<name>:source`` failure with the reason, and the
+        source is not asked again in that monitor.
+        """
+        return None
+
+    def category_of(self, expectation: Expectation) -> tuple[str, ...]:
+        """The path of categories, below the tree's root, that one of this source's
+        expectations goes into: ``(name,)`` by default, so each source has its own
+        category. The monitor asks at each (re)generation; a changed path moves the
+        expectation. A source that groups its expectations by rule sets
+        ``category_of = by_rule`` (``<source>/<rule>``); any other grouping overrides this.
+        """
+        return (self.name,)
+
+    def close(self) -> None:
+        """Release what the source holds: worker processes or threads, files, connections.
+
+        The default does nothing. :meth:`kb_expect.runtime.monitor.Monitor.close` calls it
+        once, when the monitor is done; it must be safe to call again (a second call does
+        nothing) and should not raise. A source is not used after it was closed.
+        """
+        return None
+
     @classmethod
     def unavailable_reason(cls) -> str | None:
         """Why this source cannot run here (a missing dependency), or ``None``."""
@@ -124,8 +187,8 @@ class KnowledgeSource(ABC):
 
 def by_rule(source: KnowledgeSource, expectation: Expectation) -> tuple[str, ...]:
     """The tree path ``<source>/<rule>`` of an expectation named ``<rule>(<subject>)``: a
-    source that groups its expectations by rule sets ``category_of = by_rule`` (the monitor
-    asks a source's ``category_of``, and puts them under ``<source>`` without one).
+    source that groups its expectations by rule sets ``category_of = by_rule`` (in place
+    of the default :meth:`KnowledgeSource.category_of`, which gives ``<source>``).
 
     >>> class Lamps(KnowledgeSource):
     ...     name = "lamps"

@@ -18,16 +18,41 @@ take the monitor down: its expectations are replaced by one placeholder,
 ``<source>:source``, that is unknown (status ``failed``) with the reason, and the other
 sources go on. A hung source's thread is abandoned (Python threads cannot be killed) and the
 source is not called again in this run.
+
+The monitor drives each source through its life
+(:class:`~kb_expect.plugins.source.KnowledgeSource`): ``relation_provider`` and ``setup``
+when it is made, ``observe``, ``generate`` and ``category_of`` while it runs, ``close``
+when it is closed. It owns its sources from then
+on: :meth:`Monitor.close` (or leaving a ``with Monitor(...)`` block) closes each once, so
+the worker processes and files they hold are released.
+
+Examples
+--------
+>>> from kb_expect import KnowledgeSource, LogicalExpectation
+>>> from kb_expect.scene.graph import SceneGraph
+>>> class Door(KnowledgeSource):
+...     name = "door"
+...     def generate(self, scene):
+...         yield LogicalExpectation("door:closed", "the door is closed", holds=True)
+...     def close(self):
+...         print("door closed")
+>>> with Monitor(SceneGraph("hall"), [Door()]) as monitor:
+...     monitor.validate(t=1.0).normality
+1.0
+door closed
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from types import TracebackType
 from typing import Any
 
+from kb_expect.errors import SourceError
 from kb_expect.expectations.expectation import Expectation, Measurement, SceneView, Unknown
 from kb_expect.expectations.status import Status
 from kb_expect.io.events import Event, apply_event
@@ -93,9 +118,18 @@ class Monitor:
         Threshold rules; critical expectations always alarm.
     history:
         A :class:`kb_expect.runtime.history.HistoryStore` (or anything with ``record(t, normality,
-        violations)``) that every snapshot is written to.
+        violations)``) that every snapshot is written to. The caller owns it: closing the
+        monitor does not close it.
     timeout:
-        Seconds a source's ``generate`` may take before it counts as hung.
+        Seconds a source's ``setup``, ``generate`` or ``observe`` may take before it counts
+        as hung.
+
+    Notes
+    -----
+    Making a monitor attaches each source's relation provider to the scene and calls each
+    source's :meth:`~kb_expect.plugins.source.KnowledgeSource.setup` (those that override
+    it), under the same protection as ``generate``. The monitor then owns its sources:
+    :meth:`close` closes them; use it as a context manager to have that happen for sure.
     """
 
     def __init__(self, scene: SceneGraph, sources: Sequence[KnowledgeSource], *,
@@ -122,8 +156,9 @@ class Monitor:
                            if type(s).observe is not KnowledgeSource.observe]
         """The sources that override :meth:`KnowledgeSource.observe` (asked at every feed)."""
         self._stirred: set[str] = set()  # sources whose observe asked for a regeneration
-        self._observe_failed: dict[str, str] = {}  # source -> why its observe failed
-        self._hung: set[str] = set()  # sources whose observe took longer than the timeout
+        self._observe_failed: dict[str, str] = {}  # source -> why its observe (or setup) failed
+        self._hung: set[str] = set()  # not to be asked again once their failure is shown
+        self._closed = False
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
         self._rows: dict[NormalityNode, StoredViolation] = {}
@@ -131,6 +166,17 @@ class Monitor:
         self._row_list: list[StoredViolation] = []
         self.last_record: Any = None
         """What the history returned for the latest snapshot (its sequence number)."""
+        for s in self.sources:  # once, before any observe or generate
+            if type(s).setup is not KnowledgeSource.setup:
+                self._set_up(s)
+
+    def _set_up(self, source: KnowledgeSource) -> None:
+        """Call the source's ``setup``; a failure is shown at the first validation, as
+        when ``observe`` raises, and the source is not asked again."""
+        failed, _ = self._guarded(source, "setup", lambda: source.setup(self.view))
+        if failed is not None:
+            self._observe_failed[source.name] = failed
+            self._hung.add(source.name)  # shown once at the next regeneration, then dead
 
     # -- generation --------------------------------------------------------------------------
     def _needs(self, source: KnowledgeSource, changes: set[str]) -> bool:
@@ -149,25 +195,35 @@ class Monitor:
                     return True
         return any(k.startswith("context:") and k[8:] in reads.context for k in changes)
 
-    def _run(self, source: KnowledgeSource) -> list[Expectation] | str:
-        """The source's expectations, or why they could not be had."""
-        result: list[Any] = []
+    def _guarded(self, source: KnowledgeSource, what: str,
+                 call: Callable[[], object]) -> tuple[str | None, bool]:
+        """Run ``call`` (the source's method ``what``) in a thread of its own, waiting at
+        most ``timeout`` seconds: why it failed (``None`` when it returned), and whether it
+        is still running (its thread is abandoned)."""
         error: list[str] = []
 
         def work() -> None:
             try:
-                result.extend(source.generate(self.view))
+                call()
             except Exception as exc:  # a failing source must not take the monitor down
-                error.append(f"generate raised {type(exc).__name__}: {exc}")
+                error.append(f"{what} raised {type(exc).__name__}: {exc}")
 
         worker = threading.Thread(target=work, name=f"kb-expect:{source.name}", daemon=True)
         worker.start()
         worker.join(self.timeout)
         if worker.is_alive():
-            self._dead.add(source.name)
-            return f"generate did not finish within {self.timeout:g} s"
-        if error:
-            return error[0]
+            return f"{what} did not finish within {self.timeout:g} s", True
+        return (error[0] if error else None), False
+
+    def _run(self, source: KnowledgeSource) -> list[Expectation] | str:
+        """The source's expectations, or why they could not be had."""
+        result: list[Any] = []
+        failed, hung = self._guarded(source, "generate",
+                                     lambda: result.extend(source.generate(self.view)))
+        if hung:
+            self._dead.add(source.name)  # not called again in this run
+        if failed is not None:
+            return failed
         seen: set[str] = set()
         for e in result:
             if not isinstance(e, Expectation):
@@ -185,13 +241,14 @@ class Monitor:
         ``changed`` is the set of keys changed since the last call (``None``: look it up
         per source from when it last generated).
         """
+        self._check_open()
         for source in self.sources:
             rev = self._generated.get(source.name)
             if source.name in self._dead:
                 continue
             failed = self._observe_failed.pop(source.name, None) if self._observe_failed \
                 else None
-            if failed is not None:  # observe raised: like a failing generate
+            if failed is not None:  # observe or setup raised: like a failing generate
                 self._stirred.discard(source.name)
                 self._generated[source.name] = self.scene.revision
                 self._replace(source, [SourceFailure(source.name, failed)])
@@ -214,13 +271,13 @@ class Monitor:
 
     def _replace(self, source: KnowledgeSource, new: list[Expectation]) -> None:
         owned = self._owned[source.name]
-        category_of = getattr(source, "category_of", None)
+        category_of = source.category_of
         wanted = {e.id: e for e in new}
         for id in [i for i in owned if i not in wanted]:
             self.pool.remove(id)
             del owned[id]
         for e in new:
-            path = tuple(category_of(e)) if category_of else (source.name,)
+            path = tuple(category_of(e))
             if e.id in owned:
                 old = self.pool.get(e.id)
                 if owned[e.id] != path:
@@ -236,6 +293,8 @@ class Monitor:
     def feed(self, event: Event) -> None:
         """Apply a checked event to the scene, then let the observing sources look at it
         (:meth:`KnowledgeSource.observe`)."""
+        if self._closed:
+            self._check_open()
         apply_event(self.scene, event)
         if self._observers:
             self._observe(event.t)
@@ -297,14 +356,62 @@ class Monitor:
             self.regenerate(force=True)
         return list(self.pool)
 
+    # -- the end -----------------------------------------------------------------------------
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._closed
+
+    def close(self) -> dict[str, str]:
+        """Close every source once (:meth:`KnowledgeSource.close`) and return why any
+        failed to, by source name.
+
+        A source whose ``close`` raises is reported (in the result, and as a
+        :class:`RuntimeWarning`) and the others are closed all the same. Calling this
+        again does nothing and returns ``{}``. Sources that hung are closed too (their
+        abandoned thread may still be running). The history is not closed: the caller
+        gave it and owns it. Afterwards :meth:`feed`, :meth:`validate` and
+        :meth:`regenerate` raise :class:`~kb_expect.errors.SourceError`; the last
+        :attr:`snapshot` stays readable.
+        """
+        if self._closed:
+            return {}
+        self._closed = True
+        failures: dict[str, str] = {}
+        for source in self.sources:
+            try:
+                source.close()
+            except Exception as exc:  # one source's failure must not keep the others open
+                failures[source.name] = f"close raised {type(exc).__name__}: {exc}"
+                warnings.warn(f"knowledge source {source.name!r}: {failures[source.name]}",
+                              RuntimeWarning, stacklevel=2)
+        return failures
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise SourceError("the monitor is closed: its knowledge sources were released")
+
+    def __enter__(self) -> Monitor:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
 
 def signature(e: Expectation) -> tuple[Any, ...]:
     """What the monitor compares to tell whether a regenerated expectation differs from the
     one in the pool with the same id (then it adapts the pool to the new one): its type,
-    statement, subjects, critical threshold, read keys, and its ``content`` attribute if it
-    has one. An expectation whose meaning lies in numbers the statement does not show (an
-    online source's distribution or expected duration) sets ``content`` to something
-    comparable with ``==`` (a tuple of them), so a changed number is adapted.
+    statement, subjects, critical threshold, read keys, and its
+    :attr:`~kb_expect.expectations.expectation.Expectation.content` (``None`` unless the
+    type sets it: an expectation whose meaning lies in numbers the statement does not show,
+    such as an online source's distribution or expected duration, sets it to a tuple of
+    them, so a changed number is adapted).
+
+    >>> from kb_expect import LogicalExpectation
+    >>> a = LogicalExpectation("demo:lit", "the lamp is lit", holds=True)
+    >>> signature(a) == signature(LogicalExpectation("demo:lit", "the lamp is lit",
+    ...                                              holds=False))
+    True
     """
-    return (type(e), e.statement, e.subjects, e.critical, e.reads,
-            getattr(e, "content", None))
+    return (type(e), e.statement, e.subjects, e.critical, e.reads, e.content)

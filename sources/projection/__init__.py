@@ -103,5 +103,7 @@ class ProjectionSource(KnowledgeSource):
             yield EndsNearExpectation(self.name, e.id, self.projector)
 
     def close(self) -> None:
-        """Stop the background projections (the source is not used afterwards)."""
+        """Stop the background projections and release their worker process (or thread)
+        and PyBullet worlds (:meth:`.projector.Projector.close`); called by
+        :meth:`kb_expect.runtime.monitor.Monitor.close`. Calling it again does nothing."""
         self.projector.close()

@@ -309,9 +309,14 @@ class Projector:
         return self._current
 
     def close(self) -> None:
-        """Stop the worker (after the job it runs); its PyBullet world closes with it."""
-        if self._executor is not None:
-            if isinstance(self._executor, concurrent.futures.ThreadPoolExecutor):
-                self._executor.submit(self._cache.close)
-            self._executor.shutdown(wait=True)
-            self._executor = None
+        """Release the worker and the PyBullet worlds: the worker process (or thread) ends
+        after the job it runs, the process's world with it, and the world kept in this
+        process (the thread worker's, or the first projection's when it was waited for
+        with ``background="thread"``) is closed. A second call does nothing; a projection
+        asked for afterwards would start a new worker."""
+        executor, self._executor = self._executor, None
+        if executor is not None:
+            if isinstance(executor, concurrent.futures.ThreadPoolExecutor):
+                executor.submit(self._cache.close)  # on the thread that uses it
+            executor.shutdown(wait=True)
+        self._cache.close()  # no worker thread uses it any more
