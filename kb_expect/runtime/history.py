@@ -113,7 +113,7 @@ import json
 import math
 import os
 import sqlite3
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from itertools import groupby
@@ -124,8 +124,9 @@ from typing import Any, Literal
 from kb_expect.base.checks import check_int
 from kb_expect.base.files import check_path_text, os_problem, show_path
 from kb_expect.errors import InputError, KbExpectError
+from kb_expect.runtime.stored import StoredViolation
 
-__all__ = ["HistoryStore", "HistoryError", "ResumePoint", "SCHEMA_VERSION"]
+__all__ = ["HistoryStore", "HistoryError", "ResumePoint", "SCHEMA_VERSION", "StoredViolation"]
 
 SCHEMA_VERSION = 3
 """The schema this module writes; stored in ``PRAGMA user_version``. Version 1 and 2 files
@@ -276,36 +277,6 @@ def _alert_rows(run_id: int, seq: int,
             raise InputError(f"expected a mapping, got {type(a).__name__} ({exc})",
                              field=field) from None
     return rows
-
-
-class StoredViolation(Mapping[str, Any]):
-    """An immutable violation mapping (the keys of :meth:`kb_expect.tree.nodes.Violation.to_dict`,
-    with ``subjects`` and ``path`` as tuples).
-
-    A lasting violation is the same from one snapshot to the next; handing the same
-    ``StoredViolation`` to :meth:`HistoryStore.record` again lets the store check and encode
-    its row once (in ``row``) instead of at every snapshot. It cannot change afterwards.
-    """
-
-    __slots__ = ("_data", "row")
-
-    def __init__(self, violation: Mapping[str, Any]) -> None:
-        data = dict(violation)
-        for key in ("subjects", "path"):
-            if isinstance(data.get(key), list):
-                data[key] = tuple(data[key])
-        self._data = data
-        self.row: tuple[Any, ...] | None = None
-        """The checked, encoded row (without run, seq and rank), once recorded."""
-
-    def __getitem__(self, key: str) -> Any:
-        return self._data[key]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._data)
-
-    def __len__(self) -> int:
-        return len(self._data)
 
 
 class HistoryStore:

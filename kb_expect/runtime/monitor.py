@@ -58,7 +58,7 @@ from kb_expect.expectations.status import Status
 from kb_expect.io.events import Event, apply_event
 from kb_expect.plugins.source import KnowledgeSource
 from kb_expect.runtime.alerts import Alert, AlertRule, AlertTracker
-from kb_expect.runtime.history import StoredViolation
+from kb_expect.runtime.stored import StoredViolation
 from kb_expect.scene.graph import SceneGraph
 from kb_expect.tree.category import ExpectationCategory
 from kb_expect.tree.nodes import NormalityNode, Violation, diagnose

@@ -276,3 +276,46 @@ def test_a_source_that_hung_is_closed_too() -> None:
         assert stuck.closed == 1 and log[-1] == "recording.close"
     finally:
         stuck.release.set()
+
+
+# -- what the monitor depends on ---------------------------------------------------------------
+
+def test_the_monitor_does_not_import_the_history_store() -> None:
+    from tests.architecture.imports import graph
+
+    imports = graph()
+    assert "kb_expect.runtime.history" not in imports["kb_expect.runtime.monitor"]
+    assert "kb_expect.runtime.stored" in imports["kb_expect.runtime.monitor"]
+    assert "kb_expect.runtime.stored" in imports["kb_expect.runtime.history"]
+
+
+def test_the_monitor_hands_the_history_the_same_record_while_a_violation_lasts() -> None:
+    from kb_expect.runtime.history import HistoryStore
+    from kb_expect.runtime.stored import StoredViolation
+
+    class Broken(KnowledgeSource):
+        name = "broken"
+
+        def generate(self, scene: Any) -> list[Expectation]:
+            return [LogicalExpectation("broken:dry", "the floor is dry", holds=False)]
+
+    class Keeping(HistoryStore):
+        def __init__(self) -> None:
+            super().__init__()
+            self.handed: list[list[Any]] = []
+
+        def record(self, t: float, normality: float | None, violations: Any,
+                   **kwargs: Any) -> int:
+            self.handed.append(list(violations))
+            return super().record(t, normality, violations, **kwargs)
+
+    with Keeping() as store:
+        run = store.start_run("hall")
+        monitor = Monitor(scene(), [Broken()], history=store)
+        for t in (0.0, 1.0, 2.0):
+            monitor.validate(t)
+        first, *rest = store.handed
+        assert len(first) == 1 and type(first[0]) is StoredViolation
+        assert first[0].row is not None  # encoded by the store the first time
+        assert all(h[0] is first[0] for h in rest)
+        assert [s["violations"] for s in store.snapshots(run)] == [["broken:dry"]] * 3
