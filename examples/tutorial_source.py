@@ -31,7 +31,10 @@ from kb_expect.io.bundled import bundled_file, resolve_world
 from kb_expect.runtime.monitor import Snapshot
 from kb_expect.testing import start, step
 
-__all__ = ["ValuablesSource", "stays_put", "watch", "main"]
+__all__ = ["VALUABLES", "ValuablesSource", "stays_put", "watch", "main"]
+
+VALUABLES = frozenset({"TV"})
+"""The ontology classes that count as valuables (their subclasses count too)."""
 
 
 class ValuablesSource(KnowledgeSource):
@@ -39,18 +42,15 @@ class ValuablesSource(KnowledgeSource):
 
     Parameters
     ----------
-    kinds:
-        Ontology classes that count as valuables; their subclasses count too.
     tolerance:
         How far, in metres, a valuable may be from its place in the world file.
     """
 
     name = "valuables"
     description = "at night, valuables stay where the map puts them"
-    reads = Reads(entity_types=frozenset({"TV"}), context=frozenset({"phase"}))
+    reads = Reads(entity_types=VALUABLES, context=frozenset({"phase"}))
 
-    def __init__(self, kinds: Sequence[str] = ("TV",), tolerance: float = 0.25) -> None:
-        self.kinds = tuple(kinds)
+    def __init__(self, tolerance: float = 0.25) -> None:
         self.tolerance = tolerance
 
     def generate(self, scene: SceneView) -> Iterator[LogicalExpectation]:
@@ -59,7 +59,7 @@ class ValuablesSource(KnowledgeSource):
         for entity in scene.entities():
             if entity.reference is None:
                 continue  # added by an event: the map says nothing about it
-            if not any(scene.is_a(entity.type, kind) for kind in self.kinds):
+            if not any(scene.is_a(entity.type, kind) for kind in VALUABLES):
                 continue
             yield LogicalExpectation(
                 f"valuables:stays_put({entity.id})",
