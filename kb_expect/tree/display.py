@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import re
+import textwrap
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -47,8 +48,9 @@ from kb_expect.base.checks import kind_of
 from kb_expect.errors import InputError
 from kb_expect.tree.nodes import NormalityNode, diagnose
 
-__all__ = ["UNICODE", "ASCII", "render_text", "render_check_text", "informative_evidence",
-           "render_dot", "node_to_dict", "check_report", "format_normality", "dumps"]
+__all__ = ["UNICODE", "ASCII", "WIDTH", "MAX_VIOLATIONS", "MAX_UNKNOWN_GROUPS", "render_text",
+           "render_check_text", "informative_evidence", "render_dot", "node_to_dict",
+           "check_report", "format_normality", "dumps"]
 
 UNICODE: Mapping[str, str] = {"branch": "├── ", "last": "└── ", "pipe": "│   ", "space": "    ",
                               "met": "✓", "violated": "✗", "unknown": "?", "alarm": "‼",
@@ -65,8 +67,8 @@ MAX_VIOLATIONS = 15
 """Violations listed one a line by the default :func:`render_check_text`; the rest are
 counted on one line (``verbose`` lists them all)."""
 
-MAX_UNKNOWN_GROUPS = 5
-"""Groups of unknown expectations (two lines each) listed by the default
+MAX_UNKNOWN_GROUPS = 4
+"""Groups of unknown expectations (two or three lines each) listed by the default
 :func:`render_check_text`; the rest are counted on one line (``verbose`` lists them all)."""
 
 _STATUS_WORDS: Mapping[str, str] = {"unready": "not ready", "stale": "stale",
@@ -97,11 +99,12 @@ def informative_evidence(statement: str, evidence: str, ellipsis: str = "…") -
 
     The rule, so that no line says the same thing twice:
 
-    - evidence that is empty, or that the statement already contains (ignoring case, white
-      space and closing punctuation), is left out;
+    - evidence that is empty, or the statement itself (ignoring case, white space and
+      closing punctuation), is left out;
     - evidence that begins with the whole statement (ending at a word boundary) shows only
       what it adds, after ``ellipsis``;
-    - any other evidence is shown whole, on one line.
+    - any other evidence is shown whole, on one line. (Evidence found *inside* the
+      statement is kept: ``locked`` beside ``the door is not locked`` says the opposite.)
 
     >>> informative_evidence("table_1 is in kitchen", "table_1 is in kitchen") is None
     True
@@ -114,7 +117,7 @@ def informative_evidence(statement: str, evidence: str, ellipsis: str = "…") -
     """
     text, said = _one_line(evidence), _one_line(statement).rstrip(" .;:,!")
     folded, said_folded = text.casefold().rstrip(" .;:,!"), said.casefold()
-    if not folded or folded in said_folded:
+    if not folded or folded == said_folded:
         return None
     if said_folded and folded.startswith(said_folded):
         rest = text[len(said):]
@@ -149,7 +152,8 @@ def _get(d: Mapping[str, Any], key: str, kinds: type | tuple[type, ...], where: 
 def _normality(d: Mapping[str, Any], where: str) -> float | None:
     value = _get(d, "normality", (int, float, type(None)), where, "a number or null")
     if value is not None and not 0.0 <= value <= 1.0:
-        raise InputError(f"must be in [0, 1] or null, got {value!r}", field=f"{where}.normality")
+        raise InputError(f"must be in [0, 1] or null, got {value!r}",
+                         field=f"{where}.normality" if where else "normality")
     return None if value is None else float(value)
 
 
@@ -291,6 +295,9 @@ def render_text(tree: NormalityNode, symbols: Mapping[str, str] = UNICODE, *,
                 ids: bool = False) -> str:
     """The tree as indented text, one node a line, violated leaves marked.
 
+    An expectation's line is its mark, name, normality, type, source and statement, then its
+    evidence in parentheses where :func:`informative_evidence` finds it says more.
+
     Parameters
     ----------
     tree:
@@ -301,9 +308,6 @@ def render_text(tree: NormalityNode, symbols: Mapping[str, str] = UNICODE, *,
         Name each expectation by its full id (``geometry:in_region(cup_1)``) instead of its
         node name, and leave out the ``source:`` before its statement, which the id begins
         with.
-
-    An expectation's line is its mark, name, normality, type, source and statement, then its
-    evidence in parentheses where :func:`informative_evidence` finds it says more.
     """
     out: list[str] = []
     _tree_lines(node_to_dict(tree), symbols, ids, "", "", out)
@@ -321,6 +325,17 @@ def _clip(line: str, symbols: Mapping[str, str], width: int = WIDTH) -> str:
         return line
     ellipsis = symbols["ellipsis"]
     return line[:width - len(ellipsis)].rstrip() + ellipsis
+
+
+def _wrapped(text: str, symbols: Mapping[str, str]) -> list[str]:
+    """``text`` indented under a group's line, on at most two lines (the second cut with an
+    ellipsis): the end of a reason, such as the ``pip install`` that fixes it, matters."""
+    lines = textwrap.wrap(text, WIDTH, initial_indent=" " * 6, subsequent_indent=" " * 8,
+                          break_on_hyphens=False) or [" " * 6]
+    if len(lines) > 2:
+        lines = [lines[0], _clip(" ".join([lines[1], *(ln.strip() for ln in lines[2:])]),
+                                 symbols)]
+    return lines
 
 
 def _names(shorts: Sequence[str]) -> str:
@@ -408,17 +423,18 @@ def render_check_text(report: Mapping[str, Any], *, verbose: bool = False,
         - the violations, worst first as in the report, each once: its mark (the alarm
           mark for a critical one below its threshold), normality, source, statement and,
           after a colon, its evidence where :func:`informative_evidence` finds it says
-          more; at most :data:`MAX_VIOLATIONS`, then how many more;
+          more; at most :data:`MAX_VIOLATIONS` (or one more), then how many more;
         - the unknown expectations (left out of every normality, never counted as 0),
-          grouped by source, status and reason: how many, the status, their names, and on
-          the next line the reason (``<subject>`` standing for each one's own subjects
-          where only those differ); the biggest group first, at most
+          grouped by source, status and reason: the source and their names (those of one
+          rule written once, ``ends_near(bowl_1, fork_1)``), and beneath, on one or two
+          lines, how many, the status and the reason (``<subject>`` standing for each
+          one's own subjects where only those differ); the biggest group first, at most
           :data:`MAX_UNKNOWN_GROUPS`, then how many more;
         - ``--verbose shows the whole tree``.
 
         The sections are set apart by a blank line; an empty section is left out. At most
-        ``9 + sources + 2 * MAX_UNKNOWN_GROUPS + MAX_VIOLATIONS`` lines, whatever the size
-        of the world.
+        ``9 + sources + MAX_VIOLATIONS + 3 * MAX_UNKNOWN_GROUPS`` lines (40 with four
+        sources), whatever the size of the world.
 
     Raises
     ------
@@ -490,7 +506,9 @@ def _violation_lines(violations: Sequence[_Leaf], alarms: set[str],
     unless ``verbose``."""
     lines = [f"{len(violations)} violated, worst first:"]
     width = max(len(v.source) for v in violations)
-    shown = violations if verbose else violations[:MAX_VIOLATIONS]
+    # one more is shown rather than counted: its line costs no more than the count's
+    shown = violations if verbose or len(violations) <= MAX_VIOLATIONS + 1 else \
+        violations[:MAX_VIOLATIONS]
     for v in shown:
         mark = symbols["alarm"] if v.id in alarms else symbols["violated"]
         evidence = informative_evidence(v.statement, v.evidence, symbols["ellipsis"])
@@ -504,7 +522,7 @@ def _violation_lines(violations: Sequence[_Leaf], alarms: set[str],
 
 def _unknown_lines(unknown: Sequence[_Leaf], symbols: Mapping[str, str],
                    verbose: bool) -> list[str]:
-    """The unknown leaves grouped by reason, two lines a group, at most
+    """The unknown leaves grouped by reason, two or three lines a group, at most
     :data:`MAX_UNKNOWN_GROUPS` groups unless ``verbose``."""
     lines = [f"{len(unknown)} unknown, left out of the normality:"]
     groups = _unknown_groups(unknown)
@@ -513,7 +531,7 @@ def _unknown_lines(unknown: Sequence[_Leaf], symbols: Mapping[str, str],
     for source, status, reason, members in kept:
         lines.append(f"  {symbols['unknown']} {source:<{width}}  "
                      f"{_names([m.short for m in members])}")
-        lines.append(f"      {len(members)} {_why(status, reason)}")
+        lines += _wrapped(f"{len(members)} {_why(status, reason)}", symbols)
     if len(kept) < len(groups):
         rest = sum(len(members) for *_, members in groups[len(kept):])
         lines.append(f"  {symbols['ellipsis']} {rest} more, for "
