@@ -72,6 +72,8 @@ myst_heading_anchors = 3
 
 # --- HTML ---------------------------------------------------------------------------------
 html_theme = "alabaster"
+# wide enough for 100-character code lines (the project's line length) beside the sidebar
+html_theme_options = {"page_width": "1240px", "sidebar_width": "280px"}
 html_title = f"kb-expect {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
