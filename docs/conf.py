@@ -16,15 +16,8 @@ are off unless ``KB_EXPECT_DOCS_INTERSPHINX=1`` is set.
 from __future__ import annotations
 
 import os
-import sys
-from pathlib import Path
 
-DOCS = Path(__file__).resolve().parent
-ROOT = DOCS.parent
-# The examples folder is no package: the tutorial's source is imported from its file.
-sys.path.insert(0, str(ROOT / "examples"))
-
-from kb_expect import __version__  # noqa: E402
+from kb_expect import __version__
 
 project = "kb-expect"
 author = "kb-expect developers"
