@@ -36,6 +36,7 @@ import networkx as nx
 import numpy as np
 
 from kb_expect.base.records import slot_setters
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError, KbExpectError, NotFoundError
 from kb_expect.scene.relations import PLACEHOLDER_RELATIONS, RelationProvider
 from kb_expect.scene.shapes import Shape, aabb, local_bounds
@@ -91,7 +92,7 @@ class Region:
         if self.yaw:
             c, s = math.cos(-self.yaw), math.sin(-self.yaw)
             dx, dy = c * dx - s * dy, s * dx + c * dy
-        eps = 1e-12
+        eps = DEFAULT_TOLERANCES.region_slack
         return abs(dx) <= sx / 2 + eps and abs(dy) <= sy / 2 + eps and abs(dz) <= sz / 2 + eps
 
     @property
@@ -516,7 +517,7 @@ class SceneGraph:
         rev = self._last_change.get("structure", 0)
         if self._boxes is not None and self._boxes[0] == rev:
             return self._boxes[1]  # type: ignore[no-any-return]
-        eps = 1e-12  # as in Region.contains
+        eps = DEFAULT_TOLERANCES.region_slack  # as in Region.contains
         boxes = []
         for r in sorted(self.regions(), key=lambda r: (r.volume, r.id)):
             cx, cy, cz = r.center.tolist()

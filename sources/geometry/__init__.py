@@ -31,6 +31,7 @@ Expectations about entities go stale (unknown) once the entity was last seen mor
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -50,7 +51,7 @@ class GeometryConfig:
 
     floor_gap: float = 0.02
     fixed_distance: float = 0.02
-    fixed_angle: float = 0.0872664626  # 5 degrees
+    fixed_angle: float = math.radians(5.0)
     max_age: float | None = 60.0
     door_rules: Mapping[str, Mapping[str, Any]] = field(
         default_factory=lambda: {"night": {"open": False, "locked": True}})
@@ -140,7 +141,7 @@ def _fixed_in_place(id: str, max_d: float, max_a: float) -> Any:
         e = scene.entity(id)
         d, a = e.reference.distance(e.pose)
         return d <= max_d and a <= max_a, \
-            f"moved {d:.3f} m and turned {a * 57.29578:.1f}° from its place in the map"
+            f"moved {d:.3f} m and turned {math.degrees(a):.1f}° from its place in the map"
     return holds
 
 
@@ -153,7 +154,7 @@ def _unattended(id: str) -> Any:
             return True, f"{d:.3f} m from where it was last put"
         when = e.moved_unattended_at
         since = f" since t = {when:g} s" if when is not None else ""
-        return False, (f"moved {d:.3f} m and turned {a * 57.29578:.1f}° from where it was "
+        return False, (f"moved {d:.3f} m and turned {math.degrees(a):.1f}° from where it was "
                        f"last put{since}, with no person within {tol.near_distance:g} m")
     return holds
 

@@ -108,6 +108,12 @@ class NaivePhysicsConfig:
         Contact points asked of fcl per pair of parts.
     floor_extent:
         Half-width (m) of the floor's box in the broadphase.
+    query_gap:
+        Two bodies whose bounds lie further apart than this (m) on some axis cannot
+        collide, so fcl's collision query is skipped for them and only their gap is
+        measured (1e-5: far above fcl's own solver tolerances, 1e-6 and less, and far
+        below ``contact_tolerance``). A speed setting: any value above fcl's tolerances
+        gives the same answers.
     """
 
     contact_tolerance: float = 0.005
@@ -117,6 +123,7 @@ class NaivePhysicsConfig:
     height_eps: float = 1e-4
     max_contacts: int = 16
     floor_extent: float = 1000.0
+    query_gap: float = 1e-5
 
 
 class NaivePhysicsSource(KnowledgeSource):

@@ -64,9 +64,6 @@ if TYPE_CHECKING:
 
 __all__ = ["Body", "Contact", "ContactModel", "is_modelled", "paused_gc"]
 
-_APART = 1e-5
-"""Bounds further apart than this (m) on some axis cannot collide: far above fcl's solver
-tolerances (1e-6 and less), so the collision query is skipped and only the gap measured."""
 _tuple_new = tuple.__new__  # a named tuple made without its Python-level __new__
 
 
@@ -437,8 +434,9 @@ class ContactModel:
                 az - dz > tol or cz - bz > tol):
             return None
         # bounds further apart than any solver tolerance: no collision, only a gap to measure
-        if not (ax - dx > _APART or cx - bx > _APART or ay - dy > _APART or
-                cy - by > _APART or az - dz > _APART or cz - bz > _APART):
+        apart = cfg.query_gap
+        if not (ax - dx > apart or cx - bx > apart or ay - dy > apart or
+                cy - by > apart or az - dz > apart or cz - bz > apart):
             result, request, collide = self._result, self._request, fcl.collide
             found = result.contacts  # one result object, emptied before each query
             for oa in A.objects:

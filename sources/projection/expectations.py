@@ -35,6 +35,8 @@ exists they are unknown (``unready``); when the projection failed, ``failed``.
 
 from __future__ import annotations
 
+import math
+
 from kb_expect.expectations.expectation import Expectation, Measurement, SceneView, Unknown
 from kb_expect.expectations.hooks import OnChange, OnTrigger
 from kb_expect.expectations.probabilistic import ProbabilisticExpectation
@@ -104,7 +106,7 @@ class StaysExpectation(_Projected):
             observed="moves" if moved else "stays", mode=self.projector.config.stays_mode)
         m = judge.measure(scene, t)
         assert isinstance(m, Measurement)
-        return Measurement(m.normality, f"{m.evidence}; {d * 100:.1f} cm and {a * 57.29578:.1f}"
+        return Measurement(m.normality, f"{m.evidence}; {d * 100:.1f} cm and {math.degrees(a):.1f}"
                            f"° from the pose projected at t = {taken.started_at:g} s "
                            f"(p_moved {p:.3g} over {taken.projection.samples_used} samples)")
 
