@@ -3,7 +3,8 @@
 Two categories under the situation: *objects* (the table has not moved, the cup is on the
 table: both logical and met) and *human* (two probabilistic expectations about the person,
 whose observed outcomes were given probabilities 0.92 and 0.85). Mean everywhere: human
-0.885, overall 0.9425.
+0.885, overall 0.9425, printed 0.89 and 0.94. The paper's figure shows 0.95 for the
+root: it rounded the human category to 0.89 first, and mean(1, 0.89) = 0.945 rounds up.
 
 Run: ``python examples/figure3.py [--format text|json|dot]``
 """

@@ -8,11 +8,16 @@ Modes (values of :class:`Mode`):
 ``pvalue``
     the predictive p-value: Σ P(o) over the outcomes o with P(o) ≤ P(observed). The most
     probable outcome always scores 1; an outcome scores low only when most of the
-    probability lies on outcomes likelier than it. This solves the paper's open problem.
+    probability lies on outcomes likelier than it. This is one answer to the paper's open
+    problem (section 5: under ``raw`` an uncertain prediction scores low even when it is
+    fulfilled); the paper's own suggestion, weighing each prediction by its certainty when
+    a category combines them, is :class:`kb_expect.tree.combiners.ConfidenceWeightedMean`
+    (see :attr:`ProbabilisticExpectation.confidence`).
 ``relative``
     P(observed) / max P: 1 for any most-probable outcome.
 
-:meth:`ProbabilisticExpectation.surprise` gives −log P(observed) in nats.
+:meth:`ProbabilisticExpectation.surprise` gives −log P(observed) in nats, and
+:attr:`ProbabilisticExpectation.confidence` how certain the prediction is, 1 − H(P)/log n.
 
 Examples
 --------
@@ -21,6 +26,8 @@ Examples
 ...                              observed="refrigerator", mode="pvalue")
 >>> e.validate(None, 0.0).normality
 1.0
+>>> round(e.confidence, 4)  # spread over two likely outcomes: an uncertain prediction
+0.1579
 """
 
 from __future__ import annotations
@@ -112,7 +119,7 @@ class ProbabilisticExpectation(Expectation):
     """
 
     type = "probabilistic"
-    __slots__ = ("distribution", "observe", "observed", "mode")
+    __slots__ = ("distribution", "observe", "observed", "mode", "_confidence")
 
     def __init__(self, id: str, statement: str, *, distribution: Mapping[Hashable, float],
                  observe: Observe | None = None, observed: Hashable | None = None,
@@ -124,6 +131,7 @@ class ProbabilisticExpectation(Expectation):
         self.observe = observe
         self.observed = observed
         self.mode = check_mode(mode)
+        self._confidence: float | None = None  # worked out when first asked
 
     def outcome(self, scene: SceneView, t: float) -> Hashable | None:
         """The observed outcome, or ``None`` while unknown."""
@@ -149,8 +157,40 @@ class ProbabilisticExpectation(Expectation):
         if self.mode is Mode.RELATIVE:
             return p / max(self.distribution.values()) if p > 0 else 0.0
         # a small relative slack so that outcomes tied with the observed one count as tied
-        tie = p * (1.0 + 1e-12)
+        tie = p * (1.0 + DEFAULT_TOLERANCES.pvalue_tie)
         return min(1.0, math.fsum(q for q in self.distribution.values() if q <= tie))
+
+    @property
+    def confidence(self) -> float:
+        """How certain the prediction is: 1 − H(P) / log n, in [0, 1].
+
+        H(P) = −Σ P(o) log P(o) is the distribution's entropy (0 log 0 = 0) and n its number
+        of outcomes, so H / log n is the entropy as a fraction of its largest value (the
+        uniform distribution's). A certain prediction (one outcome with P = 1, or a
+        distribution of one outcome) has confidence 1; a uniform one over n ≥ 2 outcomes 0
+        (to within rounding: 2e-16 for three outcomes). It depends on the distribution
+        only, never on what was observed, so it is the same before and after the outcome is
+        known, and the same in every mode; it is worked out once, when first asked (the
+        distribution is not changed after the expectation is made).
+
+        :class:`kb_expect.tree.combiners.ConfidenceWeightedMean` weighs a child by it.
+
+        >>> d = {"refrigerator": 0.75, "oven": 0.15, "drawer": 0.05, "table": 0.05}
+        >>> e = ProbabilisticExpectation("paper:next", "next location", distribution=d)
+        >>> round(e.confidence, 4)
+        0.423
+        >>> ProbabilisticExpectation("a:b", "a coin", distribution={"h": 0.5, "t": 0.5}).confidence
+        0.0
+        """
+        if self._confidence is None:
+            n = len(self.distribution)
+            if n < 2:
+                self._confidence = 1.0
+            else:
+                entropy = 0.0 - math.fsum(p * math.log(p) for p in self.distribution.values()
+                                          if p > 0)
+                self._confidence = min(1.0, max(0.0, 1.0 - entropy / math.log(n)))
+        return self._confidence
 
     def measure(self, scene: SceneView, t: float) -> Measurement | Unknown:
         outcome = self.outcome(scene, t)

@@ -6,6 +6,13 @@ an empty list: unknown children are left out by the framework, and a category wi
 child is unknown. Every combiner returns a number in [0, 1] and does not depend on the order
 of the children.
 
+A combiner that weighs each child by how certain its prediction is (a
+:class:`ConfidenceCombiner`, such as :class:`ConfidenceWeightedMean`) also has a method
+``weighed``, which the framework calls instead, with ``(key, normality, confidence)``
+triples. A leaf's confidence is its expectation's
+:attr:`~kb_expect.expectations.expectation.Expectation.confidence`; a sub-category's is 1
+(see :class:`ConfidenceWeightedMean` for why).
+
 The *critical rule* is not a combiner: a critical expectation below its threshold caps every
 category above it at its value, whatever their combiners (see :mod:`kb_expect.tree.nodes`).
 
@@ -17,6 +24,8 @@ Examples
 0.75
 >>> Threshold(0.8)([("a", 0.9), ("b", 0.5)])
 0.5
+>>> ConfidenceWeightedMean().weighed([("a", 1.0, 1.0), ("b", 0.5, 0.25)])
+0.9
 """
 
 from __future__ import annotations
@@ -27,13 +36,17 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from kb_expect.base.checks import check_number
-from kb_expect.errors import InputError
+from kb_expect.errors import InputError, TreeError
 
-__all__ = ["Combiner", "exact", "exact_mean", "Mean", "WeightedMean", "Min", "Max", "Product",
-           "Threshold",
+__all__ = ["Combiner", "ConfidenceCombiner", "exact", "exact_mean", "Mean", "WeightedMean",
+           "ConfidenceWeightedMean", "Min", "Max", "Product", "Threshold",
            "combiner_from_name"]
 
 Items = Sequence[tuple[str, float]]
+"""The known children as ``(key, normality)`` pairs."""
+
+Weighed = Sequence[tuple[str, float, float]]
+"""The known children as ``(key, normality, confidence)`` triples, each number in [0, 1]."""
 
 
 class Combiner(Protocol):
@@ -46,6 +59,19 @@ class Combiner(Protocol):
 
     def __call__(self, items: Items) -> float:
         """The category's normality from its known children (never empty)."""
+        ...
+
+
+class ConfidenceCombiner(Combiner, Protocol):
+    """A combiner that also sees how certain each child's prediction is.
+
+    The framework (:func:`kb_expect.tree.nodes.category_node` and the pool's incremental
+    updates) calls :meth:`weighed` for such a combiner, and ``__call__`` never; ``__call__``
+    stays for callers that have no confidences (it then treats every child as certain).
+    """
+
+    def weighed(self, items: Weighed) -> float:
+        """The category's normality from its known children and their confidences."""
         ...
 
 
@@ -112,6 +138,67 @@ class WeightedMean:
 
 
 @dataclass(frozen=True, slots=True)
+class ConfidenceWeightedMean:
+    """A mean in which each child counts by how certain its prediction was (the paper's
+    suggestion for its open problem, section 5).
+
+    Each known child weighs its *confidence* c in [0, 1]: a probabilistic expectation
+    1 − H(P)/log n, the normalised entropy of its distribution taken from 1
+    (:attr:`~kb_expect.expectations.probabilistic.ProbabilisticExpectation.confidence`);
+    every other type of expectation 1; a sub-category 1. The category's normality is
+    Σ cᵢ·vᵢ / Σ cᵢ, and the plain mean when every known child weighs 0.
+
+    Why: under ``raw`` a prediction spread over several likely outcomes scores low even when
+    it comes true ({refrigerator 0.4, oven 0.4, drawer 0.15, table 0.05} and the person goes
+    to the refrigerator: 0.4). Counted by its confidence (0.158) it lowers its category
+    little, while a confident prediction ({refrigerator 0.75, oven 0.15, drawer 0.05, table
+    0.05}, confidence 0.423) that is broken still lowers it much. An uncertain prediction
+    counts little whichever way it turns out: it said little.
+
+    Why a sub-category counts 1: the weight is the certainty of a *prediction*, and a
+    category predicts nothing of its own; its normality already weighs its own children by
+    their confidence, so weighing it again by their mean confidence would count the same
+    uncertainty twice (and a category of uncertain predictions that all came true would
+    vanish from its parent). So a category counts as one child, as in the mean, and a tree
+    without probabilistic expectations has exactly the mean's values.
+
+    Computed exactly: the weighted sum and the total weight are integers (each number's
+    exact binary form, as in :class:`Mean`), divided once at the end. So the result does not
+    depend on the order of the children, an incremental update gives bit-for-bit the value
+    of a full recomputation, and with every weight 1 it equals :class:`Mean` bit for bit.
+
+    >>> ConfidenceWeightedMean().weighed([("logical", 1.0, 1.0), ("uncertain", 0.4, 0.0)])
+    1.0
+    >>> ConfidenceWeightedMean()([("a", 1.0), ("b", 0.5)])  # no confidences: the mean
+    0.75
+    """
+
+    name: str = "confidence"
+
+    def __call__(self, items: Items) -> float:
+        """Without confidences every child counts 1: the mean."""
+        return exact_mean(sum(exact(v) for _, v in items), len(items))
+
+    def weighed(self, items: Weighed) -> float:
+        """Σ cᵢ·vᵢ / Σ cᵢ over ``(key, vᵢ, cᵢ)``, exactly rounded; the mean if Σ cᵢ = 0.
+
+        A confidence outside [0, 1] (or NaN) raises :class:`~kb_expect.errors.TreeError`
+        naming the child: no weight can be made of it, and it is a bug of the expectation's
+        type (whose ``confidence`` must lie in [0, 1]), so it is not hidden by clipping.
+        """
+        total = weight = 0
+        for key, v, c in items:
+            if not 0.0 <= c <= 1.0:
+                raise TreeError(f"the confidence of {key!r} must be in [0, 1], got {c!r}")
+            w = exact(c)
+            weight += w
+            total += w * exact(v)
+        if weight == 0:
+            return exact_mean(sum(exact(v) for _, v, _ in items), len(items))
+        return total / (weight << _SCALE)
+
+
+@dataclass(frozen=True, slots=True)
 class Min:
     """The worst child: the category is only as normal as its least normal part."""
 
@@ -159,12 +246,19 @@ class Threshold:
         return sum(1 for _, v in items if v >= self.threshold) / len(items)
 
 
-_BY_NAME = {"mean": Mean, "weighted": WeightedMean, "min": Min, "max": Max,
-            "product": Product, "threshold": Threshold}
+_BY_NAME = {"mean": Mean, "weighted": WeightedMean, "confidence": ConfidenceWeightedMean,
+            "min": Min, "max": Max, "product": Product, "threshold": Threshold}
 
 
 def combiner_from_name(name: str) -> Combiner:
-    """The combiner with default parameters for a name (``"min"``), for configuration files.
+    """The combiner with default parameters for a name, for configuration files.
+
+    The names are the combiners' own ``name``: ``mean``, ``weighted``, ``confidence``
+    (:class:`ConfidenceWeightedMean`), ``min``, ``max``, ``product`` and ``threshold``;
+    the same name is what the tree's JSON shows as a category's ``combiner``.
+
+    >>> combiner_from_name("confidence")
+    ConfidenceWeightedMean(name='confidence')
 
     Raises :class:`~kb_expect.errors.InputError` for an unknown name.
     """

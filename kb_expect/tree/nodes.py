@@ -7,23 +7,29 @@ description and validation. Snapshots share unchanged subtrees, so an incrementa
 costs only the path from the changed leaf to the root. Nothing here modifies a node.
 
 :func:`diagnose` ranks the violated leaves by how much each lowers the root.
+
+A combiner with a ``weighed`` method (a
+:class:`~kb_expect.tree.combiners.ConfidenceCombiner`) is given each known child's
+:func:`confidence` as well as its normality, wherever a category is combined: in
+:func:`category_node`, in :func:`patched_category` (the pool's incremental updates) and in
+:func:`diagnose`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
 from kb_expect.base.records import slot_setters
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.expectations.expectation import Expectation
 from kb_expect.expectations.status import Status, Validation
 from kb_expect.tree.combiners import Combiner, Mean, exact, exact_mean
 
-__all__ = ["NormalityNode", "Violation", "combine", "leaf_node", "category_node",
-           "updated_category", "patched_category", "violated_children",
-           "iter_violations", "diagnose"]
+__all__ = ["NormalityNode", "Violation", "combine", "confidence", "leaf_node", "category_node",
+           "patched_category", "violated_children", "diagnose"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -136,7 +142,9 @@ def combine(combiner: Combiner, items: Sequence[tuple[str, float | None]],
     """A category's normality: its combiner over the known items, capped by the alarms.
 
     Unknown items (``None``) are left out; with no known item the result is unknown, unless
-    an alarm gives it a value.
+    an alarm gives it a value. The items carry no confidences, so a
+    :class:`~kb_expect.tree.combiners.ConfidenceCombiner` is called as a plain combiner
+    (every item certain).
     """
     known = [(k, v) for k, v in items if v is not None]
     value = combiner(known) if known else None
@@ -196,6 +204,30 @@ def leaf_node(expectation: Expectation, validation: Validation) -> NormalityNode
     return node
 
 
+def confidence(node: NormalityNode) -> float:
+    """How certain the prediction behind a child is, as a confidence combiner weighs it.
+
+    A leaf's is its expectation's
+    :attr:`~kb_expect.expectations.expectation.Expectation.confidence` (1 unless its type
+    says otherwise: a probabilistic expectation's is 1 − its distribution's normalised
+    entropy). A category's is 1: it predicts nothing of its own, and its normality already
+    weighs its children (see :class:`~kb_expect.tree.combiners.ConfidenceWeightedMean`).
+    """
+    e = node.expectation
+    return 1.0 if e is None else e.confidence
+
+
+def _combined(combiner: Combiner, children: Iterable[NormalityNode]) -> float | None:
+    """The combiner over the known ``children`` (``None`` if none is known), given their
+    confidences too if it weighs by them."""
+    weigh = getattr(combiner, "weighed", None)
+    if weigh is None:
+        known = [(c.key, c.normality) for c in children if c.normality is not None]
+        return combiner(known) if known else None  # type: ignore[arg-type]
+    weighed = [(c.key, c.normality, confidence(c)) for c in children if c.normality is not None]
+    return weigh(weighed) if weighed else None  # type: ignore[no-any-return]
+
+
 def _cap(value: float | None, alarms: Sequence[NormalityNode]) -> float | None:
     if not alarms:
         return value
@@ -208,26 +240,18 @@ def category_node(name: str, combiner: Combiner,
     """The snapshot node of a category from its children's nodes."""
     sources = sorted(set().union(*[c.sources for c in children])) if children else []
     alarms = tuple(a for c in children if c.alarms for a in c.alarms)
-    known = [(c.key, c.normality) for c in children if c.normality is not None]
     acc = None
     if type(combiner) is Mean:
-        acc = (sum(exact(v) for _, v in known), len(known))  # type: ignore[arg-type]
+        known = [c.normality for c in children if c.normality is not None]
+        acc = (sum(exact(v) for v in known), len(known))  # type: ignore[arg-type]
         combined = exact_mean(*acc) if known else None
     else:
-        combined = combiner(known) if known else None  # type: ignore[arg-type]
+        combined = _combined(combiner, children)
     return NormalityNode(name, "category", name, _cap(combined, alarms), tuple(sources),
                          tuple(children), combiner,
                          tuple(c.key for c in children if c.normality is None), alarms,
                          violated=sum(c.violated for c in children), combined=combined,
                          acc=acc)
-
-
-def updated_category(prev: NormalityNode, children: list[NormalityNode],
-                     changed: Sequence[int]) -> NormalityNode:
-    """``prev`` with the children at the indices ``changed`` replaced (``children`` is the
-    full new list): only what those children affect is recomputed, and the result equals
-    :func:`category_node` on the new children."""
-    return patched_category(prev, {i: children[i] for i in changed})
 
 
 class _Base:
@@ -350,8 +374,7 @@ def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
             return category_node(prev.name, prev.combiner,  # type: ignore[arg-type]
                                  _apply(prev.children, changes))
         children = _apply(prev.children, changes)
-        known = [(c.key, c.normality) for c in children if c.normality is not None]
-        combined = prev.combiner(known) if known else None  # type: ignore[misc,arg-type]
+        combined = _combined(prev.combiner, children)  # type: ignore[arg-type]
         return _node(prev.name, "category", prev.key, _cap(combined, prev.alarms),
                      prev.sources, children, prev.combiner, prev.unknown, prev.alarms, None,
                      None, violated, combined, None)
@@ -390,22 +413,11 @@ def patched_category(prev: NormalityNode, changes: dict[int, NormalityNode]
     return node
 
 
-def iter_violations(node: NormalityNode, path: tuple[str, ...] = ()
-                    ) -> Iterator[tuple[tuple[str, ...], NormalityNode]]:
-    """Every violated leaf beneath ``node`` (normality known and below 1), with its path."""
-    here = path + (node.name,)
-    if node.is_leaf:
-        if node.normality is not None and node.normality < 1.0:
-            yield here, node
-        return
-    for child in node.children:
-        yield from iter_violations(child, here)
-
-
 def _lifted_root(chain: Sequence[NormalityNode], leaf: NormalityNode) -> float | None:
     """The root's normality if ``leaf`` (the last node of ``chain``) were fully met.
 
-    A mean is updated from its exact sum in constant time; other combiners recombine.
+    A mean is updated from its exact sum in constant time; other combiners recombine (a
+    lifted leaf keeps its confidence: its prediction is the same, only its outcome is not).
     """
     value: float | None = 1.0
     child = leaf
@@ -417,9 +429,16 @@ def _lifted_root(chain: Sequence[NormalityNode], leaf: NormalityNode) -> float |
             combined: float | None = exact_mean(total - exact(child.normality) + exact(value),
                                                 count)
         else:
-            items = [(c.key, value if c is child else c.normality) for c in parent.children
-                     if (value if c is child else c.normality) is not None]
-            combined = parent.combiner(items) if items else None  # type: ignore[arg-type]
+            weigh = getattr(parent.combiner, "weighed", None)
+            if weigh is None:
+                items = [(c.key, value if c is child else c.normality) for c in parent.children
+                         if (value if c is child else c.normality) is not None]
+                combined = parent.combiner(items) if items else None  # type: ignore[arg-type]
+            else:
+                weighed = [(c.key, value if c is child else c.normality, confidence(c))
+                           for c in parent.children
+                           if (value if c is child else c.normality) is not None]
+                combined = weigh(weighed) if weighed else None
         value = _cap(combined, alarms)
         child = parent
     return value
@@ -470,12 +489,15 @@ def diagnose(root: NormalityNode) -> list[Violation]:
             add(root, (root.name,), _lifted_root([root], root))
     else:
         visit(root, [], ())
-    out.sort(key=lambda v: (-round(v.lowering, 12), v.node.normality, v.node.key))
+    digits = DEFAULT_TOLERANCES.lowering_digits  # lowerings equal to rounding tie
+    out.sort(key=lambda v: (-round(v.lowering, digits), v.node.normality, v.node.key))
     return out
 
 
-def is_close_tree(a: NormalityNode, b: NormalityNode, tol: float = 1e-12) -> bool:
-    """True when two snapshots have the same shape, keys, statuses and normalities."""
+def is_close_tree(a: NormalityNode, b: NormalityNode,
+                  tol: float = DEFAULT_TOLERANCES.tree_close) -> bool:
+    """True when two snapshots have the same shape, keys, statuses and normalities (each
+    within ``tol``, absolute)."""
     if (a.key, a.kind, a.status, len(a.children)) != (b.key, b.kind, b.status, len(b.children)):
         return False
     if (a.normality is None) != (b.normality is None):

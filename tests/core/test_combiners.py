@@ -7,15 +7,18 @@ import math
 import pytest
 
 from kb_expect import (
+    ConfidenceWeightedMean,
     InputError,
     Max,
     Mean,
     Min,
     Product,
     Threshold,
+    TreeError,
     WeightedMean,
     combiner_from_name,
 )
+from kb_expect.tree.combiners import exact, exact_mean
 
 ITEMS = [("a", 1.0), ("b", 0.5), ("c", 0.25), ("d", 0.0)]
 
@@ -134,8 +137,60 @@ def test_clip_bounds_a_value_to_the_unit_interval() -> None:
         0.0, 0.0, 0.3, 1.0, 1.0, 1.0]
 
 
+def test_confidence_weighted_mean_by_confidence() -> None:
+    cw = ConfidenceWeightedMean()
+    assert cw.name == "confidence"
+    # (1·1 + 0.25·0.5) / 1.25 = 0.9
+    assert cw.weighed([("a", 1.0, 1.0), ("b", 0.5, 0.25)]) == 0.9
+    # (0.5·1 + 0.5·0) / 1 = 0.5: equal confidences are a plain mean
+    assert cw.weighed([("a", 1.0, 0.5), ("b", 0.0, 0.5)]) == 0.5
+    # a child of confidence 0 does not count at all
+    assert cw.weighed([("a", 0.8, 1.0), ("b", 0.0, 0.0)]) == 0.8
+    assert cw.weighed([("a", 0.3, 0.7)]) == 0.3
+
+
+def test_confidence_weighted_mean_of_certain_children_is_the_mean_bit_for_bit() -> None:
+    # every confidence 1: exactly Mean's value, also where a float sum would round
+    values = [0.1] * 10 + [1e-16, 1.0, 1 / 3]
+    items = [(str(i), v) for i, v in enumerate(values)]
+    assert ConfidenceWeightedMean().weighed([(k, v, 1.0) for k, v in items]) == Mean()(items)
+    assert ConfidenceWeightedMean()(ITEMS) == Mean()(ITEMS) == 0.4375  # no confidences given
+
+
+def test_confidence_weighted_mean_all_zero_confidences_fall_back_to_mean() -> None:
+    assert ConfidenceWeightedMean().weighed([("a", 1.0, 0.0), ("b", 0.5, 0.0)]) == 0.75
+
+
+def test_confidence_weighted_mean_is_exactly_rounded() -> None:
+    # Σ c·v / Σ c with one rounding: the exact rational value, rounded once
+    from fractions import Fraction
+
+    triples = [("a", 0.1, 0.3), ("b", 0.7, 1 / 3), ("c", 0.3, 0.9), ("d", 0.9, 1e-300)]
+    exact_value = sum(Fraction(c) * Fraction(v) for _, v, c in triples) / \
+        sum(Fraction(c) for _, _, c in triples)
+    assert ConfidenceWeightedMean().weighed(triples) == float(exact_value)
+    assert exact_mean(exact(0.25) + exact(0.5), 2) == 0.375  # the integer forms it builds on
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, math.nan, math.inf])
+def test_confidence_weighted_mean_refuses_a_confidence_outside_the_unit_interval(
+        bad: float) -> None:
+    with pytest.raises(TreeError) as info:
+        ConfidenceWeightedMean().weighed([("a", 1.0, 1.0), ("paper:odd", 0.5, bad)])
+    assert str(info.value) == f"the confidence of 'paper:odd' must be in [0, 1], got {bad!r}"
+
+
+def test_confidence_weighted_mean_does_not_depend_on_order() -> None:
+    triples = [("a", 0.1, 0.2), ("b", 0.7, 1.0), ("c", 0.3, 0.45), ("d", 0.9, 0.0),
+               ("e", 1 / 3, 1 / 7)]
+    forward = ConfidenceWeightedMean().weighed(triples)
+    assert forward == ConfidenceWeightedMean().weighed(list(reversed(triples)))
+    assert forward == ConfidenceWeightedMean().weighed(sorted(triples, key=lambda t: t[1]))
+    assert 0.0 <= forward <= 1.0
+
+
 @pytest.mark.parametrize("combiner", [Mean(), WeightedMean({"a": 2.0, "c": 0.5}), Min(), Max(),
-                                      Product(), Threshold(0.3)])
+                                      Product(), Threshold(0.3), ConfidenceWeightedMean()])
 def test_combiners_do_not_depend_on_order(combiner: object) -> None:
     items = [("a", 0.1), ("b", 0.7), ("c", 0.3), ("d", 0.9), ("e", 1 / 3)]
     forward = combiner(items)  # type: ignore[operator]
@@ -146,18 +201,19 @@ def test_combiners_do_not_depend_on_order(combiner: object) -> None:
 
 @pytest.mark.parametrize("name, cls", [("mean", Mean), ("weighted", WeightedMean), ("min", Min),
                                        ("max", Max), ("product", Product),
-                                       ("threshold", Threshold)])
+                                       ("threshold", Threshold),
+                                       ("confidence", ConfidenceWeightedMean)])
 def test_combiner_from_name(name: str, cls: type) -> None:
     c = combiner_from_name(name)
     assert isinstance(c, cls)
     assert c.name == name
     # default parameters: check one hand value per kind
     expected = {"mean": 0.4375, "weighted": 0.4375, "min": 0.0, "max": 1.0, "product": 0.0,
-                "threshold": 0.5}[name]
+                "threshold": 0.5, "confidence": 0.4375}[name]
     assert c(ITEMS) == expected
 
 
-@pytest.mark.parametrize("bad", ["average", "", "Mean", "median"])
+@pytest.mark.parametrize("bad", ["average", "", "Mean", "median", "confidence_weighted"])
 def test_combiner_from_unknown_name(bad: str) -> None:
     with pytest.raises(InputError, match="unknown combiner") as info:
         combiner_from_name(bad)

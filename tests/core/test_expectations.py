@@ -451,7 +451,10 @@ def test_step_decay_bounds_of_its_values() -> None:
 # ProbabilisticExpectation
 # ---------------------------------------------------------------------------------------------
 
-D1 = {"refrigerator": 0.75, "oven": 0.1, "drawer": 0.1, "table": 0.05}
+# Section 5 of Karg & Kirsch: where the person goes next, under two distributions. D1 is
+# the paper's first one (a confident prediction). D2 is the second one as this repository
+# has always stated it (README, this test): a prediction spread over two likely outcomes.
+D1 = {"refrigerator": 0.75, "oven": 0.15, "drawer": 0.05, "table": 0.05}
 D2 = {"refrigerator": 0.4, "oven": 0.4, "drawer": 0.15, "table": 0.05}
 
 
@@ -485,8 +488,11 @@ def test_pvalue_of_unlikely_outcomes() -> None:
     assert n(prob(D2, "table", "pvalue")) == pytest.approx(0.05, abs=1e-12)
     # drawer: drawer 0.15 + table 0.05
     assert n(prob(D2, "drawer", "pvalue")) == pytest.approx(0.2, abs=1e-12)
-    # in D1 oven and drawer tie at 0.1: both count, plus table -> 0.25
+    # in D1 oven: oven 0.15 + drawer 0.05 + table 0.05
     assert n(prob(D1, "oven", "pvalue")) == pytest.approx(0.25, abs=1e-12)
+    # in D1 drawer and table tie at 0.05: each counts the other -> 0.1
+    assert n(prob(D1, "drawer", "pvalue")) == pytest.approx(0.1, abs=1e-12)
+    assert n(prob(D1, "table", "pvalue")) == pytest.approx(0.1, abs=1e-12)
 
 
 def test_pvalue_counts_outcomes_tied_to_rounding_as_tied() -> None:
@@ -520,6 +526,59 @@ def test_unlisted_outcome_scores_zero(mode: str) -> None:
     assert v.status is Status.VALID and v.normality == 0.0
     assert e.probability("bathroom") == 0.0
     assert e.surprise("bathroom") == math.inf
+
+
+def entropy(d: dict[str, float]) -> float:
+    """H(d) in nats, written out term by term (0 log 0 = 0)."""
+    return -sum(p * math.log(p) for p in d.values() if p > 0)
+
+
+def test_confidence_of_the_papers_distributions() -> None:
+    # 1 − H/log 4: D1 is confident (H = 0.7999 nats), D2 spread over two outcomes (1.1674)
+    h1 = -(0.75 * math.log(0.75) + 0.15 * math.log(0.15) + 2 * 0.05 * math.log(0.05))
+    h2 = -(2 * 0.4 * math.log(0.4) + 0.15 * math.log(0.15) + 0.05 * math.log(0.05))
+    assert entropy(D1) == pytest.approx(h1, abs=1e-15)
+    assert prob(D1).confidence == pytest.approx(1 - h1 / math.log(4), abs=1e-15)
+    assert prob(D2).confidence == pytest.approx(1 - h2 / math.log(4), abs=1e-15)
+    assert round(prob(D1).confidence, 4) == 0.4230
+    assert round(prob(D2).confidence, 4) == 0.1579
+    assert prob(D1).confidence > prob(D2).confidence
+
+
+def test_confidence_does_not_depend_on_the_outcome_or_the_mode() -> None:
+    c = prob(D2).confidence
+    for observed in ("refrigerator", "table", "bathroom"):
+        for mode in ("raw", "pvalue", "relative"):
+            assert prob(D2, observed, mode).confidence == c
+    unobserved = ProbabilisticExpectation("paper:next", "n", distribution=D2,
+                                          observe=lambda s, t: None)
+    assert unobserved.confidence == c  # known before the outcome is
+
+
+@pytest.mark.parametrize("distribution, expected", [
+    ({"only": 1.0}, 1.0),                       # one outcome: certain
+    ({"a": 1.0, "b": 0.0}, 1.0),                # all the probability on one of two
+    ({"a": 0.5, "b": 0.5}, 0.0),                # uniform: says nothing
+    ({"a": 0.25, "b": 0.25, "c": 0.25, "d": 0.25}, 0.0),
+    ({"a": 0.9, "b": 0.1}, 1 - (-(0.9 * math.log(0.9) + 0.1 * math.log(0.1))) / math.log(2)),
+])
+def test_confidence_bounds(distribution: dict[str, float], expected: float) -> None:
+    e = prob(distribution, observed="a" if "a" in distribution else "only")
+    assert e.confidence == pytest.approx(expected, abs=1e-15)
+    assert 0.0 <= e.confidence <= 1.0
+
+
+def test_confidence_of_a_uniform_distribution_stays_in_range() -> None:
+    # H / log 3 of a uniform three-way split rounds just below 1: the confidence is 2e-16,
+    # never negative
+    third = 1 / 3
+    c = prob({"a": third, "b": third, "c": third}, observed="a").confidence
+    assert 0.0 <= c < 1e-15
+
+
+def test_confidence_of_other_types_is_one() -> None:
+    assert logical("paper:c", True).confidence == 1.0
+    assert TemporalExpectation("paper:t", "t", duration=2.0, since=0.0).confidence == 1.0
 
 
 def test_surprise_in_nats() -> None:

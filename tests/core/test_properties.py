@@ -2,7 +2,9 @@
 
 A tree is first drawn as plain data (a *spec*), then built into real expectations and
 categories. An independent model evaluates the spec: leaves by their definitions, categories
-by "combine the known children, then cap by the critical alarms beneath".
+by "combine the known children, then cap by the critical alarms beneath". Every combiner is
+drawn, the confidence-weighted mean included (the model weighs a probabilistic leaf by
+1 − H/log n, written out here, and every other child by 1).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from kb_expect import (
+    ConfidenceWeightedMean,
     ExpectationCategory,
     ExpectationPool,
     LogicalExpectation,
@@ -50,8 +53,9 @@ WEIGHTS = [0.0, 0.25, 1.0, 2.0, 3.5]
 
 @dataclass
 class Leaf:
-    kind: str                 # "logical", "prob", "const", "reader"
-    value: Any                # logical: bool/None; prob: outcome/None; const: float/None/Status
+    kind: str                 # "logical", "prob", "const", "reader", "prob_reader"
+    value: Any                # logical: bool/None; prob, prob_reader: outcome/None;
+    #                           const: float/None/Status; reader: float/None
     critical: float | None = None
     dist: int = 0
     mode: str = "raw"
@@ -75,7 +79,12 @@ unit = st.floats(0.0, 1.0)
 @st.composite
 def leaves(draw: Any, readers: bool = False) -> Leaf:
     if readers:
-        return Leaf("reader", draw(st.one_of(unit, st.none())), draw(criticals))
+        if draw(st.booleans()):
+            return Leaf("reader", draw(st.one_of(unit, st.none())), draw(criticals))
+        d = draw(st.integers(0, len(DISTRIBUTIONS) - 1))
+        return Leaf("prob_reader", draw(st.sampled_from([*DISTRIBUTIONS[d], "unlisted", None])),
+                    draw(criticals), dist=d,
+                    mode=draw(st.sampled_from(["raw", "pvalue", "relative"])))
     kind = draw(st.sampled_from(["logical", "prob", "const"]))
     if kind == "logical":
         return Leaf(kind, draw(st.sampled_from([True, False, None])), draw(criticals))
@@ -93,7 +102,8 @@ def categories(draw: Any, depth: int, readers: bool = False) -> Cat:
     child = leaves(readers) if depth == 1 else st.one_of(leaves(readers),
                                                          categories(depth - 1, readers))
     children = draw(st.lists(child, max_size=4))
-    name = draw(st.sampled_from(["mean", "weighted", "min", "max", "product", "threshold"]))
+    name = draw(st.sampled_from(["mean", "weighted", "min", "max", "product", "threshold",
+                                 "confidence"]))
     return Cat(name, children,
                weights=[draw(st.sampled_from(WEIGHTS)) for _ in children],
                default=draw(st.sampled_from(WEIGHTS)),
@@ -139,7 +149,8 @@ def combiner_of(spec: Cat) -> Any:
                             default=spec.default)
     if spec.combiner == "threshold":
         return Threshold(spec.threshold)
-    return {"mean": Mean, "min": Min, "max": Max, "product": Product}[spec.combiner]()
+    return {"mean": Mean, "min": Min, "max": Max, "product": Product,
+            "confidence": ConfidenceWeightedMean}[spec.combiner]()
 
 
 def build_leaf(leaf: Leaf) -> Any:
@@ -155,6 +166,12 @@ def build_leaf(leaf: Leaf) -> Any:
     if leaf.kind == "reader":
         return Reader(leaf.key, leaf.key, hooks=(OnChange(),), reads=[leaf.key],
                       critical=leaf.critical)
+    if leaf.kind == "prob_reader":
+        return ProbabilisticExpectation(leaf.key, "an outcome read from the scene",
+                                        distribution=DISTRIBUTIONS[leaf.dist],
+                                        observe=lambda s, t, k=leaf.key: s[k], mode=leaf.mode,
+                                        hooks=(OnChange(),), reads=[leaf.key],
+                                        critical=leaf.critical)
     return Const(leaf.key, leaf.value, critical=leaf.critical)
 
 
@@ -181,10 +198,14 @@ def model_leaf(leaf: Leaf, scene: dict[str, Any] | None = None) -> float | None:
         return None if leaf.value is None else float(leaf.value)
     if leaf.kind == "const":
         return leaf.value if isinstance(leaf.value, float) else None
-    if leaf.value is None:
+    outcome = leaf.value
+    if leaf.kind == "prob_reader":
+        assert scene is not None
+        outcome = scene[leaf.key]
+    if outcome is None:
         return None
     d = DISTRIBUTIONS[leaf.dist]
-    p = d.get(leaf.value, 0.0)
+    p = d.get(outcome, 0.0)
     if leaf.mode == "raw":
         return p
     if leaf.mode == "relative":
@@ -192,10 +213,28 @@ def model_leaf(leaf: Leaf, scene: dict[str, Any] | None = None) -> float | None:
     return math.fsum(q for q in d.values() if q <= p)
 
 
+def model_confidence(node: Any) -> float:
+    """A child's weight under the confidence-weighted mean: 1 − H/log n for a probabilistic
+    leaf (H in nats, 0 log 0 = 0), 1 for any other leaf and for a category."""
+    if not isinstance(node, Leaf) or node.kind not in ("prob", "prob_reader"):
+        return 1.0
+    d = DISTRIBUTIONS[node.dist]
+    if len(d) == 1:
+        return 1.0
+    h = -sum(p * math.log(p) for p in d.values() if p > 0)
+    return 1.0 - h / math.log(len(d))
+
+
 def model_combine(spec: Cat, known: list[tuple[str, float]]) -> float:
     values = [v for _, v in known]
     if spec.combiner == "mean":
         return math.fsum(values) / len(values)
+    if spec.combiner == "confidence":
+        weight = {c.key: model_confidence(c) for c in spec.children}
+        cs = [weight[k] for k, _ in known]
+        if sum(cs) == 0:
+            return math.fsum(values) / len(values)
+        return math.fsum(c * v for c, v in zip(cs, values, strict=True)) / math.fsum(cs)
     if spec.combiner == "weighted":
         w = dict(zip((c.key for c in spec.children), spec.weights, strict=True))
         ws = [w.get(k, spec.default) for k, _ in known]
@@ -236,6 +275,17 @@ def close(a: float | None, b: float | None) -> bool:
                                          and math.isclose(a, b, abs_tol=1e-9))
 
 
+def comparable(d: dict[str, Any]) -> dict[str, Any]:
+    """A node's JSON, less the evidence of probabilistic leaves: a leaf keeps its validation
+    while its result does not change, and two outcomes of equal probability give one result
+    with two evidences (the plain readers' evidence follows their value, and stays)."""
+    out = {k: v for k, v in d.items() if not (k == "evidence" and d.get("type") ==
+                                              "probabilistic")}
+    if "children" in out:
+        out["children"] = [comparable(c) for c in out["children"]]
+    return out
+
+
 def categories_of(tree: NormalityNode) -> dict[str, NormalityNode]:
     return {node.key: node for _, node in tree.walk() if not node.is_leaf}
 
@@ -273,7 +323,8 @@ def test_mean_category_lies_between_its_known_children(spec: Cat) -> None:
     number(spec)
     tree = build(spec).validate(None, 0.0)
     for _, node in tree.walk():
-        if node.is_leaf or not isinstance(node.combiner, Mean) or node.alarms:
+        if node.is_leaf or not isinstance(node.combiner, (Mean, ConfidenceWeightedMean)) or \
+                node.alarms:
             continue
         known = [c.normality for c in node.children if c.normality is not None]
         if not known:
@@ -303,6 +354,15 @@ ops = st.lists(st.lists(st.one_of(
 ), max_size=5), min_size=1, max_size=6)
 
 
+def scene_value(leaf: Leaf, value: float | None) -> Any:
+    """What a "set" step writes for ``leaf``: the number for a reader; for a probabilistic
+    reader the outcome the number picks among its distribution's and one unlisted."""
+    if leaf.kind == "reader" or value is None:
+        return value
+    choices = [*DISTRIBUTIONS[leaf.dist], "unlisted"]
+    return choices[min(int(value * len(choices)), len(choices) - 1)]
+
+
 @given(trees(readers=True), ops)
 def test_incremental_equals_full_validation(spec: Cat, steps: list) -> None:
     number(spec)
@@ -311,20 +371,21 @@ def test_incremental_equals_full_validation(spec: Cat, steps: list) -> None:
     pool = ExpectationPool(build(spec))
     t = 0.0
     tree = pool.validate(scene, t)
-    assert node_to_dict(tree) == node_to_dict(pool.root.validate(scene, t))
+    assert comparable(node_to_dict(tree)) == comparable(node_to_dict(pool.root.validate(scene, t)))
     for step in steps:
         t += 1.0
         changed = set()
         for op, i, value in step:
             if not readers:
                 break
-            key = readers[i % len(readers)].key
+            leaf = readers[i % len(readers)]
+            key = leaf.key
             if op == "set":
-                scene[key] = value
+                scene[key] = scene_value(leaf, value)
                 changed.add(key)
             elif key in pool:
                 pool.remove(key)
         tree = pool.validate(scene, t, changed=changed)
         full = pool.root.validate(scene, t)
         assert is_close_tree(tree, full, tol=0.0)
-        assert node_to_dict(tree) == node_to_dict(full)
+        assert comparable(node_to_dict(tree)) == comparable(node_to_dict(full))

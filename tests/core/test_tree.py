@@ -24,7 +24,7 @@ from kb_expect import (
     by_subject,
     diagnose,
 )
-from kb_expect.tree.nodes import NormalityNode, iter_violations
+from kb_expect.tree.nodes import NormalityNode
 
 from .helpers import Const, logical
 
@@ -61,14 +61,24 @@ def figure3() -> ExpectationCategory:
     ])
 
 
+PAPER_ROOT = ("the paper's Figure 3 prints 0.95 for the root, but the exact mean is "
+              "mean(1, 0.885) = 0.9425 (0.94 to two places): the paper rounded the human "
+              "category to 0.89 first, and mean(1, 0.89) = 0.945 rounds up to 0.95")
+
+
 def check_figure3(tree: NormalityNode) -> None:
     # objects: mean(1, 1) = 1; human: mean(0.92, 0.85) = 0.885; situation: mean(1, 0.885)
     assert tree.name == "situation" and tree.kind == "category"
     assert value(tree, "objects") == 1.0
     assert value(tree, "human") == pytest.approx(0.885, abs=1e-12)
-    assert tree.normality == pytest.approx(0.9425, abs=1e-12)
+    assert tree.normality == pytest.approx(0.9425, abs=1e-12), PAPER_ROOT
     assert round(value(tree, "human"), 2) == 0.89  # as printed in the paper
-    assert round(tree.normality, 2) == 0.94 or round(tree.normality + 1e-9, 2) == 0.94
+    # the root as printed here (0.94), not as in the paper (0.95): see PAPER_ROOT
+    assert round(tree.normality, 2) == 0.94 or round(tree.normality + 1e-9, 2) == 0.94, \
+        PAPER_ROOT
+    assert f"{tree.normality:.2f}" == "0.94", PAPER_ROOT
+    # the paper's own figure: the human category rounded first, then the mean
+    assert (1.0 + 0.89) / 2 == pytest.approx(0.945, abs=1e-12), PAPER_ROOT
     assert tree.sources == ("paper",)
     assert [c.name for c in tree.children] == ["objects", "human"]
 
@@ -628,7 +638,6 @@ def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
         category_node,
         leaf_node,
         patched_category,
-        updated_category,
         violated_children,
     )
 
@@ -645,10 +654,9 @@ def test_patched_big_category_equals_a_full_rebuild(combiner: object) -> None:
         changes = {i: node(i) for i in rng.sample(range(300), rng.choice([1, 3, 10, 40]))}
         for i, n in changes.items():
             kids[i] = n
-        old = updated_category(tree, kids, list(changes))  # the list-taking form agrees
         tree = patched_category(tree, changes)
         full = category_node("big", combiner, kids)  # type: ignore[arg-type]
-        assert (old.normality, old.unknown, old.violated) == \
+        assert (tree.normality, tree.unknown, tree.violated) == \
             (full.normality, full.unknown, full.violated)
         if step % 3:  # read the children only now and then: the rest stay patched
             assert [c.key for c in violated_children(tree)] == \
@@ -670,9 +678,15 @@ def test_diagnose_shares_lifted_roots_only_where_they_are_equal() -> None:
     other = ExpectationCategory("other", [Const("b:0", 0.0), Const("b:1", 0.25)],
                                 combiner=Min())
     tree = ExpectationCategory("root", [inner, other, Const("c:0", 0.0)]).validate(None, 0.0)
-    got = {v.node.key: v.lowering for v in diagnose(tree)}
+    found = diagnose(tree)
+    got = {v.node.key: v.lowering for v in found}
+    # every violated leaf (known, below 1) with its path, found by walking the tree
+    violated = [(path, leaf) for path, leaf in tree.walk()
+                if leaf.is_leaf and leaf.normality is not None and leaf.normality < 1.0]
+    assert sorted((v.path, v.node.key) for v in found) == \
+        sorted((path, leaf.key) for path, leaf in violated)
     want = {}
-    for path, leaf in iter_violations(tree):
+    for path, leaf in violated:
         chain = [tree]
         for name in path[1:]:
             chain.append(next(c for c in chain[-1].children if c.name == name))
