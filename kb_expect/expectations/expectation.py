@@ -28,7 +28,7 @@ from typing import Any, ClassVar, NamedTuple
 
 from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
-from kb_expect.expectations.hooks import Always, Hook
+from kb_expect.expectations.hooks import Always, Hook, check_hooks
 from kb_expect.expectations.status import Evidence, Status, Validation
 
 __all__ = ["Expectation", "Measurement", "Unknown", "SceneView"]
@@ -40,6 +40,7 @@ expectation understands. The framework never looks inside it."""
 _ID_RE = re.compile(r"^[A-Za-z_][\w.\-]*:\S+$")
 _VALID = Status.VALID
 _tuple_new = tuple.__new__
+_ALWAYS: tuple[Hook, ...] = (Always(),)
 
 
 class Measurement(NamedTuple):
@@ -81,8 +82,8 @@ class Expectation(ABC):
     reads:
         Keys of what it reads (``entity:cup_1``, ``context:phase``), for :class:`OnChange`.
     hooks:
-        When it is validated (see :mod:`kb_expect.expectations.hooks`); default: at every
-        validation.
+        When it is validated: built-in hooks, or hooks of your own with a ``due()`` method
+        (see :mod:`kb_expect.expectations.hooks`); default: at every validation.
     critical:
         If set, a threshold: when the normality falls below it the expectation is an alarm and
         sets every category above it, up to the root, to at most its value.
@@ -113,7 +114,7 @@ class Expectation(ABC):
         subjects: Iterable[str] = (),
         name: str | None = None,
         reads: Iterable[str] = (),
-        hooks: Sequence[Hook] = (Always(),),
+        hooks: Sequence[Hook] = _ALWAYS,
         critical: float | None = None,
     ) -> None:
         if not isinstance(id, str) or not _ID_RE.match(id):
@@ -136,7 +137,7 @@ class Expectation(ABC):
         self.subjects: tuple[str, ...] = tuple(subjects)
         self.name = name if name is not None else id.split(":", 1)[1]
         self.reads: frozenset[str] = frozenset(reads)
-        self.hooks: tuple[Hook, ...] = tuple(hooks)
+        self.hooks: tuple[Hook, ...] = _ALWAYS if hooks is _ALWAYS else check_hooks(hooks)
         self.critical = None if critical is None else float(critical)
 
     _checks_ready: ClassVar[bool] = False

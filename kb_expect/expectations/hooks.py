@@ -1,30 +1,74 @@
 """When an expectation is (re)validated: hooks are values attached to an expectation.
 
-The pool asks each hook whether the expectation is due at a validation. An expectation with
-several hooks is due when any of them says so; one never validated is always due.
+An expectation carries a tuple of hooks; it is due at a validation of the pool when any of
+them makes it due, and one never validated is always due. The built-in hooks are
+*declarations*: they hold no logic of their own. The pool
+(:class:`kb_expect.tree.pool.ExpectationPool`) reads them once, when the expectation enters
+it, and files the expectation in an index, so a validation touches only what is due:
+
+=============================== ===================================================
+hook                            due at a validation when (how the pool finds it)
+=============================== ===================================================
+:class:`Always`                 always (a set of ids, all due)
+:class:`OnChange`               one of the expectation's ``reads`` keys is among
+                                the changed keys, or the changes are unknown
+                                (an index from read key to ids)
+:class:`OnEvent`                one of its names is among the validation's events
+                                (an index from event name to ids)
+:class:`Periodic`               ``period`` seconds have passed since it was last
+                                validated (a heap of reminder times; the
+                                expectation's :meth:`~kb_expect.expectations.
+                                expectation.Expectation.revalidate_at` hint can
+                                make a reminder sooner)
+:class:`OnTrigger`              its trigger reports its key changed (each trigger
+                                is asked once per validation, for all its keys)
+a hook of your own              its ``due()`` says so (:class:`CustomHook`: asked
+                                at every validation, for every expectation that
+                                carries one)
+=============================== ===================================================
+
+So there is one place where scheduling is decided, the pool; a hook of your own is the one
+kind that decides for itself, at the price of being asked every time. Prefer a built-in
+hook (or a :class:`Trigger`, which answers for thousands of expectations at once) where one
+fits.
 
 Examples
 --------
->>> Periodic(2.0).due(last_time=0.0, t=1.0, changed=frozenset(), events=frozenset(),
-...                   reads=frozenset())
-False
->>> OnChange().due(last_time=0.0, t=1.0, changed=frozenset({"entity:cup_1"}), events=frozenset(),
-...                reads=frozenset({"entity:cup_1"}))
-True
+>>> from kb_expect import ExpectationPool, LogicalExpectation, OnChange, OnEvent, Periodic
+>>> pool = ExpectationPool()
+>>> _ = pool.add(LogicalExpectation("demo:cup", "the cup is there", holds=True,
+...                                 reads=("pose:cup_1",), hooks=(OnChange(),)))
+>>> _ = pool.add(LogicalExpectation("demo:bell", "the bell rang", holds=True,
+...                                 hooks=(OnEvent("bell"),)))
+>>> _ = pool.add(LogicalExpectation("demo:tick", "the clock ticks", holds=True,
+...                                 hooks=(Periodic(2.0),)))
+>>> sorted(pool.due(0.0))  # never validated: all due
+['demo:bell', 'demo:cup', 'demo:tick']
+>>> _ = pool.validate(None, 0.0)
+>>> sorted(pool.due(1.0, changed={"pose:cup_1"}))
+['demo:cup']
+>>> sorted(pool.due(2.0, changed=(), events=("bell",)))
+['demo:bell', 'demo:tick']
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Collection, Hashable
+from collections.abc import Collection, Hashable, Iterable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, TypeAlias, runtime_checkable
 
-__all__ = ["Hook", "Always", "Periodic", "OnChange", "OnEvent", "Trigger", "OnTrigger"]
+__all__ = ["Hook", "CustomHook", "BUILT_IN_HOOKS", "Always", "Periodic", "OnChange", "OnEvent",
+           "Trigger", "OnTrigger", "check_hooks"]
 
 
-class Hook(Protocol):
-    """Decides whether an expectation is due for validation."""
+@runtime_checkable
+class CustomHook(Protocol):
+    """A hook of your own: it decides for itself, and is asked at every validation.
+
+    The pool calls :meth:`due` for each expectation that carries such a hook, at every
+    validation, with everything it may need; the expectation is due when this (or any of
+    its other hooks) says so.
+    """
 
     def due(
         self,
@@ -37,8 +81,19 @@ class Hook(Protocol):
     ) -> bool:
         """True when the expectation should be validated at time ``t``.
 
-        ``changed`` is the set of keys (``entity:cup_1``, ``context:phase``) that changed since
-        the last validation, or ``None`` when unknown (then everything may have changed).
+        Parameters
+        ----------
+        last_time:
+            When the expectation was last validated (NaN: never).
+        t:
+            The time of this validation.
+        changed:
+            The keys (``pose:cup_1``, ``context:phase``) that changed since the last
+            validation, or ``None`` when unknown (then everything may have changed).
+        events:
+            The names of the events of this validation.
+        reads:
+            The expectation's read keys.
         """
         ...
 
@@ -47,10 +102,6 @@ class Hook(Protocol):
 class Always:
     """Validate at every validation of the pool (the default): for expectations that read
     time, such as a temporal expectation, and are validated continually."""
-
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return True
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,18 +115,11 @@ class Periodic:
 
         object.__setattr__(self, "period", check_number(self.period, "period", positive=True))
 
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return math.isnan(last_time) or t - last_time >= self.period
-
 
 @dataclass(frozen=True, slots=True)
 class OnChange:
-    """Validate when something the expectation reads (its ``reads`` keys) has changed."""
-
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return changed is None or not reads.isdisjoint(changed)
+    """Validate when something the expectation reads (its ``reads`` keys) has changed, or
+    when the validation does not know what changed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,10 +130,6 @@ class OnEvent:
 
     def __init__(self, *names: str) -> None:
         object.__setattr__(self, "names", frozenset(names))
-
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return not self.names.isdisjoint(events)
 
 
 class Trigger(Protocol):
@@ -116,15 +156,42 @@ class Trigger(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class OnTrigger:
-    """Validate when ``trigger`` reports ``key`` changed (see :class:`Trigger`).
-
-    The pool asks the trigger, not this hook. Asked on its own, outside a pool, the hook
-    cannot know what changed since the expectation was last validated, and says due.
-    """
+    """Validate when ``trigger`` reports ``key`` changed (see :class:`Trigger`); also at
+    a validation that does not know what changed, and the first time the pool asks the
+    trigger."""
 
     trigger: Trigger
     key: Hashable
 
-    def due(self, *, last_time: float, t: float, changed: frozenset[str] | None,
-            events: frozenset[str], reads: frozenset[str]) -> bool:
-        return True
+
+BUILT_IN_HOOKS = (Always, Periodic, OnChange, OnEvent, OnTrigger)
+"""The hooks the pool indexes (see the module docstring)."""
+
+Hook: TypeAlias = Always | Periodic | OnChange | OnEvent | OnTrigger | CustomHook
+"""What an expectation's ``hooks`` may hold: a built-in hook or one of your own."""
+
+
+def check_hooks(hooks: Iterable[object]) -> tuple[Hook, ...]:
+    """The hooks as a tuple, each a built-in hook or a :class:`CustomHook`; raises
+    :class:`~kb_expect.errors.InputError` (field ``hooks``) otherwise.
+
+    >>> check_hooks([Always(), OnEvent("bell")])
+    (Always(), OnEvent(names=frozenset({'bell'})))
+    >>> from kb_expect.errors import InputError
+    >>> try:
+    ...     check_hooks([len])
+    ... except InputError as exc:
+    ...     print(exc.field, "|", exc.message.split(", got ")[1])
+    hooks | <built-in function len>
+    """
+    from kb_expect.errors import InputError
+
+    if isinstance(hooks, (str, bytes)) or not isinstance(hooks, Iterable):
+        raise InputError(f"must be a sequence of hooks, got {hooks!r}", field="hooks")
+    out = tuple(hooks)
+    for h in out:
+        if not isinstance(h, BUILT_IN_HOOKS) and not isinstance(h, CustomHook):
+            raise InputError("must be built-in hooks (Always, Periodic, OnChange, OnEvent, "
+                             f"OnTrigger) or objects with a due() method, got {h!r}",
+                             field="hooks")
+    return out  # type: ignore[return-value]  # each one checked above

@@ -6,10 +6,14 @@ adapted (replaced by a new version with the same id) and removed as the situatio
 group is added; they leave: it is removed).
 
 Each expectation's hooks (:mod:`kb_expect.expectations.hooks`) say when it is validated: at every
-validation, periodically, when something it reads changes, or on an event. The pool keeps
-indexes from read keys and event names to expectations, so a validation touches only the
-expectations that are due, and recomputes only the categories above a leaf whose value
-changed; everything else is shared with the previous snapshot.
+validation, periodically, when something it reads changes, on an event, or when a trigger
+says so. The built-in hooks are declarations and this pool is where they take effect: it
+files each expectation, when it enters, in indexes from read keys and event names, a heap
+of reminder times and a table per trigger (:meth:`ExpectationPool.due`), so a validation
+touches only the expectations that are due; only a hook of the user's own
+(:class:`~kb_expect.expectations.hooks.CustomHook`) is asked, at every validation. It
+recomputes only the categories above a leaf whose value changed; everything else is shared
+with the previous snapshot.
 
 Examples
 --------
@@ -31,7 +35,16 @@ from typing import Any
 
 from kb_expect.errors import DuplicateIdError, InputError, NotFoundError, TreeError
 from kb_expect.expectations.expectation import Expectation, SceneView
-from kb_expect.expectations.hooks import Always, OnChange, OnEvent, OnTrigger, Periodic, Trigger
+from kb_expect.expectations.hooks import (
+    BUILT_IN_HOOKS,
+    Always,
+    CustomHook,
+    OnChange,
+    OnEvent,
+    OnTrigger,
+    Periodic,
+    Trigger,
+)
 from kb_expect.expectations.status import Validation
 from kb_expect.tree.category import ExpectationCategory, Path, as_path
 from kb_expect.tree.combiners import Combiner
@@ -60,17 +73,20 @@ class Group:
 class _Entry:
     """What the pool's validation loop needs of one expectation, found with one look-up: the
     expectation, the category holding it, its shortest :class:`Periodic` period (or
-    ``None``), and whether its type gives staleness hints (overrides ``revalidate_at``).
+    ``None``), whether its type gives staleness hints (overrides ``revalidate_at``), and
+    its hooks of the user's own kind (asked at every validation).
     Made when the expectation enters the pool; a move in the tree removes and re-adds it."""
 
-    __slots__ = ("expectation", "parent", "period", "reminding")
+    __slots__ = ("expectation", "parent", "period", "reminding", "custom")
 
     def __init__(self, expectation: Expectation, parent: ExpectationCategory,
-                 period: float | None, reminding: bool) -> None:
+                 period: float | None, reminding: bool,
+                 custom: tuple[CustomHook, ...]) -> None:
         self.expectation = expectation
         self.parent = parent
         self.period = period
         self.reminding = reminding
+        self.custom = custom
 
 
 class ExpectationPool:
@@ -86,7 +102,7 @@ class ExpectationPool:
         self.root = root if root is not None else ExpectationCategory("situation")
         if self.root.parent is not None:
             raise InputError("the pool's root must be a root category", field="root")
-        if getattr(self.root, "_pooled", False):
+        if self.root._pooled:
             raise InputError("this category tree already belongs to a pool (the pool caches "
                              "its snapshots on the categories)", field="root")
         self.root._pooled = True
@@ -254,7 +270,18 @@ class ExpectationPool:
     # -- validation --------------------------------------------------------------------------
     def due(self, t: float, changed: Iterable[str] | None = None,
             events: Iterable[str] = ()) -> set[str]:
-        """The ids of the expectations due for validation at ``t``.
+        """The ids of the expectations due for validation at ``t``: the scheduling of
+        every hook (see :mod:`kb_expect.expectations.hooks` for what each means).
+
+        Never validated (added or adapted since): due. :class:`Always`: due.
+        :class:`OnChange`: due when one of its read keys is in ``changed``, or
+        ``changed`` is ``None`` (unknown). :class:`OnEvent`: due when one of its names is
+        in ``events``. :class:`Periodic`: due once its reminder time has come (the last
+        validation plus the period, or sooner by the expectation's
+        :meth:`~kb_expect.expectations.expectation.Expectation.revalidate_at`).
+        :class:`OnTrigger`: due when its trigger reports its key changed (every key of a
+        trigger asked for the first time, or when ``changed`` is ``None``). A hook of the
+        user's own: due when its ``due()`` says so.
 
         Asking moves the reminders and the triggers on (what is due now is not due again),
         so it is asked once per validation, as :meth:`validate` does.
@@ -302,11 +329,12 @@ class ExpectationPool:
             events_set = frozenset(events)
             entries = self._entries
             for id in self._custom:
-                e = entries[id].expectation
+                entry = entries[id]
                 done = self._validations.get(id)
                 last = math.nan if done is None else done.time
+                reads = entry.expectation.reads
                 if any(h.due(last_time=last, t=t, changed=changed, events=events_set,
-                             reads=e.reads) for h in e.hooks):
+                             reads=reads) for h in entry.custom):
                     due.add(id)
         return due
 
@@ -427,11 +455,14 @@ class ExpectationPool:
         group.active = False
 
     def _index(self, e: Expectation) -> None:
+        """File ``e`` where :meth:`due` finds it, by the kind of each of its hooks."""
         self._pending.add(e.id)
         periods = [h.period for h in e.hooks if isinstance(h, Periodic)]
+        custom = tuple(h for h in e.hooks if not isinstance(h, BUILT_IN_HOOKS))
         self._entries[e.id] = _Entry(e, self.root._index[e.id],
                                      min(periods) if periods else None,
-                                     type(e).revalidate_at is not Expectation.revalidate_at)
+                                     type(e).revalidate_at is not Expectation.revalidate_at,
+                                     custom)
         for hook in e.hooks:
             if isinstance(hook, Always):
                 self._always.add(e.id)
@@ -443,12 +474,12 @@ class ExpectationPool:
                 for name in hook.names:
                     self._by_event.setdefault(name, set()).add(e.id)
             elif isinstance(hook, Periodic):
-                pass  # scheduled after its first validation
+                pass  # scheduled after its first validation, in validate()
             elif isinstance(hook, OnTrigger):
                 self._triggered.setdefault(hook.trigger, {}).setdefault(hook.key, set()) \
                     .add(e.id)
-            else:
-                self._custom.add(e.id)  # a hook of the user's own: asked at every validation
+        if custom:
+            self._custom.add(e.id)  # hooks of the user's own: asked at every validation
 
     def _unindex(self, e: Expectation) -> None:
         self._pending.discard(e.id)
