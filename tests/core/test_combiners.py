@@ -7,7 +7,6 @@ import math
 import pytest
 
 from kb_expect import (
-    ConfidenceWeightedMean,
     InputError,
     Max,
     Mean,
@@ -18,7 +17,7 @@ from kb_expect import (
     WeightedMean,
     combiner_from_name,
 )
-from kb_expect.tree.combiners import exact, exact_mean
+from kb_expect.tree.combiners import ConfidenceWeightedMean, exact, exact_mean
 
 ITEMS = [("a", 1.0), ("b", 0.5), ("c", 0.25), ("d", 0.0)]
 

@@ -17,7 +17,6 @@ from typing import Any
 import pytest
 
 from kb_expect import (
-    ConfidenceWeightedMean,
     ExpectationCategory,
     ExpectationPool,
     LogicalExpectation,
@@ -29,6 +28,7 @@ from kb_expect import (
     diagnose,
     node_to_dict,
 )
+from kb_expect.tree.combiners import ConfidenceWeightedMean
 from kb_expect.tree.nodes import _PATCH_MIN, NormalityNode, confidence, is_close_tree
 
 from .helpers import Const

@@ -18,7 +18,6 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from kb_expect import (
-    ConfidenceWeightedMean,
     ExpectationCategory,
     ExpectationPool,
     LogicalExpectation,
@@ -32,6 +31,7 @@ from kb_expect import (
     Threshold,
     WeightedMean,
 )
+from kb_expect.tree.combiners import ConfidenceWeightedMean
 from kb_expect.tree.display import node_to_dict
 from kb_expect.tree.nodes import NormalityNode, is_close_tree
 
