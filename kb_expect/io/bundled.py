@@ -12,11 +12,18 @@ file; its event streams are the ``<name>_<what>.jsonl`` files beside it; files n
 'breakfast.yaml'
 >>> [p.name for p in bundled_worlds()[0].events]
 ['breakfast_bump.jsonl']
+>>> resolve_world(Path("patrol")) == bundled_file("patrol.yaml")  # a name, as a path too
+True
+>>> resolve_world("brekfast")  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+kb_expect.errors.InputError: world: no file 'brekfast' and no bundled world ... (bundled: ...)
 """
 
 from __future__ import annotations
 
 import importlib.resources
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,7 +89,7 @@ def bundled_worlds() -> list[BundledWorld]:
     return worlds
 
 
-def resolve_world(arg: str | Path) -> Path:
+def resolve_world(arg: str | os.PathLike[str]) -> Path:
     """The world file that a command-line argument names: an existing path as it is, else
     a bundled world's name (``breakfast`` or ``breakfast.yaml``).
 
@@ -92,7 +99,7 @@ def resolve_world(arg: str | Path) -> Path:
     path = Path(arg)
     if path.exists() or path.is_symlink():
         return path
-    text = str(arg)
+    text = os.fspath(arg)
     name = text[:-5] if text.endswith(".yaml") else text
     for world in bundled_worlds():
         if world.name == name:
