@@ -2,7 +2,9 @@
 
 A source's tests usually load a world, run a monitor with the source, feed it events and
 look at leaves of the snapshots. These three functions are that loop, for the built-in
-sources' tests and for anyone writing a source of their own.
+sources' tests and for anyone writing a source of their own; they run on a
+:class:`~kb_expect.runtime.session.Session`, so an event is checked exactly as
+``kb-expect replay`` checks a line of its stream.
 
 Examples
 --------
@@ -21,7 +23,6 @@ from __future__ import annotations
 
 import ast
 import importlib.util
-import json
 import os
 import subprocess
 import sys
@@ -30,10 +31,10 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from kb_expect.io.events import parse_event
-from kb_expect.io.world import load_world
+from kb_expect.io.events import event_from_dict
 from kb_expect.plugins.source import KnowledgeSource
 from kb_expect.runtime.monitor import Monitor, Snapshot
+from kb_expect.runtime.session import Session, World
 from kb_expect.scene.graph import SceneGraph
 from kb_expect.tree.nodes import NormalityNode
 
@@ -95,18 +96,25 @@ def load_script(path: str | Path, name: str) -> ModuleType:
     return module
 
 
-def start(path: str | Path, *sources: KnowledgeSource,
+def start(path: World, *sources: KnowledgeSource,
           mesh_roots: Sequence[Path] = ()) -> tuple[SceneGraph, Monitor, Snapshot]:
-    """Load the world at ``path``, watch it with ``sources``, and validate once: the scene,
-    the monitor and the first snapshot."""
-    scene = load_world(path, mesh_roots=tuple(mesh_roots))
-    monitor = Monitor(scene, list(sources))
-    return scene, monitor, monitor.validate()
+    """Load the world at ``path`` (a world file, a bundled world's name or a world
+    mapping, as :class:`~kb_expect.runtime.session.Session` takes it), watch it with
+    ``sources`` (none: no source), and validate once: the scene, the monitor and the
+    first snapshot."""
+    monitor = Session(path, list(sources), mesh_roots=mesh_roots).monitor
+    return monitor.scene, monitor, monitor.validate()
 
 
-def step(monitor: Monitor, event: Mapping[str, Any]) -> Snapshot:
-    """Feed one event (a SPEC §3 line, as a mapping) to ``monitor`` and validate."""
-    monitor.feed(parse_event(json.dumps(event), monitor.scene))
+def step(monitor: Monitor | Session, event: Mapping[str, Any]) -> Snapshot:
+    """Feed one event (a SPEC §3 line, as a mapping) to ``monitor`` (or a session) and
+    validate. The event is checked as a line of a stream is
+    (:func:`~kb_expect.io.events.event_from_dict`): a refused one raises
+    :class:`~kb_expect.errors.InputError` and changes nothing."""
+    if isinstance(monitor, Session):
+        monitor.feed(event)
+        return monitor.validate()
+    monitor.feed(event_from_dict(event, monitor.scene))
     return monitor.validate()
 
 

@@ -1,7 +1,11 @@
 """The event stream (SPEC §3): JSON Lines of perception frames, checked, then applied.
 
-Each line is parsed and checked completely against the scene *before* anything is applied,
-so a rejected line changes nothing. Within a line, changes apply in this order: ``add``,
+An event comes as one JSON line (:func:`parse_event`, what ``kb-expect replay`` reads) or as
+the same object already in Python (:func:`event_from_dict`, what
+:meth:`kb_expect.runtime.session.Session.feed` takes): both go through one checker, so they
+are refused for the same reasons, with an error naming the field. Each event is checked
+completely against the scene *before* anything is applied, so a rejected one changes
+nothing. Within a line, changes apply in this order: ``add``,
 ``remove``, ``pose``, ``agents``, ``state``, ``context``, ``seen``. An entity given a pose
 counts as seen. A line with only ``t`` changes nothing and asks for validation.
 
@@ -12,6 +16,13 @@ Examples
 >>> ev = parse_event('{"t": 1.5, "context": {"phase": "night"}}', scene)
 >>> apply_event(scene, ev); scene.context["phase"], scene.time
 ('night', 1.5)
+>>> ev = event_from_dict({"t": 2.0, "context": {"phase": "day"}}, scene)
+>>> apply_event(scene, ev); scene.context["phase"], scene.time
+('day', 2.0)
+>>> event_from_dict({"t": 1.0}, scene)
+Traceback (most recent call last):
+...
+kb_expect.errors.InputError: t: must not decrease: 1 after 2
 """
 
 from __future__ import annotations
@@ -45,7 +56,7 @@ from kb_expect.scene.transforms import (
     check_vector,
 )
 
-__all__ = ["Event", "parse_event", "apply_event", "read_events"]
+__all__ = ["Event", "parse_event", "event_from_dict", "apply_event", "read_events"]
 
 _KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
 _FRAME_KEYS = {"t", "pose", "seen"}
@@ -140,11 +151,11 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
     """Parse and check one line against ``scene`` (nothing is applied).
 
     Raises :class:`~kb_expect.errors.InputError` naming the field: invalid JSON, NaN or
-    infinite numbers, a key given twice, unknown keys, a decreasing ``t``, an unknown id, a
-    bad pose, a number beyond the limits of :mod:`kb_expect.base.limits`, nesting deeper than
-    the ``depth`` limit (``bounds``: the limits to apply, default those in force). The
-    checks of the values an event shares with a world file (an
-    added entity, free facts, positions) are the world file's own.
+    infinite numbers, a key given twice, unknown keys, a decreasing ``t`` (below the scene's
+    time or ``last_t``), an unknown id, a bad pose, a number beyond the limits of
+    :mod:`kb_expect.base.limits`, nesting deeper than the ``depth`` limit (``bounds``: the
+    limits to apply, default those in force). The checks of the values an event shares with
+    a world file (an added entity, free facts, positions) are the world file's own.
     """
     try:
         raw = _DECODER.decode(line)
@@ -154,9 +165,75 @@ def parse_event(line: str, scene: SceneGraph, *, last_t: float | None = None,
         raise InputError(f"invalid JSON: {too_deep(limits().depth)}") from None
     except ValueError as exc:  # NaN or Infinity, a key given twice
         raise InputError(f"invalid JSON: {exc}") from None
-    obj = _dict(raw, "event")
+    return _checked(raw, scene, last_t, limits() if bounds is None else bounds)
+
+
+def event_from_dict(event: Mapping[str, Any], scene: SceneGraph, *,
+                    last_t: float | None = None, bounds: Limits | None = None) -> Event:
+    """Check one event given as a Python mapping (the object of a SPEC §3 line) against
+    ``scene``; nothing is applied.
+
+    The mapping is checked exactly as :func:`parse_event` checks a line, after what the
+    JSON reader guarantees of a line is checked here: it nests at most ``depth`` levels,
+    its keys are strings, and its values are JSON data (mappings, lists, strings, numbers,
+    booleans, ``None``). Tuples count as lists, and numpy arrays and numpy scalars as the
+    lists and numbers they hold (``"position": cup2world[:3, 3]``). The event keeps a
+    copy of what it needs, never a reference into ``event``. A NaN or infinite number,
+    which no JSON line can hold, is refused by the check of its field, which names it.
+
+    >>> from kb_expect.scene.graph import SceneGraph
+    >>> event_from_dict({"t": 1.0, "context": {"phase": ("a", "b")}}, SceneGraph()).context
+    {'phase': ['a', 'b']}
+    >>> event_from_dict({"t": float("nan")}, SceneGraph())
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: t: must be a finite number, got nan
+    >>> event_from_dict({"t": 1.0, "context": {"at": object()}}, SceneGraph())
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: context.at: must be JSON data (a mapping, a list, a string, \
+a number, a boolean or None), got object
+    """
     if bounds is None:
         bounds = limits()
+    if not isinstance(event, Mapping):
+        raise InputError(f"must be an object, got {type(event).__name__}", field="event")
+    check_document(event, "event", bounds.depth)  # bounds the recursion of _plain below
+    return _checked(_plain(event, ""), scene, last_t, bounds)
+
+
+_SCALARS = frozenset({str, int, float, bool, type(None)})
+
+
+def _plain(value: Any, field: str) -> Any:
+    """``value`` as the data a JSON reader would have made of it: a fresh dict for a
+    mapping, a list for a list or tuple (or a numpy array), the plain number of a numpy
+    scalar (or of a subclass of ``int``, ``float``, ``str``); anything else is refused,
+    naming ``field``. The caller has bounded the nesting."""
+    if type(value) in _SCALARS:
+        return value
+    if isinstance(value, np.ndarray | np.generic):
+        return _plain(value.tolist(), field)
+    for plain in (bool, int, float, str):  # an IntEnum, a str subclass: the plain value
+        if isinstance(value, plain):
+            return plain(value)
+    if isinstance(value, Mapping):
+        out = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise InputError(f"keys must be strings, got {shown(key)}",
+                                 field=field or "event")
+            out[key] = _plain(item, f"{field}.{key}" if field else key)
+        return out
+    if isinstance(value, list | tuple):
+        return [_plain(item, f"{field}[{i}]") for i, item in enumerate(value)]
+    raise InputError(f"must be JSON data (a mapping, a list, a string, a number, a boolean "
+                     f"or None), got {type(value).__name__}", field=field or "event")
+
+
+def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) -> Event:
+    """The one checker of an event's object, however it came (see :func:`parse_event`)."""
+    obj = _dict(raw, "event")
     frame = obj.keys() <= _FRAME_KEYS  # only t, pose and seen: perhaps a plain frame
     if not frame:
         extra = set(obj) - _KEYS
@@ -280,13 +357,18 @@ def apply_event(scene: SceneGraph, event: Event) -> None:
 
 
 def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
-                file: str | Path | None = None, apply: bool = True) -> Iterator[Event]:
-    """Parse (and, by default, apply) each non-blank line of ``stream`` in turn.
+                file: str | Path | None = None) -> Iterator[Event]:
+    """Parse each non-blank line of ``stream`` in turn; nothing is applied.
+
+    Each line is checked against ``scene`` as it is when the line is read, so the caller
+    applies (or feeds to a monitor, :meth:`kb_expect.runtime.monitor.Monitor.feed`) each
+    event before it asks for the next: a line may move an entity that the line before
+    added. ``t`` must not decrease from one line to the next even when nothing is applied.
 
     ``stream`` is text, or bytes (a file opened with ``"rb"``: then each line is decoded
     here, so invalid UTF-8 is an error naming its line, not a failure of the reader). A
     line longer than the ``event_line_bytes`` limit is refused before it is parsed. Errors
-    carry the file and the line number. The line that fails changes nothing.
+    carry the file and the line number.
     """
     last: float | None = None
     where = str(file) if file is not None else None
@@ -304,8 +386,6 @@ def read_events(stream: TextIO | BinaryIO, scene: SceneGraph, *,
         except InputError as exc:
             raise exc.located(file=where, line=number) from None
         last = event.t
-        if apply:
-            apply_event(scene, event)
         yield event
 
 

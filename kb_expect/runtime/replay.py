@@ -1,4 +1,12 @@
-"""``kb-expect replay``: an event stream through the monitor, into the history and out.
+"""Replaying an event stream through a session: into the history, and out as lines.
+
+:func:`replay` is ``kb-expect replay`` as a library function (the command line only turns
+its options into the parameters): it feeds an events file to a
+:class:`~kb_expect.runtime.session.Session`, validates on the schedule below, records each
+snapshot in a history database and writes each validation as a line. Its errors name the
+command line's options (``--period``, ``--out``, ``--db``), which its parameters stand
+for. :func:`validations` and :func:`indexed_validations` are the schedule alone, for any
+iterable of events.
 
 Validation happens after every line (``--period 0``), or whenever ``--period`` seconds of
 stream time have passed since the last one; a line with only ``t`` always validates, and
@@ -46,7 +54,6 @@ again if the database cannot be opened.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import itertools
 import json
@@ -60,36 +67,15 @@ from typing import Any, TextIO
 from kb_expect.base.files import check_path_text, os_problem, output_folder, show_path
 from kb_expect.errors import InputError
 from kb_expect.io.events import Event, read_events
-from kb_expect.runtime.alerts import AlertRule, AlertTracker
+from kb_expect.runtime.alerts import AlertTracker
 from kb_expect.runtime.history import HistoryStore, ResumePoint
 from kb_expect.runtime.monitor import Monitor, Snapshot
 from kb_expect.runtime.progress import Progress
-from kb_expect.tree.display import dumps, format_normality
+from kb_expect.runtime.session import Session
+from kb_expect.tree.display import dumps
 
-__all__ = ["replay", "validations", "indexed_validations", "parse_alert"]
-
-
-def parse_alert(text: str) -> AlertRule:
-    """An alert rule from ``PATH=BELOW[:CLEAR]`` (``situation/geometry=0.5:0.7``).
-
-    >>> parse_alert("situation=0.6")
-    AlertRule(path=('situation',), below=0.6, clear_above=0.7)
-    """
-    path, sep, values = text.partition("=")
-    below_text, _, clear_text = values.partition(":")
-    try:
-        below = float(below_text)
-        clear = float(clear_text) if clear_text else min(1.0, below + 0.1)
-    except ValueError:
-        below = clear = float("nan")
-    names = tuple(p for p in path.split("/") if p)
-    try:
-        if not sep or not names:
-            raise InputError("no path")
-        return AlertRule(names, round(below, 12), round(clear, 12))  # checks the numbers
-    except InputError:
-        raise InputError(f"expected PATH=BELOW[:CLEAR] with 0 <= BELOW <= CLEAR <= 1, got "
-                         f"{text!r}", field="--alert") from None
+__all__ = ["replay", "validations", "indexed_validations", "check_period", "events_file",
+           "json_line"]
 
 
 def _count_lines(path: Path) -> int | None:
@@ -103,8 +89,13 @@ def _count_lines(path: Path) -> int | None:
 # -- checking the command line -------------------------------------------------------------
 
 
-def _check_period(period: float) -> float:
-    """``--period`` as given, if it is a finite number >= 0."""
+def check_period(period: float) -> float:
+    """``--period`` as given, if it is a finite number >= 0, else an
+    :class:`~kb_expect.errors.InputError` naming the option.
+
+    >>> check_period(0.5)
+    0.5
+    """
     if not (math.isfinite(period) and period >= 0):
         raise InputError(f"must be a finite number >= 0, got {period!r}", field="--period")
     return period
@@ -116,7 +107,7 @@ def _shown_file(path: Path) -> str:
     return text if len(text) <= 120 else show_path(text)
 
 
-def _events_file(text: str) -> Path:
+def events_file(text: str | os.PathLike[str]) -> Path:
     """The events file, checked: a regular file that can be opened for reading. Missing,
     a folder, a device or unreadable is one :class:`InputError` naming the file."""
     path = check_path_text(text, "EVENTS")
@@ -159,18 +150,19 @@ def _remove_folders(folders: Sequence[Path]) -> None:
             pass
 
 
-def _open_outputs(args: argparse.Namespace,
+def _open_outputs(out_text: str | os.PathLike[str] | None,
+                  db_text: str | os.PathLike[str] | None,
                   on_commit: Callable[[list[int]], object]) -> tuple[Path | None, HistoryStore]:
     """The ``--out`` folder, created, and the history store, opened (``--db``; by default
     ``DIR/history.sqlite`` with ``--out``, else in memory). A problem with either is one
     :class:`InputError` naming the option, and leaves nothing created."""
-    out = check_path_text(args.out, "--out") if args.out is not None else None
+    out = check_path_text(out_text, "--out") if out_text is not None else None
     made = _missing_folders(out) if out is not None else []
     try:
         if out is not None:
             output_folder(out, "--out")
-        if args.db is not None:  # checked by the store, which names the option
-            db, field = str(args.db), "--db"
+        if db_text is not None:  # checked by the store, which names the option
+            db, field = str(db_text), "--db"
         elif out is not None:
             db, field = str(out / "history.sqlite"), "--out"
         else:
@@ -203,14 +195,13 @@ def _raised_alerts(alerts: Iterable[Mapping[str, Any]]) -> set[str]:
     return raised
 
 
-def _start_run(store: HistoryStore, world: str, args: argparse.Namespace, period: float,
+def _start_run(store: HistoryStore, world: str, label: str, resume: bool, period: float,
                events: Path) -> tuple[int, ResumePoint | None]:
     """Begin a run, or resume the latest of ``world``: its id and where it stopped
-    (``None``: from the beginning)."""
-    run = store.start_run(world, resume=args.resume,
-                          meta={"world": str(args.world), "events": str(events),
-                                "period": period})
-    if not args.resume:
+    (``None``: from the beginning). ``label`` is the world as the caller named it."""
+    run = store.start_run(world, resume=resume,
+                          meta={"world": label, "events": str(events), "period": period})
+    if not resume:
         return run, None
     recorded = store.meta(run).get("period")
     if isinstance(recorded, int | float) and recorded != period:
@@ -300,39 +291,73 @@ class _Deferred:
 # -- the command ---------------------------------------------------------------------------
 
 
-def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
-    """Run the replay described by the parsed command-line ``args``; return the status."""
-    from kb_expect.cli.main import _scene, _sources
+def json_line(snap: Snapshot) -> str:
+    """The SPEC §4 ``replay`` JSON line of a snapshot (without its line break): what
+    :func:`replay` writes by default."""
+    return dumps(snap.to_line())
 
-    period = _check_period(args.period)
-    events_path = _events_file(args.events)
-    scene = _scene(args)
-    sources = _sources(args)
-    rules = tuple(parse_alert(a) for a in args.alert or ())
-    printer = _Printer(sys.stdout)
-    out, store = _open_outputs(args, printer.committed)
+
+def replay(session: Session, events: str | os.PathLike[str], *, period: float = 0.0,
+           out: str | os.PathLike[str] | None = None, db: str | os.PathLike[str] | None = None,
+           resume: bool = False, world: str | None = None,
+           render: Callable[[Snapshot], str] = json_line, stream: TextIO | None = None) -> int:
+    """Replay the events file ``events`` through ``session``, as ``kb-expect replay`` does;
+    return the number of validations written.
+
+    Parameters
+    ----------
+    session:
+        The world and its sources. The replay feeds it and validates it; it neither makes
+        nor closes it. While the replay runs, its monitor records into the replay's history
+        (its own ``history`` is put back afterwards).
+    events:
+        The event stream, a JSON Lines file (SPEC §3).
+    period:
+        Validate when this many seconds of stream time have passed since the last
+        validation (0: after every line; see the module docstring).
+    out:
+        A folder to write ``normality.csv``, ``normality.png`` and ``tree_final.json``
+        into (created if need be), and where the history goes by default.
+    db:
+        The history database (default: ``out/history.sqlite`` with ``out``, else in
+        memory).
+    resume:
+        Continue the latest run of this world in the database (see the module docstring).
+    world:
+        The world as the caller named it, kept in the run's ``meta`` (default: the
+        session's world file, or the world's name).
+    render:
+        A validation's line (default: :func:`json_line`).
+    stream:
+        Where the lines go (default: standard output); each is written once the commit
+        that stores its snapshot is done.
+    """
+    period = check_period(period)
+    events_path = events_file(events)
+    monitor = session.monitor
+    scene = session.scene
+    label = world if world is not None else \
+        str(session.path) if session.path is not None else session.name
+    printer = _Printer(sys.stdout if stream is None else stream)
+    out_path, store = _open_outputs(out, db, printer.committed)
     thresholds = gc.get_threshold()
+    history = monitor.history
+    written = 0
     try:
-        run, point = _start_run(store, scene.name, args, period, events_path)
+        run, point = _start_run(store, scene.name, label, resume, period, events_path)
         deferred = _Deferred()
-        monitor = Monitor(scene, sources, history=deferred, alerts=rules)
+        monitor.history = deferred
         if point is not None:
-            monitor.tracker = AlertTracker(rules, raised=_raised_alerts(store.alerts(run)))
+            monitor.tracker = AlertTracker(monitor.tracker.rules,
+                                           raised=_raised_alerts(store.alerts(run)))
         record, stage = store.record, printer.stage
-
-        def render(snap: Snapshot) -> str:
-            if json_lines:
-                return dumps(snap.to_line())
-            return (f"t={snap.t:g}  normality={format_normality(snap.normality)}  "
-                    f"violations={len(snap.violations)}")
-
         total = _count_lines(events_path)
         # The world, the sources and the pool live for the whole replay: keep them out of the
         # cyclic collector's scans, and collect young objects less often (restored below).
         monitor.expectations()  # generate now, so the expectations are frozen with the world
         gc.freeze()
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
-        with events_path.open("rb") as stream, \
+        with events_path.open("rb") as lines, \
                 Progress(total, label="replay") as progress:
             update = progress.update
 
@@ -342,7 +367,7 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                     yield event
 
             for line, snap in indexed_validations(monitor, counted(read_events(
-                    stream, scene, file=events_path, apply=False)), period, resume=point):
+                    lines, scene, file=events_path)), period, resume=point):
                 assert deferred.args is not None
                 t, normality, violations = deferred.args
                 stage(render(snap))
@@ -352,14 +377,16 @@ def replay(args: argparse.Namespace, *, json_lines: bool = True) -> int:
                 except BaseException:
                     printer.unstage()
                     raise
+                written += 1
         store.flush()
-        if out is not None:
-            _write_outputs(out, store, run, scene.name, monitor)
+        if out_path is not None:
+            _write_outputs(out_path, store, run, scene.name, monitor)
     finally:
+        monitor.history = history
         store.close()
         gc.unfreeze()
         gc.set_threshold(*thresholds)
-    return 0
+    return written
 
 
 def indexed_validations(monitor: Monitor, events: Iterable[Event], period: float, *,

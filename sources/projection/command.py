@@ -1,7 +1,9 @@
 """``kb-expect project``: offline physics projection of many worlds, in parallel processes.
 
-The command belongs to the projection source: the framework's CLI only wires it in (it
-imports this module when the command runs), and no other framework module imports it.
+The command belongs to the projection source: its options are in
+:mod:`kb_expect.sources.projection.cli`, which plugs it into ``kb-expect`` through the
+entry-point group ``kb_expect.commands`` and imports this module when the command runs; no
+framework module imports either.
 
 Each world file is loaded, simulated forward by the ``projection`` source's Monte-Carlo
 projection (:mod:`kb_expect.sources.projection.rollout`) and reported as one JSON line

@@ -287,8 +287,8 @@ def test_alert_option_raises_once_with_hysteresis(tmp_path: Path) -> None:
 @pytest.mark.parametrize("text", ["situation=lots", "situation=0.8:0.5", "=0.5", "s=nan",
                                   "s=0.2:1.5"])
 def test_a_bad_alert_rule_names_the_option(text: str) -> None:
+    from kb_expect.cli.replay import parse_alert
     from kb_expect.errors import InputError
-    from kb_expect.runtime.replay import parse_alert
 
     with pytest.raises(InputError) as caught:
         parse_alert(text)

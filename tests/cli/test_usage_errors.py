@@ -48,8 +48,8 @@ USAGE = {
     ("check", "--format=yaml", WORLD):
         "error: --format: invalid choice: 'yaml' (choose from json, text)",
     ("frobnicate",):
-        "error: COMMAND: invalid choice: 'frobnicate' (choose from sources, expectations, "
-        "check, replay, project, import-map)",
+        "error: COMMAND: invalid choice: 'frobnicate' (choose from sources, worlds, "
+        "expectations, check, replay, import-map, project)",
     ("check", "--nope", WORLD): "error: --nope: unknown option",
     ("check", WORLD, "--nope", "--nada"): "error: --nope, --nada: unknown options",
     ("sources", "extra"): "error: extra: unexpected argument",
@@ -141,12 +141,8 @@ def test_a_bug_is_one_line_with_status_1_and_the_traceback_only_with_debug(
 
 
 INTERRUPTED = '''
-import sys
-from kb_expect.cli import main as cli
-
-
-def add(sub):
-    p = sub.add_parser("interrupted")
+def add(commands):
+    p = commands.add_parser("interrupted")
     p.add_argument("how", choices=["plain", "cleanup-fails", "pipe-then-bug"])
     p.set_defaults(func=run)
 
@@ -163,25 +159,34 @@ def run(args):
     finally:
         if args.how == "cleanup-fails":
             pending.pop()  # IndexError while the interrupt unwinds
-
-
-cli._EXTRA_COMMANDS.append(add)
-sys.exit(cli.main(sys.argv[1:]))
 '''
 
 
-def test_an_interrupt_is_130_without_a_traceback_even_when_clean_up_fails() -> None:
-    """A command registered the documented way (``cli._EXTRA_COMMANDS``) is interrupted;
-    clean-up code that fails on the way out (as replay's printer once did) does not turn
-    the interruption into a bug report."""
-    def run(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([sys.executable, "-c", INTERRUPTED, *args], capture_output=True,
-                              text=True, timeout=60)
+@pytest.fixture(scope="module")
+def interrupted_plugin(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """``PYTHONPATH`` for a process that has the command ``interrupted`` installed through
+    the entry-point group ``kb_expect.commands``."""
+    folder = tmp_path_factory.mktemp("command_plugin")
+    (folder / "interrupted_plugin.py").write_text(textwrap.dedent(INTERRUPTED),
+                                                  encoding="utf-8")
+    info = folder / "interrupted_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: interrupted-plugin\nVersion: 0.1\n", encoding="utf-8")
+    (info / "entry_points.txt").write_text(
+        "[kb_expect.commands]\ninterrupted = interrupted_plugin:add\n", encoding="utf-8")
+    return {"PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])}
 
-    with ThreadPoolExecutor(max_workers=3) as pool:
-        plain, failing, debug, pipe = pool.map(lambda a: run(*a), [
-            ("interrupted", "plain"), ("interrupted", "cleanup-fails"),
-            ("--debug", "interrupted", "cleanup-fails"), ("interrupted", "pipe-then-bug")])
+
+def test_an_interrupt_is_130_without_a_traceback_even_when_clean_up_fails(
+        interrupted_plugin: dict[str, str]) -> None:
+    """A command registered the documented way (an entry point of ``kb_expect.commands``)
+    is interrupted; clean-up code that fails on the way out (as replay's printer once did)
+    does not turn the interruption into a bug report."""
+    plain, failing, debug, pipe = _run_all([
+        ["interrupted", "plain"], ["interrupted", "cleanup-fails"],
+        ["--debug", "interrupted", "cleanup-fails"], ["interrupted", "pipe-then-bug"]],
+        env=interrupted_plugin)
     for res in (plain, failing):
         assert (res.returncode, res.stdout, res.stderr) == (130, "", "")
     assert debug.returncode == 130 and "IndexError: pop from empty list" in debug.stderr

@@ -181,7 +181,8 @@ def test_read_events_names_file_and_line(folder: Path, lines: list[str], blank: 
     scene = _event_scene(folder)
     text = ("\n\n" if blank else "\n").join(lines) + "\n"
     events, error = accepted_or_refused(
-        lambda: list(read_events(io.StringIO(text), scene, file="events.jsonl")))
+        lambda: [apply_event(scene, e) or e  # each applied before the next is read
+                 for e in read_events(io.StringIO(text), scene, file="events.jsonl")])
     if error is not None:
         assert error.file == "events.jsonl", f"the error does not name the file: {error}"
         assert error.line is not None, f"the error does not name the line: {error}"

@@ -305,7 +305,7 @@ def _door_events(scene: SceneGraph) -> list[Event]:
         json.dumps({"t": k / 10, "context": {"door": "open" if 20 <= k < 60 else "closed"}}
                    if j == 0 else {"t": k / 10, "seen": ["table_1"]}) + "\n"
         for k in range(80) for j in range(10))
-    return list(read_events(io.StringIO(text), scene, apply=False))
+    return list(read_events(io.StringIO(text), scene))
 
 
 def _lines(period: float, resume: ResumePoint | None = None) -> list[tuple[int, str]]:

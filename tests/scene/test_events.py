@@ -128,6 +128,7 @@ def test_read_events_stops_at_the_bad_line(breakfast: SceneGraph) -> None:
     events = read_events(stream, breakfast, file="frames.jsonl")
     first = next(events)
     assert first.t == 1.0
+    apply_event(breakfast, first)  # the reader applies nothing: its caller does
     after_first = state_of(breakfast)
     with pytest.raises(InputError) as info:
         next(events)
@@ -139,12 +140,27 @@ def test_read_events_stops_at_the_bad_line(breakfast: SceneGraph) -> None:
     assert breakfast.entity("spread_1").pose.position.tolist() == [1.05, 1.15, 0.805]
 
 
-def test_read_events_without_apply_changes_nothing(breakfast: SceneGraph) -> None:
+def test_read_events_changes_nothing(breakfast: SceneGraph) -> None:
     before = state_of(breakfast)
-    stream = io.StringIO('{"t": 1.0, "pose": {"jam_1": {"position": [0.5, 1.0, 0.805]}}}\n')
-    (event,) = list(read_events(stream, breakfast, apply=False))
+    stream = io.StringIO('{"t": 1.0, "pose": {"jam_1": {"position": [0.5, 1.0, 0.805]}}}\n'
+                         '{"t": 0.5}\n')
+    with pytest.raises(InputError, match="must not decrease") as info:
+        list(read_events(stream, breakfast))
     assert state_of(breakfast) == before
+    assert info.value.line == 2  # t must not decrease from line to line, applied or not
+
+
+def test_read_events_yields_each_line_checked_against_the_scene_as_it_is_then(
+        breakfast: SceneGraph) -> None:
+    stream = io.StringIO('{"t": 1.0, "pose": {"jam_1": {"position": [0.5, 1.0, 0.805]}}}\n')
+    (event,) = list(read_events(stream, breakfast))
     assert event.poses[0][0] == "jam_1"
+    added = io.StringIO('{"t": 1.0, "add": [{"id": "cup_9", "type": "Cup", "pose": {"position":'
+                        ' [1, 1, 0.8]}, "shape": {"sphere": {"radius": 0.03}}, "mass": 0.1}]}\n'
+                        '{"t": 2.0, "pose": {"cup_9": {"position": [1, 1, 0.9]}}}\n')
+    for event in read_events(added, breakfast):  # fed before the next line is read
+        apply_event(breakfast, event)
+    assert breakfast.entity("cup_9").pose.position.tolist() == [1.0, 1.0, 0.9]
 
 
 def _accepted_or_rejected_cleanly(scene: SceneGraph, obj: dict[str, Any]) -> bool:

@@ -15,7 +15,7 @@ import pytest
 
 from kb_expect.base.limits import DEFAULT_LIMITS, Limits, use_limits
 from kb_expect.errors import InputError
-from kb_expect.io.events import parse_event, read_events
+from kb_expect.io.events import apply_event, parse_event, read_events
 from kb_expect.io.world import load_world
 
 BASE = """\
@@ -257,7 +257,8 @@ def test_a_deep_event_line_is_refused_without_recursion(scene) -> None:  # type:
 def test_an_events_file_with_invalid_utf8_names_the_line(tmp_path: Path, scene) -> None:  # type: ignore[no-untyped-def]
     path = write(tmp_path, b'{"t": 0.5}\n\n{"t": 1, "context": {"x": "\xff"}}\n', "e.jsonl")
     with path.open("rb") as stream, pytest.raises(InputError) as info:
-        list(read_events(stream, scene, file=path))
+        for event in read_events(stream, scene, file=path):
+            apply_event(scene, event)
     assert info.value.line == 3 and "invalid UTF-8" in info.value.message
     assert scene.time == 0.5  # the good line before it was applied, the bad one not
 
