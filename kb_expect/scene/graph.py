@@ -20,13 +20,15 @@ key            what changed
 
 so a source regenerates, and an expectation revalidates, only when what it reads changed
 (:meth:`SceneGraph.changes_since`). Knowledge sources get a :class:`SceneView`, which has
-the reading methods only.
+the reading methods only. The graph and all its views share one :class:`SceneKey`, the
+scene's identity, which sources key what they work out about a scene on.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
+import weakref
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
@@ -42,8 +44,8 @@ from kb_expect.scene.relations import PLACEHOLDER_RELATIONS, RelationProvider
 from kb_expect.scene.shapes import Shape, aabb, local_bounds
 from kb_expect.scene.transforms import IDENTITY_QUATERNION, Array, Pose, yaw_quaternion
 
-__all__ = ["Region", "Entity", "Agent", "SceneGraph", "SceneView", "SceneTolerances",
-           "FLOOR_ID"]
+__all__ = ["Region", "Entity", "Agent", "SceneGraph", "SceneView", "SceneKey",
+           "SceneTolerances", "FLOOR_ID"]
 
 FLOOR_ID = "floor"
 
@@ -247,6 +249,8 @@ class SceneGraph:
         self.has_floor = floor
         self.meta: dict[str, Any] = {}
         """Where the world came from (file, mesh folders, type check), for the event reader."""
+        self.key = SceneKey(self)
+        """This scene's identity, the same for every view of it (:class:`SceneKey`)."""
         if floor:
             self._add_node(FLOOR_ID, "entity", Entity(
                 FLOOR_ID, "Floor", Pose(np.zeros(3)), None, 0.0, reference=Pose(np.zeros(3))))
@@ -603,12 +607,71 @@ class SceneGraph:
         return self._cached("on", id, compute)  # type: ignore[no-any-return]
 
     def view(self) -> SceneView:
-        """A read-only view for knowledge sources and expectations."""
-        return SceneView(self)
+        """A read-only view for knowledge sources and expectations: the same object as long
+        as anyone holds one (see :meth:`SceneKey.view`)."""
+        view = self.key.view()
+        assert view is not None  # this graph is alive
+        return view
+
+
+class SceneKey:
+    """The identity of one scene: the same object for a :class:`SceneGraph` and every
+    :class:`SceneView` of it, for as long as the graph lives (``scene.key``).
+
+    A knowledge source that works something out about a scene and keeps it up to date (the
+    naive-physics source's incremental contact model, say) keys it on ``scene.key``: it
+    finds it again whether it is handed the graph (as a relation provider is) or a view (as
+    ``generate`` and the expectations are), and, kept in a
+    :class:`weakref.WeakKeyDictionary`, it goes when the scene goes. The key is compared
+    and hashed by identity and can be weakly referenced; the graph holds it, and it holds
+    the graph only weakly, so a cache under it keeps no scene alive. What is kept under a
+    key must not hold that key strongly (the entry would never go): hold it through
+    ``weakref.ref(key)``.
+
+    :meth:`view` hands the scene's read-only view back, for a model that must read the
+    scene at a moment when nobody hands it the scene (when the pool asks its
+    :class:`~kb_expect.expectations.hooks.Trigger`).
+
+    Examples
+    --------
+    >>> scene = SceneGraph("kitchen")
+    >>> scene.key is scene.view().key
+    True
+    >>> scene.key is SceneGraph("kitchen").key
+    False
+    >>> scene.key.view().name
+    'kitchen'
+    """
+
+    __slots__ = ("_graph", "_view", "__weakref__")
+
+    def __init__(self, graph: SceneGraph) -> None:
+        self._graph = weakref.ref(graph)
+        self._view: weakref.ref[SceneView] | None = None
+
+    def view(self) -> SceneView | None:
+        """The scene's read-only view, or ``None`` once the graph is gone. It is the same
+        object while anyone holds it (a monitor does), so asking again costs a look-up."""
+        view = None if self._view is None else self._view()
+        if view is None:
+            graph = self._graph()
+            if graph is None:
+                return None
+            view = SceneView(graph)
+            self._view = weakref.ref(view)
+        return view
+
+    def __repr__(self) -> str:
+        graph = self._graph()
+        return f"SceneKey({graph.name!r})" if graph is not None else "SceneKey(<gone>)"
 
 
 class SceneView:
-    """The reading side of a :class:`SceneGraph`: what sources and expectations may use."""
+    """The reading side of a :class:`SceneGraph`: what sources and expectations may use.
+
+    Its :attr:`key` is the scene's identity (:class:`SceneKey`), shared with the graph and
+    every other view; :meth:`SceneGraph.view` hands out the same view while one is held.
+    """
 
     _READERS = ("changes_since", "kind", "entity", "agent", "region", "entities", "regions",
                 "agents", "is_a", "age", "last_seen", "regions_of", "regions_at", "on",
@@ -616,7 +679,11 @@ class SceneView:
     """The graph's reading methods, offered as they are (bound once, so a read through the
     view costs no more than one on the graph): see :class:`SceneGraph` for each."""
 
-    __slots__ = ("_scene", *_READERS)
+    __slots__ = ("_scene", "key", *_READERS, "__weakref__")
+
+    key: SceneKey
+    """The scene's identity (:class:`SceneKey`): the same as the graph's and every other
+    view's. Key a cache of what a source works out about this scene on it."""
 
     changes_since: Any
     kind: Any
@@ -637,6 +704,7 @@ class SceneView:
 
     def __init__(self, scene: SceneGraph) -> None:
         self._scene = scene
+        object.__setattr__(self, "key", scene.key)
         for name in self._READERS:
             object.__setattr__(self, name, getattr(scene, name))
 

@@ -75,10 +75,10 @@ from typing import ClassVar
 from kb_expect.errors import NotFoundError
 from kb_expect.expectations.expectation import Expectation, SceneView
 from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
-from kb_expect.scene.graph import FLOOR_ID, SceneGraph
+from kb_expect.scene.graph import FLOOR_ID, SceneGraph, SceneKey
 from kb_expect.scene.relations import RelationProvider
 
-from .analysis import Analysis, graph_of
+from .analysis import Analysis, key_of
 from .rules import RULES, make
 
 __all__ = ["NaivePhysicsSource", "NaivePhysicsConfig", "ContactRelations", "RELATIONS"]
@@ -138,19 +138,27 @@ class NaivePhysicsSource(KnowledgeSource):
 
     def __init__(self, config: NaivePhysicsConfig | None = None) -> None:
         self.config = config or NaivePhysicsConfig()
-        self._analyses: weakref.WeakKeyDictionary[SceneGraph, Analysis] = \
+        self._analyses: weakref.WeakKeyDictionary[SceneKey, Analysis] = \
             weakref.WeakKeyDictionary()
-        self._made: weakref.WeakKeyDictionary[SceneGraph, dict[str, tuple[Expectation, ...]]] \
+        """One analysis per scene, under the scene's identity (the graph's and its views'
+        :class:`~kb_expect.scene.graph.SceneKey`): it goes when the scene goes."""
+        self._made: weakref.WeakKeyDictionary[SceneKey, dict[str, tuple[Expectation, ...]]] \
             = weakref.WeakKeyDictionary()
 
     def analysis(self, scene: SceneGraph | SceneView) -> Analysis:
-        """The analysis of ``scene``'s graph, made on first use and brought up to date."""
-        graph = graph_of(scene)
-        found = self._analyses.get(graph)
+        """The analysis of ``scene`` (the graph or a view of it), made on first use and
+        brought up to date."""
+        key = key_of(scene)
+        found = self._analyses.get(key)
         if found is None:
-            found = self._analyses[graph] = Analysis(graph, self.config)
-        found.sync()
+            found = self._analyses[key] = Analysis(scene, self.config)
+        found.sync(scene)
         return found
+
+    def setup(self, scene: SceneView) -> None:
+        """Build the contact model of the scene the monitor watches, before the first
+        :meth:`generate` (which then finds it made, as the relations do)."""
+        self.analysis(scene)
 
     category_of = by_rule  # <source>/<rule> in the tree
 
@@ -160,8 +168,7 @@ class NaivePhysicsSource(KnowledgeSource):
         so regenerating after a body came or went costs little more than the new ones."""
         analysis = self.analysis(scene)
         bodies = analysis.model.bodies
-        graph = graph_of(scene)
-        made = self._made.setdefault(graph, {})
+        made = self._made.setdefault(key_of(scene), {})
         movable = sorted(id for id, b in bodies.items() if id != FLOOR_ID and not b.fixed)
         for id in [i for i in made if i not in bodies or bodies[i].fixed]:
             del made[id]

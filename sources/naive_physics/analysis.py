@@ -44,8 +44,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from kb_expect.errors import SourceError
-from kb_expect.expectations.expectation import SceneView
-from kb_expect.scene.graph import FLOOR_ID, SceneGraph
+from kb_expect.scene.graph import FLOOR_ID, SceneGraph, SceneKey, SceneView
 from kb_expect.scene.shapes import Shape
 from kb_expect.scene.transforms import IDENTITY_QUATERNION
 
@@ -66,7 +65,7 @@ from .support import (
 if TYPE_CHECKING:
     from . import NaivePhysicsConfig
 
-__all__ = ["Analysis", "Support", "Load", "graph_of", "own_margin"]
+__all__ = ["Analysis", "Support", "Load", "key_of", "own_margin"]
 
 _tuple_new = tuple.__new__  # a named tuple made without its Python-level __new__
 _NOT_A_RECTANGLE = (math.nan, math.nan, math.nan, math.nan)
@@ -188,25 +187,25 @@ def own_margin(shape: Shape, band: float) -> float:
     return margin((cx, cy), face.points)
 
 
-def graph_of(scene: SceneGraph | SceneView) -> SceneGraph:
-    """The scene graph behind a graph or its read-only view. Both offer the graph's own bound
-    ``changes_since``; its ``__self__`` is the graph, the identity an incremental model
-    follows."""
-    graph = getattr(scene.changes_since, "__self__", None)
-    if not isinstance(graph, SceneGraph):
+def key_of(scene: SceneGraph | SceneView) -> SceneKey:
+    """The identity of a scene graph or of its read-only view (the same for both:
+    :class:`~kb_expect.scene.graph.SceneKey`), which an analysis follows and the source
+    keys its analyses on; raises :class:`~kb_expect.errors.SourceError` for anything else."""
+    if not isinstance(scene, SceneGraph | SceneView):
         raise SourceError(f"naive_physics needs a kb_expect scene graph, got "
                           f"{type(scene).__name__}")
-    return graph
+    return scene.key
 
 
 class Analysis:
     """A :class:`ContactModel` with the support and load of every body, cached until a
     sync touches them, and the revision stamps the pool's hooks read."""
 
-    def __init__(self, graph: SceneGraph, config: NaivePhysicsConfig) -> None:
+    def __init__(self, scene: SceneGraph | SceneView, config: NaivePhysicsConfig) -> None:
         self.config = config
-        self.model = ContactModel(graph, config)
-        self._graph = weakref.ref(graph)
+        self.model = ContactModel(scene, config)
+        self._key: weakref.ref[SceneKey] = weakref.ref(key_of(scene))
+        """The identity of the scene followed, held weakly: the analysis is kept under it."""
         self._support: dict[str, Support] = {}
         self._load: dict[str, Load] = {}
         self._grade: dict[str, tuple[float, float, float]] = {}
@@ -225,17 +224,23 @@ class Analysis:
         (:func:`.rules.trigger_of`): kept here, so they live and die with the analysis."""
 
     # -- keeping up ----------------------------------------------------------------------------
-    def sync(self) -> None:
-        """Bring the contacts up to the graph's revision, forget what they touched, and stamp
-        the bodies whose verdicts may have changed (see :attr:`stamps`)."""
-        graph = self._graph()
-        if graph is None or graph.revision == self.model.revision:
+    def sync(self, scene: SceneGraph | SceneView | None = None) -> None:
+        """Bring the contacts up to the scene's revision, forget what they touched, and stamp
+        the bodies whose verdicts may have changed (see :attr:`stamps`). ``scene`` is the
+        scene followed, when the caller has it (:meth:`check`); without it (a trigger asked
+        by the pool) it is read through the key, and nothing happens once it is gone."""
+        if scene is None:
+            key = self._key()
+            scene = None if key is None else key.view()
+            if scene is None:
+                return
+        if scene.revision == self.model.revision:
             return
         with paused_gc(promote=self.model.revision < 0):  # one pause: contacts and grades
-            self._sync()
+            self._sync(scene)
 
-    def _sync(self) -> None:
-        touched = self.model.sync()
+    def _sync(self, scene: SceneGraph | SceneView) -> None:
+        touched = self.model.sync(scene)
         if not touched:
             return
         bodies = self.model.bodies
@@ -295,10 +300,11 @@ class Analysis:
         return seen
 
     def check(self, scene: SceneGraph | SceneView) -> Analysis:
-        """Sync for ``scene``, which must be the graph this analysis follows."""
-        if graph_of(scene) is not self._graph():
+        """Sync for ``scene``, which must be the scene this analysis follows (the graph or
+        a view of it: the same :class:`~kb_expect.scene.graph.SceneKey`)."""
+        if key_of(scene) is not self._key():
             raise SourceError("this naive_physics analysis follows another scene graph")
-        self.sync()
+        self.sync(scene)
         return self
 
     # -- support -----------------------------------------------------------------------------

@@ -51,7 +51,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from kb_expect.base.extras import require
-from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph
+from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph, SceneKey, SceneView
 from kb_expect.scene.shapes import Shape, hull_of, local_com
 from kb_expect.scene.transforms import IDENTITY_QUATERNION, Array, Pose
 
@@ -185,20 +185,22 @@ def is_modelled(entity: Entity) -> bool:
 
 
 class ContactModel:
-    """Contacts between the bodies of one scene graph, kept up to date incrementally.
+    """Contacts between the bodies of one scene, kept up to date incrementally.
 
     Parameters
     ----------
-    graph:
-        The scene graph it follows (held weakly).
+    scene:
+        The scene it follows: the graph or a read-only view of it. The model holds only
+        the scene's :class:`~kb_expect.scene.graph.SceneKey`, weakly, and reads the scene
+        through the key's read-only view.
     config:
         The thresholds (:class:`~kb_expect.sources.naive_physics.NaivePhysicsConfig`).
     """
 
-    def __init__(self, graph: SceneGraph, config: NaivePhysicsConfig) -> None:
+    def __init__(self, scene: SceneGraph | SceneView, config: NaivePhysicsConfig) -> None:
         fcl: Any = require("fcl", "physics")
         self._fcl = fcl
-        self._graph = weakref.ref(graph)
+        self._key: weakref.ref[SceneKey] = weakref.ref(scene.key)
         self.config = config
         self.revision = -1
         """The scene revision the model reflects (-1: not built yet)."""
@@ -225,18 +227,24 @@ class ContactModel:
         self._distance_result = fcl.DistanceResult()
 
     # -- bringing the model up to date ---------------------------------------------------------
-    def sync(self) -> set[str]:
-        """Bring the model up to the graph's revision; the ids of the bodies touched (those
-        removed included)."""
-        graph = self._graph()
-        if graph is None or graph.revision == self.revision:
+    def sync(self, scene: SceneGraph | SceneView | None = None) -> set[str]:
+        """Bring the model up to the scene's revision; the ids of the bodies touched (those
+        removed included). ``scene`` is the scene it follows, when the caller has it at
+        hand (it saves a look-up); without it the model reads the scene through its key
+        (nothing to do once the scene is gone)."""
+        if scene is None:
+            key = self._key()
+            scene = None if key is None else key.view()
+            if scene is None:
+                return set()
+        if scene.revision == self.revision:
             return set()
         with paused_gc(promote=self.revision < 0):
             if self.revision < 0:
-                touched = self._build(graph)
+                touched = self._build(scene)
             else:
-                touched = self._update(graph)
-        self.revision = graph.revision
+                touched = self._update(scene)
+        self.revision = scene.revision
         revision = self.revision
         bodies, stamps = self.bodies, self.touched
         for id in touched:
@@ -244,9 +252,9 @@ class ContactModel:
                 stamps[id] = revision
         return touched
 
-    def _build(self, graph: SceneGraph) -> set[str]:
+    def _build(self, scene: SceneGraph | SceneView) -> set[str]:
         objects = {}
-        for e in sorted((e for e in graph.entities() if is_modelled(e)), key=lambda e: e.id):
+        for e in sorted((e for e in scene.entities() if is_modelled(e)), key=lambda e: e.id):
             objects[e.id] = self._objects(self._add(e))
         self.contacts = {id: {} for id in self.bodies}
         bodies, contacts = self.bodies, self.contacts
@@ -261,12 +269,12 @@ class ContactModel:
                 contacts[B.id][A.id] = contact
         return set(self.bodies)
 
-    def _update(self, graph: SceneGraph) -> set[str]:
-        changes = graph.changes_since(self.revision)
+    def _update(self, scene: SceneGraph | SceneView) -> set[str]:
+        changes = scene.changes_since(self.revision)
         touched: set[str] = set()
         dirty: set[str] = set()
         if "structure" in changes:
-            current = {e.id: e for e in graph.entities() if is_modelled(e)}
+            current = {e.id: e for e in scene.entities() if is_modelled(e)}
             for id in sorted(self.bodies.keys() - current.keys()):
                 touched |= self._drop_contacts(id)
                 touched.add(id)
@@ -282,7 +290,7 @@ class ContactModel:
                        k[5:] in self.bodies and k[5:] not in dirty)
         placed = []
         for id in moved:
-            entity = graph.entity(id)
+            entity = scene.entity(id)
             body = self.bodies[id]
             if entity is body.entity:
                 continue
