@@ -167,7 +167,8 @@ def test_a_dict_event_changes_the_scene_and_the_next_validation() -> None:
         assert session.scene.entity("fork_1").pose.position.tolist() == [0.5, 0.3, 0.0]
         snap = session.validate()
         assert snap.t == 1.0 and snap.normality is not None and snap.normality < 1.0
-        assert snap.tree.find("geometry:not_on_floor(fork_1)").normality == 0.0
+        fork = snap.tree.find("geometry:not_on_floor(fork_1)")
+        assert fork is not None and fork.normality == 0.0
         assert session.validate(t=5.0).t == 5.0  # a later time may be asked for
         assert session.monitor.snapshot is not None and session.monitor.snapshot.t == 5.0
 
