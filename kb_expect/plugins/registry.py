@@ -82,6 +82,9 @@ class SourceRegistry:
         """Register a source class directly (for programs and notebooks)."""
         if not (isinstance(cls, type) and issubclass(cls, KnowledgeSource)):
             raise SourceError(f"{cls!r} is not a KnowledgeSource subclass")
+        if not cls.name:
+            raise SourceError(f"{cls.__qualname__} has no name: set its class attribute "
+                              "'name'")
         self._loaded[cls.name] = cls
         self._errors.pop(cls.name, None)
 
@@ -102,8 +105,10 @@ class SourceRegistry:
             return None
         if not (isinstance(obj, type) and issubclass(obj, KnowledgeSource)):
             self._errors[name] = f"{ep.value} is not a KnowledgeSource subclass"
-        elif getattr(obj, "name", None) != name:
-            self._errors[name] = (f"{ep.value} calls itself {getattr(obj, 'name', None)!r}, "
+        elif not obj.name:
+            self._errors[name] = f"{ep.value} has no name (its class attribute 'name')"
+        elif obj.name != name:
+            self._errors[name] = (f"{ep.value} calls itself {obj.name!r}, "
                                   f"but is registered as {name!r}")
         else:
             self._loaded[name] = obj

@@ -90,7 +90,9 @@ class KnowledgeSource(ABC):
     Class attributes
     ----------------
     name:
-        The registered name; every expectation id it raises begins with ``name:``.
+        The registered name; every expectation id it raises begins with ``name:``. A
+        source must set it (the empty default stands for "not set": the registry and the
+        monitor refuse such a source).
     reads:
         What it reads (:class:`Reads`): the monitor calls :meth:`generate` again only when
         one of these changed.
@@ -108,7 +110,7 @@ class KnowledgeSource(ABC):
     :meth:`close` becomes a warning and does not stop the other sources closing.
     """
 
-    name: ClassVar[str]
+    name: ClassVar[str] = ""
     reads: ClassVar[Reads] = Reads()
     requires: ClassVar[tuple[tuple[str, str], ...]] = ()
     description: ClassVar[str] = ""

@@ -139,6 +139,10 @@ class Monitor:
         self.view = scene.view()
         self.sources = list(sources)
         names = [s.name for s in self.sources]
+        for s in self.sources:
+            if not s.name:
+                raise SourceError(f"{type(s).__qualname__} has no name: set its class "
+                                  "attribute 'name'")
         if len(set(names)) != len(names):
             raise ValueError(f"a source is given twice: {names}")
         for s in self.sources:  # derived relations (supported_by, ...) for every source

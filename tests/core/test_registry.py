@@ -69,6 +69,11 @@ class Misnamed(KnowledgeSource):
 
     def generate(self, scene):
         return []
+
+
+class Nameless(KnowledgeSource):
+    def generate(self, scene):
+        return []
 '''
 
 PLUGIN_MODULES = ("fake_kb_source", "broken_kb_source", "needy_kb_source", "odd_kb_source")
@@ -96,7 +101,8 @@ def site(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     install(tmp_path, "needy-kb-source", {"needy_kb_source": NEEDY_SOURCE},
             {"needy": "needy_kb_source:NeedySource"})
     install(tmp_path, "odd-kb-source", {"odd_kb_source": ODD_SOURCES},
-            {"notasource": "odd_kb_source:NotASource", "misnamed": "odd_kb_source:Misnamed"})
+            {"notasource": "odd_kb_source:NotASource", "misnamed": "odd_kb_source:Misnamed",
+             "nameless": "odd_kb_source:Nameless"})
     monkeypatch.syspath_prepend(str(tmp_path))
     yield tmp_path
     for name in PLUGIN_MODULES:
@@ -183,6 +189,26 @@ def test_source_registered_under_another_name(site: Path) -> None:
     with pytest.warns(UserWarning, match="something_else"):
         info = registry.info("misnamed")
     assert not info.available and "something_else" in info.reason  # type: ignore[operator]
+
+
+def test_a_source_without_a_name_is_refused(site: Path) -> None:
+    registry = SourceRegistry()
+    with pytest.warns(UserWarning, match="has no name"):
+        info = registry.info("nameless")
+    assert not info.available and info.reason is not None
+    assert "odd_kb_source:Nameless has no name" in info.reason
+
+    class Anonymous(KnowledgeSource):
+        def generate(self, scene: object) -> list:
+            return []
+
+    with pytest.raises(SourceError, match="Anonymous has no name"):
+        registry.register(Anonymous)
+    from kb_expect.runtime.monitor import Monitor
+    from kb_expect.scene.graph import SceneGraph
+
+    with pytest.raises(SourceError, match="Anonymous has no name"):
+        Monitor(SceneGraph(), [Anonymous()])
 
 
 def test_unknown_source_name(site: Path) -> None:
