@@ -57,6 +57,8 @@ from collections.abc import Collection, Hashable, Iterable
 from dataclasses import dataclass
 from typing import Protocol, TypeAlias, runtime_checkable
 
+from kb_expect.errors import InputError
+
 __all__ = ["Hook", "CustomHook", "BUILT_IN_HOOKS", "Always", "Periodic", "OnChange", "OnEvent",
            "Trigger", "OnTrigger", "check_hooks"]
 
@@ -184,11 +186,12 @@ def check_hooks(hooks: Iterable[object]) -> tuple[Hook, ...]:
     ...     print(exc.field, "|", exc.message.split(", got ")[1])
     hooks | <built-in function len>
     """
-    from kb_expect.errors import InputError
-
-    if isinstance(hooks, (str, bytes)) or not isinstance(hooks, Iterable):
+    if isinstance(hooks, (str, bytes)):
         raise InputError(f"must be a sequence of hooks, got {hooks!r}", field="hooks")
-    out = tuple(hooks)
+    try:
+        out = tuple(hooks)
+    except TypeError:
+        raise InputError(f"must be a sequence of hooks, got {hooks!r}", field="hooks") from None
     for h in out:
         if not isinstance(h, BUILT_IN_HOOKS) and not isinstance(h, CustomHook):
             raise InputError("must be built-in hooks (Always, Periodic, OnChange, OnEvent, "
