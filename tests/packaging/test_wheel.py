@@ -179,6 +179,10 @@ def test_the_wheel_holds_every_module_and_data_file(wheel: Path) -> None:
     assert "kb-expect = kb_expect.cli.main:main" in entry_points
     for name in SOURCES:
         assert f"{name} = kb_expect.sources.{name}:" in entry_points
+    for group, points in PYPROJECT["project"]["entry-points"].items():
+        assert f"[{group}]" in entry_points
+        for name, target in points.items():
+            assert f"{name} = {target}" in entry_points, (group, name)
 
 
 # -- the installed package -------------------------------------------------------------------
@@ -224,8 +228,7 @@ def test_every_built_in_source_is_available(installed: Installed) -> None:
 
 
 def test_worlds_lists_the_bundled_worlds(installed: Installed) -> None:
-    listed = json.loads(installed.kb("worlds", "--format", "json").stdout)
-    worlds = listed["worlds"] if isinstance(listed, dict) else listed
+    worlds = json.loads(installed.kb("worlds", "--format", "json").stdout)["worlds"]
     by_name = {w["name"]: w for w in worlds}
     assert sorted(by_name) == ["breakfast", "iai_kitchen", "kitchen_morning", "patrol"]
     assert by_name["breakfast"]["events"] == ["breakfast_bump.jsonl"]
