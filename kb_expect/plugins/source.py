@@ -131,8 +131,9 @@ class KnowledgeSource(ABC):
         not asked again (a call that never returns blocks the monitor). Returning ``True``
         means "my expectations changed": the monitor calls :meth:`generate` at the next
         validation and adapts (:meth:`kb_expect.tree.pool.ExpectationPool.adapt`) the
-        expectations whose content changed (see :func:`kb_expect.runtime.monitor.signature`). If
-        it raises, the source's expectations become one ``<source>:source`` failure at
+        expectations that changed (:func:`kb_expect.runtime.monitor.signature`, which
+        includes :attr:`~kb_expect.expectations.expectation.Expectation.content`). If it
+        raises, the source's expectations become one ``<source>:source`` failure at
         the next validation, as when :meth:`generate` raises, and the monitor goes on
         calling it. The default does nothing and returns ``False``; a source that does not
         override it costs the monitor nothing per event.
@@ -174,7 +175,8 @@ class KnowledgeSource(ABC):
 
         The default does nothing. :meth:`kb_expect.runtime.monitor.Monitor.close` calls it
         once, when the monitor is done; it must be safe to call again (a second call does
-        nothing) and should not raise. A source is not used after it was closed.
+        nothing) and should not raise. A source is not used after it was closed; as the
+        monitor that closes it owns it, one instance serves one monitor.
         """
         return None
 
