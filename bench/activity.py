@@ -109,8 +109,9 @@ from typing import Any
 
 import numpy as np
 
+from kb_expect.io.bundled import bundled_file
 from kb_expect.io.events import read_events
-from kb_expect.io.world import PROJECT_WORLDS, load_world
+from kb_expect.io.world import load_world
 from kb_expect.runtime.monitor import Monitor
 from kb_expect.runtime.replay import validations
 from kb_expect.sources.human_activity import (
@@ -137,11 +138,11 @@ from kb_expect.sources.human_activity.generator import (
     trajectory,
     write_events,
 )
-from kb_expect.sources.human_activity.hmm import ForwardFilter
+from kb_expect.sources.human_activity.hmm import FlatHMM, ForwardFilter
 from kb_expect.sources.human_activity.locations import LocationMap
 from kb_expect.sources.human_activity.model import Activity, ActivityModel, Step, load_model
 
-WORLD = PROJECT_WORLDS / "kitchen_morning.yaml"
+WORLD = bundled_file("kitchen_morning.yaml")
 MODES = ("raw", "pvalue")
 PAPER_TABLE1 = 0.80
 """The paper's Table 1: the mean of the routine days' average normality."""
@@ -244,7 +245,7 @@ def predictions(days: Sequence[Stops], model: ActivityModel,
       filter, detection noise included: how many equally likely locations the model is
       choosing among at each visit, on average over the days' visits.
     """
-    hmm = model.flatten()
+    hmm = FlatHMM.from_model(model)
     index = {x: i for i, x in enumerate(model.locations)}
     n_next = hits = 0
     p_next: list[float] = []
