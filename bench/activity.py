@@ -163,7 +163,7 @@ def replay(events: Path, mode: str, period: float = 1.0
     monitor.expectations()
     with events.open(encoding="utf-8") as stream:
         out = [(snap.t, snap.normality) for snap in validations(
-            monitor, read_events(stream, scene, file=events, apply=False), period)]
+            monitor, read_events(stream, scene, file=events), period)]
     return out, source
 
 
