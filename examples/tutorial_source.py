@@ -17,19 +17,12 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator, Sequence
 
-from kb_expect import (
-    KnowledgeSource,
-    LogicalExpectation,
-    OnChange,
-    Reads,
-    SourceRegistry,
-    render_text,
-)
+from kb_expect import KnowledgeSource, LogicalExpectation, OnChange, Reads, render_text
 from kb_expect.expectations.expectation import SceneView
 from kb_expect.expectations.logical import Proposition
-from kb_expect.io.bundled import bundled_file, resolve_world
+from kb_expect.io.bundled import bundled_file
 from kb_expect.runtime.monitor import Snapshot
-from kb_expect.testing import start, step
+from kb_expect.runtime.session import Session
 
 __all__ = ["VALUABLES", "ValuablesSource", "stays_put", "watch", "main"]
 
@@ -83,23 +76,24 @@ def stays_put(id: str, tolerance: float) -> Proposition:
     return holds
 
 
-def watch(world: str, events: str, sources: Sequence[KnowledgeSource]) -> list[Snapshot]:
+def watch(world: str, events: str,
+          sources: Sequence[str | KnowledgeSource]) -> list[Snapshot]:
     """Replay the bundled event stream ``events`` on the bundled ``world`` with
-    ``sources``, validating after every line: the snapshots, first the one before any
-    event."""
-    _scene, monitor, first = start(resolve_world(world), *sources)
-    with monitor:
-        snapshots = [first]
+    ``sources`` (registered names or instances), validating after every line: the
+    snapshots, first the one before any event."""
+    with Session(world, sources) as session:
+        snapshots = [session.validate()]
         for line in bundled_file(events).read_text().splitlines():
-            snapshots.append(step(monitor, json.loads(line)))
+            session.feed(line)  # one SPEC event line, checked as the stream's lines are
+            snapshots.append(session.validate())
     return snapshots
 
 
 def main() -> list[Snapshot]:
     """Watch the burglary with the built-in geometry source and this one, and print each
     validation, the final normality tree and the worst violation."""
-    geometry = SourceRegistry().create("geometry")  # found through its entry point
-    snapshots = watch("patrol", "patrol_burglar.jsonl", [geometry, ValuablesSource()])
+    # the built-in geometry source by its registered name, ours as an instance
+    snapshots = watch("patrol", "patrol_burglar.jsonl", ["geometry", ValuablesSource()])
 
     for snap in snapshots[1:]:
         print(json.dumps(snap.to_line()))

@@ -66,6 +66,13 @@ def test_the_docs_build_without_warnings(tmp_path: Path) -> None:
     assert 'href="expectations.html#kb_expect.expectations.logical.LogicalExpectation"' in public
     assert (out / "architecture.html").is_file()
     assert (out / "interfaces.html").is_file()
+    # Sphinx leaves a reference it cannot resolve as plain code, without warning (outside
+    # nitpicky mode, which the type hints of other libraries would flood): on the pages
+    # written by hand, every reference to kb-expect must lead somewhere
+    for page in ("index.html", "tutorial.html"):
+        html = (out / page).read_text(encoding="utf-8")
+        dead = re.findall(r'(?<!">)<code class="xref [^"]*"><span class="pre">([^<]*)', html)
+        assert dead == [], f"{page}: references that lead nowhere: {dead}"
 
 
 def test_every_module_has_an_api_page() -> None:

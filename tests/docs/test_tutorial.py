@@ -18,7 +18,7 @@ from types import ModuleType
 import pytest
 
 from kb_expect import SourceRegistry
-from kb_expect.io.bundled import resolve_world
+from kb_expect.runtime.session import Session
 from kb_expect.testing import leaf, load_script, start, step
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -102,15 +102,14 @@ def test_alone_the_source_sees_only_the_tv(tutorial: ModuleType) -> None:
 
 def test_the_pages_own_test(tutorial: ModuleType) -> None:
     # Step 6 of the page, verbatim but for where ValuablesSource comes from
-    _scene, monitor, first = start(resolve_world("patrol"), tutorial.ValuablesSource())
+    _scene, monitor, first = start("patrol", tutorial.ValuablesSource())
     assert leaf(first, TV).normality == 1.0
     snap = step(monitor, {"t": 1.0, "pose": {"tv_1": {"position": [5.0, 1.0, 1.0]}}})
     assert leaf(snap, TV).normality == 0.0
 
 
 def test_within_the_tolerance_the_tv_stays_put(tutorial: ModuleType) -> None:
-    _scene, monitor, _first = start(resolve_world("patrol"), tutorial.ValuablesSource(
-        tolerance=1.0))
+    _scene, monitor, _first = start("patrol", tutorial.ValuablesSource(tolerance=1.0))
     snap = step(monitor, {"t": 1.0, "pose": {"tv_1": {"position": [5.0, 1.0, 1.0]}}})
     assert leaf(snap, TV).normality == 1.0
     # the tree keeps a leaf whose result did not change; the pool has the latest evidence
@@ -118,7 +117,7 @@ def test_within_the_tolerance_the_tv_stays_put(tutorial: ModuleType) -> None:
 
 
 def test_by_day_the_source_expects_nothing(tutorial: ModuleType) -> None:
-    _scene, monitor, first = start(resolve_world("patrol"), tutorial.ValuablesSource())
+    _scene, monitor, first = start("patrol", tutorial.ValuablesSource())
     assert first.tree.find(TV) is not None
     day = step(monitor, {"t": 1.0, "context": {"phase": "day"}})
     assert day.tree.find(TV) is None
@@ -129,8 +128,17 @@ def test_by_day_the_source_expects_nothing(tutorial: ModuleType) -> None:
 
 
 def test_registered_directly_it_is_made_by_name(tutorial: ModuleType) -> None:
+    # step 5 of the page
     registry = SourceRegistry()
     registry.register(tutorial.ValuablesSource)
+    with Session("patrol", ["geometry", "valuables"], registry=registry) as session:
+        assert session.check()["normality"] == 1.0
+        assert [s.name for s in session.sources] == ["geometry", "valuables"]
+        session.feed({"t": 1.0, "pose": {"tv_1": {"position": [5.0, 1.0, 1.0]}}})
+        report = session.check()
+    # moved with nobody near: geometry sees it too, but ours lowers the root more
+    assert [(v["id"], v["source"]) for v in report["violations"]] == [
+        (TV, "valuables"), ("geometry:unmoved_unattended(tv_1)", "geometry")]
     source = registry.create("valuables", tolerance=0.5)
     assert isinstance(source, tutorial.ValuablesSource)
     assert source.tolerance == 0.5
