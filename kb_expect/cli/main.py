@@ -55,10 +55,26 @@ BUILT_IN = (add_sources_command, add_worlds, add_expectations, add_check, add_re
 """The built-in commands, in the order ``kb-expect --help`` lists them; the plug-ins'
 follow."""
 
+BUILT_IN_NAMES = frozenset({"sources", "worlds", "expectations", "check", "replay",
+                            "import-map"})
+"""The names :data:`BUILT_IN` adds (a test holds the two together)."""
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``kb-expect``: the built-in commands, then the plug-ins'
-    (whose entry points are loaded now; a broken one is a warning and is left out)."""
+
+def _builtin_command(argv: Sequence[str]) -> bool:
+    """Whether ``argv`` runs a built-in command: its first word that is no option (the
+    top-level options take no value) is one of theirs."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word in BUILT_IN_NAMES
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``kb-expect``: the built-in commands, then the plug-ins'.
+
+    The plug-ins' entry points are loaded now (a broken one is a warning and is left
+    out), unless ``argv`` is given and runs a built-in command: a plug-in cannot replace
+    one, so ``kb-expect check ...`` spends nothing on them, while ``kb-expect --help``, a
+    plug-in's command and an unknown command (whose error lists every command) load them.
+    """
     parser = Parser(
         prog="kb-expect",
         description="Knowledge-based expectations: notice when a situation is unusual.")
@@ -68,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for add in BUILT_IN:
         add(sub)
-    add_commands(sub)
+    if argv is None or not _builtin_command(argv):
+        add_commands(sub)
     return parser
 
 
@@ -106,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with signals_raise():
             try:
-                parser = build_parser()
+                parser = build_parser(args_list)
                 args = parser.parse_args(args_list)
                 debug = bool(getattr(args, "debug", debug))
                 if getattr(args, "func", None) is None:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from kb_expect.cli.main import build_parser
+from kb_expect.cli.main import BUILT_IN_NAMES, build_parser
 from kb_expect.cli.parser import Parser
 from kb_expect.plugins.commands import COMMANDS_GROUP, CommandSet, add_commands
 
@@ -172,7 +172,9 @@ def test_the_installed_project_command_comes_through_the_entry_point() -> None:
     sub = next(a for a in parser._actions if a.dest == "command")
     names = list(sub.choices)  # type: ignore[arg-type]
     assert names[:6] == ["sources", "worlds", "expectations", "check", "replay", "import-map"]
+    assert set(names[:6]) == BUILT_IN_NAMES
     assert "project" in names[6:]
+    assert list(build_parser(["check", "x.yaml"])._actions[-1].choices) == names[:6]  # type: ignore[arg-type]
     func = sub.choices["project"].get_default("func")  # type: ignore[index]
     assert func.__module__ == "kb_expect.sources.projection.cli"
 
@@ -201,7 +203,23 @@ def test_the_command_line_runs_a_plugin_command_and_survives_the_broken_ones(
         assert "Traceback" not in res.stderr
         for name in PROBLEMS:  # each broken one: a warning on standard error
             assert f"kb-expect command {name!r} is skipped" in res.stderr, res.stderr
+    builtin = _cli(tmp_path, "worlds", "--format", "json")  # the plug-ins are not loaded
+    assert builtin.returncode == 0 and builtin.stderr == ""
     usage = _cli(tmp_path, "half")
     assert usage.returncode == 2 and usage.stderr.splitlines()[-1].startswith(
         "error: COMMAND: invalid choice: 'half' (choose from sources, worlds, expectations, "
         "check, replay, import-map, hello, bye, project)")
+
+
+def test_a_built_in_command_loads_no_plugin() -> None:
+    from kb_expect.testing import modules_loaded
+
+    code = ("import contextlib, io\nfrom kb_expect.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    main(['worlds', '--format', 'json'])")
+    loaded = modules_loaded(code, ["kb_expect"])
+    assert "kb_expect.cli.commands" in loaded
+    assert [m for m in loaded if m.startswith("kb_expect.sources")] == []
+    assert modules_loaded(code, ["numpy", "networkx", "pybullet"]) == []
+    assert modules_loaded("from kb_expect.cli.main import build_parser\nbuild_parser()",
+                          ["pybullet", "fcl", "trimesh"]) == []  # project's module is light
