@@ -52,24 +52,28 @@ from there. A ``:memory:`` database has no WAL and survives nothing.
 
 Schema (version 3, kept in ``PRAGMA user_version``)
 ----------------------------------------------------
-``runs(run_id INTEGER PRIMARY KEY, world TEXT, started_at TEXT, meta TEXT)``
-    One row a run; ``started_at`` is ISO 8601 UTC, ``meta`` a JSON object.
-``snapshots(run_id, seq, t REAL, normality REAL NULL, violations INTEGER, listed_at
-INTEGER, line INTEGER NULL)``
-    One row a snapshot; ``seq`` counts from 0 within a run; ``violations`` is their number;
-    ``listed_at`` the seq whose rows in ``violations`` are this snapshot's list; ``line``
-    the 0-based index of the last event line fed before this validation (blank lines are
-    not counted; ``-1``: none was), or ``NULL`` when the recorder gave none (every
-    snapshot stored before version 3). A resumed replay continues after it.
-``violations(run_id, seq, rank, expectation_id, source, subjects TEXT, statement,
-normality REAL NULL, evidence, path TEXT)``
-    One row a violation of a snapshot; ``rank`` is its place in the snapshot's list (0 is
-    the worst); ``subjects`` and ``path`` are JSON lists of strings.
-``alerts(run_id, seq, rank, t REAL, kind TEXT, state TEXT, node TEXT, normality REAL
-NULL)``
-    One row an alert raised or cleared at a snapshot (the fields of
-    :meth:`kb_expect.runtime.alerts.Alert.to_dict`), in the snapshot's order. Alerts are rare, so
-    this table is small; folding it says which alerts a run has raised and not cleared.
+``runs``
+    ``(run_id INTEGER PRIMARY KEY, world TEXT, started_at TEXT, meta TEXT)``: one row a
+    run; ``started_at`` is ISO 8601 UTC, ``meta`` a JSON object.
+``snapshots``
+    ``(run_id, seq, t REAL, normality REAL NULL, violations INTEGER, listed_at INTEGER,
+    line INTEGER NULL)``: one row a snapshot; ``seq`` counts from 0 within a run;
+    ``violations`` is their number; ``listed_at`` the seq whose rows in ``violations`` are
+    this snapshot's list; ``line`` the 0-based index of the last event line fed before this
+    validation (blank lines are not counted; ``-1``: none was), or ``NULL`` when the
+    recorder gave none (every snapshot stored before version 3). A resumed replay continues
+    after it.
+``violations``
+    ``(run_id, seq, rank, expectation_id, source, subjects TEXT, statement, normality REAL
+    NULL, evidence, path TEXT)``: one row a violation of a snapshot; ``rank`` is its place
+    in the snapshot's list (0 is the worst); ``subjects`` and ``path`` are JSON lists of
+    strings.
+``alerts``
+    ``(run_id, seq, rank, t REAL, kind TEXT, state TEXT, node TEXT, normality REAL NULL)``:
+    one row an alert raised or cleared at a snapshot (the fields of
+    :meth:`kb_expect.runtime.alerts.Alert.to_dict`), in the snapshot's order. Alerts are
+    rare, so this table is small; folding it says which alerts a run has raised and not
+    cleared.
 
 Versions 1 (without ``snapshots.listed_at``) and 2 (without ``snapshots.line`` and
 ``alerts``) are upgraded in place when opened, in one transaction: ``listed_at`` becomes
