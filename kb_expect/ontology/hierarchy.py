@@ -130,14 +130,10 @@ _KNOWROB_LINKS = (  # annotation properties read as "the KnowRob class of this c
 
 
 def _default_path() -> Path:
-    """The installed ``household.ttl``, or the one in the source checkout."""
-    try:
-        resource = importlib.resources.files("kb_expect.ontology_files") / "household.ttl"
-    except ModuleNotFoundError:
-        resource = None
-    if isinstance(resource, Path) and resource.is_file():
-        return resource
-    return Path(__file__).resolve().parents[2] / "ontology" / "household.ttl"
+    """The ``household.ttl`` installed with the package (the data package
+    ``kb_expect.ontology_files``, which is the checkout's ``ontology/`` folder in an editable
+    install)."""
+    return Path(str(importlib.resources.files("kb_expect.ontology_files") / "household.ttl"))
 
 
 DEFAULT_ONTOLOGY: Path = _default_path()
