@@ -66,8 +66,8 @@ def world_file(world: str | os.PathLike[str]) -> Path:
     """
     try:
         return resolve_world(world)
-    except InputError:  # neither: the loader's error names the file (SPEC §4)
-        return Path(world)
+    except (InputError, OSError, ValueError):  # neither (or no name a file system takes):
+        return Path(world)  # the loader's error names the file (SPEC §4)
 
 
 class Session:

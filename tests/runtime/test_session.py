@@ -122,6 +122,8 @@ def test_a_bad_world_dict_names_the_field_and_a_missing_file_names_the_file() ->
     with pytest.raises(InputError) as info:
         Session("no/such/world.yaml", [])
     assert info.value.render() == "no/such/world.yaml: no such file"
+    with pytest.raises(InputError):  # a name no file system takes: still bad input
+        Session("x" * 5000, [])
     with pytest.raises(InputError, match="^world: must be a world file"):
         Session(42, [])  # type: ignore[arg-type]
     with pytest.raises(InputError) as info:
