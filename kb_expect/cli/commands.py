@@ -93,21 +93,12 @@ def add_expectations(sub: Any) -> None:
 
 def run_check(args: argparse.Namespace) -> int:
     """Generate, validate, and print the normality tree and the violations."""
-    with open_session(args) as session:
-        if wants_json(args):
-            print(dumps(session.check()))
-            return 0
-        from kb_expect.tree.display import format_normality, render_text
+    from kb_expect.tree.display import render_check_text
 
-        snap = session.validate()
-        print(f"{session.name} at t = {snap.t:g} s: normality "
-              f"{format_normality(snap.normality)}")
-        print(render_text(snap.tree))
-        if snap.violations:
-            print("\nviolations, worst first:")
-            for v in snap.violations:
-                print(f"  {format_normality(v.node.normality)}  {v.node.key}  "
-                      f"({v.node.evidence})")
+    with open_session(args) as session:
+        report = session.check()
+        print(dumps(report) if wants_json(args)
+              else render_check_text(report, verbose=args.verbose))
     return 0
 
 
@@ -117,6 +108,8 @@ def add_check(sub: Any) -> None:
     add_format(p)
     add_world(p)
     add_sources(p)
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="with text output, list every violation and unknown, then the whole tree")
     p.set_defaults(func=run_check)
 
 
