@@ -17,6 +17,7 @@ __all__ = [
     "SourceError",
     "MissingExtraError",
     "UnknownSourceError",
+    "SharedDataError",
 ]
 
 
@@ -114,3 +115,9 @@ class UnknownSourceError(SourceError, InputError):
 
     def __init__(self, message: str, **kwargs: object) -> None:
         InputError.__init__(self, message, **kwargs)  # type: ignore[arg-type]
+
+
+class SharedDataError(KbExpectError, FileNotFoundError):
+    """Raised when the third-party data that the tests and benchmarks read (KnowRob's
+    ontology, meshes, the stacks benchmark) is found neither in ``$KB_EXPECT_DATA`` nor in
+    ``shared/data`` beside the checkout; the message names both places."""

@@ -8,10 +8,8 @@ sources' tests and for anyone writing a source of their own; they run on a
 
 Examples
 --------
->>> from pathlib import Path
 >>> from kb_expect.sources.geometry import GeometrySource
->>> world = Path(__file__).parents[1] / "worlds" / "breakfast.yaml"
->>> scene, monitor, first = start(world, GeometrySource())
+>>> scene, monitor, first = start("breakfast", GeometrySource())
 >>> first.normality
 1.0
 >>> snap = step(monitor, {"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 0.0]}}})
@@ -31,6 +29,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from kb_expect.errors import SharedDataError
 from kb_expect.io.events import event_from_dict
 from kb_expect.plugins.source import KnowledgeSource
 from kb_expect.runtime.monitor import Monitor, Snapshot
@@ -39,31 +38,85 @@ from kb_expect.scene.graph import SceneGraph
 from kb_expect.tree.nodes import NormalityNode
 
 __all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "require_data",
-           "chattr_immutable", "load_script"]
+           "chattr_immutable", "load_script", "data_folder"]
+
+
+def _checkouts() -> list[Path]:
+    """The kb-expect source checkouts in reach: the one this package is imported from (an
+    editable install), then the current folder or its nearest ancestor holding kb-expect's
+    ``pyproject.toml``. An installed wheel has no checkout of its own."""
+    found: list[Path] = []
+    candidates = [Path(__file__).resolve().parents[1], Path.cwd().resolve(),
+                  *Path.cwd().resolve().parents]
+    for folder in candidates:
+        project = folder / "pyproject.toml"
+        try:
+            text = project.read_text(encoding="utf-8") if project.is_file() else ""
+        except OSError:
+            text = ""
+        if 'name = "kb-expect"' in text and folder not in found:
+            found.append(folder)
+    return found
+
+
+def data_folder() -> Path:
+    """The folder of the third-party data the tests and benchmarks read:
+    ``$KB_EXPECT_DATA`` when set, else ``shared/data`` beside the checkout
+    (``../shared/data`` from its root).
+
+    Raises :class:`~kb_expect.errors.SharedDataError` naming both places when neither
+    holds it.
+    """
+    env = os.environ.get("KB_EXPECT_DATA")
+    beside = [c.parent / "shared" / "data" for c in _checkouts()]
+    if env:
+        if Path(env).is_dir():
+            return Path(env)
+        raise SharedDataError(f"the shared data is not found: KB_EXPECT_DATA={env!r} is not a "
+                              "folder (unset it to use shared/data beside the checkout)")
+    for folder in beside:
+        if folder.is_dir():
+            return folder
+    looked = ", ".join(str(f) for f in beside) or "no checkout in reach (an installed wheel)"
+    raise SharedDataError("the shared data is not found: KB_EXPECT_DATA is not set, and "
+                          f"there is no shared/data beside the checkout ({looked}); set "
+                          "KB_EXPECT_DATA to the folder of the third-party data")
 
 
 def shared_data(*parts: str) -> Path:
-    """A path in the third-party data the tests and benchmarks read: ``$KB_EXPECT_DATA``,
-    else ``shared/data`` beside the checkout (``../shared/data`` from its root).
+    """A path in the third-party data the tests and benchmarks read (see
+    :func:`data_folder`). Where the data folder is not found, the path it would have beside
+    the checkout (or in ``$KB_EXPECT_DATA``), so that a module can name its data at import and
+    :func:`require_data` says what is missing when a test asks for it.
 
     >>> shared_data("stacks", "stacks.npz").parts[-2:]
     ('stacks', 'stacks.npz')
     """
-    env = os.environ.get("KB_EXPECT_DATA")
-    root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
+    try:
+        root = data_folder()
+    except SharedDataError:
+        env = os.environ.get("KB_EXPECT_DATA")
+        checkouts = _checkouts()
+        root = Path(env) if env else (checkouts[0].parent if checkouts else Path.cwd()) \
+            / "shared" / "data"
     return root.joinpath(*parts)
 
 
 def require_data(*paths: Path) -> None:
     """Skip the calling test when a file or folder of the shared data is missing, naming
     it, except under CI (the environment variable ``CI`` set, as ``.ci/run`` runs), where a
-    missing data folder fails the test: a skipped test must not pass for a checked one."""
+    missing data folder fails the test: a skipped test must not pass for a checked one.
+    When the data folder itself is not found, the message says where it was looked for."""
     import pytest
 
     missing = [p for p in paths if not p.exists()]
     if not missing:
         return
-    message = f"the shared data is missing: {missing[0]} (set KB_EXPECT_DATA)"
+    try:
+        data_folder()
+        message = f"the shared data is missing: {missing[0]} (set KB_EXPECT_DATA)"
+    except SharedDataError as exc:
+        message = str(exc)
     if os.environ.get("CI"):
         pytest.fail(message + "; under CI, missing data fails", pytrace=False)
     pytest.skip(message)

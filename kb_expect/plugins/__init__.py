@@ -1,4 +1,6 @@
 """The plug-in contract: :class:`.source.KnowledgeSource`, the base class every knowledge
-source derives from, and :class:`.registry.SourceRegistry`, which finds sources through the
-``kb_expect.sources`` entry-point group.
+source derives from (its lifecycle: ``setup``, ``observe``, ``generate``, ``category_of``,
+``close``), :class:`.registry.SourceRegistry`, which finds sources through the
+``kb_expect.sources`` entry-point group, and :mod:`.commands`, through which a source adds
+subcommands to ``kb-expect`` (the ``kb_expect.commands`` group).
 """

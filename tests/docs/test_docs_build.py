@@ -58,7 +58,9 @@ def test_the_docs_build_without_warnings(tmp_path: Path) -> None:
     assert proc.stderr == ""
     # the pages are there, with what they are for
     tutorial = (out / "tutorial.html").read_text(encoding="utf-8")
-    assert "class</span> <span class=\"nc\">ValuablesSource" in tutorial  # literalinclude'd
+    # literalinclude'd and highlighted (Pygments 2.19 wraps the space in a span of its own)
+    assert re.search(r'class</span>(?: |<span class="w"> </span>)<span class="nc">'
+                     r'ValuablesSource', tutorial)
     assert "valuables:stays_put(tv_1)" in tutorial
     tree = (out / "api" / "tree.html").read_text(encoding="utf-8")
     assert 'id="kb_expect.tree.pool.ExpectationPool"' in tree  # autodoc

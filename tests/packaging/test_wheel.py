@@ -316,3 +316,17 @@ def test_replay_a_bundled_world_with_its_bundled_stream(installed: Installed) ->
     assert csv[0] == "t,normality,violations" and len(csv) == 1 + len(lines)
     # the venv parsed the installed ontology itself (rdflib), into its own cache
     assert list(installed.cache.glob("ontology-*.idx"))
+
+
+def test_the_shared_data_is_not_found_from_a_wheel_without_a_checkout(
+        installed: Installed) -> None:
+    # outside any checkout and without KB_EXPECT_DATA, the error names both places
+    said = installed.python(
+        "import json\n"
+        "from kb_expect.errors import SharedDataError\n"
+        "from kb_expect.testing import data_folder\n"
+        "try:\n    data_folder()\nexcept SharedDataError as exc:\n"
+        "    print(json.dumps(str(exc)))\n")
+    assert isinstance(said, str)
+    assert "KB_EXPECT_DATA is not set" in said
+    assert "no shared/data beside the checkout (no checkout in reach" in said
