@@ -6,7 +6,11 @@ user can see, and change, what "equal", "moved" or "sums to one" means.
 Where the tolerances of one part live:
 
 - the framework's own (this module): distributions, normalities, quaternions, p-value
-  ties, region boundaries, the ranking of violations, comparing two trees;
+  ties, region boundaries, the ranking of violations, comparing two trees, the slack of a
+  period in stream time, the decimals of derived figures;
+- an alert's default clear margin: :attr:`kb_expect.runtime.alerts.AlertRule.CLEAR_MARGIN`;
+- importing a semantic map (wall thickness, tilt, room height):
+  :class:`kb_expect.io.semantic_map.MapImport`;
 - the scene's derived relations (moved, near, on, on the floor):
   :class:`kb_expect.scene.graph.SceneTolerances`;
 - each knowledge source's thresholds: its own frozen config dataclass
@@ -20,6 +24,8 @@ Examples
 1e-12
 >>> Tolerances(region_slack=1e-9).region_slack
 1e-09
+>>> round(0.6 + 0.1 + 0.1, DEFAULT_TOLERANCES.ndigits)  # 0.7999999999999999 unrounded
+0.8
 """
 
 from __future__ import annotations
@@ -59,6 +65,20 @@ class Tolerances:
     tree_close:
         The default absolute tolerance of :func:`kb_expect.tree.nodes.is_close_tree` on
         each node's normality.
+    time_slack:
+        A span of stream time counts as reaching a duration when it falls short of it by
+        at most this *relative* amount (1e-9: the duration times ``1 - time_slack``), so
+        that times written as decimals (``0.1 + 0.2`` s against ``0.3`` s) do not miss a
+        period by the rounding of ``t``. Read by the replay's validation schedule
+        (:func:`kb_expect.runtime.replay.replay`, ``period``) and by the
+        ``human_activity`` source's stop window.
+    ndigits:
+        Decimals a derived figure is rounded to where it must not depend on the rounding
+        of the few floating-point operations that made it (12): an alert's margin
+        (``0.6 + 0.1`` is ``0.7``), a yaw read from a quaternion, a projection's
+        normality (``1 - p``). Unlike ``lowering_digits`` (a ranking key), these are
+        figures that are printed and compared. 12 decimals keep every figure a user
+        writes, and drop the noise of a few operations (about 1e-16 relative).
     """
 
     distribution_sum: float = 1e-6
@@ -68,6 +88,8 @@ class Tolerances:
     region_slack: float = 1e-12
     lowering_digits: int = 12
     tree_close: float = 1e-12
+    time_slack: float = 1e-9
+    ndigits: int = 12
 
 
 DEFAULT_TOLERANCES = Tolerances()

@@ -26,6 +26,10 @@ __all__ = ["add_replay", "run_replay", "parse_alert", "text_line"]
 def parse_alert(text: str) -> AlertRule:
     """An alert rule from ``PATH=BELOW[:CLEAR]`` (``situation/geometry=0.5:0.7``).
 
+    CLEAR defaults to BELOW + :attr:`~kb_expect.runtime.alerts.AlertRule.CLEAR_MARGIN`
+    (0.1), at most 1; both are rounded to :attr:`~kb_expect.base.tolerances.Tolerances.ndigits`
+    decimals.
+
     >>> parse_alert("situation=0.6")
     AlertRule(path=('situation',), below=0.6, clear_above=0.7)
     >>> parse_alert("situation")
@@ -34,20 +38,23 @@ def parse_alert(text: str) -> AlertRule:
     kb_expect.errors.InputError: --alert: expected PATH=BELOW[:CLEAR] with 0 <= BELOW <= \
 CLEAR <= 1, got 'situation'
     """
+    from kb_expect.base.tolerances import DEFAULT_TOLERANCES
     from kb_expect.runtime.alerts import AlertRule
 
     path, sep, values = text.partition("=")
     below_text, _, clear_text = values.partition(":")
     try:
         below = float(below_text)
-        clear = float(clear_text) if clear_text else min(1.0, below + 0.1)
+        clear = (float(clear_text) if clear_text
+                 else min(1.0, below + AlertRule.CLEAR_MARGIN))
     except ValueError:
         below = clear = float("nan")
     names = tuple(p for p in path.split("/") if p)
+    digits = DEFAULT_TOLERANCES.ndigits  # 0.7 + 0.1 is 0.8, not 0.7999999999999999
     try:
         if not sep or not names:
             raise InputError("no path")
-        return AlertRule(names, round(below, 12), round(clear, 12))  # checks the numbers
+        return AlertRule(names, round(below, digits), round(clear, digits))  # checks them
     except InputError:
         raise InputError(f"expected PATH=BELOW[:CLEAR] with 0 <= BELOW <= CLEAR <= 1, got "
                          f"{text!r}", field="--alert") from None

@@ -66,7 +66,18 @@ def signals_raise() -> Iterator[None]:
             signal.signal(s, handler)
 
 
-def end_children(grace: float = 2.0) -> None:
+_GRACE_S = 2.0
+"""Seconds a child is given by default to end after SIGTERM before it is killed."""
+
+_KILLED_WAIT_S = 1.0
+"""Seconds waited for a killed child to be reaped (SIGKILL cannot be caught: moments)."""
+
+_POOL_THREADS_WAIT_S = 0.5
+"""Seconds each process pool's manager thread is waited for at least, even once the grace
+is spent (see :func:`end_children`)."""
+
+
+def end_children(grace: float = _GRACE_S) -> None:
     """End every multiprocessing child of this process still running (SIGTERM, then
     SIGKILL after ``grace`` seconds): the worker of a projection source's projector, say,
     when the command is interrupted. The commands end their own workers on the way out;
@@ -84,7 +95,7 @@ def end_children(grace: float = 2.0) -> None:
         child.join(max(0.0, deadline - time.monotonic()))
         if child.is_alive():
             child.kill()
-            child.join(1.0)
+            child.join(_KILLED_WAIT_S)
     # A process pool whose worker was ended notices it on its manager thread, which then
     # closes the pool's wake-up pipe. Python 3.11's exit hook for process pools writes to
     # that pipe without the pool's lock: if the two race, the exit prints "Exception
@@ -92,7 +103,7 @@ def end_children(grace: float = 2.0) -> None:
     # first (they end within moments of their workers).
     pools = sys.modules.get("concurrent.futures.process")
     for thread in list(getattr(pools, "_threads_wakeups", {}).keys()):
-        thread.join(max(0.5, deadline - time.monotonic()))
+        thread.join(max(_POOL_THREADS_WAIT_S, deadline - time.monotonic()))
 
 
 def interrupted_by(exc: BaseException) -> BaseException | None:

@@ -64,13 +64,14 @@ from typing import Any
 import numpy as np
 
 from kb_expect.base.files import os_problem, output_file, show_path
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
 from kb_expect.ontology.hierarchy import KNOWROB_NS
 from kb_expect.scene.shapes import Box, aabb
 from kb_expect.scene.transforms import Pose, check_quaternion
 
-__all__ = ["MapPart", "SOMA_TYPES", "read_map", "map_to_world", "world_yaml", "import_map",
-           "summary"]
+__all__ = ["MapPart", "MapImport", "DEFAULT_MAP_IMPORT", "SOMA_TYPES", "read_map",
+           "map_to_world", "world_yaml", "import_map", "summary"]
 
 SOMA_NS = "http://www.ease-crc.org/ont/SOMA.owl#"
 DUL_NS = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
@@ -85,9 +86,38 @@ SOMA_TYPES: Mapping[str, str] = {
 (Handle, Wall, and any SOMA type not listed, under its own name) are declared in the
 world's ``types`` as Fixtures."""
 
-WALL = 0.02
-"""Wall thickness of a hollow storage place (metres); at most a quarter of its smallest
-side."""
+
+
+@dataclass(frozen=True, slots=True)
+class MapImport:
+    """The numbers by which a semantic map becomes a world (see the module docstring).
+
+    Attributes
+    ----------
+    wall:
+        Wall thickness of a hollow storage place, in metres (0.02); a box thinner than
+        four walls gets walls a quarter of its smallest side.
+    tilt:
+        A quaternion whose ``x`` and ``y`` are both at most this (absolute, a component
+        of a unit quaternion: about 2e-9 rad) turns about z alone (1e-9), so its storage
+        region keeps a yaw; more, and the region gets the axis-aligned bounds of its
+        inside.
+    room_height:
+        The ``kitchen`` region reaches at least this high, in metres (2.5), or to the
+        highest part's top.
+
+    The yaw read from a quaternion is rounded to
+    :attr:`~kb_expect.base.tolerances.Tolerances.ndigits` decimals, so the output does not
+    depend on the rounding of ``atan2`` (a quarter turn is ``1.570796326795``).
+    """
+
+    wall: float = 0.02
+    tilt: float = 1e-9
+    room_height: float = 2.5
+
+
+DEFAULT_MAP_IMPORT = MapImport()
+"""The numbers :func:`map_to_world` uses unless it is given others."""
 
 _NAME = re.compile(r"^[A-Za-z_][\w.\-]*$")
 
@@ -191,13 +221,13 @@ def read_map(path: Path | str, *, max_bytes: int = 50_000_000) -> list[MapPart]:
     return sorted(parts, key=lambda p: p.name)
 
 
-def _yaw(q: Sequence[float]) -> float | None:
+def _yaw(q: Sequence[float], settings: MapImport = DEFAULT_MAP_IMPORT) -> float | None:
     """The turn about z of quaternion ``q`` (x, y, z, w), or ``None`` if it turns about
-    another axis."""
+    another axis (more than ``settings.tilt``)."""
     x, y, z, w = q
-    if abs(x) > 1e-9 or abs(y) > 1e-9:
+    if abs(x) > settings.tilt or abs(y) > settings.tilt:
         return None
-    return round(2.0 * math.atan2(z, w), 12)
+    return round(2.0 * math.atan2(z, w), DEFAULT_TOLERANCES.ndigits)
 
 
 def _bounds(part: MapPart, size: Sequence[float] | None = None) -> tuple[list[float],
@@ -209,10 +239,11 @@ def _bounds(part: MapPart, size: Sequence[float] | None = None) -> tuple[list[fl
     return lo.tolist(), hi.tolist()
 
 
-def _hollow(size: Sequence[float]) -> tuple[float, list[tuple[list[float], list[float]]]]:
+def _hollow(size: Sequence[float], settings: MapImport = DEFAULT_MAP_IMPORT
+            ) -> tuple[float, list[tuple[list[float], list[float]]]]:
     """The wall thickness and six walls (size, centre in the part's frame) of a box."""
     sx, sy, sz = size
-    t = min(WALL, min(size) / 4)
+    t = min(settings.wall, min(size) / 4)
     walls = [([sx, sy, t], [0.0, 0.0, -(sz - t) / 2]), ([sx, sy, t], [0.0, 0.0, (sz - t) / 2]),
              ([t, sy, sz - 2 * t], [-(sx - t) / 2, 0.0, 0.0]),
              ([t, sy, sz - 2 * t], [(sx - t) / 2, 0.0, 0.0]),
@@ -221,8 +252,10 @@ def _hollow(size: Sequence[float]) -> tuple[float, list[tuple[list[float], list[
     return t, walls
 
 
-def map_to_world(parts: Sequence[MapPart], name: str) -> dict[str, Any]:
-    """The world document (SPEC §2) for the map's parts (see the module docstring)."""
+def map_to_world(parts: Sequence[MapPart], name: str, *,
+                 settings: MapImport = DEFAULT_MAP_IMPORT) -> dict[str, Any]:
+    """The world document (SPEC §2) for the map's parts (see the module docstring), with
+    the wall thickness, tilt and room height of ``settings``."""
     from kb_expect.ontology.hierarchy import default_ontology
 
     onto = default_ontology()
@@ -239,11 +272,11 @@ def map_to_world(parts: Sequence[MapPart], name: str) -> dict[str, Any]:
             pose["orientation"] = list(part.orientation)
         entity: dict[str, Any] = {"id": part.name, "type": cls, "pose": pose}
         if onto.is_a(cls, "StoragePlace"):
-            t, walls = _hollow(part.size)
+            t, walls = _hollow(part.size, settings)
             entity["parts"] = [{"shape": {"box": {"size": s}}, "pose": {"position": c}}
                                for s, c in walls]
             inner = [s - 2 * t for s in part.size]
-            yaw = _yaw(part.orientation)
+            yaw = _yaw(part.orientation, settings)
             if yaw is not None:
                 box: dict[str, Any] = {"center": list(part.position), "size": inner}
                 if yaw:
@@ -260,7 +293,7 @@ def map_to_world(parts: Sequence[MapPart], name: str) -> dict[str, Any]:
         lo, hi = _bounds(part)
         lo_all = [min(a, b) for a, b in zip(lo_all, lo)]
         hi_all = [max(a, b) for a, b in zip(hi_all, hi)]
-    top = max(2.5, hi_all[2])
+    top = max(settings.room_height, hi_all[2])
     kitchen = {"id": "kitchen", "type": "Kitchen",
                "box": {"center": [(lo_all[0] + hi_all[0]) / 2, (lo_all[1] + hi_all[1]) / 2,
                                   top / 2],

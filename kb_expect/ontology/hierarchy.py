@@ -907,7 +907,9 @@ loaded has an entry, temporary ones too (a test or a benchmark may write hundred
 cache is bounded; the household ontology's entry is 10 KB, KnowRob's 125 KB."""
 
 _CACHE_TEMP_AGE_S = 3600.0
-"""A temporary file older than this is left over from a process that died while writing."""
+"""Seconds (an hour) after which a temporary file of the cache is taken for one left over
+from a process that died while writing it, and removed. Housekeeping of the cache, not a
+threshold on data: no result depends on it."""
 
 
 def cache_folder() -> Path | None:

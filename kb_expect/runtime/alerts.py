@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from kb_expect.errors import InputError
 from kb_expect.tree.nodes import NormalityNode
@@ -21,7 +21,16 @@ __all__ = ["AlertRule", "Alert", "AlertTracker"]
 
 @dataclass(frozen=True, slots=True)
 class AlertRule:
-    """Raise when the node at ``path`` falls below ``below``; clear above ``clear_above``."""
+    """Raise when the node at ``path`` falls below ``below``; clear above ``clear_above``.
+
+    >>> AlertRule.CLEAR_MARGIN
+    0.1
+    """
+
+    CLEAR_MARGIN: ClassVar[float] = 0.1
+    """How far above ``below`` a rule clears when no ``clear_above`` is given on the command
+    line (``kb-expect replay --alert PATH=BELOW``: ``clear_above`` is ``BELOW + 0.1``, at
+    most 1), in normality (a number in [0, 1]); the defaults here keep the same margin."""
 
     path: tuple[str, ...] = ("situation",)
     below: float = 0.5

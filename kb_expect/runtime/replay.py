@@ -65,6 +65,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from kb_expect.base.files import check_path_text, os_problem, output_folder, show_path
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
 from kb_expect.io.events import Event, read_events
 from kb_expect.runtime.alerts import AlertTracker
@@ -406,7 +407,7 @@ def indexed_validations(monitor: Monitor, events: Iterable[Event], period: float
     snapshot); from there the schedule goes on as if the stored run's validations had
     happened here. If no event comes after them, nothing is yielded.
     """
-    step = period * (1.0 - 1e-9)  # the period, less the rounding of t
+    step = period * (1.0 - DEFAULT_TOLERANCES.time_slack)  # less the rounding of t
     feed, validate = monitor.feed, monitor.validate
     numbered: Iterator[tuple[int, Event]] = enumerate(events)
     last: float | None = None

@@ -97,7 +97,8 @@ class HumanActivityConfig:
     stops:
         The stop rule (0.25 m within 0.5 s, see :mod:`.stops`).
     max_distance:
-        How far (m) a stop outside every location's region may be from the nearest one.
+        How far (m) a stop outside every location's region may be from the nearest one
+        (0.5 m; :meth:`.LocationMap.from_regions` takes its default from here).
     regions:
         Location name → region id, where the world's region is not called like the location.
     dwell_z:

@@ -64,16 +64,28 @@ class LocationMap:
 
     __slots__ = ("_rects", "max_distance")
 
-    def __init__(self, rects: Sequence[_Rect], max_distance: float = 0.5) -> None:
+    def __init__(self, rects: Sequence[_Rect], max_distance: float) -> None:
         self._rects = tuple(rects)
         self.max_distance = float(max_distance)
 
     @classmethod
     def from_regions(cls, locations: Iterable[str], regions: Iterable[Region], *,
                      names: Mapping[str, str] | None = None,
-                     max_distance: float = 0.5) -> LocationMap:
+                     max_distance: float | None = None) -> LocationMap:
         """The map for the model's ``locations`` over the world's ``regions``; ``names``
-        gives a location's region id where it is not the location's own name."""
+        gives a location's region id where it is not the location's own name.
+
+        ``max_distance`` (m) defaults to the source's,
+        :attr:`~kb_expect.sources.human_activity.HumanActivityConfig.max_distance` (0.5 m),
+        the one place that number is written.
+
+        >>> LocationMap.from_regions([], []).max_distance
+        0.5
+        """
+        if max_distance is None:
+            from . import HumanActivityConfig  # the package, imported before this runs
+
+            max_distance = HumanActivityConfig.max_distance
         by_id = {r.id: r for r in regions}
         rects = []
         for loc in locations:

@@ -134,11 +134,23 @@ class ActivityModel:
         """The activities' names, in file order."""
         return tuple(a.name for a in self.activities)
 
-    def sample(self, rng: np.random.Generator, *, max_activities: int = 50
-               ) -> list[LabelledStop]:
+    def sample(self, rng: np.random.Generator, *, max_activities: int = 50,
+               min_dwell: float = 1.0) -> list[LabelledStop]:
         """One routine sampled from the model itself: activities until ``end`` (or
         ``max_activities``), steps with skips, detected locations with the model's noise and
-        normal dwell times cut at 1 s."""
+        normal dwell times cut at ``min_dwell``.
+
+        Parameters
+        ----------
+        rng:
+            The random generator that draws everything.
+        max_activities:
+            The most activities in one routine (a model whose ``end`` is unlikely still
+            ends).
+        min_dwell:
+            The shortest dwell sampled, in seconds (1 s): a normal draw below it (a short
+            step with a wide spread can draw a negative time) is raised to it.
+        """
         names = self.activity_names
         out: list[LabelledStop] = []
         current = _draw(rng, self.start)
@@ -150,7 +162,7 @@ class ActivityModel:
                 if rng.random() >= self.accuracy:
                     others = [x for x in self.locations if x != loc]
                     loc = others[int(rng.integers(len(others)))]
-                dwell = max(1.0, float(rng.normal(step.dwell_mean, step.dwell_sd)))
+                dwell = max(min_dwell, float(rng.normal(step.dwell_mean, step.dwell_sd)))
                 out.append(LabelledStop(current, k, loc, dwell))
             current = _draw(rng, act.next)
             if current == END:

@@ -46,6 +46,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from kb_expect.base.checks import check_number
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["Stop", "StopDetector", "StopParameters"]
 
@@ -167,7 +168,7 @@ class StopDetector:
         w.append((t, x, y))
         while len(w) > 1 and w[1][0] <= t - p.window:
             w.popleft()  # keep exactly one sample at or before the window's start
-        if t - w[0][0] < p.window * (1.0 - 1e-9):
+        if t - w[0][0] < p.window * (1.0 - DEFAULT_TOLERANCES.time_slack):
             return ()
         xs = [s[1] for s in w]
         ys = [s[2] for s in w]

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.scene.graph import Entity
 from kb_expect.scene.transforms import Array, Pose, quaternion_multiply, yaw_quaternion
 
@@ -92,7 +93,7 @@ class Projection:
                                  "mean_displacement": round(self.mean_displacement[id], 6)}
                             for id in sorted(self.p_moved)},
                 "p_any_moved": self.p_any_moved,
-                "normality": round(1.0 - self.p_any_moved, 12),
+                "normality": round(1.0 - self.p_any_moved, DEFAULT_TOLERANCES.ndigits),
                 "samples_used": self.samples_used, "steps": self.steps}
 
 

@@ -112,6 +112,15 @@ __all__ = ["BulletWorld", "PhysicsLoadError", "StartOverlapError", "Body", "load
 MIN_SPACING = 100.0
 """Copies of a scene are at least this far apart (m)."""
 
+SPACING_MARGIN = 10.0
+"""Metres added to twice a large scene's size for its copies' spacing (rounded up to a whole
+metre), room for a body that rolls beyond its copy's bounds.
+
+Neither this nor :data:`MIN_SPACING` is a setting of
+:class:`~kb_expect.sources.projection.config.ProjectionConfig`: they say nothing about the
+physics or about when a body counts as moved, only where the copies are laid out, and
+copies do not collide with one another anyway (each has a collision bit of its own)."""
+
 
 @contextlib.contextmanager
 def _to_devnull(fd: int, stream: Any) -> Iterator[None]:
@@ -171,9 +180,9 @@ def check_body_count(entities: Iterable[Entity]) -> None:
 
 
 def copy_spacing(entities: Iterable[Entity]) -> float:
-    """How far apart copies of the scene are put (m): :data:`MIN_SPACING`, or more than
-    twice the size of the scene's bodies (their bounds' largest extent) when that is
-    more."""
+    """How far apart copies of the scene are put (m): :data:`MIN_SPACING`, or twice the
+    size of the scene's bodies (their bounds' largest extent) plus :data:`SPACING_MARGIN`,
+    rounded up to a whole metre, when that is more."""
     boxes = []
     for e in entities:
         if e.shape is not None:
@@ -185,7 +194,7 @@ def copy_spacing(entities: Iterable[Entity]) -> float:
         return MIN_SPACING
     lo = np.min([b[0] for b in boxes], axis=0)
     hi = np.max([b[1] for b in boxes], axis=0)
-    return max(MIN_SPACING, float(np.ceil(2.0 * float(np.max(hi - lo)) + 10.0)))
+    return max(MIN_SPACING, float(np.ceil(2.0 * float(np.max(hi - lo)) + SPACING_MARGIN)))
 
 
 @dataclass(frozen=True, slots=True)
