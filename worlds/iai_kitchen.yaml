@@ -1,6 +1,6 @@
 # Imported from iai_room_v1.owl by `kb-expect import-map`:
 # regenerate it rather than editing by hand.
-# See kb_expect/semantic_map.py for the conventions: translation = box centre,
+# See kb_expect/io/semantic_map.py for the conventions: translation = box centre,
 # quaternion x y z w, box depth/width/height along local x/y/z; storage places
 # are hollow boxes with a region <id>_inside.
 format: kb-expect/world@1

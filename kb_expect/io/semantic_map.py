@@ -332,7 +332,7 @@ def world_yaml(doc: Mapping[str, Any], source: str) -> str:
     """The world document as YAML text, one region or entity a block, with a header."""
     lines = [f"# Imported from {source} by `kb-expect import-map`:",
              "# regenerate it rather than editing by hand.",
-             "# See kb_expect/semantic_map.py for the conventions: translation = box centre,",
+             "# See kb_expect/io/semantic_map.py for the conventions: translation = box centre,",
              "# quaternion x y z w, box depth/width/height along local x/y/z; storage places",
              "# are hollow boxes with a region <id>_inside.",
              f"format: {doc['format']}", f"name: {doc['name']}"]

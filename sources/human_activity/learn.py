@@ -88,8 +88,13 @@ def _instances(seq: Sequence[LabelledStop]) -> list[tuple[str, list[LabelledStop
 
 
 def learn_supervised(structure: ActivityModel, sequences: Sequence[Sequence[LabelledStop]],
-                     *, alpha: float = 0.1) -> ActivityModel:
-    """The model's numbers counted from labelled stops (see the module docstring)."""
+                     *, alpha: float = 0.1, min_spread: float = 1e-3) -> ActivityModel:
+    """The model's numbers counted from labelled stops (see the module docstring).
+
+    ``alpha`` is the additive smoothing of the counts; ``min_spread`` (seconds) is the
+    smallest standard deviation a learned dwell time gets, so that a step seen with the same
+    dwell every time does not become a zero-width expectation that any other dwell breaks.
+    """
     if alpha < 0 or not math.isfinite(alpha):
         raise InputError(f"must be a finite number >= 0, got {alpha!r}", field="alpha")
     names = structure.activity_names
@@ -137,7 +142,7 @@ def learn_supervised(structure: ActivityModel, sequences: Sequence[Sequence[Labe
             ds = dwell.get((act.name, j), [])
             if len(ds) >= 2:
                 step = Step(step.location, float(np.mean(ds)),
-                            max(1e-3, float(np.std(ds, ddof=1))))
+                            max(min_spread, float(np.std(ds, ddof=1))))
             new_steps.append(step)
         acts.append(Activity(act.name, tuple(new_steps), nxt))
     p_start = start / start.sum()

@@ -97,6 +97,15 @@ def test_supervised_counts_by_hand(tmp_path: Path) -> None:
     assert m.activity("X").steps[0].dwell_mean == 10.0  # seen once: the structure's
 
 
+def test_a_dwell_seen_the_same_every_time_gets_the_smallest_spread(tmp_path: Path) -> None:
+    tiny = load_model(write(tmp_path)[0])
+    same = [[LabelledStop("Y", 0, "c", 4.0)], [LabelledStop("Y", 0, "c", 4.0)]]
+    assert learn_supervised(tiny, same).activity("Y").steps[0].dwell_sd == 1e-3
+    wide = learn_supervised(tiny, same, min_spread=2.5)
+    assert wide.activity("Y").steps[0].dwell_sd == 2.5
+    assert wide.activity("Y").steps[0].dwell_mean == 4.0
+
+
 def test_baum_welch_recovers_the_model() -> None:
     data = sample(0)
     seqs = [[TRUE.locations.index(s.location) for s in d] for d in data]
