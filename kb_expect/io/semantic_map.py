@@ -92,6 +92,10 @@ world's ``types`` as Fixtures."""
 class MapImport:
     """The numbers by which a semantic map becomes a world (see the module docstring).
 
+    The yaw read from a quaternion is rounded to
+    :attr:`~kb_expect.base.tolerances.Tolerances.ndigits` decimals, so the output does not
+    depend on the rounding of ``atan2`` (a quarter turn is ``1.570796326795``).
+
     Attributes
     ----------
     wall:
@@ -105,10 +109,6 @@ class MapImport:
     room_height:
         The ``kitchen`` region reaches at least this high, in metres (2.5), or to the
         highest part's top.
-
-    The yaw read from a quaternion is rounded to
-    :attr:`~kb_expect.base.tolerances.Tolerances.ndigits` decimals, so the output does not
-    depend on the rounding of ``atan2`` (a quarter turn is ``1.570796326795``).
     """
 
     wall: float = 0.02

@@ -71,7 +71,7 @@ from kb_expect.plugins.source import KnowledgeSource, Reads
 
 from .expectations import DwellExpectation, NextLocationExpectation
 from .hmm import FlatHMM, ForwardFilter
-from .locations import LocationMap
+from .locations import MAX_DISTANCE, LocationMap
 from .model import ActivityModel, load_model
 from .stops import StopDetector, StopParameters
 
@@ -98,7 +98,8 @@ class HumanActivityConfig:
         The stop rule (0.25 m within 0.5 s, see :mod:`.stops`).
     max_distance:
         How far (m) a stop outside every location's region may be from the nearest one
-        (0.5 m; :meth:`.LocationMap.from_regions` takes its default from here).
+        (0.5 m, :data:`.locations.MAX_DISTANCE`, the default of
+        :meth:`.LocationMap.from_regions` too).
     regions:
         Location name → region id, where the world's region is not called like the location.
     dwell_z:
@@ -108,7 +109,7 @@ class HumanActivityConfig:
     model: str | Path | None = None
     mode: str = "pvalue"
     stops: StopParameters = field(default_factory=StopParameters)
-    max_distance: float = 0.5
+    max_distance: float = MAX_DISTANCE
     regions: Mapping[str, str] = field(default_factory=dict)
     dwell_z: float = 2.0
 

@@ -59,6 +59,12 @@ class _Rect:
         return math.hypot(max(0.0, abs(u) - self.hx), max(0.0, abs(v) - self.hy))
 
 
+MAX_DISTANCE = 0.5
+"""How far (m) a stop outside every location's region may be from the nearest one and still
+be at it: the default of :attr:`~kb_expect.sources.human_activity.HumanActivityConfig.max_distance`
+and of :meth:`LocationMap.from_regions`."""
+
+
 class LocationMap:
     """The stop → location rule (see the module docstring); call it with a centre."""
 
@@ -75,17 +81,16 @@ class LocationMap:
         """The map for the model's ``locations`` over the world's ``regions``; ``names``
         gives a location's region id where it is not the location's own name.
 
-        ``max_distance`` (m) defaults to the source's,
-        :attr:`~kb_expect.sources.human_activity.HumanActivityConfig.max_distance` (0.5 m),
+        ``max_distance`` (m) defaults to
+        :data:`MAX_DISTANCE` (0.5 m, also the source's
+        :attr:`~kb_expect.sources.human_activity.HumanActivityConfig.max_distance`),
         the one place that number is written.
 
         >>> LocationMap.from_regions([], []).max_distance
         0.5
         """
         if max_distance is None:
-            from . import HumanActivityConfig  # the package, imported before this runs
-
-            max_distance = HumanActivityConfig.max_distance
+            max_distance = MAX_DISTANCE
         by_id = {r.id: r for r in regions}
         rects = []
         for loc in locations:
