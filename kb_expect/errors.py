@@ -18,6 +18,7 @@ __all__ = [
     "MissingExtraError",
     "UnknownSourceError",
     "SharedDataError",
+    "ServiceError",
 ]
 
 
@@ -121,3 +122,26 @@ class SharedDataError(KbExpectError, FileNotFoundError):
     """Raised when the third-party data that the tests and benchmarks read (KnowRob's
     ontology, meshes, the stacks benchmark) is found neither in ``$KB_EXPECT_DATA`` nor in
     ``shared/data`` beside the checkout; the message names both places."""
+
+
+class ServiceError(KbExpectError):
+    """Raised by :class:`kb_expect.client.Client` when the reasoning service refuses a request
+    (any 4xx or 5xx answer) or cannot be reached at all.
+
+    Parameters
+    ----------
+    message:
+        The whole message: what was asked, and what the service answered or why it could not
+        be reached.
+    status:
+        The HTTP status of the answer (401, 404, 422, ...), ``None`` when no answer came
+        (the service is not running, the connection dropped, a timeout).
+    error:
+        The service's own ``error`` text (``"<field>: <what is wrong>"``, SPEC §6), or the
+        connection failure's description when there was no answer.
+    """
+
+    def __init__(self, message: str, *, status: int | None = None, error: str = "") -> None:
+        self.status = status
+        self.error = error or message
+        super().__init__(message)
