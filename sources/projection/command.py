@@ -245,10 +245,13 @@ def _over_budget(path: str, budget: float) -> dict[str, Any]:
 
 
 def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
-              task: Task, budget: float) -> Generator[Outcome, None, None]:
+              task: Task, budget: float,
+              stop: Any = None) -> Generator[Outcome, None, None]:
     """An :class:`Outcome` for every world, as they finish, from at most ``jobs`` worker
     processes (see the module docstring). Every worker has ended when this returns, or
-    when it is closed or interrupted."""
+    when it is closed or interrupted. ``stop``, if given, is anything
+    :func:`multiprocessing.connection.wait` waits on (an object with ``fileno()``): once it
+    is readable, the workers are ended and no more outcomes come."""
     context = multiprocessing.get_context("spawn")
     todo = deque(range(len(paths)))
     size = max(1, min(jobs, len(paths), WORKERS_PER_CPU * (os.cpu_count() or 1)))
@@ -266,8 +269,11 @@ def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence
                     w.give(i, (paths[i], config, roots))
             now = time.monotonic()
             left = [w.since + budget - now for w in workers if w.index is not None]
-            ready = set(wait([w.conn for w in workers] + [w.process.sentinel for w in workers],
+            ready = set(wait([w.conn for w in workers] + [w.process.sentinel for w in workers]
+                             + ([stop] if stop is not None else []),
                              max(0.0, min(left)) if left else None))
+            if stop is not None and stop in ready:
+                return  # the finally below ends every worker
             for w in list(workers):
                 if w.conn in ready:
                     try:
@@ -307,13 +313,13 @@ def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence
 
 def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
              done: Callable[[], None], task: Task = project_file,
-             budget: float = BUDGET) -> Generator[Outcome, None, None]:
+             budget: float = BUDGET, stop: Any = None) -> Generator[Outcome, None, None]:
     """The outcomes of ``paths`` in input order; ``done`` is called as each world
-    finishes."""
+    finishes. ``stop``: see :func:`_finished`."""
     ready: dict[int, Outcome] = {}
     next_out = 0
     with contextlib.closing(_finished(paths, config, jobs, mesh_roots, task,
-                                      budget)) as finished:
+                                      budget, stop)) as finished:
         for outcome in finished:
             ready[outcome.index] = outcome
             done()
