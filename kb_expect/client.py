@@ -247,7 +247,8 @@ class SSEEvent:
 class SSEParser:
     """An incremental parser of ``text/event-stream`` (the WHATWG HTML standard, §9.2.6).
 
-    Text is fed as it arrives, in pieces cut anywhere; complete events come out. Lines end
+    Text is fed as it arrives, in pieces cut anywhere; complete events come out. A byte
+    order mark opening the stream is dropped. Lines end
     in CRLF, LF or CR; a line starting with ``:`` is a comment (a keep-alive); ``event``,
     ``data``, ``id`` and ``retry`` are the fields, the first space after the colon is not
     part of the value; a blank line dispatches the event, and one without data is dropped.
@@ -276,18 +277,28 @@ class SSEParser:
         self.last_event_id: str | None = None
         self.retry: int | None = None
         self._buffer = ""
+        self._started = False
+        self._after_cr = False  # the last text ended in CR: an LF opening the next is its pair
         self._event = ""
         self._data: list[str] = []
 
     def feed(self, text: str) -> list[SSEEvent]:
         """The events completed by ``text`` (possibly none), in order."""
+        if not self._started and text:
+            self._started = True
+            text = text.removeprefix("\ufeff")
+        if self._after_cr and text:
+            self._after_cr = False
+            text = text.removeprefix("\n")
         self._buffer += text
         dispatched: list[SSEEvent] = []
         while True:
             cut = _line_end(self._buffer)
             if cut is None:
                 return dispatched
-            line, self._buffer = self._buffer[:cut[0]], self._buffer[cut[1]:]
+            line, ending = self._buffer[:cut[0]], self._buffer[cut[0]:cut[1]]
+            self._buffer = self._buffer[cut[1]:]
+            self._after_cr = ending == "\r" and not self._buffer  # its LF may be on the way
             event = self._line(line)
             if event is not None:
                 dispatched.append(event)
@@ -319,17 +330,11 @@ class SSEParser:
 
 
 def _line_end(buffer: str) -> tuple[int, int] | None:
-    """Where the first complete line of ``buffer`` ends and the next begins, or ``None``.
-
-    A CR at the very end may be the first half of a CRLF still in flight, so it waits."""
-    for i, char in enumerate(buffer):
-        if char == "\n":
-            return i, i + 1
-        if char == "\r":
-            if i + 1 == len(buffer):
-                return None
-            return i, i + 2 if buffer[i + 1] == "\n" else i + 1
-    return None
+    """Where the first complete line of ``buffer`` ends and the next begins, or ``None``."""
+    lf, cr = buffer.find("\n"), buffer.find("\r")
+    if cr < 0 or 0 <= lf < cr:
+        return None if lf < 0 else (lf, lf + 1)
+    return cr, cr + 2 if buffer[cr + 1:cr + 2] == "\n" else cr + 1
 
 
 # --- the client -------------------------------------------------------------------------------

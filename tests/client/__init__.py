@@ -1,0 +1,1 @@
+"""Tests of kb_expect.client that need no running service."""
