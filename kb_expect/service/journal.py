@@ -534,20 +534,23 @@ class Journal:
         if isinstance(events, str | bytes | Mapping) or not isinstance(events, Sequence):
             raise InputError(f"expected a list of event objects, got "
                              f"{type(events).__name__}", field="events")
-        parts = []
-        for i, event in enumerate(events):
-            if not isinstance(event, Mapping):
-                raise InputError(f"expected an event object, got {type(event).__name__}",
-                                 field=f"events[{i}]")
-            parts.append(canonical_json(event, f"events[{i}]"))
-        text = "[" + ",".join(parts) + "]"
+        batch_list = [event if type(event) is dict else _event_dict(event, i)
+                      for i, event in enumerate(events)]
+        try:
+            text = _encode(batch_list)  # one call of the C encoder: some 1 µs an event
+        except (ValueError, TypeError, RecursionError):
+            for i, event in enumerate(batch_list):  # which one? (raises, naming it)
+                canonical_json(event, f"events[{i}]")
+            raise InputError("expected a list of JSON event objects", field="events") \
+                from None
+        count = len(batch_list)
         with self._lock:
             self._conn()
             counts = self._counts(scene_id)
-            batch, total = counts.batches + 1, counts.events + len(parts)
+            batch, total = counts.batches + 1, counts.events + count
             self._write([
                 ("INSERT INTO batches (scene_no, batch, count, events) VALUES (?, ?, ?, ?)",
-                 (counts.scene_no, batch, len(parts), text)),
+                 (counts.scene_no, batch, count, text)),
                 ("UPDATE scenes SET batches = ?, events = ? WHERE scene_no = ?",
                  (batch, total, counts.scene_no))])
             counts.batches, counts.events = batch, total
@@ -676,6 +679,15 @@ class Journal:
             scene_no = self._counts(scene_id).scene_no
             rows = db.execute(sql + " ORDER BY seq", (scene_no, *args)).fetchall()
         return [(seq, json.loads(text)) for seq, text in rows]
+
+
+def _event_dict(event: object, i: int) -> dict[str, Any]:
+    """An event of a batch that is not a plain dict, as one, or an :class:`InputError`
+    naming it."""
+    if not isinstance(event, Mapping):
+        raise InputError(f"expected an event object, got {type(event).__name__}",
+                         field=f"events[{i}]")
+    return dict(event)
 
 
 def _remove_new(path: Path) -> None:
