@@ -58,11 +58,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from starlette.concurrency import run_in_threadpool
+
 from kb_expect.base.checks import reject_json_constant, unique_pairs
 from kb_expect.errors import InputError, KbExpectError, NotFoundError
 from kb_expect.plugins.jobs import RESERVED, Cancel, JobKind, job_kinds
 
-__all__ = ["JobManager", "QueueFull", "job_routes", "STATES", "FINISHED"]
+__all__ = ["JobManager", "QueueFull", "job_routes", "STATES", "FINISHED", "ProjectRequest",
+           "JobAccepted", "JobStatus", "JobCancelled", "JobError"]
 
 STATES = ("queued", "running", "done", "failed", "cancelled")
 """Every state a job can be in, in the order it passes through them."""
@@ -317,9 +323,54 @@ class JobManager:
 
 
 # -- HTTP ------------------------------------------------------------------------------------
-def _error(status: int, message: str) -> Any:
-    from fastapi.responses import JSONResponse
+class ProjectRequest(BaseModel):
+    """The body of ``POST /project``: the worlds and ``kb-expect project``'s settings."""
 
+    worlds: list[dict[str, Any]] = Field(
+        description="SPEC §2 worlds as JSON objects (1 to 256); meshes only from the "
+                    "service's --data folder")
+    horizon: float = Field(2.0, description="simulated seconds per rollout")
+    samples: int = Field(16, description="the most noisy rollouts per world")
+    seed: int = Field(0, description="seed of the pose noise: the same seed gives the same "
+                                     "numbers")
+    budget: float | None = Field(None, description="wall-clock seconds one world may take "
+                                                   "before it is an error line (default 120)")
+
+
+class JobAccepted(BaseModel):
+    """The answer to ``POST /project``."""
+
+    job: str = Field(description="the job's id, for GET and DELETE /jobs/{id}")
+
+
+class JobStatus(BaseModel):
+    """A job's state, progress and results so far."""
+
+    id: str
+    kind: str
+    state: str = Field(description="queued, running, done, failed or cancelled")
+    done: int = Field(description="items (worlds) finished")
+    total: int = Field(description="items (worlds) in the job")
+    results: list[dict[str, Any]] = Field(
+        description="the result lines so far, in the order of the request: `kb-expect "
+                    "project`'s JSON lines (a failed world: `{\"world\", \"error\"}`)")
+    error: str | None = Field(None, description="why the job as a whole failed, if it did")
+
+
+class JobCancelled(BaseModel):
+    """The answer to ``DELETE /jobs/{id}``."""
+
+    cancelled: bool = Field(description="whether the job was queued or running")
+    state: str = Field(description="its state now")
+
+
+class JobError(BaseModel):
+    """Every error: ``{"error": "<field>: <what is wrong>"}``."""
+
+    error: str
+
+
+def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": " ".join(message.split())}, status_code=status)
 
 
@@ -336,75 +387,30 @@ def _body(raw: bytes, content_type: str) -> Any:
         raise InputError(f"not valid JSON: {exc}", field="body") from None
 
 
-def job_routes(manager: JobManager) -> Any:
-    """The routes of the jobs (a :class:`fastapi.APIRouter`): ``POST /project``,
-    ``GET /jobs/{id}`` and ``DELETE /jobs/{id}``; no authentication here (the app adds its
-    token dependency when it includes the router)."""
-    from fastapi import APIRouter, Request
-    from pydantic import BaseModel, Field
+def job_routes(manager: JobManager) -> APIRouter:
+    """The routes of the jobs: ``POST /project``, ``GET /jobs/{id}`` and
+    ``DELETE /jobs/{id}``. No authentication here: the app adds its token dependency when
+    it includes the router.
 
-    class ProjectRequest(BaseModel):
-        """The body of ``POST /project``: the worlds and ``kb-expect project``'s settings."""
-
-        worlds: list[dict[str, Any]] = Field(
-            description="SPEC §2 worlds as JSON objects (1 to 256); meshes only from the "
-                        "service's --data folder")
-        horizon: float = Field(2.0, description="simulated seconds per rollout")
-        samples: int = Field(16, description="the most noisy rollouts per world")
-        seed: int = Field(0, description="seed of the pose noise: the same seed gives the "
-                                         "same numbers")
-        budget: float | None = Field(None, description="wall-clock seconds one world may "
-                                                       "take (default 120)")
-
-    class JobAccepted(BaseModel):
-        """The answer to ``POST /project``."""
-
-        job: str = Field(description="the job's id, for GET and DELETE /jobs/{id}")
-
-    class JobStatus(BaseModel):
-        """A job's state, progress and results so far."""
-
-        id: str
-        kind: str
-        state: str = Field(description="queued, running, done, failed or cancelled")
-        done: int = Field(description="items (worlds) finished")
-        total: int = Field(description="items (worlds) in the job")
-        results: list[dict[str, Any]] = Field(
-            description="the result lines so far, in the order of the request: "
-                        "`kb-expect project`'s JSON lines")
-        error: str | None = Field(None, description="why the job failed, if it did")
-
-    class Cancelled(BaseModel):
-        """The answer to ``DELETE /jobs/{id}``."""
-
-        cancelled: bool = Field(description="whether the job was queued or running")
-        state: str
-
-    class ErrorAnswer(BaseModel):
-        """Every error: ``{"error": "<field>: <what is wrong>"}``."""
-
-        error: str
-
+    Answers: 202 ``{"job": id}``; 400 a body that is not a JSON object; 422 a bad field,
+    named (``worlds[1].entities[0].mass: ...``); 429 ``{"error": "jobs: ..."}`` when
+    ``max_queued`` jobs are queued or running; 404 an unknown job.
+    """
     errors: dict[int | str, dict[str, Any]] = {
-        code: {"model": ErrorAnswer} for code in (400, 404, 413, 422, 429)}
+        code: {"model": JobError} for code in (400, 404, 413, 422, 429)}
     router = APIRouter(tags=["jobs"])
 
     @router.post("/project", status_code=202, response_model=JobAccepted, responses=errors,
                  openapi_extra={"requestBody": {"required": True, "content": {
                      "application/json": {"schema": ProjectRequest.model_json_schema()}}}})
     async def project(request: Request) -> Any:
-        """Offline projection of worlds in worker processes (``kb-expect project``): 202
-        with the job's id; 422 naming the field of a bad body, 429 when too many jobs are
-        queued."""
-        from starlette.concurrency import run_in_threadpool
-
-        from fastapi.responses import JSONResponse
-
+        """Offline projection of worlds in worker processes, as ``kb-expect project``:
+        202 with the job's id at once; follow it with ``GET /jobs/{id}``."""
         try:
             body = _body(await request.body(), request.headers.get("content-type", ""))
         except InputError as exc:
             return _error(400, exc.render())
-        try:
+        try:  # checking parses every world: off the event loop
             job_id = await run_in_threadpool(manager.submit, "project", body)
         except QueueFull as exc:
             return _error(429, str(exc))
@@ -420,7 +426,7 @@ def job_routes(manager: JobManager) -> Any:
         except NotFoundError as exc:
             return _error(404, str(exc))
 
-    @router.delete("/jobs/{job_id}", response_model=Cancelled, responses=errors)
+    @router.delete("/jobs/{job_id}", response_model=JobCancelled, responses=errors)
     def cancel(job_id: str) -> Any:
         """Cancel a job: a running one ends its worker processes; its results so far stay."""
         try:
@@ -430,4 +436,3 @@ def job_routes(manager: JobManager) -> Any:
             return _error(404, str(exc))
 
     return router
-
