@@ -44,6 +44,7 @@ from kb_expect.cli.commands import (
 )
 from kb_expect.cli.parser import SHOWN, Parser, one_line
 from kb_expect.cli.replay import add_replay
+from kb_expect.cli.serve import add_serve
 from kb_expect.cli.signals import Terminated, end_children, interrupted_by, signals_raise
 from kb_expect.errors import KbExpectError
 from kb_expect.plugins.commands import add_commands
@@ -51,12 +52,12 @@ from kb_expect.plugins.commands import add_commands
 __all__ = ["main", "build_parser"]
 
 BUILT_IN = (add_sources_command, add_worlds, add_expectations, add_check, add_replay,
-            add_import_map)
+            add_import_map, add_serve)
 """The built-in commands, in the order ``kb-expect --help`` lists them; the plug-ins'
 follow."""
 
 BUILT_IN_NAMES = frozenset({"sources", "worlds", "expectations", "check", "replay",
-                            "import-map"})
+                            "import-map", "serve"})
 """The names :data:`BUILT_IN` adds (a test holds the two together)."""
 
 

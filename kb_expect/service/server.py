@@ -1,0 +1,80 @@
+"""Running the service: uvicorn, the signals, and a clean end.
+
+:func:`serve` finds or makes the token (:func:`kb_expect.service.auth.load_token`), refuses
+to bind beyond the local machine without an explicit one, makes the application, and runs
+it under uvicorn until SIGTERM or SIGINT. Then it stops accepting connections, lets the
+requests in flight finish (what was acknowledged was journaled before it was answered),
+gives open event streams :data:`GRACE` seconds, closes every scene's sources and the
+journal, and returns 0: a clean stop is how a service ends, so ``kb-expect serve`` exits 0
+on SIGTERM, not the 143 of the other commands.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from kb_expect.service.auth import check_binding, load_token
+from kb_expect.service.config import ServiceConfig
+
+__all__ = ["serve", "GRACE"]
+
+GRACE = 3.0
+"""Seconds the open connections (event streams) get to end after a stop is asked."""
+
+
+def _server_class() -> Any:
+    import uvicorn
+
+    class Server(uvicorn.Server):  # type: ignore[misc]
+        """uvicorn's server, whose signal handling ends the run and nothing more (uvicorn
+        raises the caught signal again after shutting down, which would make the command
+        line end with 143)."""
+
+        @contextlib.contextmanager
+        def capture_signals(self) -> Iterator[None]:
+            wanted = (signal.SIGINT, signal.SIGTERM)
+            before = {s: signal.signal(s, self.handle_exit) for s in wanted}
+            try:
+                yield
+            finally:
+                for s, handler in before.items():
+                    signal.signal(s, handler)
+
+    return Server
+
+
+def serve(config: ServiceConfig, token_file: Path | None = None) -> int:
+    """Run the service of ``config`` until stopped; the exit status (0).
+
+    ``config.token`` is ignored: the token comes from ``token_file``, ``KB_EXPECT_TOKEN``
+    or the state folder (:func:`~kb_expect.service.auth.load_token`). Raises
+    :class:`~kb_expect.errors.InputError` for a bad option or a refused binding, before
+    anything listens.
+    """
+    import dataclasses
+
+    import uvicorn
+
+    from kb_expect.service.app import create_app
+
+    token, explicit, written = load_token(config.state, token_file)
+    check_binding(config.host, explicit)
+    config = dataclasses.replace(config, token=token, token_explicit=explicit)
+    app = create_app(config)
+    where = f"token in {written}" if written is not None else \
+        ("token from --token-file" if token_file is not None else "token from KB_EXPECT_TOKEN")
+    print(f"kb-expect serve: http://{config.host}:{config.port}/ ({where}; state in "
+          f"{config.state})", file=sys.stderr, flush=True)
+    uv = uvicorn.Config(app, host=config.host, port=config.port, log_level="warning",
+                        timeout_graceful_shutdown=int(GRACE), lifespan="on",
+                        access_log=False, server_header=False)
+    server = _server_class()(uv)
+    server.run()
+    if not server.started:  # the port was taken, the lifespan failed: uvicorn said why
+        return 1
+    return 0
