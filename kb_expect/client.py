@@ -60,7 +60,7 @@ DEFAULT_URL = "http://127.0.0.1:8765"
 TOKEN_VARIABLE = "KB_EXPECT_TOKEN"
 """The environment variable that holds the token when none is given (the server reads it too)."""
 
-TERMINAL_JOB_STATES = frozenset({"done", "failed", "cancelled", "canceled", "error"})
+TERMINAL_JOB_STATES = frozenset({"done", "failed", "cancelled"})
 """The states of a projection job after which it changes no more: :meth:`Client.wait` returns
 at the first of them."""
 
