@@ -191,9 +191,10 @@ class SceneHost:
         self._pending = False  # events applied since the last validation
 
     # -- the worker thread -------------------------------------------------------------------
-    def submit(self, fn: Callable[..., T], *args: Any) -> Future[T]:
-        """Run ``fn(*args)`` on the scene's thread, after what was submitted before."""
-        return self._executor.submit(fn, *args)
+    def submit(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> Future[T]:
+        """Run ``fn(*args, **kwargs)`` on the scene's thread, after what was submitted
+        before."""
+        return self._executor.submit(fn, *args, **kwargs)
 
     @property
     def session(self) -> Session:
