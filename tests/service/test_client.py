@@ -244,3 +244,48 @@ def test_no_service_at_the_address_is_a_clear_error() -> None:
             kb.scenes()
     assert info.value.status is None
     assert "kb-expect serve" in str(info.value)
+
+
+def _body(id: str, position: list[float], shape: dict[str, Any]) -> dict[str, Any]:
+    return {"id": id, "type": "Box", "pose": {"position": position}, "shape": shape,
+            "mass": 0.2, "friction": 0.5}
+
+
+CUP = {"cylinder": {"radius": 0.04, "height": 0.10}}
+BALL = {"sphere": {"radius": 0.05}}
+
+
+def test_projection_jobs_run_report_and_cancel(server: ServerProcess) -> None:
+    pytest.importorskip("pybullet")
+    pytest.importorskip("trimesh")
+    resting = {"format": "kb-expect/world@1", "name": "resting",
+               "entities": [_body("cup_1", [0.0, 0.0, 0.05], CUP)]}
+    floating = {"format": "kb-expect/world@1", "name": "floating",
+                "entities": [_body("cup_1", [0.0, 0.0, 0.6], CUP)]}
+    with Client(server.url, token=TOKEN) as kb:
+        job = kb.project([resting, floating], horizon=1.0, samples=4, seed=3)
+        status = kb.wait(job, poll=0.1, timeout=240)
+        assert (status["state"], status["done"], status["total"]) == ("done", 2, 2)
+        results = {r["world"]: r for r in status["results"]}
+        assert set(results) == {"resting", "floating"}
+        assert all((r["horizon"], r["samples"], r["seed"]) == (1.0, 4, 3)
+                   for r in results.values())
+        assert results["floating"]["objects"]["cup_1"]["p_moved"] == 1.0  # it falls
+        assert results["resting"]["objects"]["cup_1"]["p_moved"] == 0.0
+        assert kb.cancel(job) is False  # finished already
+
+        # a ball balanced on a ball rolls on for the whole horizon: long enough to cancel
+        balls = {"format": "kb-expect/world@1", "name": "balls",
+                 "entities": [_body("ball_0", [0.0, 0.0, 0.05], BALL),
+                              _body("ball_1", [0.001, 0.0, 0.15], BALL)]}
+        long = kb.project(balls, horizon=60.0, samples=64, seed=0)
+        assert kb.job(long)["state"] in ("queued", "running")
+        assert kb.cancel(long) is True
+        assert kb.wait(long, poll=0.1, timeout=60)["state"] == "cancelled"
+
+        with pytest.raises(ServiceError) as info:
+            kb.project([resting], samples=0)
+        assert info.value.status == 422 and info.value.error.startswith("samples")
+        with pytest.raises(ServiceError) as info:
+            kb.job("nosuch")
+        assert info.value.status == 404
