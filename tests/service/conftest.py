@@ -142,7 +142,7 @@ def anon_client(tmp_path: Path) -> Iterator[object]:
     """An in-process client of a fresh app, sending no token."""
     from fastapi.testclient import TestClient
 
-    with TestClient(_app(tmp_path / "state")) as client:
+    with TestClient(_app(tmp_path / "anon-state")) as client:
         yield client
 
 
