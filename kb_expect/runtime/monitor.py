@@ -16,8 +16,16 @@ when their :func:`signature` changed.
 A source that raises, hangs (longer than ``timeout`` seconds) or returns nonsense does not
 take the monitor down: its expectations are replaced by one placeholder,
 ``<source>:source``, that is unknown (status ``failed``) with the reason, and the other
-sources go on. A hung source's thread is abandoned (Python threads cannot be killed) and the
-source is not called again in this run.
+sources go on. A hung source's thread is abandoned (Python threads cannot be killed: it is
+sent an exception that ends it if it ever runs Python code again) and the source is not
+called again in this run.
+
+``observe`` is asked at every event, so it cannot have a thread started for each call as
+``generate`` has (about 50 µs each, more than the work). The observing sources are asked on
+one thread of the monitor's own, started at the first :meth:`Monitor.feed` and handed each
+event through a pair of locks (a round trip of about 12 µs): :meth:`Monitor.feed` waits for
+it at most ``timeout`` seconds per source, so an ``observe`` that never returns does not
+block the caller, from whatever thread it calls.
 
 The monitor drives each source through its life
 (:class:`~kb_expect.plugins.source.KnowledgeSource`): ``relation_provider`` and ``setup``
@@ -44,9 +52,11 @@ door closed
 
 from __future__ import annotations
 
+import ctypes
 import threading
 import time
 import warnings
+import weakref
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -105,6 +115,120 @@ class Snapshot:
         return d
 
 
+class _Abandoned(BaseException):
+    """Sent to the thread of a hung call once it is abandoned: if the call ever runs Python
+    code again it ends there, instead of spinning (and holding the interpreter lock) for
+    ever. A ``BaseException``, so that a source's ``except Exception`` does not catch it."""
+
+
+def _abandon(thread: threading.Thread) -> None:
+    """Ask an abandoned thread to end (CPython's ``PyThreadState_SetAsyncExc``). A thread
+    blocked in C (a lock, a socket) is not woken: it ends if it ever returns to Python."""
+    ident = thread.ident
+    if ident is not None and thread.is_alive() and hasattr(ctypes, "pythonapi"):
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(ident),
+                                                   ctypes.py_object(_Abandoned))
+
+
+class _Watch:
+    """The thread on which a monitor's observing sources are asked to ``observe``.
+
+    :meth:`ask` hands it one event's time and the sources to ask, in order, and waits for
+    it to finish them. It times each call: when one has not returned within ``timeout``
+    seconds, :meth:`ask` gives up on the thread (it is abandoned, with what it does later)
+    and says which source hung, and the monitor makes a new watch for the ones after it.
+
+    The handoff is two locks (``go`` and ``done``) that the two threads release for each
+    other, the cheapest wake-up CPython has; a third, ``guard``, makes "the call returned"
+    and "the call is given up on" exclusive, so an abandoned thread records nothing and
+    asks no further source.
+    """
+
+    def __init__(self, view: SceneView, name: str) -> None:
+        self.view = view
+        self._go = threading.Lock()
+        self._go.acquire()
+        self._done = threading.Lock()
+        self._done.acquire()
+        self._guard = threading.Lock()
+        self._sources: Sequence[KnowledgeSource] = ()
+        self._t = 0.0
+        self._at = 0  # the index of the source being asked (len(sources): all returned)
+        self._began = 0.0  # when its call began (time.perf_counter)
+        self._abandoned = self._stopping = False
+        self.stirred: list[str] = []
+        """The names of the sources whose ``observe`` returned ``True`` for the event."""
+        self.failed: list[tuple[str, str]] = []
+        """``(name, reason)`` for each source whose ``observe`` raised for the event."""
+        self._thread = threading.Thread(target=self._work, name=name, daemon=True)
+        self._thread.start()
+
+    def ask(self, sources: Sequence[KnowledgeSource], t: float, timeout: float) -> int | None:
+        """Have each of ``sources`` observe the view at ``t``, in order, and wait: ``None``
+        once all returned, else the index of the one that did not return within
+        ``timeout`` seconds (the thread is abandoned then: do not ask it again)."""
+        self.stirred.clear()
+        self.failed.clear()
+        self._sources, self._t, self._at = sources, t, 0
+        self._began = time.perf_counter()
+        self._go.release()
+        wait = timeout
+        done = self._done
+        while not done.acquire(True, wait):
+            with self._guard:
+                if self._at >= len(sources):  # it just finished: done is being released
+                    break
+                left = self._began + timeout - time.perf_counter()
+                if left <= 0:
+                    self._abandoned = True
+                    _abandon(self._thread)
+                    return self._at
+            wait = left
+        else:
+            return None
+        done.acquire()
+        return None
+
+    def stop(self) -> None:
+        """End the thread once it is idle (a hung thread is left as it is)."""
+        with self._guard:
+            if self._abandoned or self._stopping:
+                return
+            self._stopping = True
+        self._go.release()
+
+    def _work(self) -> None:
+        try:
+            self._serve()
+        except _Abandoned:  # sent by _abandon: the hung call came back to Python code
+            pass
+
+    def _serve(self) -> None:
+        go, done, guard = self._go, self._done, self._guard
+        view = self.view
+        while True:
+            go.acquire()
+            if self._stopping:
+                return
+            sources, t = self._sources, self._t
+            for i, source in enumerate(sources):
+                stirred, failed = False, None
+                try:
+                    stirred = bool(source.observe(view, t))
+                except Exception as exc:  # a failing source must not take the monitor down
+                    failed = f"observe raised {type(exc).__name__}: {exc}"
+                with guard:
+                    if self._abandoned:
+                        return  # given up on while it ran: what it did is ignored
+                    if failed is not None:
+                        self.failed.append((source.name, failed))
+                    elif stirred:
+                        self.stirred.append(source.name)
+                    self._at = i + 1
+                    self._began = time.perf_counter()
+            done.release()
+
+
 class Monitor:
     """Watches a scene with a set of knowledge sources.
 
@@ -122,7 +246,8 @@ class Monitor:
         monitor does not close it.
     timeout:
         Seconds a source's ``setup``, ``generate`` or ``observe`` may take before it counts
-        as hung.
+        as hung: the monitor stops waiting for it, shows it as one ``<source>:source``
+        failure and does not call it again.
 
     Notes
     -----
@@ -162,6 +287,8 @@ class Monitor:
         self._stirred: set[str] = set()  # sources whose observe asked for a regeneration
         self._observe_failed: dict[str, str] = {}  # source -> why its observe (or setup) failed
         self._hung: set[str] = set()  # not to be asked again once their failure is shown
+        self._watch: _Watch | None = None  # the thread observe is asked on (made at need)
+        self._unwatch: weakref.finalize | None = None  # stops it if the monitor is dropped
         self._closed = False
         self._validated_rev = -1
         self.snapshot: Snapshot | None = None
@@ -211,11 +338,14 @@ class Monitor:
                 call()
             except Exception as exc:  # a failing source must not take the monitor down
                 error.append(f"{what} raised {type(exc).__name__}: {exc}")
+            except _Abandoned:  # given up on (below); it came back to Python code later
+                pass
 
         worker = threading.Thread(target=work, name=f"kb-expect:{source.name}", daemon=True)
         worker.start()
         worker.join(self.timeout)
         if worker.is_alive():
+            _abandon(worker)
             return f"{what} did not finish within {self.timeout:g} s", True
         return (error[0] if error else None), False
 
@@ -296,7 +426,16 @@ class Monitor:
     # -- running -----------------------------------------------------------------------------
     def feed(self, event: Event) -> None:
         """Apply a checked event to the scene, then let the observing sources look at it
-        (:meth:`KnowledgeSource.observe`)."""
+        (:meth:`KnowledgeSource.observe`).
+
+        The sources observe on the monitor's watch thread, one after the other, while this
+        waits: it returns when all did, or once one has not returned within ``timeout``
+        seconds. That one becomes one ``<source>:source`` failure ("observe took more
+        than the timeout of 10 s and was given up on") at the next validation and is not
+        asked again; its call's thread is abandoned, and whatever it does later is
+        ignored. Any thread may call this (one at a time: the monitor is not meant to be
+        shared between threads).
+        """
         if self._closed:
             self._check_open()
         apply_event(self.scene, event)
@@ -304,22 +443,38 @@ class Monitor:
             self._observe(event.t)
 
     def _observe(self, t: float) -> None:
-        view = self.view
-        for source in self._observers:
-            name = source.name
-            if name in self._dead or name in self._observe_failed:
-                continue
-            began = time.perf_counter()
-            try:
-                if source.observe(view, t):
-                    self._stirred.add(name)
-            except Exception as exc:  # a failing source must not take the monitor down
-                self._observe_failed[name] = f"observe raised {type(exc).__name__}: {exc}"
-            took = time.perf_counter() - began
-            if took > self.timeout:  # it runs on this thread: one that slow is not asked again
-                self._observe_failed[name] = (f"observe took {took:.3g} s, more than the "
-                                              f"timeout of {self.timeout:g} s")
-                self._hung.add(name)
+        """Ask the observing sources that are not dead or failed to observe the scene at
+        ``t``, on the watch thread, waiting at most ``timeout`` seconds for each."""
+        sources: Sequence[KnowledgeSource] = self._observers
+        if self._dead or self._observe_failed:
+            out = self._dead.union(self._observe_failed)
+            sources = [s for s in sources if s.name not in out]
+        while sources:
+            watch = self._watch or self._watch_start()
+            hung = watch.ask(sources, t, self.timeout)
+            if watch.stirred:
+                self._stirred.update(watch.stirred)
+            for name, reason in watch.failed:
+                self._observe_failed[name] = reason
+            if hung is None:
+                return
+            name = sources[hung].name  # it is not asked again; the rest are, on a new watch
+            self._observe_failed[name] = (f"observe took more than the timeout of "
+                                          f"{self.timeout:g} s and was given up on")
+            self._hung.add(name)
+            self._watch_drop()
+            sources = sources[hung + 1:]
+
+    def _watch_start(self) -> _Watch:
+        watch = self._watch = _Watch(self.view, f"kb-expect:observe:{self.scene.name}")
+        self._unwatch = weakref.finalize(self, watch.stop)  # not to outlive the monitor
+        return watch
+
+    def _watch_drop(self) -> None:
+        """Forget the watch (abandoned, or stopped when the monitor closes)."""
+        if self._unwatch is not None:
+            self._unwatch.detach()
+        self._watch = self._unwatch = None
 
     def validate(self, t: float | None = None, events: Iterable[str] = ()) -> Snapshot:
         """Regenerate what is needed, validate, record, and return the snapshot."""
@@ -381,6 +536,9 @@ class Monitor:
         if self._closed:
             return {}
         self._closed = True
+        if self._watch is not None:
+            self._watch.stop()
+            self._watch_drop()
         failures: dict[str, str] = {}
         for source in self.sources:
             try:
