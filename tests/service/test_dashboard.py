@@ -30,7 +30,7 @@ from kb_expect.io.bundled import resolve_world
 sync_api = pytest.importorskip("playwright.sync_api")
 
 CHROMIUM = Path("/usr/bin/chromium")
-FORK_ON_FLOOR = {"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 0.0]}}}
+FORK_ON_FLOOR: dict[str, Any] = {"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 0.0]}}}
 """An event that violates the breakfast's expectations: the fork on the kitchen floor."""
 HOSTILE_ID = "<img/src/onerror=window.__xss=1>"
 """An entity id that is an ``<img>`` with an ``onerror`` handler if parsed as HTML (ids

@@ -18,7 +18,7 @@
 (function () {
   const TOKEN_KEY = "kb-expect.token";
   const SVG_NS = "http://www.w3.org/2000/svg";
-  const SCENES_EVERY_MS = 4000;     // how often the scene list is refreshed
+  const SCENES_EVERY_MS = 2000;     // how often the scene list is refreshed
   const CHECK_GAP_MS = 250;         // the least time between two GET /check of one scene
   const MAX_POINTS = 20000;         // the plot keeps this many latest validations
   const STATUS_WORDS = {unready: "not ready", stale: "stale", failed: "failed",
@@ -607,20 +607,22 @@
     plot.dataset.lowest = String(y0);
 
     const axes = svg("g", {class: "axes"});
-    for (let i = 0; i <= 4; i++) {
-      const n = y0 + (1 - y0) * i / 4;
+    for (const n of ticks(y0, 1, 4)) {
       axes.append(svg("line", {x1: m.left, x2: width - m.right, y1: y(n), y2: y(n),
-                               class: i === 0 || i === 4 ? "grid strong" : "grid"}));
+                               class: n === y0 || n === 1 ? "grid strong" : "grid"}));
       const label = svg("text", {x: m.left - 6, y: y(n) + 4, class: "tick", "text-anchor": "end"});
       label.textContent = n.toFixed(2);
       axes.append(label);
     }
-    for (const t of ticks(t0, t1, Math.max(2, Math.floor(width / 110)))) {
+    const timeTicks = ticks(t0, t1, Math.max(2, Math.floor(width / 110)));
+    const step = timeTicks.length > 1 ? timeTicks[1] - timeTicks[0] : 1;
+    const digits = Math.max(0, Math.min(6, -Math.floor(Math.log10(step) + 1e-9)));
+    for (const t of timeTicks) {
       if (t < t0 || t > t1) continue;
       axes.append(svg("line", {x1: x(t), x2: x(t), y1: height - m.bottom, y2: height - m.bottom + 4,
                                class: "grid strong"}));
       const label = svg("text", {x: x(t), y: height - 8, class: "tick", "text-anchor": "middle"});
-      label.textContent = formatTime(t);
+      label.textContent = `${t.toFixed(digits)} s`;
       axes.append(label);
     }
     plot.append(axes);
