@@ -219,9 +219,9 @@ def test_sigkill_under_load_loses_no_acknowledged_event(state: Path, tmp_path: P
     try:
         assert [s.id for s in journal.scenes()] == ids
         for p in posters:
-            stored = [events for _, events in journal.batches(p.scene_id)]
-            assert stored[:len(p.acked)] == p.acked
-            assert stored[len(p.acked):] in ([], [p.in_flight])
+            journaled = [events for _, events in journal.batches(p.scene_id)]
+            assert journaled[:len(p.acked)] == p.acked
+            assert journaled[len(p.acked):] in ([], [p.in_flight])
     finally:
         journal.close()
 
