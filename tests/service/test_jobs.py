@@ -108,7 +108,7 @@ def _command_line(folder: Path, worlds: list[dict[str, Any]]) -> list[str]:
     return done.stdout.splitlines()
 
 
-def _workers() -> list[multiprocessing.Process]:
+def _workers() -> list[multiprocessing.process.BaseProcess]:
     return [p for p in multiprocessing.active_children() if p.name == "kb-expect:project"]
 
 
