@@ -252,7 +252,7 @@ def parse_events(raw: bytes, content_type: str, limit: int) -> list[Any]:
     """
     kind = content_type.split(";")[0].strip().lower()
     if kind in NDJSON:
-        events = []
+        events: list[Any] = []
         for i, line in enumerate(raw.split(b"\n")):
             if line.strip():
                 if len(events) >= limit:
@@ -281,7 +281,7 @@ def _check_scene_body(data: Any) -> tuple[Any, list[str] | None, str | None, flo
         raise InputError("must be an object with 'world'", field="body")
     extra = set(data) - {"world", "sources", "id", "period"}
     if extra:
-        raise InputError(f"unknown key; expected world, sources, id, period",
+        raise InputError("unknown key; expected world, sources, id, period",
                          field=sorted(extra)[0])
     if "world" not in data:
         raise InputError("is missing", field="world")
@@ -306,7 +306,8 @@ async def _on(host: SceneHost, fn: Callable[..., T], *args: Any) -> T:
 
 
 # -- the application ---------------------------------------------------------------------------
-def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = True) -> FastAPI:
+def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = True,
+               sources: Any = None) -> FastAPI:
     """The service's application.
 
     Parameters
@@ -318,6 +319,9 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
         (:class:`kb_expect.service.journal.Journal`).
     restore:
         Rebuild the journaled scenes when the application starts.
+    sources:
+        The :class:`~kb_expect.plugins.registry.SourceRegistry` that scenes' source names
+        are looked up in and ``GET /sources`` lists (default: the installed sources).
     """
     if not config.token:
         raise InputError("the service needs a token (kb_expect.service.auth.load_token)",
@@ -327,7 +331,7 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
 
         config.state.mkdir(parents=True, exist_ok=True)
         journal = Journal(config.state / "journal.sqlite")
-    registry = SceneRegistry(config.limits, config.data, journal)
+    registry = SceneRegistry(config.limits, config.data, journal, sources)
     check = token_checker(config.token)
     jobs: Any = None
 
@@ -363,11 +367,11 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
         return {"status": "ok", "version": __version__}
 
     @api.get("/sources", response_model=SourcesOut, tags=["service"])
-    async def sources() -> dict[str, Any]:
+    async def list_sources() -> dict[str, Any]:
         """The installed knowledge sources, as ``kb-expect sources --format json``."""
         from kb_expect.plugins.registry import SourceRegistry
 
-        infos = await asyncio.to_thread(lambda: SourceRegistry().all())
+        infos = await asyncio.to_thread(lambda: (sources or SourceRegistry()).all())
         return {"sources": [i.to_dict() for i in infos]}
 
     @api.post("/scenes", status_code=201, response_model=SceneCreated, tags=["scenes"],

@@ -52,6 +52,7 @@ from kb_expect.errors import (
     UnknownSourceError,
 )
 from kb_expect.io.events import Event, event_from_dict
+from kb_expect.plugins.registry import SourceRegistry
 from kb_expect.runtime.monitor import Snapshot
 from kb_expect.runtime.session import Session
 from kb_expect.service.config import ServiceLimits
@@ -168,11 +169,14 @@ class SceneHost:
         The service's limits (the entities a scene may grow to).
     journal:
         Where the scene is journaled, or ``None`` (nothing is durable: for tests).
+    registry:
+        Where source names are looked up (default: the installed sources).
     """
 
     def __init__(self, scene_id: str, world: Mapping[str, Any], sources: list[str] | None,
                  period: float | None, *, data: Path | None, limits: ServiceLimits,
-                 journal: JournalLike | None) -> None:
+                 journal: JournalLike | None, registry: SourceRegistry | None = None) -> None:
+        self._registry = registry
         self.id = scene_id
         self.world = dict(world)
         self.requested_sources = sources
@@ -215,7 +219,8 @@ class SceneHost:
         scene first if ``journal_it`` (a new scene, not one being restored)."""
         roots = [self._data] if self._data is not None else []
         try:
-            self._session = Session(self.world, self.requested_sources, mesh_roots=roots)
+            self._session = Session(self.world, self.requested_sources, mesh_roots=roots,
+                                    registry=self._registry)
         except UnknownSourceError as exc:  # the registry names its own field, 'source'
             raise InputError(exc.message, field="sources") from None
         try:
@@ -243,8 +248,8 @@ class SceneHost:
                 if overlay is None and ("add" in raw or "remove" in raw):
                     overlay = _Overlay(scene)
                     overlay.time = scene.time if last_t is None else last_t
-                event = event_from_dict(raw, overlay if overlay is not None else scene,
-                                        last_t=last_t)  # type: ignore[arg-type]
+                target: Any = overlay if overlay is not None else scene  # a scene to it
+                event = event_from_dict(raw, target, last_t=last_t)
             except InputError as exc:
                 field = f"events[{i}]"
                 if exc.field and exc.field != "event":
@@ -373,10 +378,13 @@ class SceneRegistry:
         ``--data``: the folder mesh files may come from.
     journal:
         The journal, or ``None`` (nothing durable).
+    sources:
+        Where source names are looked up (default: the installed sources).
     """
 
     def __init__(self, limits: ServiceLimits, data: Path | None,
-                 journal: JournalLike | None) -> None:
+                 journal: JournalLike | None, sources: SourceRegistry | None = None) -> None:
+        self.sources = sources
         self.limits = limits
         self.data = data
         self.journal = journal
@@ -434,7 +442,7 @@ class SceneRegistry:
              period: float | None) -> SceneHost:
         """A new, unopened host for a reserved id."""
         return SceneHost(scene_id, world, sources, period, data=self.data,
-                         limits=self.limits, journal=self.journal)
+                         limits=self.limits, journal=self.journal, registry=self.sources)
 
     def add(self, host: SceneHost) -> None:
         """Register an opened host under its reserved id."""
@@ -461,12 +469,12 @@ class SceneRegistry:
         done = []
         for js in self.journal.scenes():
             host = SceneHost(js.id, js.world, list(js.sources), js.period, data=self.data,
-                             limits=self.limits, journal=self.journal)
+                             limits=self.limits, journal=self.journal, registry=self.sources)
             try:
                 host.submit(host.open_now, journal_it=False, publish=False).result()
                 for _, batch in self.journal.batches(js.id):
-                    host.submit(lambda b=batch: host.post_now(b, journal_it=False,
-                                                              publish=False)).result()
+                    host.submit(host.post_now, batch, journal_it=False,
+                                publish=False).result()
             except KbExpectError as exc:
                 host.close()
                 raise KbExpectError(f"scene {js.id!r} cannot be restored from the "

@@ -119,13 +119,13 @@ def base_url(server: ServerProcess) -> str:
     return server.url
 
 
-def _app(state: Path, **limits: int):  # type: ignore[no-untyped-def]
+def _app(state: Path, sources: object = None, **limits: int):  # type: ignore[no-untyped-def]
     from kb_expect.service.app import create_app
     from kb_expect.service.config import ServiceConfig, ServiceLimits
 
     config = ServiceConfig(state=state, token=TOKEN, token_explicit=True,
                            limits=ServiceLimits(**limits))
-    return create_app(config)
+    return create_app(config, sources=sources)
 
 
 @pytest.fixture
@@ -148,14 +148,16 @@ def anon_client(tmp_path: Path) -> Iterator[object]:
 
 @pytest.fixture
 def make_client(tmp_path: Path, auth: dict[str, str]) -> Iterator[object]:
-    """A function of limits (``scenes=2``, ``body=1000``...) and an optional state folder
-    that returns a started in-process client sending the token; each is closed at the end."""
+    """A function of limits (``scenes=2``, ``body=1000``...), an optional state folder and
+    an optional ``sources`` registry (:class:`~kb_expect.plugins.registry.SourceRegistry`,
+    for test sources) that returns a started in-process client sending the token; each is
+    closed at the end."""
     from fastapi.testclient import TestClient
 
     made: list[TestClient] = []
 
-    def make(state: Path | None = None, **limits: int) -> TestClient:
-        client = TestClient(_app(state or tmp_path / f"state{len(made)}", **limits),
+    def make(state: Path | None = None, sources: object = None, **limits: int) -> TestClient:
+        client = TestClient(_app(state or tmp_path / f"state{len(made)}", sources, **limits),
                             headers=auth)
         client.__enter__()
         made.append(client)

@@ -104,7 +104,7 @@ def test_over_limit_events_is_413(make_client: Any, breakfast: dict[str, Any]) -
 
 def test_over_limit_scenes_is_422(make_client: Any, breakfast: dict[str, Any]) -> None:
     client = make_client(scenes=2)
-    for i in range(2):
+    for _ in range(2):
         assert client.post("/scenes", json={"world": breakfast, "sources": ["geometry"]}
                            ).status_code == 201
     r = client.post("/scenes", json={"world": breakfast, "sources": ["geometry"]})
