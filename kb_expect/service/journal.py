@@ -49,12 +49,21 @@ from the ``-wal`` file).
 Threads
 -------
 One connection, used under a lock: any thread may call any method. SQLite serialises
-writers anyway, and with ``FULL`` the ``fsync`` dominates each append (on the machine this
-was written on, an append of a batch of 10 events took about 1.6 ms and of 100 events
-about 2.1 ms, nearly all of it the ``fsync``), so one connection per thread would buy no
-write throughput and would add ``SQLITE_BUSY`` handling. :meth:`Journal.batches` reads in
-pages of :data:`PAGE` batches, taking the lock for each page, so a restart replaying a long
-scene never holds it while the caller validates.
+writers anyway, and with ``FULL`` the ``fsync`` dominates each append, so one connection per
+thread would buy no write throughput and would add ``SQLITE_BUSY`` handling. What does buy
+it is a *group commit*: batches that other threads append while one waits for its
+``fsync`` are committed together by the next writer, in one transaction and one ``fsync``
+(:meth:`Journal._commit_queued`); each is still answered only once it is durable.
+
+Measured on the machine this was written on (2 shared cores, a virtual disk whose ``fsync``
+took 0.5 to 8 ms depending on what else ran): encoding and inserting cost some 50 µs for a
+batch of 10 events and 280 µs for a batch of 100 (``synchronous=NORMAL``, no ``fsync``);
+with ``FULL``, one thread appending one batch after another took 0.6 to 6 ms a batch of 10
+and 0.8 to 8 ms a batch of 100 (p50, from a quiet to a busy disk), that is some 17,000 to
+24,000 events/s in batches of 100; eight threads appending batches of 10 at once stored
+3,500 batches/s with the group commit against 575 without it. :meth:`Journal.batches` reads
+in pages of :data:`PAGE` batches, taking the lock for each page, so a restart replaying a
+long scene never holds it while the caller validates.
 
 Schema (version 1, in ``PRAGMA user_version``; ``PRAGMA application_id`` is
 :data:`APPLICATION_ID`)
@@ -229,6 +238,19 @@ class JournaledScene:
 
 
 @dataclass(slots=True)
+class _Append:
+    """One batch waiting for the group commit (:meth:`Journal._commit_queued`), and then
+    its answer or its error."""
+
+    scene_id: str
+    count: int
+    text: str
+    done: bool = False
+    answer: tuple[int, int] = (0, 0)
+    error: KbExpectError | None = None
+
+
+@dataclass(slots=True)
 class _Counts:
     """What the journal knows of a live scene without asking SQLite."""
 
@@ -267,6 +289,8 @@ class Journal:
         self.path = Path(path)
         self.field = field
         self._lock = threading.Lock()
+        self._queue_lock = threading.Lock()
+        self._queue: list[_Append] = []
         self._db: sqlite3.Connection | None = None
         self._scenes: dict[str, _Counts] = {}
         checked = output_file(self.path, field or "path")
@@ -543,18 +567,63 @@ class Journal:
                 canonical_json(event, f"events[{i}]")
             raise InputError("expected a list of JSON event objects", field="events") \
                 from None
-        count = len(batch_list)
+        mine = _Append(scene_id, len(batch_list), text)
+        with self._queue_lock:
+            self._queue.append(mine)
         with self._lock:
+            if not mine.done:  # no earlier writer took it along: commit what is queued
+                self._commit_queued()
+        if mine.error is not None:
+            raise mine.error
+        return mine.answer
+
+    def _commit_queued(self) -> None:
+        """Group commit: store every queued batch in one transaction and one ``fsync``,
+        then answer each; call with the lock held.
+
+        While one writer waits for its ``fsync``, the batches of other threads queue up;
+        the next writer to get the lock commits them all at once, so concurrent scenes
+        share ``fsync``-s instead of waiting for one each. Each batch is still stored
+        whole and answered only once it is durable. A batch for a scene that is gone gets
+        its :class:`NotFoundError` alone; a failed write fails the group, and stores none
+        of it.
+        """
+        with self._queue_lock:
+            group, self._queue = self._queue, []
+        try:
             self._conn()
-            counts = self._counts(scene_id)
-            batch, total = counts.batches + 1, counts.events + count
-            self._write([
-                ("INSERT INTO batches (scene_no, batch, count, events) VALUES (?, ?, ?, ?)",
-                 (counts.scene_no, batch, count, text)),
-                ("UPDATE scenes SET batches = ?, events = ? WHERE scene_no = ?",
-                 (batch, total, counts.scene_no))])
+        except JournalError as exc:
+            for a in group:
+                a.error, a.done = exc, True
+            raise
+        rows: list[tuple[Any, ...]] = []
+        totals: dict[int, tuple[int, int]] = {}
+        taken: list[tuple[_Append, _Counts, int, int]] = []
+        for a in group:
+            try:
+                counts = self._counts(a.scene_id)
+            except NotFoundError as exc:
+                a.error, a.done = exc, True
+                continue
+            batch, total = totals.get(counts.scene_no, (counts.batches, counts.events))
+            batch, total = batch + 1, total + a.count
+            totals[counts.scene_no] = (batch, total)
+            rows.append((counts.scene_no, batch, a.count, a.text))
+            taken.append((a, counts, batch, total))
+        try:
+            if rows:
+                self._write([("UPDATE scenes SET batches = ?, events = ? WHERE scene_no = ?",
+                              (batch, total, scene_no))
+                             for scene_no, (batch, total) in totals.items()],
+                            many=("INSERT INTO batches (scene_no, batch, count, events) "
+                                  "VALUES (?, ?, ?, ?)", rows))
+        except JournalError as exc:
+            for a, _, _, _ in taken:
+                a.error, a.done = exc, True
+            return
+        for a, counts, batch, total in taken:
             counts.batches, counts.events = batch, total
-        return batch, total
+            a.answer, a.done = (batch, total), True
 
     def batches(self, scene_id: str) -> Iterator[tuple[int, list[dict[str, Any]]]]:
         """The scene's batches in order: ``(number, events)``, numbered from 1.
