@@ -617,10 +617,10 @@ class Client:
                         response.read()
                         raise _answer_error(response)
                     decoder = codecs.getincrementaldecoder("utf-8")("replace")
-                    for chunk in response.iter_raw():
+                    for chunk in response.iter_bytes():
                         for event in parser.feed(decoder.decode(chunk)):
                             item = _stream_item(event, last, alerts)
-                            if event.event == "snapshot" and event.id is not None:
+                            if event.event == "snapshot" and _seq(event.id) > _seq(last):
                                 last = event.id
                             failures = 0
                             if item is None:

@@ -20,7 +20,8 @@ from kb_expect.errors import InputError, ServiceError
 
 TOKEN = "s3cret"
 SNAPSHOTS = 7
-"""How many snapshots the stand-in stream has; it drops the connection after every 3."""
+"""How many snapshots the stand-in stream has; it drops the connection after every 3 new
+ones."""
 
 
 class StandIn(BaseHTTPRequestHandler):
@@ -75,16 +76,16 @@ class StandIn(BaseHTTPRequestHandler):
         return self.reply(200, {"accepted": len(body), "t": body[-1]["t"]})
 
     def stream(self) -> None:
-        """Snapshots after Last-Event-ID (the last seen one resent too, as a careless server
-        might), three at a time, then the connection is cut without ending the stream."""
+        """Snapshots after Last-Event-ID, three at a time, with the two before it sent again
+        first (as a careless server might), then the connection is cut mid-stream."""
         last = int(self.headers.get("Last-Event-ID", "0"))
         self.server.resumed_from.append(self.headers.get("Last-Event-ID"))
         self.send_response(200)
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Transfer-Encoding", "chunked")
         self.end_headers()
-        first = max(1, last)
-        for seq in range(first, min(first + 3, SNAPSHOTS + 1)):
+        end = min(last + 3, SNAPSHOTS)
+        for seq in range(max(1, last - 1), end + 1):
             text = (f"event: snapshot\r\nid: {seq}\r\n"
                     f'data: {{"t": {seq / 2}, "normality": 1.0, "violations": []}}\r\n\r\n')
             if seq == 2:
@@ -92,7 +93,7 @@ class StandIn(BaseHTTPRequestHandler):
             data = (": keep-alive\r\n\r\n" + text).encode()
             self.wfile.write(f"{len(data):x}\r\n".encode() + data + b"\r\n")
             self.wfile.flush()
-        if first + 3 > SNAPSHOTS:  # nothing more to send: wait for the client to leave
+        if end == SNAPSHOTS:  # nothing more to send: wait for the client to leave
             self.server.done.wait(5)
         self.close_connection = True
         self.connection.shutdown(socket.SHUT_RDWR)  # a dropped connection, mid-stream
@@ -207,7 +208,7 @@ def test_the_stream_reconnects_after_each_drop_and_misses_and_repeats_nothing(
     assert [s["seq"] for s in got] == list(range(1, SNAPSHOTS + 1))
     assert got[3] == {"t": 2.0, "normality": 1.0, "violations": [], "seq": 4}
     # it connected fresh, then resumed after the last snapshot it had, every time
-    assert server.resumed_from == [None, "3", "5"]
+    assert server.resumed_from == [None, "3", "6"]
 
 
 def test_the_stream_resumes_from_a_given_id_with_alerts_when_asked(server: Server) -> None:
@@ -228,7 +229,7 @@ def test_the_stream_stops_at_its_timeout(server: Server) -> None:
     with Client(url(server), token=TOKEN, timeout=5) as kb:
         start = time.monotonic()
         got = list(kb.stream("kitchen", last_event_id=SNAPSHOTS, timeout=1.0))
-    assert got == []  # the one it sends again, seq 7, is the one it already had
+    assert got == []  # the ones it sends again, 6 and 7, it had already
     assert time.monotonic() - start < 3
 
 
