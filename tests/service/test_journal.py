@@ -466,3 +466,31 @@ def test_canonical_json_refuses_what_json_cannot_hold() -> None:
         canonical_json(loop, "x")
     with pytest.raises(InputError, match="x: expected a JSON value"):
         canonical_json({"a": object()}, "x")
+
+
+def test_a_group_commit_fails_only_the_batch_of_a_deleted_scene(path: Path) -> None:
+    """Batches of several threads are committed together; one for a scene deleted
+    meanwhile is NotFoundError alone, the others are stored and counted."""
+    with Journal(path) as journal:
+        journal.create_scene("kept", WORLD, [], None)
+        journal.create_scene("gone", WORLD, [], None)
+        errors: list[BaseException] = []
+
+        def post(sid: str) -> None:
+            for i in range(30):
+                try:
+                    journal.append_events(sid, [event(float(i))])
+                except NotFoundError as exc:
+                    errors.append(exc)
+
+        threads = [threading.Thread(target=post, args=(sid,))
+                   for sid in ("kept", "kept", "gone", "kept")]
+        for t in threads:
+            t.start()
+        journal.delete_scene("gone")
+        for t in threads:
+            t.join()
+        [scene] = journal.scenes()
+        assert (scene.id, scene.batches, scene.events) == ("kept", 90, 90)
+        assert [b for b, _ in journal.batches("kept")] == list(range(1, 91))
+        assert all("no scene 'gone'" in str(e) for e in errors)
