@@ -126,9 +126,9 @@ class KnowledgeSource(ABC):
         only at validations), for the sources that override it, so an online source can
         keep a belief that needs every sample (a stop detector reading each tracked
         position). It reads the scene, never writes it, and should be quick: it runs on
-        the monitor's thread, so it cannot be cut short as :meth:`generate` is; a call
-        that takes longer than the monitor's timeout makes the source a failure that is
-        not asked again (a call that never returns blocks the monitor). Returning ``True``
+        the monitor's watch thread while ``Monitor.feed`` waits, at most the monitor's
+        timeout; a call that has not returned by then makes the source a failure that is
+        not asked again, and its thread is abandoned. Returning ``True``
         means "my expectations changed": the monitor calls :meth:`generate` at the next
         validation and adapts (:meth:`kb_expect.tree.pool.ExpectationPool.adapt`) the
         expectations that changed (:func:`kb_expect.runtime.monitor.signature`, which

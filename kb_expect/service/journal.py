@@ -65,9 +65,10 @@ and 0.8 to 8 ms a batch of 100 (p50, from a quiet to a busy disk), that is some 
 in pages of :data:`PAGE` batches, taking the lock for each page, so a restart replaying a
 long scene never holds it while the caller validates.
 
-Schema (version 1, in ``PRAGMA user_version``; ``PRAGMA application_id`` is
-:data:`APPLICATION_ID`)
-------------------------------------------------------------------------------------------
+Schema
+------
+Version 1, in ``PRAGMA user_version``; ``PRAGMA application_id`` is :data:`APPLICATION_ID`.
+
 ``scenes``
     ``(scene_no INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT UNIQUE, world TEXT, sources TEXT,
     period REAL NULL, created TEXT, batches INTEGER, events INTEGER)``: one row a scene;
