@@ -473,15 +473,14 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
                                  headers={"Cache-Control": "no-store",
                                           "X-Accel-Buffering": "no"})
 
-    try:
-        from kb_expect.service.jobs import JobManager, job_routes
-    except ImportError:  # helper S4's module is not there yet: no projection jobs
-        pass
-    else:
-        jobs = JobManager(max_queued=config.limits.jobs)
-        app.state.jobs = jobs
-        app.include_router(job_routes(jobs), dependencies=[Depends(authorized)],
-                           responses=_ERRORS)
+    from kb_expect.service.jobs import JobManager, job_routes
+
+    # projection jobs read meshes from the data folder only, as the scenes do
+    jobs = JobManager(max_queued=config.limits.jobs,
+                      mesh_roots=[str(config.data)] if config.data is not None else [])
+    app.state.jobs = jobs
+    app.include_router(job_routes(jobs), dependencies=[Depends(authorized)],
+                       responses=_ERRORS)
     app.include_router(api)
     _dashboard(app)
     app.add_middleware(BodyLimit, limit=config.limits.body)
