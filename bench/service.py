@@ -67,6 +67,20 @@ Where the figures do not hold:
 - The journal makes each batch durable (an fsync) before it is answered: the disk under
   the temporary folder (``TMPDIR``) is part of every figure.
 
+Measured here (2 cores shared with other work, 2026-12; two full runs, load 1.3 and 3.4 at
+the start): 800.9 and 801.0 events/s accepted of 800 offered, latency p50 0.2 / 0.8 ms, p99
+6.6 / 22.9 ms, 0 events lost, 0 snapshots missed, server RSS 342.0 → 346.1 MiB (+1.2 %);
+one scene: 1,275 / 885 events/s in batches of 10, 6,412 / 4,650 in batches of 100, 8,118 /
+8,810 in batches of 1000. The target of 10,000 events/s in batches of 100 is missed. Where a
+batch of 100 goes (in-process, the scene's own steps on its thread, no HTTP; 14,600
+events/s on an idle machine): checking the events 2.4 ms (``event_from_dict``: its
+``check_document`` and ``_plain`` walks), the journal's durable append 1.2 ms, feeding 2.0
+ms, validating 1.1 ms; over HTTP the POST takes 11.5 ms (p50), the rest being the client's
+JSON (0.9 ms to encode), the server's parse (about 1.2 ms to decode, with its duplicate-key
+hook) and the handoffs between the event loop, the scene's thread and the client process. A
+cProfile of the server's main thread under that load finds the event loop waiting
+(``epoll``) 70 % of the time: the scene's thread, one batch at a time, is the limit.
+
 Run: ``python bench/service.py [--scenes 8] [--rate 100] [--batch 10] [--seconds 30]
 [--sustain-batches 10,100,1000] [--sustain-seconds 10]``; ``--quick`` (CI smoke run): 2
 scenes, 5 s, then batches of 100 for 3 s. ``--profile FILE`` runs the server under
@@ -85,13 +99,12 @@ import math
 import os
 import random
 import socket
-import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
