@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import os
 import re
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
@@ -113,6 +114,17 @@ def _leaves(node: dict[str, Any]) -> Iterator[dict[str, Any]]:
         yield from _leaves(child)
 
 
+def wait_until(page: Any, expression: str, timeout_ms: int = WAIT_MS) -> None:
+    """Poll ``expression`` in the page until it is true. (Playwright's ``wait_for_function``
+    evaluates a string with ``eval`` inside the page, which the page's Content-Security-Policy
+    refuses now and then: ``EvalError ... 'unsafe-eval'``; ``page.evaluate`` is not subject
+    to it.)"""
+    deadline = time.monotonic() + timeout_ms / 1000
+    while not page.evaluate(expression):
+        assert time.monotonic() < deadline, f"the page never made {expression!r} true"
+        page.wait_for_timeout(50)
+
+
 def _rgb(css: str) -> tuple[int, ...]:
     return tuple(int(v) for v in re.findall(r"\d+", css)[:3])
 
@@ -154,7 +166,7 @@ def test_token_tree_and_a_live_violation(service: Any, api: httpx.Client, page: 
     assert violation.locator(".statement").text_content() == "fork_1 is not on the floor"
     assert "lowest point" in (violation.locator(".evidence").text_content() or "")
     assert violation.locator(".badge").text_content() == "0.00"
-    page.wait_for_function(f"document.getElementById('plot').dataset.points > {plotted}")
+    wait_until(page, f"document.getElementById('plot').dataset.points > {plotted}")
     assert page.locator("#plot .normality-line").get_attribute("d") != line
     assert page.evaluate("window.__sameDocument") is True
 
