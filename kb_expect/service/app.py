@@ -31,14 +31,14 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from kb_expect._version import __version__
-from kb_expect.base.checks import reject_json_constant, unique_pairs
+from kb_expect.base.checks import reject_json_constant, shown, unique_pairs
 from kb_expect.errors import InputError, KbExpectError, NotFoundError
 from kb_expect.service.auth import Unauthorized, token_checker
 from kb_expect.service.config import ServiceConfig
 from kb_expect.service.scenes import LimitExceeded, SceneHost, SceneRegistry
 from kb_expect.service.stream import StreamQueue, event_stream, last_event_id
 
-__all__ = ["create_app", "read_json", "parse_events", "STATIC"]
+__all__ = ["create_app", "read_json", "check_json_type", "parse_events", "STATIC"]
 
 T = TypeVar("T")
 
@@ -240,6 +240,21 @@ def read_json(raw: bytes, field: str = "body") -> Any:
         raise BadBody(f"invalid JSON: {exc}", field=field) from None
 
 
+def check_json_type(content_type: str, wanted: str = "application/json") -> None:
+    """Refuse (400, naming ``content-type``) a body declared as anything but JSON; none
+    declared is taken as JSON.
+
+    >>> check_json_type("application/json; charset=utf-8")
+    >>> check_json_type("text/plain")
+    Traceback (most recent call last):
+    ...
+    kb_expect.service.app.BadBody: content-type: must be application/json, got 'text/plain'
+    """
+    kind = content_type.split(";")[0].strip().lower()
+    if kind not in ("application/json", "") and not kind.endswith("+json"):
+        raise BadBody(f"must be {wanted}, got {kind!r}", field="content-type")
+
+
 def parse_events(raw: bytes, content_type: str, limit: int) -> list[Any]:
     """The events of a ``POST /scenes/{id}/events`` body: one JSON object, a JSON list of
     them, or JSON Lines (``application/x-ndjson``: one object a line, blank lines skipped).
@@ -259,9 +274,7 @@ def parse_events(raw: bytes, content_type: str, limit: int) -> list[Any]:
                     raise _too_many(limit)
                 events.append(read_json(line, f"events[{len(events)}] (line {i + 1})"))
         return events
-    if kind not in ("application/json", "") and not kind.endswith("+json"):
-        raise BadBody(f"must be application/json or application/x-ndjson, got {kind!r}",
-                      field="content-type")
+    check_json_type(kind, "application/json or application/x-ndjson")
     data = read_json(raw)
     events = data if isinstance(data, list) else [data]
     if len(events) > limit:
@@ -290,9 +303,11 @@ def _check_scene_body(data: Any) -> tuple[Any, list[str] | None, str | None, flo
                                     and all(isinstance(s, str) for s in sources)):
         raise InputError("must be a list of source names", field="sources")
     period = data.get("period")
+    # compared, not made a float first: an integer of 400 digits is JSON too (and NaN
+    # fails the comparison)
     if period is not None and (isinstance(period, bool) or not isinstance(period, int | float)
-                               or not math.isfinite(period) or not 0 <= period <= 1e6):
-        raise InputError(f"must be a number of seconds in [0, 1e6], got {period!r}",
+                               or not 0 <= period <= 1e6):
+        raise InputError(f"must be a number of seconds in [0, 1e6], got {shown(period)}",
                          field="period")
     scene_id = data.get("id")
     if scene_id is not None and not isinstance(scene_id, str):
@@ -352,7 +367,10 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
             if close is not None:
                 close()
 
+    # redirect_slashes off: a path with a slash too many (``/jobs/..%2F``) is a JSON 404,
+    # not a redirect to a path that the client never asked for
     app = FastAPI(title="kb-expect", version=__version__, lifespan=lifespan,
+                  redirect_slashes=False,
                   description="The knowledge-based reasoning service (SPEC §6). Every route "
                               "but GET /health and the dashboard's files needs the header "
                               "`Authorization: Bearer <token>`.")
@@ -380,6 +398,7 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
     async def create_scene(request: Request) -> dict[str, str]:
         """Make a scene from a world: its sources generate and validate once (snapshot 1).
         The scene is journaled before the answer."""
+        check_json_type(request.headers.get("content-type", ""))
         world, names, wanted, period = _check_scene_body(read_json(await request.body()))
         scene_id = registry.reserve(wanted, world)
         try:

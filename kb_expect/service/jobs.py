@@ -385,6 +385,8 @@ def _body(raw: bytes, content_type: str) -> Any:
                           object_pairs_hook=unique_pairs)
     except (UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"not valid JSON: {exc}", field="body") from None
+    except RecursionError:  # json's decoder gives up on nesting thousands deep
+        raise InputError("not valid JSON: nested too deeply", field="body") from None
 
 
 def job_routes(manager: JobManager) -> APIRouter:

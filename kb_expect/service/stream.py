@@ -52,12 +52,21 @@ def events_of(seq: int, line: Mapping[str, Any]) -> list[str]:
     return out
 
 
+MAX_SEQ = 2**63 - 1
+"""The largest sequence number (SQLite's INTEGER): a ``Last-Event-ID`` is bounded by it."""
+
+
 def last_event_id(header: str | None) -> int:
     """The sequence number a ``Last-Event-ID`` header resumes after (0: from the start of
     the live stream, for no header or one that is no number).
 
-    >>> last_event_id("12"), last_event_id(None), last_event_id("x")
-    (12, 0, 0)
+    A number beyond the journal's 64-bit sequence numbers is taken as the largest one
+    (the client has seen everything: it gets the snapshots to come, if ever any).
+
+    >>> last_event_id("12"), last_event_id(None), last_event_id("x"), last_event_id("-3")
+    (12, 0, 0, 0)
+    >>> last_event_id("9" * 30) == MAX_SEQ
+    True
     """
     if header is None:
         return 0
@@ -65,7 +74,7 @@ def last_event_id(header: str | None) -> int:
         value = int(header.strip())
     except ValueError:
         return 0
-    return max(value, 0)
+    return min(max(value, 0), MAX_SEQ)
 
 
 class StreamQueue:
