@@ -27,13 +27,19 @@ GRACE = 3.0
 """Seconds the open connections (event streams) get to end after a stop is asked."""
 
 
-def _server_class() -> Any:
+def _server_class(ready: str) -> Any:
     import uvicorn
 
     class Server(uvicorn.Server):  # type: ignore[misc]
         """uvicorn's server, whose signal handling ends the run and nothing more (uvicorn
         raises the caught signal again after shutting down, which would make the command
-        line end with 143)."""
+        line end with 143), and which says ``ready`` on standard error once it listens: a
+        SIGTERM after that line is a clean end (exit 0), never the default action."""
+
+        async def startup(self, sockets: Any = None) -> None:
+            await super().startup(sockets=sockets)
+            if self.started:
+                print(ready, file=sys.stderr, flush=True)
 
         @contextlib.contextmanager
         def capture_signals(self) -> Iterator[None]:
@@ -68,12 +74,12 @@ def serve(config: ServiceConfig, token_file: Path | None = None) -> int:
     app = create_app(config)
     where = f"token in {written}" if written is not None else \
         ("token from --token-file" if token_file is not None else "token from KB_EXPECT_TOKEN")
-    print(f"kb-expect serve: http://{config.host}:{config.port}/ ({where}; state in "
-          f"{config.state})", file=sys.stderr, flush=True)
+    ready = (f"kb-expect serve: http://{config.host}:{config.port}/ ({where}; state in "
+             f"{config.state})")
     uv = uvicorn.Config(app, host=config.host, port=config.port, log_level="warning",
                         timeout_graceful_shutdown=int(GRACE), lifespan="on",
                         access_log=False, server_header=False)
-    server = _server_class()(uv)
+    server = _server_class(ready)(uv)
     server.run()
     if not server.started:  # the port was taken, the lifespan failed: uvicorn said why
         return 1
