@@ -196,10 +196,45 @@ a number, a boolean or None), got object
     """
     if bounds is None:
         bounds = limits()
+    if type(event) is dict and event.keys() <= _FRAME_KEYS:
+        fast = _plain_frame(event, scene, last_t, bounds)
+        if fast is not None:
+            return fast
     if not isinstance(event, Mapping):
         raise InputError(f"must be an object, got {type(event).__name__}", field="event")
     check_document(event, "event", bounds.depth)  # bounds the recursion of _plain below
     return _checked(_plain(event, ""), scene, last_t, bounds)
+
+
+_FRAME_DEPTH = 4
+"""How deep a plain frame nests: the event, ``pose``, an entity's pose, its ``position``
+(whose numbers are one level further down, which :func:`check_document` does not count)."""
+
+
+def _plain_frame(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
+                 bounds: Limits) -> Event | None:
+    """A plain perception frame (``{t, pose, seen}`` of known movable entities, built of
+    exact dicts, lists, strings and floats or ints, as a JSON reader makes them) checked
+    without the walks of :func:`check_document` and :func:`_plain`, which cannot refuse
+    it: it nests :data:`_FRAME_DEPTH` levels, and its only strings are its keys and ids
+    the scene holds, which were checked when they came in. ``None`` for anything else or
+    anything wrong: the full check then refuses it, naming the field, exactly as before.
+
+    What it returns is what the full check returns for the same event: the positions are
+    fresh read-only arrays and ``seen`` a fresh tuple, so nothing refers into ``event``.
+    """
+    t = event.get("t")
+    if type(t) is not float or not -bounds.time <= t <= bounds.time \
+            or bounds.depth < _FRAME_DEPTH:
+        return None
+    floor_t = scene.time if last_t is None else max(scene.time, last_t)
+    if t < floor_t:
+        return None
+    poses = event.get("pose")
+    if poses is not None and (type(poses) is not dict
+                              or not all(type(id) is str for id in poses)):
+        return None  # a key that is a str subclass, or no string: the full check
+    return _fast_pose_frame(event, t, scene, bounds.coordinate)
 
 
 _SCALARS = frozenset({str, int, float, bool, type(None)})
