@@ -82,7 +82,8 @@ cProfile of the server's main thread under that load finds the event loop waitin
 (``epoll``) 70 % of the time: the scene's thread, one batch at a time, is the limit.
 
 Run: ``python bench/service.py [--scenes 8] [--rate 100] [--batch 10] [--seconds 30]
-[--sustain-batches 10,100,1000] [--sustain-seconds 10]``; ``--quick`` (CI smoke run): 2
+[--sustain-batches 10,100,1000] [--sustain-seconds 10] [--phase all|live|sustained]``
+(``--phase`` runs one phase only, for iterating on it); ``--quick`` (CI smoke run): 2
 scenes, 5 s, then batches of 100 for 3 s. ``--profile FILE`` runs the server under
 ``cProfile`` (its main thread: the HTTP event loop; the scenes' threads are not in it).
 Prints one JSON line. Targets (issue 15): ``latency_ms.p99`` ≤ 50 at 800 events/s
@@ -446,6 +447,13 @@ def batch_sizes(text: str) -> list[int]:
     return sizes
 
 
+def _no_live(rss: float | None) -> dict[str, Any]:
+    """The figures of phase 1 when ``--phase sustained`` skips it: none."""
+    return {"scene_ids": [], "latency_ms": {"p99": None}, "accepted_events_per_s": 0.0,
+            "rss_growth": None, "events_lost": 0, "rss_mb": {"start": rss, "end": None},
+            "children_rss_mb": {}}
+
+
 def load_avg() -> float | None:
     return round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
 
@@ -465,6 +473,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="CI smoke run: 2 scenes for 5 s, then batches of 100 for 3 s")
     parser.add_argument("--profile", type=Path, default=None,
                         help="run the server under cProfile, its stats into this file")
+    parser.add_argument("--phase", choices=("all", "live", "sustained"), default="all",
+                        help="run only phase 1 (live) or phase 2 (sustained); default both")
     args = parser.parse_args(argv)
     if args.quick:
         args.scenes, args.seconds, args.grace = 2, 5.0, 5.0
@@ -480,12 +490,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         try:
             startup_s = time.perf_counter() - t0
             rss_up, _ = memory(proc.pid)
-            live = live_load(url, proc.pid, world, args)
+            live = live_load(url, proc.pid, world, args) if args.phase != "sustained" \
+                else _no_live(rss_up)
             with Client(url, TOKEN, timeout=60.0) as kb:
                 for scene in live.pop("scene_ids"):
                     kb.delete_scene(scene)
             sustain = [sustained(url, world, b, args.sustain_seconds, args.seed + 100 + b)
-                       for b in args.sustain_batches]
+                       for b in args.sustain_batches] if args.phase != "live" else []
             rss_final, children_final = memory(proc.pid)
         finally:
             status = stop_server(proc)
@@ -496,15 +507,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     aggregate = live["accepted_events_per_s"]
     targets = {
         # judged only on a run that offers 800 events/s; missed if fewer were accepted
-        "p99_latency_le_50ms_at_800_events_per_s": None if args.scenes * args.rate < 800
+        "p99_latency_le_50ms_at_800_events_per_s": None
+        if args.scenes * args.rate < 800 or args.phase == "sustained"
         else p99 is not None and p99 <= 50 and aggregate >= 0.95 * 800,
         "sustained_ge_10000_events_per_s_batches_of_100": None if at_100 is None
         else at_100 >= 10_000,
         "rss_growth_le_10_percent": None if live["rss_growth"] is None
         else live["rss_growth"] <= 0.10,
-        "events_lost_0": live["events_lost"] == 0,
+        "events_lost_0": None if args.phase == "sustained" else live["events_lost"] == 0,
     }
-    print(json.dumps({"bench": "service", "quick": args.quick, **live,
+    print(json.dumps({"bench": "service", "quick": args.quick, "phase": args.phase, **live,
                       "sustained": sustain, "targets": targets,
                       "server_startup_s": round(startup_s, 3), "server_exit": status,
                       "cpus": os.cpu_count(), "load_avg_1m": [load_start, load_avg()]}))
