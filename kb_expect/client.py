@@ -17,12 +17,15 @@ Examples
 With a service running (``kb-expect serve``, which prints where it wrote its token):
 
 >>> from kb_expect.client import Client
->>> with Client("http://127.0.0.1:8765", token="...") as kb:  # doctest: +SKIP
-...     scene = kb.create_scene("worlds/breakfast.yaml")
-...     kb.post_events(scene, "worlds/breakfast_bump.jsonl")
-...     print(kb.check(scene)["normality"])
-...     for snapshot in kb.stream(scene, max_events=1, timeout=5):
-...         print(snapshot["seq"], snapshot["normality"])
+
+.. code-block:: python
+
+    with Client("http://127.0.0.1:8765", token="...") as kb:
+        scene = kb.create_scene("worlds/breakfast.yaml")
+        kb.post_events(scene, "worlds/breakfast_bump.jsonl")
+        print(kb.check(scene)["normality"])
+        for snapshot in kb.stream(scene, max_events=1, timeout=5):
+            print(snapshot["seq"], snapshot["normality"])
 
 Without a service, the pieces that need no network work on their own, as the stream's
 parser of Server-Sent Events:
@@ -372,9 +375,11 @@ class Client:
 
     Examples
     --------
-    >>> with Client() as kb:  # doctest: +SKIP
-    ...     kb.health()
-    {'status': 'ok', 'version': '0.1.0'}
+    .. code-block:: python
+
+        with Client() as kb:
+            kb.health()
+        # -> {'status': 'ok', 'version': '0.1.0'}
     """
 
     def __init__(self, url: str = DEFAULT_URL, token: str | None = None, *,
@@ -445,9 +450,11 @@ class Client:
 
         Examples
         --------
-        >>> kb.create_scene("worlds/breakfast.yaml", sources=["geometry"],
-        ...                 id="kitchen")  # doctest: +SKIP
-        'kitchen'
+        .. code-block:: python
+
+            kb.create_scene("worlds/breakfast.yaml", sources=["geometry"],
+                            id="kitchen")
+            # -> 'kitchen'
         """
         body: dict[str, Any] = {"world": read_world(world)}
         if sources is not None:
@@ -513,8 +520,10 @@ class Client:
 
         Examples
         --------
-        >>> kb.post_events("kitchen", "worlds/breakfast_bump.jsonl", batch=4)  # doctest: +SKIP
-        {'accepted': 9, 't': 6.0}
+        .. code-block:: python
+
+            kb.post_events("kitchen", "worlds/breakfast_bump.jsonl", batch=4)
+            # -> {'accepted': 9, 't': 6.0}
         """
         path = f"{_scene_path(scene_id)}/events"
         answer: dict[str, Any] = {"accepted": 0, "t": None}
@@ -591,8 +600,10 @@ class Client:
 
         Examples
         --------
-        >>> for snapshot in kb.stream("kitchen", timeout=10):  # doctest: +SKIP
-        ...     print(snapshot["seq"], snapshot["t"], snapshot["normality"])
+        .. code-block:: python
+
+            for snapshot in kb.stream("kitchen", timeout=10):
+                print(snapshot["seq"], snapshot["t"], snapshot["normality"])
         """
         if max_events is not None and max_events <= 0:
             return
