@@ -48,8 +48,10 @@ import sys
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import EntryPoint
 from typing import Any
+
+from kb_expect.plugins.entry import by_name
 
 __all__ = ["COMMANDS_GROUP", "Command", "CommandSet", "add_commands", "add_format",
            "wants_json"]
@@ -114,20 +116,9 @@ class CommandSet:
 
 
 def _entry_points(eps: Iterable[EntryPoint] | None) -> list[EntryPoint]:
-    """The entry points of :data:`COMMANDS_GROUP` (or ``eps``), by name; a name that two
-    distributions register differently is warned about and the first kept (as for
-    sources)."""
-    found = entry_points(group=COMMANDS_GROUP) if eps is None else eps
-    chosen: dict[str, EntryPoint] = {}
-    for ep in sorted(found, key=lambda e: (e.name, e.value)):
-        if ep.name in chosen:
-            if chosen[ep.name].value != ep.value:
-                warnings.warn(f"kb-expect command {ep.name!r} is registered twice "
-                              f"({chosen[ep.name].value} and {ep.value}); using the first",
-                              stacklevel=3)
-            continue
-        chosen[ep.name] = ep
-    return list(chosen.values())
+    """The entry points of :data:`COMMANDS_GROUP` (or ``eps``), one per name
+    (:func:`kb_expect.plugins.entry.by_name`)."""
+    return by_name(COMMANDS_GROUP, "kb-expect command", eps, stacklevel=4)
 
 
 def _problem(ep: EntryPoint, taken: set[str]) -> tuple[str | None, CommandSet]:

@@ -52,8 +52,10 @@ import os
 import threading
 import warnings
 from collections.abc import Callable, Iterable, Mapping
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import EntryPoint
 from typing import Any, Protocol, runtime_checkable
+
+from kb_expect.plugins.entry import by_name
 
 __all__ = ["JOBS_GROUP", "RESERVED", "Cancel", "Emit", "JobKind", "job_kinds"]
 
@@ -131,19 +133,9 @@ class JobKind(Protocol):
 
 
 def _entry_points(eps: Iterable[EntryPoint] | None) -> list[EntryPoint]:
-    """The entry points of :data:`JOBS_GROUP` (or ``eps``) by name; a name registered twice
-    differently is warned about and the first kept."""
-    found = entry_points(group=JOBS_GROUP) if eps is None else eps
-    chosen: dict[str, EntryPoint] = {}
-    for ep in sorted(found, key=lambda e: (e.name, e.value)):
-        if ep.name in chosen:
-            if chosen[ep.name].value != ep.value:
-                warnings.warn(f"kb-expect job kind {ep.name!r} is registered twice "
-                              f"({chosen[ep.name].value} and {ep.value}); using the first",
-                              stacklevel=3)
-            continue
-        chosen[ep.name] = ep
-    return list(chosen.values())
+    """The entry points of :data:`JOBS_GROUP` (or ``eps``), one per name
+    (:func:`kb_expect.plugins.entry.by_name`)."""
+    return by_name(JOBS_GROUP, "kb-expect job kind", eps, stacklevel=4)
 
 
 def _load(ep: EntryPoint) -> tuple[JobKind | None, str]:

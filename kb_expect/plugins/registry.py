@@ -17,10 +17,11 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import EntryPoint
 from typing import Any
 
 from kb_expect.errors import SourceError, UnknownSourceError
+from kb_expect.plugins.entry import by_name
 from kb_expect.plugins.source import KnowledgeSource
 
 __all__ = ["ENTRY_POINT_GROUP", "SourceInfo", "SourceRegistry"]
@@ -62,15 +63,8 @@ class SourceRegistry:
     """
 
     def __init__(self, eps: Iterable[EntryPoint] | None = None) -> None:
-        self._eps: dict[str, EntryPoint] = {}
-        found = entry_points(group=ENTRY_POINT_GROUP) if eps is None else eps
-        for ep in sorted(found, key=lambda e: (e.name, e.value)):
-            if ep.name in self._eps and self._eps[ep.name].value != ep.value:
-                warnings.warn(f"knowledge source {ep.name!r} is registered twice "
-                              f"({self._eps[ep.name].value} and {ep.value}); using the first",
-                              stacklevel=2)
-                continue
-            self._eps[ep.name] = ep
+        self._eps: dict[str, EntryPoint] = {
+            ep.name: ep for ep in by_name(ENTRY_POINT_GROUP, "knowledge source", eps)}
         self._loaded: dict[str, type[KnowledgeSource]] = {}
         self._errors: dict[str, str] = {}
 
