@@ -53,6 +53,7 @@ door closed
 from __future__ import annotations
 
 import ctypes
+import functools
 import threading
 import time
 import warnings
@@ -131,12 +132,16 @@ def _abandon(thread: threading.Thread) -> None:
 
 
 class _Watch:
-    """The thread on which a monitor's observing sources are asked to ``observe``.
+    """The thread on which a monitor applies events and asks its observing sources to
+    ``observe``.
 
-    :meth:`ask` hands it one event's time and the sources to ask, in order, and waits for
-    it to finish them. It times each call: when one has not returned within ``timeout``
-    seconds, :meth:`ask` gives up on the thread (it is abandoned, with what it does later)
-    and says which source hung, and the monitor makes a new watch for the ones after it.
+    :meth:`ask` hands it a batch of checked events and the sources to ask, and waits for it
+    to finish them: for each event it applies the event to the scene, then asks each source
+    in order (a source whose ``observe`` raised is not asked again). It times each call:
+    when one has not returned within ``timeout`` seconds, :meth:`ask` gives up on the
+    thread (it is abandoned, with what it does later) and says where it was, and the monitor
+    makes a new watch for what is left. One handoff serves a whole batch, so the service's
+    batches of 100 perception frames cost one wake-up, not a hundred.
 
     The handoff is two locks (``go`` and ``done``) that the two threads release for each
     other, the cheapest wake-up CPython has; a third, ``guard``, makes "the call returned"
@@ -151,38 +156,51 @@ class _Watch:
         self._done = threading.Lock()
         self._done.acquire()
         self._guard = threading.Lock()
+        self._events: Sequence[Event] = ()
         self._sources: Sequence[KnowledgeSource] = ()
-        self._t = 0.0
-        self._at = 0  # the index of the source being asked (len(sources): all returned)
-        self._began = 0.0  # when its call began (time.perf_counter)
+        self._apply: Callable[[Event], None] = _no_apply
+        self._start = 0
+        self._applied = False  # the first event of the batch was applied already
+        self._at: tuple[int, int] | None = None  # (event, source) being asked; None: all done
+        self._began = 0.0  # when that call began (time.perf_counter)
         self._abandoned = self._stopping = False
-        self.stirred: list[str] = []
-        """The names of the sources whose ``observe`` returned ``True`` for the event."""
-        self.failed: list[tuple[str, str]] = []
-        """``(name, reason)`` for each source whose ``observe`` raised for the event."""
+        self.error: BaseException | None = None
+        """What applying an event raised (the monitor raises it again), else ``None``."""
+        self.stirred: set[str] = set()
+        """The names of the sources whose ``observe`` returned ``True`` in the batch."""
+        self.failed: dict[str, str] = {}
+        """Why each source whose ``observe`` raised in the batch failed, by name."""
         self._thread = threading.Thread(target=self._work, name=name, daemon=True)
         self._thread.start()
 
-    def ask(self, sources: Sequence[KnowledgeSource], t: float, timeout: float) -> int | None:
-        """Have each of ``sources`` observe the view at ``t``, in order, and wait: ``None``
-        once all returned, else the index of the one that did not return within
-        ``timeout`` seconds (the thread is abandoned then: do not ask it again)."""
-        self.stirred.clear()
-        self.failed.clear()
-        self._sources, self._t, self._at = sources, t, 0
+    def ask(self, events: Sequence[Event], sources: Sequence[KnowledgeSource],
+            apply: Callable[[Event], None], timeout: float, *, start: int = 0,
+            applied: bool = False) -> tuple[int, int] | None:
+        """Apply ``events[start:]`` in order, each observed by ``sources`` after it is
+        applied, and wait: ``None`` once all is done, else ``(event, source)``, the indices
+        of the call that did not return within ``timeout`` seconds (the thread is abandoned
+        then: do not ask it again). With ``applied``, ``events[start]`` was applied already
+        (after a hang, the sources after the hung one still observe it)."""
+        self.stirred = set()
+        self.failed = {}
+        self.error = None
+        self._events, self._sources, self._apply = events, sources, apply
+        self._start, self._applied = start, applied
+        self._at = (start, 0)
         self._began = time.perf_counter()
         self._go.release()
         wait = timeout
         done = self._done
         while not done.acquire(True, wait):
             with self._guard:
-                if self._at >= len(sources):  # it just finished: done is being released
+                at = self._at
+                if at is None:  # it just finished: done is being released
                     break
                 left = self._began + timeout - time.perf_counter()
                 if left <= 0:
                     self._abandoned = True
                     _abandon(self._thread)
-                    return self._at
+                    return at
             wait = left
         else:
             return None
@@ -210,23 +228,42 @@ class _Watch:
             go.acquire()
             if self._stopping:
                 return
-            sources, t = self._sources, self._t
-            for i, source in enumerate(sources):
-                stirred, failed = False, None
-                try:
-                    stirred = bool(source.observe(view, t))
-                except Exception as exc:  # a failing source must not take the monitor down
-                    failed = f"observe raised {type(exc).__name__}: {exc}"
-                with guard:
-                    if self._abandoned:
-                        return  # given up on while it ran: what it did is ignored
-                    if failed is not None:
-                        self.failed.append((source.name, failed))
-                    elif stirred:
-                        self.stirred.append(source.name)
-                    self._at = i + 1
-                    self._began = time.perf_counter()
+            events, sources, apply = self._events, self._sources, self._apply
+            failed = self.failed
+            try:
+                for j in range(self._start, len(events)):
+                    event = events[j]
+                    if j != self._start or not self._applied:
+                        apply(event)
+                    t = event.t
+                    for i in range(len(sources)):
+                        source = sources[i]
+                        if source.name in failed:
+                            continue  # it raised earlier in the batch: not asked again
+                        with guard:
+                            self._at = (j, i)
+                            self._began = time.perf_counter()
+                        stirred, reason = False, None
+                        try:
+                            stirred = bool(source.observe(view, t))
+                        except Exception as exc:  # a failing source must not stop the others
+                            reason = f"observe raised {type(exc).__name__}: {exc}"
+                        with guard:
+                            if self._abandoned:
+                                return  # given up on while it ran: what it did is ignored
+                            if reason is not None:
+                                failed[source.name] = reason
+                            elif stirred:
+                                self.stirred.add(source.name)
+            except Exception as exc:  # applying an event failed: the caller raises it
+                self.error = exc
+            with guard:
+                self._at = None
             done.release()
+
+
+def _no_apply(event: Event) -> None:
+    """The watch's ``apply`` before it is given one."""
 
 
 class Monitor:
@@ -426,44 +463,86 @@ class Monitor:
     # -- running -----------------------------------------------------------------------------
     def feed(self, event: Event) -> None:
         """Apply a checked event to the scene, then let the observing sources look at it
-        (:meth:`KnowledgeSource.observe`).
+        (:meth:`KnowledgeSource.observe`): :meth:`feed_many` of one event."""
+        self.feed_many((event,))
 
-        The sources observe on the monitor's watch thread, one after the other, while this
-        waits: it returns when all did, or once one has not returned within ``timeout``
-        seconds. That one becomes one ``<source>:source`` failure ("observe took more
-        than the timeout of 10 s and was given up on") at the next validation and is not
-        asked again; its call's thread is abandoned, and whatever it does later is
-        ignored. Any thread may call this (one at a time: the monitor is not meant to be
-        shared between threads).
+    def feed_many(self, events: Sequence[Event]) -> None:
+        """Apply checked events to the scene in order, each observed by the observing
+        sources after it is applied, exactly as :meth:`feed` of each in turn.
+
+        With observing sources, the events are applied and observed on the monitor's watch
+        thread, one after the other, while this waits: it returns when all are done, or once
+        a source's ``observe`` has not returned within ``timeout`` seconds. That one
+        becomes one ``<source>:source`` failure ("observe took more than the timeout of
+        10 s and was given up on") at the next validation and is not asked again; its
+        call's thread is abandoned, whatever it does later is ignored, and the rest of the
+        batch goes on, on a new watch. One handoff serves the whole batch. Any thread may
+        call this (one at a time: the monitor is not meant to be shared between threads).
         """
         if self._closed:
             self._check_open()
-        apply_event(self.scene, event)
-        if self._observers:
-            self._observe(event.t)
+        if not self._observers:
+            scene = self.scene
+            for event in events:
+                apply_event(scene, event)
+            return
+        self._observe(events)
 
-    def _observe(self, t: float) -> None:
-        """Ask the observing sources that are not dead or failed to observe the scene at
-        ``t``, on the watch thread, waiting at most ``timeout`` seconds for each."""
-        sources: Sequence[KnowledgeSource] = self._observers
-        if self._dead or self._observe_failed:
-            out = self._dead.union(self._observe_failed)
-            sources = [s for s in sources if s.name not in out]
-        while sources:
+    def _observe(self, events: Sequence[Event]) -> None:
+        """Apply ``events`` and have the observing sources that are not dead or failed
+        observe after each, on the watch thread, waiting at most ``timeout`` seconds for
+        each call."""
+        start = 0
+        while start < len(events):
+            sources: Sequence[KnowledgeSource] = self._observers
+            if self._dead or self._observe_failed:
+                out = self._dead.union(self._observe_failed)
+                sources = [s for s in sources if s.name not in out]
+            if not sources:  # nobody left to ask: apply the rest here
+                scene = self.scene
+                for event in events[start:]:
+                    apply_event(scene, event)
+                return
             watch = self._watch or self._watch_start()
-            hung = watch.ask(sources, t, self.timeout)
-            if watch.stirred:
-                self._stirred.update(watch.stirred)
-            for name, reason in watch.failed:
-                self._observe_failed[name] = reason
+            # the scene's apply, not a method of the monitor: the idle watch must not keep
+            # the monitor alive (its finalizer stops the watch)
+            apply = functools.partial(apply_event, self.scene)
+            hung = watch.ask(events, sources, apply, self.timeout, start=start)
+            self._stirred.update(watch.stirred)
+            self._observe_failed.update(watch.failed)
+            if watch.error is not None:
+                raise watch.error
             if hung is None:
                 return
-            name = sources[hung].name  # it is not asked again; the rest are, on a new watch
+            at_event, at_source = hung
+            name = sources[at_source].name  # not asked again; the rest are, on a new watch
             self._observe_failed[name] = (f"observe took more than the timeout of "
                                           f"{self.timeout:g} s and was given up on")
             self._hung.add(name)
             self._watch_drop()
-            sources = sources[hung + 1:]
+            # go on after the hung call: the same event's later sources (it was applied),
+            # then the events after it
+            self._ask_rest_of_event(events[at_event], [
+                s for s in sources[at_source + 1:] if s.name not in self._observe_failed])
+            start = at_event + 1
+
+    def _ask_rest_of_event(self, event: Event, sources: Sequence[KnowledgeSource]) -> None:
+        """After a hang, ask the sources after the hung one to observe ``event`` (already
+        applied), on a new watch; a further hang is handled the same way."""
+        while sources:
+            watch = self._watch or self._watch_start()
+            apply = functools.partial(apply_event, self.scene)
+            hung = watch.ask((event,), sources, apply, self.timeout, applied=True)
+            self._stirred.update(watch.stirred)
+            self._observe_failed.update(watch.failed)
+            if hung is None:
+                return
+            name = sources[hung[1]].name
+            self._observe_failed[name] = (f"observe took more than the timeout of "
+                                          f"{self.timeout:g} s and was given up on")
+            self._hung.add(name)
+            self._watch_drop()
+            sources = [s for s in sources[hung[1] + 1:] if s.name not in self._observe_failed]
 
     def _watch_start(self) -> _Watch:
         watch = self._watch = _Watch(self.view, f"kb-expect:observe:{self.scene.name}")

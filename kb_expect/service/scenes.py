@@ -44,6 +44,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import (
     DuplicateIdError,
     InputError,
@@ -274,11 +275,10 @@ class SceneHost:
         if journal_it and self._journal is not None and checked:
             self._journal.append_events(self.id, list(events))
         session = self.session
-        for event in checked:
-            session.feed(event)
+        session.monitor.feed_many(checked)  # one handoff to the observing sources' thread
         if checked:
             self._pending = True
-            slack = 1e-9 * max(1.0, abs(session.scene.time))
+            slack = DEFAULT_TOLERANCES.time_slack * max(1.0, abs(session.scene.time))
             if self.period is None or \
                     session.scene.time >= self._last_validated + self.period - slack:
                 self._validate_now(publish)

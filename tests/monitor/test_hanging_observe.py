@@ -237,3 +237,61 @@ def test_an_observe_that_raises_is_still_asked_again() -> None:
     timed_feed(monitor, 1.0)
     assert flaky.events == 2
     monitor.close()
+
+
+class Recording(Counting):
+    """Records the scene time and fork_1's x at each event it observes: what it saw."""
+
+    name = "recording"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[tuple[float, float]] = []
+
+    def observe(self, scene: Any, t: float) -> bool:
+        super().observe(scene, t)
+        self.seen.append((t, float(scene.entity("fork_1").pose.position[0])))
+        return False
+
+
+def frames(monitor: Monitor, n: int) -> list[Any]:
+    """``n`` checked events moving fork_1 along x, t = 1, 2, ..."""
+    events = []
+    for k in range(1, n + 1):
+        line = f'{{"t": {float(k)}, "pose": {{"fork_1": {{"position": [{0.1 * k}, 0.3, 0.76]}}}}}}'
+        events.append(parse_event(line, monitor.scene, last_t=float(k - 1)))
+    return events
+
+
+def test_a_batch_is_observed_event_by_event_after_each_is_applied() -> None:
+    first, second = Recording(), Recording()
+    second.name = "recording_2"
+    with Monitor(load_world(WORLD), [first, second], timeout=TIMEOUT) as monitor:
+        events = frames(monitor, 5)
+        monitor.feed_many(events)
+        # each source saw each event once, with the scene as that event left it
+        want = [(float(k), 0.1 * k) for k in range(1, 6)]
+        for source in (first, second):
+            assert [t for t, _ in source.seen] == [t for t, _ in want]
+            assert [x for _, x in source.seen] == pytest.approx([x for _, x in want])
+        assert monitor.scene.time == 5.0
+        assert first.threads == {"kb-expect:observe:breakfast"}  # one handoff, on the watch
+
+
+@pytest.mark.parametrize("order", ["hung first", "hung last"])
+def test_a_hang_in_the_middle_of_a_batch_gives_up_on_it_and_the_batch_goes_on(
+        order: str) -> None:
+    hung, recording = Blocking(at=3), Recording()
+    sources = [hung, recording] if order == "hung first" else [recording, hung]
+    with Monitor(load_world(WORLD), [*sources, GeometrySource()], timeout=TIMEOUT) as monitor:
+        events = frames(monitor, 6)
+        began = time.perf_counter()
+        monitor.feed_many(events)
+        took = time.perf_counter() - began
+        assert TIMEOUT * 0.9 <= took <= TIMEOUT + SLACK  # one timeout, for the one hang
+        # every event applied, and the well-behaved source saw all six, in order
+        assert monitor.scene.time == 6.0
+        assert [t for t, _ in recording.seen] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        assert recording.seen[-1][1] == pytest.approx(0.6)
+        assert hung.calls == 3  # asked up to the event it hung at, never again
+        assert_given_up(monitor.validate(), hung.name)
