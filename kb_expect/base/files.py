@@ -26,7 +26,7 @@ from kb_expect.base.limits import change_hint
 from kb_expect.errors import InputError
 
 __all__ = ["os_problem", "show_path", "check_path_text", "read_bytes", "check_folder",
-           "output_folder", "output_file"]
+           "output_folder", "output_file", "remove_new_database"]
 
 _SHOWN = 120
 """At most this many characters of a path are repeated in a message."""
@@ -162,3 +162,20 @@ def output_file(path: str | os.PathLike[str], field: str) -> Path:
     except (OSError, ValueError, RuntimeError) as exc:
         raise InputError(f"{show_path(p)}: {os_problem(exc)}", field=field) from None
     return p
+
+
+def remove_new_database(path: str | os.PathLike[str]) -> None:
+    """Remove an empty SQLite database file (and its ``-wal``, ``-shm`` and ``-journal``)
+    that a failed opening created, so a refused path is left as it was; a file that holds
+    anything is never touched, and a failure to remove is ignored (the opening's own error
+    is the one that matters)."""
+    p = Path(path)
+    try:
+        if p.stat().st_size != 0:
+            return
+        for extra in ("-wal", "-shm", "-journal"):
+            Path(str(p) + extra).unlink(missing_ok=True)
+        p.unlink()
+    except OSError:
+        pass
+

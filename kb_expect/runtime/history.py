@@ -126,7 +126,7 @@ from types import TracebackType
 from typing import Any, Literal
 
 from kb_expect.base.checks import check_int
-from kb_expect.base.files import check_path_text, os_problem, show_path
+from kb_expect.base.files import check_path_text, os_problem, remove_new_database, show_path
 from kb_expect.errors import InputError, KbExpectError
 from kb_expect.runtime.stored import StoredViolation
 
@@ -360,7 +360,7 @@ class HistoryStore:
                 self._db.close()
                 self._db = None
             if not existed:
-                self._remove_created()
+                remove_new_database(self.path)
             if isinstance(exc, sqlite3.DatabaseError):
                 raise self._error(f"cannot open as a kb-expect history database ({exc})") \
                     from None
@@ -407,19 +407,6 @@ class HistoryStore:
         except (OSError, ValueError) as exc:
             raise self._error(os_problem(exc)) from None
         return exists
-
-    def _remove_created(self) -> None:
-        """Remove the empty database file this store created (and its ``-wal``, ``-shm``)
-        when opening it failed: a refused path is left as it was."""
-        p = Path(self.path)
-        try:
-            if p.stat().st_size != 0:
-                return
-            for extra in ("-wal", "-shm", "-journal"):
-                Path(self.path + extra).unlink(missing_ok=True)
-            p.unlink()
-        except OSError:
-            pass
 
     def _open_schema(self, synchronous: str) -> None:
         db = self._db

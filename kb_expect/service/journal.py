@@ -124,7 +124,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from kb_expect.base.files import os_problem, output_file, show_path
+from kb_expect.base.files import os_problem, output_file, remove_new_database, show_path
 from kb_expect.errors import DuplicateIdError, InputError, KbExpectError, NotFoundError
 
 __all__ = ["Journal", "JournaledScene", "JournalError", "SCHEMA_VERSION", "APPLICATION_ID",
@@ -311,7 +311,7 @@ class Journal:
                 self._db.close()
                 self._db = None
             if not existed:
-                _remove_new(checked)
+                remove_new_database(checked)
             if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
                 raise self._error("the journal is open in another process (is another "
                                   "kb-expect serve using this state?)") from None
@@ -758,16 +758,3 @@ def _event_dict(event: object, i: int) -> dict[str, Any]:
         raise InputError(f"expected an event object, got {type(event).__name__}",
                          field=f"events[{i}]")
     return dict(event)
-
-
-def _remove_new(path: Path) -> None:
-    """Remove the empty database (and its ``-wal`` and ``-shm``) that a failed opening
-    created: a refused path is left as it was."""
-    try:
-        if path.stat().st_size != 0:
-            return
-        for extra in ("-wal", "-shm", "-journal"):
-            Path(str(path) + extra).unlink(missing_ok=True)
-        path.unlink()
-    except OSError:
-        pass
