@@ -38,7 +38,7 @@ from kb_expect.scene.graph import SceneGraph
 from kb_expect.tree.nodes import NormalityNode
 
 __all__ = ["start", "step", "leaf", "modules_loaded", "shared_data", "require_data",
-           "chattr_immutable", "load_script", "data_folder"]
+           "chattr_immutable", "load_script", "data_folder", "install_plugin"]
 
 
 def _checkouts() -> list[Path]:
@@ -120,6 +120,38 @@ def require_data(*paths: Path) -> None:
     if os.environ.get("CI"):
         pytest.fail(message + "; under CI, missing data fails", pytrace=False)
     pytest.skip(message)
+
+
+def install_plugin(site: Path, dist: str, entry_points: Mapping[str, Mapping[str, str]], *,
+                   modules: Mapping[str, str] | None = None, version: str = "1.0") -> Path:
+    r"""Install a plug-in for real into the folder ``site``: each of ``modules`` (name →
+    source, dedented) as ``<name>.py``, and a ``<dist>-<version>.dist-info`` folder whose
+    ``entry_points.txt`` registers ``entry_points`` (group → {name: "module:attr"}). Put
+    ``site`` on ``sys.path`` (or ``PYTHONPATH`` for a subprocess) and
+    :func:`importlib.metadata.entry_points` finds them, as it finds a ``pip install``-ed
+    package: how a source's or a command's entry point is tested without a package build.
+    The dist-info folder is returned.
+
+    >>> import tempfile
+    >>> site = Path(tempfile.mkdtemp())
+    >>> info = install_plugin(site, "lamps", {"kb_expect.sources": {"lamps": "lamps:Lamps"}},
+    ...                       modules={"lamps": "class Lamps: ..."})
+    >>> info.name, (info / "entry_points.txt").read_text()
+    ('lamps-1.0.dist-info', '[kb_expect.sources]\nlamps = lamps:Lamps\n')
+    """
+    import textwrap
+
+    for name, source in (modules or {}).items():
+        (site / f"{name}.py").write_text(textwrap.dedent(source), encoding="utf-8")
+    info = site / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n",
+                                   encoding="utf-8")
+    text = "".join(f"[{group}]\n" + "".join(f"{name} = {target}\n"
+                                             for name, target in eps.items())
+                   for group, eps in entry_points.items())
+    (info / "entry_points.txt").write_text(text, encoding="utf-8")
+    return info
 
 
 def chattr_immutable(on: bool, *paths: Path) -> bool:

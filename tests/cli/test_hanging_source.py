@@ -21,6 +21,8 @@ from typing import Any
 
 import pytest
 
+from kb_expect.testing import install_plugin
+
 ROOT = Path(__file__).resolve().parents[2]
 BREAKFAST = ROOT / "worlds" / "breakfast.yaml"
 BUMP = ROOT / "worlds" / "breakfast_bump.jsonl"
@@ -56,14 +58,10 @@ class Hanging(KnowledgeSource):
 
 def install(site: Path, how: str) -> None:
     """Write the plug-in module and its dist-info (entry point ``hanging``)."""
-    (site / "hanging_kb_source.py").write_text(textwrap.dedent(HANGING_SOURCE)
-                                               .replace("{how}", how))
-    info = site / "hanging_kb_source-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: hanging-kb-source\n"
-                                   "Version: 1.0\n")
-    (info / "entry_points.txt").write_text(
-        "[kb_expect.sources]\nhanging = hanging_kb_source:Hanging\n")
+    install_plugin(site, "hanging-kb-source",
+                   {"kb_expect.sources": {"hanging": "hanging_kb_source:Hanging"}},
+                   modules={"hanging_kb_source": textwrap.dedent(HANGING_SOURCE)
+                            .replace("{how}", how)})
 
 
 def find(node: dict[str, Any], key: str) -> dict[str, Any] | None:

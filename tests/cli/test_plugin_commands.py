@@ -13,7 +13,6 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 import warnings
 from collections.abc import Iterator
 from importlib.metadata import entry_points
@@ -24,6 +23,7 @@ import pytest
 from kb_expect.cli.main import BUILT_IN_NAMES, build_parser
 from kb_expect.cli.parser import Parser
 from kb_expect.plugins.commands import COMMANDS_GROUP, CommandSet, add_commands
+from kb_expect.testing import install_plugin
 
 GOOD = '''
 from kb_expect.errors import InputError
@@ -95,14 +95,8 @@ PROBLEMS = {
 
 
 def install(site: Path) -> None:
-    (site / "good_kb_command.py").write_text(textwrap.dedent(GOOD), encoding="utf-8")
-    (site / "broken_kb_command.py").write_text(textwrap.dedent(BROKEN), encoding="utf-8")
-    info = site / "kb_commands-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: kb-commands\nVersion: 1.0\n",
-                                   encoding="utf-8")
-    lines = "".join(f"{name} = {target}\n" for name, target in ENTRY_POINTS.items())
-    (info / "entry_points.txt").write_text(f"[{COMMANDS_GROUP}]\n{lines}", encoding="utf-8")
+    install_plugin(site, "kb-commands", {COMMANDS_GROUP: ENTRY_POINTS},
+                   modules={"good_kb_command": GOOD, "broken_kb_command": BROKEN})
 
 
 @pytest.fixture
@@ -143,12 +137,7 @@ def test_a_good_plugin_adds_its_commands_and_each_broken_one_is_warned_and_skipp
 
 
 def test_a_name_two_distributions_register_is_warned_and_the_first_kept(site: Path) -> None:
-    info = site / "kb_commands_again-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: kb-commands-again\n"
-                                   "Version: 1.0\n", encoding="utf-8")
-    (info / "entry_points.txt").write_text(f"[{COMMANDS_GROUP}]\nhello = other_module:add\n",
-                                           encoding="utf-8")
+    install_plugin(site, "kb-commands-again", {COMMANDS_GROUP: {"hello": "other_module:add"}})
     _, sub = _subparsers()
     eps = [ep for ep in entry_points(group=COMMANDS_GROUP) if ep.name == "hello"]
     assert len(eps) == 2

@@ -16,11 +16,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+
+from kb_expect.testing import install_plugin
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLD = str(ROOT / "worlds" / "breakfast.yaml")
@@ -110,13 +111,8 @@ class BoomSource(KnowledgeSource):
 def plugin(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """``PYTHONPATH`` for a process that has the ``boom`` source installed."""
     folder = tmp_path_factory.mktemp("plugin")
-    (folder / "boom_plugin.py").write_text(textwrap.dedent(BOOM), encoding="utf-8")
-    info = folder / "boom_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: boom-plugin\nVersion: 0.1\n",
-                                   encoding="utf-8")
-    (info / "entry_points.txt").write_text(
-        "[kb_expect.sources]\nboom = boom_plugin:BoomSource\n", encoding="utf-8")
+    install_plugin(folder, "boom-plugin", {"kb_expect.sources": {"boom": "boom_plugin:BoomSource"}},
+                   modules={"boom_plugin": BOOM}, version="0.1")
     return {"PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])}
 
 
@@ -167,14 +163,9 @@ def interrupted_plugin(tmp_path_factory: pytest.TempPathFactory) -> dict[str, st
     """``PYTHONPATH`` for a process that has the command ``interrupted`` installed through
     the entry-point group ``kb_expect.commands``."""
     folder = tmp_path_factory.mktemp("command_plugin")
-    (folder / "interrupted_plugin.py").write_text(textwrap.dedent(INTERRUPTED),
-                                                  encoding="utf-8")
-    info = folder / "interrupted_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(
-        "Metadata-Version: 2.1\nName: interrupted-plugin\nVersion: 0.1\n", encoding="utf-8")
-    (info / "entry_points.txt").write_text(
-        "[kb_expect.commands]\ninterrupted = interrupted_plugin:add\n", encoding="utf-8")
+    install_plugin(folder, "interrupted-plugin",
+                   {"kb_expect.commands": {"interrupted": "interrupted_plugin:add"}},
+                   modules={"interrupted_plugin": INTERRUPTED}, version="0.1")
     return {"PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])}
 
 

@@ -11,7 +11,6 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import pytest
 import kb_expect
 from kb_expect import InputError, KnowledgeSource, SourceError, SourceRegistry, UnknownSourceError
 from kb_expect.expectations.status import Status
-from kb_expect.testing import modules_loaded
+from kb_expect.testing import install_plugin, modules_loaded
 
 FAKE_SOURCE = '''
 from kb_expect import KnowledgeSource, LogicalExpectation, Reads
@@ -82,13 +81,8 @@ PLUGIN_MODULES = ("fake_kb_source", "broken_kb_source", "needy_kb_source", "odd_
 def install(site: Path, dist: str, modules: dict[str, str], entry_points: dict[str, str],
             version: str = "1.0") -> None:
     """Write modules and a dist-info directory registering them in kb_expect.sources."""
-    for name, source in modules.items():
-        (site / f"{name}.py").write_text(textwrap.dedent(source))
-    info = site / f"{dist.replace('-', '_')}-{version}.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
-    lines = "\n".join(f"{name} = {target}" for name, target in entry_points.items())
-    (info / "entry_points.txt").write_text(f"[kb_expect.sources]\n{lines}\n")
+    install_plugin(site, dist, {"kb_expect.sources": entry_points}, modules=modules,
+                   version=version)
 
 
 @pytest.fixture

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import select
 import sys
-import textwrap
 import threading
 import time
 import warnings
@@ -22,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from kb_expect.plugins.jobs import JOBS_GROUP, Cancel, JobKind, job_kinds
+from kb_expect.testing import install_plugin
 
 GOOD = '''
 from kb_expect.errors import InputError
@@ -87,14 +87,8 @@ PROBLEMS = {
 
 @pytest.fixture
 def site(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    (tmp_path / "good_kb_job.py").write_text(textwrap.dedent(GOOD), encoding="utf-8")
-    (tmp_path / "broken_kb_job.py").write_text(textwrap.dedent(BROKEN), encoding="utf-8")
-    info = tmp_path / "kb_jobs-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: kb-jobs\nVersion: 1.0\n",
-                                   encoding="utf-8")
-    lines = "".join(f"{name} = {target}\n" for name, target in ENTRY_POINTS.items())
-    (info / "entry_points.txt").write_text(f"[{JOBS_GROUP}]\n{lines}", encoding="utf-8")
+    install_plugin(tmp_path, "kb-jobs", {JOBS_GROUP: ENTRY_POINTS},
+                   modules={"good_kb_job": GOOD, "broken_kb_job": BROKEN})
     monkeypatch.syspath_prepend(str(tmp_path))
     yield tmp_path
     for name in ("good_kb_job", "broken_kb_job"):

@@ -10,13 +10,14 @@ and a cleared marker, without a reload, matching the alerts of the scene's histo
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
+
+from kb_expect.testing import install_plugin
 
 from . import test_dashboard
 from .conftest import TOKEN, ServerProcess, start_server
@@ -48,12 +49,9 @@ WORLD: dict[str, Any] = {
 @pytest.fixture(scope="module")
 def smoky_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     site = tmp_path_factory.mktemp("site")
-    (site / "smoke_kb_source.py").write_text(textwrap.dedent(SMOKE_SOURCE))
-    info = site / "smoke_kb_source-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: smoke-kb-source\n"
-                                   "Version: 1.0\n")
-    (info / "entry_points.txt").write_text("[kb_expect.sources]\nsmoke = smoke_kb_source:Smoke\n")
+    install_plugin(site, "smoke-kb-source",
+                   {"kb_expect.sources": {"smoke": "smoke_kb_source:Smoke"}},
+                   modules={"smoke_kb_source": SMOKE_SOURCE})
     server = start_server(tmp_path_factory.mktemp("smoky") / "state",
                           env={"PYTHONPATH": str(site)})
     yield server
