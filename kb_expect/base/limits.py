@@ -58,6 +58,9 @@ class Limits:
         Largest absolute angle given in radians, such as a region's yaw (1e3 rad).
     speed:
         Largest speed, such as a robot's average navigation speed (10 m/s).
+    path_points:
+        Most points of a robot's planned path in a navigation event (10,000: a path
+        sampled every 5 cm across a 500 m campus; a household planner gives tens).
     mesh_scale_min, mesh_scale_max:
         A mesh's ``scale`` (1e-6 to 1e3).
     depth:
@@ -96,6 +99,7 @@ class Limits:
     time: float = 1e10
     angle: float = 1e3
     speed: float = 10.0
+    path_points: int = 10_000
     mesh_scale_min: float = 1e-6
     mesh_scale_max: float = 1e3
     depth: int = 32

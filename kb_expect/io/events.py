@@ -6,8 +6,27 @@ the same object already in Python (:func:`event_from_dict`, what
 are refused for the same reasons, with an error naming the field. Each event is checked
 completely against the scene *before* anything is applied, so a rejected one changes
 nothing. Within a line, changes apply in this order: ``add``,
-``remove``, ``pose``, ``agents``, ``state``, ``context``, ``seen``. An entity given a pose
+``remove``, ``pose``, ``agents`` (positions, then navigations), ``state``, ``context``,
+``seen``. An entity given a pose
 counts as seen. A line with only ``t`` changes nothing and asks for validation.
+
+**Navigation** (SPEC §3). A robot's ``agents`` entry may carry ``navigation``: an object
+``{"goal": ..., "path": [[x, y], ...]}`` when a navigation started or was replanned, or
+``null`` when it ended. It is checked in full, each problem naming its field
+(``agents.robot.navigation.path[2]``):
+
+* only an agent whose type is a ``Robot`` navigates; any other is refused;
+* ``goal`` is the id of a region of the scene, or a point ``[x, y]``;
+* ``path`` is a list of 1 to ``path_points`` (10,000) points ``[x, y]`` of finite numbers
+  within the ``coordinate`` limit, from the robot to the goal (one point: the robot is at
+  the goal already);
+* no other key, and both keys are required.
+
+The entry may give ``navigation`` without ``position`` or ``pose`` (the robot reports a
+new plan between position samples): its position is then unchanged. The navigation is
+applied after the positions of the line (:meth:`~kb_expect.scene.graph.SceneGraph.
+set_navigation`: a navigation toward the goal in progress is a replan and keeps its start
+time; ``null`` while none is in progress changes nothing).
 
 Examples
 --------
@@ -48,7 +67,7 @@ from kb_expect.base.files import os_problem
 from kb_expect.base.limits import Limits, change_hint, limits
 from kb_expect.errors import InputError
 from kb_expect.io.world import parse_agent, parse_entity
-from kb_expect.scene.graph import FLOOR_ID, Agent, Entity, SceneGraph
+from kb_expect.scene.graph import FLOOR_ID, Agent, Entity, Navigation, SceneGraph
 from kb_expect.scene.transforms import (
     Array,
     Pose,
@@ -60,6 +79,8 @@ __all__ = ["Event", "parse_event", "event_from_dict", "apply_event", "read_event
 
 _KEYS = {"t", "pose", "agents", "state", "context", "add", "remove", "seen"}
 _FRAME_KEYS = {"t", "pose", "seen"}
+_AGENT_KEYS = {"position", "orientation", "pose", "navigation"}
+_NAVIGATION_KEYS = {"goal", "path"}
 
 
 _NO_CONTEXT: Mapping[str, Any] = MappingProxyType({})
@@ -77,12 +98,15 @@ class Event(NamedTuple):
     add: tuple[Entity | Agent, ...] = ()
     remove: tuple[str, ...] = ()
     seen: tuple[str, ...] = ()
+    navigation: tuple[tuple[str, Navigation | None], ...] = ()
+    """Each robot's navigation reported in the line: a :class:`~kb_expect.scene.graph.
+    Navigation` planned at ``t`` (started, or replanned), or ``None`` (it ended)."""
 
     @property
     def only_time(self) -> bool:
         """True for a line with only ``t``: a request for validation."""
         return not (self.poses or self.agents or self.state or self.context or self.add
-                    or self.remove or self.seen)
+                    or self.remove or self.seen or self.navigation)
 
 
 _DECODER = json.JSONDecoder(parse_constant=reject_json_constant, object_pairs_hook=unique_pairs)
@@ -124,7 +148,7 @@ def _fast_pose_frame(obj: dict[str, Any], t: float, scene: SceneGraph, bound: fl
 def _frame_event(t: float, poses: tuple[tuple[str, Pose], ...], seen: tuple[str, ...]
                  ) -> Event:
     """``Event(t, poses=poses, seen=seen)``, made without the named tuple's ``__new__``."""
-    return _tuple_new(Event, (t, poses, (), (), _NO_CONTEXT, (), (), seen))
+    return _tuple_new(Event, (t, poses, (), (), _NO_CONTEXT, (), (), seen, ()))
 
 
 _tuple_new = tuple.__new__
@@ -290,6 +314,10 @@ def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) 
     check_document(obj, "event", bounds.depth)
 
     check_type = scene.meta.get("check_type") or (lambda ty, f: ty)
+
+    def is_robot(type_: str) -> bool:
+        return bool(scene.is_a(type_, "Robot"))
+
     base, allowed = scene.meta.get("base"), scene.meta.get("allowed", ())
     added: list[Entity | Agent] = []
     if "add" in obj and not isinstance(obj["add"], list):
@@ -300,7 +328,8 @@ def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) 
         ty = spec.get("type")
         is_agent = isinstance(ty, str) and scene.ontology is not None and \
             scene.ontology.known(ty) and scene.is_a(ty, "Agent")
-        node: Entity | Agent = parse_agent(spec, f, check_type, t) if is_agent else \
+        node: Entity | Agent = parse_agent(spec, f, check_type, t, is_robot=is_robot) \
+            if is_agent else \
             parse_entity(spec, f, check_type, base, allowed, t, scene.has_floor)
         if node.id in scene or any(a.id == node.id for a in added):
             raise InputError(f"duplicate id {node.id!r}", field=f"{f}.id")
@@ -336,6 +365,7 @@ def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) 
     poses = tuple((entity_id(id, f"pose.{id}"), Pose.parse(p, f"pose.{id}"))
                   for id, p in _dict(obj.get("pose", {}), "pose").items())
     agents: list[tuple[str, Array, Array | None]] = []
+    navigation: list[tuple[str, Navigation | None]] = []
     for id, spec in _dict(obj.get("agents", {}), "agents").items():
         f = f"agents.{id}"
         if id in gone or (id not in scene and id not in new_ids) or (
@@ -344,8 +374,18 @@ def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) 
             raise InputError(f"unknown agent {id!r}", field=f)
         spec = _dict(spec, f)
         pose = spec.get("pose")
-        if set(spec) - {"position", "orientation", "pose"}:
-            raise InputError("expected position (and orientation) or pose", field=f)
+        if set(spec) - _AGENT_KEYS:
+            raise InputError("expected position (and orientation) or pose, and for a robot "
+                             "navigation", field=f)
+        if "navigation" in spec:
+            type_ = next((a.type for a in added if a.id == id), None) or scene.agent(id).type
+            if not is_robot(type_):
+                raise InputError(f"only a robot navigates; {id!r} is a {type_}",
+                                 field=f"{f}.navigation")
+            navigation.append((id, _navigation(spec["navigation"], f"{f}.navigation", scene,
+                                               t, bounds)))
+            if spec.keys() == {"navigation"}:
+                continue  # a new plan alone: the position stays
         if pose is not None:
             p = Pose.parse(pose, f"{f}.pose")
             agents.append((id, p.position, p.orientation))
@@ -363,7 +403,48 @@ def _checked(raw: Any, scene: SceneGraph, last_t: float | None, bounds: Limits) 
         if id in gone or (id not in scene and id not in new_ids):
             raise InputError(f"unknown id {id!r}", field=f"seen[{i}]")
     return Event(t, poses, tuple(agents), state, context, tuple(added), tuple(removed),
-                 tuple(seen))
+                 tuple(seen), tuple(navigation))
+
+
+def _navigation(value: Any, field: str, scene: SceneGraph, t: float, bounds: Limits
+                ) -> Navigation | None:
+    """An ``agents`` entry's ``navigation`` checked (see the module docstring): the
+    navigation planned at ``t``, or ``None`` for ``null``."""
+    if value is None:
+        return None
+    spec = _dict(value, field)
+    extra = sorted(set(spec) - _NAVIGATION_KEYS)
+    if extra:
+        raise InputError(f"unknown key {extra[0]!r}; expected goal and path",
+                         field=f"{field}.{extra[0]}")
+    for key in ("goal", "path"):
+        if key not in spec:
+            raise InputError("is missing", field=f"{field}.{key}")
+    goal: str | tuple[float, float]
+    raw_goal = spec["goal"]
+    if isinstance(raw_goal, str):
+        if raw_goal not in scene or scene.kind(raw_goal) != "region":
+            raise InputError(f"{shown(raw_goal)} is not a region of the scene; a goal is a "
+                             "region id or a point [x, y]", field=f"{field}.goal")
+        goal = raw_goal
+    elif isinstance(raw_goal, list):
+        gx, gy = check_vector(raw_goal, f"{field}.goal", n=2, bound=bounds.coordinate).tolist()
+        goal = (gx, gy)
+    else:
+        raise InputError(f"must be a region id or a point [x, y], got {shown(raw_goal)}",
+                         field=f"{field}.goal")
+    path = spec["path"]
+    if not isinstance(path, list) or not path:
+        raise InputError(f"must be a non-empty list of points [x, y], got {shown(path)}",
+                         field=f"{field}.path")
+    if len(path) > bounds.path_points:
+        raise InputError(f"has {len(path):,} points, more than the limit of "
+                         f"{bounds.path_points:,} {change_hint('path_points')}",
+                         field=f"{field}.path")
+    coordinate = bounds.coordinate
+    points = [check_vector(p, f"{field}.path[{i}]", n=2, bound=coordinate).tolist()
+              for i, p in enumerate(path)]
+    return Navigation.plan(goal, points, t)
 
 
 def apply_event(scene: SceneGraph, event: Event) -> None:
@@ -380,6 +461,8 @@ def apply_event(scene: SceneGraph, event: Event) -> None:
         scene.set_pose(id, pose, event.t)
     for id, position, orientation in event.agents:
         scene.set_agent(id, position, event.t, orientation)
+    for id, navigation in event.navigation:
+        scene.set_navigation(id, navigation)
     for id, facts in event.state:
         scene.set_state(id, facts)
     if event.context:

@@ -10,6 +10,12 @@ A world may add two optional fields beside SPEC §2:
     ``types: {Toaster: [Appliance, KitchenItem]}``. Any other unknown type is an error.
 ``floor: none``
     no implicit floor.
+
+A robot agent may have ``speed`` (SPEC §3): its average navigation speed in m/s, a
+number from :data:`MIN_SPEED` (0.001 m/s) to the ``speed`` limit (10 m/s); the navigation
+source uses 0.3 m/s when it is left out. Only a robot (a type that is a ``Robot`` in the
+ontology) navigates, so ``speed`` on any other agent (a Person) is an error naming the
+field: a person's walking speed is not what the navigation source would take it for.
 """
 
 from __future__ import annotations
@@ -49,10 +55,14 @@ __all__ = ["load_world", "parse_world", "read_document", "parse_entity", "parse_
 
 WORLD_FORMAT = "kb-expect/world@1"
 
+MIN_SPEED = 1e-3
+"""The slowest navigation speed a robot agent may have (1 mm/s): a slower one would make
+an expected travel time beyond any log's length."""
+
 _TOP = {"format", "name", "time", "context", "regions", "entities", "agents", "floor", "types"}
 _REGION = {"id", "type", "box"}
 _ENTITY = {"id", "type", "pose", "shape", "parts", "mass", "friction", "state"}
-_AGENT = {"id", "type", "position", "pose"}
+_AGENT = {"id", "type", "position", "pose", "speed"}
 
 
 class _Lines(dict):  # type: ignore[type-arg]
@@ -365,7 +375,8 @@ def _parse(doc: Any, file: Path | None, ontology: Any, mesh_roots: Sequence[Path
 
     for i, item in enumerate(_list(root, "agents")):
         try:
-            scene.add_agent(parse_agent(item, f"agents[{i}]", types.check_agent, t0))
+            scene.add_agent(parse_agent(item, f"agents[{i}]", types.check_agent, t0,
+                                        is_robot=lambda ty: scene.is_a(ty, "Robot")))
         except InputError as exc:
             raise exc.located(line=_item_line(item) or line_at(root, exc.field)) from None
     scene.meta.update(file=file, base=base, allowed=tuple(allowed), check_type=types.check)
@@ -400,8 +411,25 @@ def parse_entity(item: Any, f: str, check_type: TypeCheck, base: Path | None,
                   _facts(ent.get("state", {}), f"{f}.state"), last_seen=t0)
 
 
-def parse_agent(item: Any, f: str, check_type: TypeCheck, t0: float) -> Agent:
-    """One SPEC §2 agent mapping, checked."""
+def parse_agent(item: Any, f: str, check_type: TypeCheck, t0: float, *,
+                is_robot: Callable[[str], bool] | None = None) -> Agent:
+    """One SPEC §2 agent mapping, checked (also used for the events' ``add``).
+
+    ``is_robot`` tells whether a type is a robot's: ``speed`` is refused for any other
+    agent (``None``: every agent may have one).
+
+    >>> from kb_expect.scene.graph import Agent
+    >>> a = parse_agent({"id": "robot", "type": "Robot", "position": [0, 0, 0], "speed": 0.5},
+    ...                 "agents[0]", lambda ty, f: ty, 0.0, is_robot=lambda ty: ty == "Robot")
+    >>> a.speed
+    0.5
+    >>> parse_agent({"id": "p", "type": "Person", "position": [0, 0, 0], "speed": 1},
+    ...             "agents[1]", lambda ty, f: ty, 0.0, is_robot=lambda ty: ty == "Robot")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: agents[1].speed: only a robot has a navigation speed; \
+'Person' is not a Robot
+    """
     ag = check_mapping(item, f)
     check_keys(ag, _AGENT, f)
     if ("position" in ag) == ("pose" in ag):
@@ -412,8 +440,15 @@ def parse_agent(item: Any, f: str, check_type: TypeCheck, t0: float) -> Agent:
     else:
         position = check_vector(ag["position"], f"{f}.position", bound=limits().coordinate)
         orientation = None
-    return Agent(_id(ag, f), check_type(ag.get("type"), f"{f}.type"), position, orientation,
-                 last_seen=t0)
+    type_ = check_type(ag.get("type"), f"{f}.type")
+    speed = None
+    if "speed" in ag:
+        if is_robot is not None and not is_robot(type_):
+            raise InputError(f"only a robot has a navigation speed; {type_!r} is not a Robot",
+                             field=f"{f}.speed")
+        speed = check_number(ag["speed"], f"{f}.speed", positive=True)
+        check_limit(speed, f"{f}.speed", "speed", unit=" m/s", low=MIN_SPEED)
+    return Agent(_id(ag, f), type_, position, orientation, last_seen=t0, speed=speed)
 
 
 _ORIGIN = np.zeros(3)

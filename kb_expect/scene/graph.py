@@ -5,18 +5,19 @@ type, pose, shape, mass, state, and when it was last seen. Derived relations (``
 ``near``, ``on``) are computed lazily, cached against the graph's revision, and handed out
 read-only. Every change bumps the revision and is logged by *key*:
 
-============== ==============================================
-key            what changed
-============== ==============================================
-``pose:ID``    an entity's pose
-``state:ID``   an entity's state facts
-``agent:ID``   an agent's position
-``context:K``  the context key K
-``structure``  something was added or removed
-``type:T``     an entity or agent of ontology class T was added or removed
-``agents``     an agent was added or removed
-``seen:ID``    an entity was observed again (no pose change)
-============== ==============================================
+================= ==============================================
+key               what changed
+================= ==============================================
+``pose:ID``       an entity's pose
+``state:ID``      an entity's state facts
+``agent:ID``      an agent's position
+``navigation:ID`` a robot's navigation started, was replanned or ended
+``context:K``     the context key K
+``structure``     something was added or removed
+``type:T``        an entity or agent of ontology class T was added or removed
+``agents``        an agent was added or removed
+``seen:ID``       an entity was observed again (no pose change)
+================= ==============================================
 
 so a source regenerates, and an expectation revalidates, only when what it reads changed
 (:meth:`SceneGraph.changes_since`). Knowledge sources get a :class:`SceneView`, which has
@@ -44,7 +45,7 @@ from kb_expect.scene.relations import PLACEHOLDER_RELATIONS, RelationProvider
 from kb_expect.scene.shapes import Shape, aabb, local_bounds
 from kb_expect.scene.transforms import IDENTITY_QUATERNION, Array, Pose, yaw_quaternion
 
-__all__ = ["Region", "Entity", "Agent", "SceneGraph", "SceneView", "SceneKey",
+__all__ = ["Region", "Entity", "Agent", "Navigation", "SceneGraph", "SceneView", "SceneKey",
            "SceneTolerances", "FLOOR_ID"]
 
 FLOOR_ID = "floor"
@@ -209,14 +210,71 @@ _new = object.__new__
 
 
 @dataclass(frozen=True, slots=True)
+class Navigation:
+    """A robot's navigation as it reported it (SPEC §3): toward ``goal`` along ``path``.
+
+    Attributes
+    ----------
+    goal:
+        A region id, or a point ``(x, y)`` in the world frame.
+    path:
+        The planned path, 2-D points in the world frame from the robot to the goal (at
+        least one point).
+    length:
+        The path's length in metres: the sum of its segments (0 for a single point).
+    started:
+        When the navigation toward this goal started (kept when it is replanned).
+    planned:
+        When ``path`` was planned: ``started``, or the time of the latest replan.
+
+    Examples
+    --------
+    >>> nav = Navigation.plan("wp_2", [(1.0, 2.0), (3.0, 2.0), (3.0, 5.0)], t=10.0)
+    >>> nav.length, nav.started, nav.planned
+    (5.0, 10.0, 10.0)
+    >>> nav.replanned(Navigation.plan("wp_2", [(2.0, 2.0), (2.0, 5.0)], t=12.0)).started
+    10.0
+    """
+
+    goal: str | tuple[float, float]
+    path: tuple[tuple[float, float], ...]
+    length: float
+    started: float
+    planned: float
+
+    @classmethod
+    def plan(cls, goal: str | tuple[float, float], path: Iterable[Iterable[float]],
+             t: float) -> Navigation:
+        """A navigation toward ``goal`` along ``path`` that starts (is planned) at ``t``."""
+        points = tuple((float(x), float(y)) for x, y in path)
+        length = math.fsum(math.hypot(bx - ax, by - ay)
+                           for (ax, ay), (bx, by) in zip(points, points[1:]))
+        return cls(goal, points, length, float(t), float(t))
+
+    def replanned(self, new: Navigation) -> Navigation:
+        """``new`` as a replan of this navigation: the same goal keeps this one's start
+        (the time spent so far still counts); another goal is a new navigation."""
+        if new.goal != self.goal:
+            return new
+        return replace(new, started=self.started)
+
+
+@dataclass(frozen=True, slots=True)
 class Agent:
-    """A person or a robot; ``position`` is its ground point."""
+    """A person or a robot; ``position`` is its ground point.
+
+    ``speed`` is a robot's average navigation speed in m/s (``None``: not given, a source
+    uses its default); ``navigation`` the robot's current navigation, ``None`` while it
+    is not navigating (see :meth:`SceneGraph.set_navigation`).
+    """
 
     id: str
     type: str
     position: Array
     orientation: Array | None = None
     last_seen: float = 0.0
+    speed: float | None = None
+    navigation: Navigation | None = None
 
 
 class SceneGraph:
@@ -448,6 +506,25 @@ class SceneGraph:
                                                orientation=orientation
                                                if orientation is not None else a.orientation)
         self._touch(f"agent:{id}")
+
+    def set_navigation(self, id: str, navigation: Navigation | None) -> None:
+        """A robot's navigation started, was replanned, or ended (``None``).
+
+        A navigation toward the goal of the one in progress is a replan: it keeps that
+        one's ``started`` (:meth:`Navigation.replanned`); one toward another goal starts
+        anew. ``None`` while none is in progress changes nothing (a robot may report that
+        it is not navigating in every frame). A change is logged as ``navigation:ID``.
+        """
+        a = self.agent(id)
+        current = a.navigation
+        if navigation is None:
+            if current is None:
+                return
+            new = None
+        else:
+            new = navigation if current is None else current.replanned(navigation)
+        self._attrs[id]["data"] = replace(a, navigation=new)
+        self._touch(f"navigation:{id}")
 
     def set_context(self, facts: Mapping[str, Any]) -> None:
         """Merge facts into the context."""
