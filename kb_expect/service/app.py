@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import math
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
@@ -37,6 +38,8 @@ from kb_expect.service.auth import Unauthorized, token_checker
 from kb_expect.service.config import ServiceConfig
 from kb_expect.service.scenes import LimitExceeded, SceneHost, SceneRegistry
 from kb_expect.service.stream import StreamQueue, event_stream, last_event_id
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = ["create_app", "read_json", "check_json_type", "parse_events", "STATIC"]
 
@@ -320,6 +323,38 @@ async def _on(host: SceneHost, fn: Callable[..., T], *args: Any) -> T:
     return await asyncio.wrap_future(host.submit(fn, *args))
 
 
+async def _posted(host: SceneHost, events: list[Any]) -> dict[str, Any]:
+    """Post a batch on the scene's thread and return its answer as soon as it is journaled
+    (:meth:`SceneHost.post_now`'s ``acknowledge``), not once it is applied and validated; a
+    refused batch raises here as before. A failure after the answer (a bug: checked events
+    apply) cannot reach the client any more and is logged."""
+    loop = asyncio.get_running_loop()
+    acked: asyncio.Future[dict[str, Any]] = loop.create_future()
+
+    def settle(answer: dict[str, Any]) -> None:
+        if not acked.done():  # the request may have been cancelled meanwhile
+            acked.set_result(answer)
+
+    def acknowledge(answer: dict[str, Any]) -> None:
+        loop.call_soon_threadsafe(settle, answer)
+
+    work = asyncio.wrap_future(host.submit(host.post_now, events, acknowledge=acknowledge))
+    await asyncio.wait((acked, work), return_when=asyncio.FIRST_COMPLETED)
+    if acked.done():
+        work.add_done_callback(_log_late_failure)
+        return acked.result()
+    return work.result()  # refused before it was journaled: raises the InputError
+
+
+def _nothing() -> None:
+    """Submitted to a scene's thread to wait for what was submitted before it."""
+
+
+def _log_late_failure(work: asyncio.Future[Any]) -> None:
+    if not work.cancelled() and work.exception() is not None:
+        _LOG.error("a journaled batch failed while being applied", exc_info=work.exception())
+
+
 # -- the application ---------------------------------------------------------------------------
 def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = True,
                sources: Any = None) -> FastAPI:
@@ -420,8 +455,10 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
 
     @api.get("/scenes/{scene_id}", response_model=SceneOut, tags=["scenes"])
     async def get_scene(scene_id: str) -> dict[str, Any]:
-        """One scene: its world, sources, and latest time and normality."""
-        return registry.get(scene_id).describe()
+        """One scene: its world, sources, and latest time and normality (after every batch
+        answered before this request is applied and validated)."""
+        host = registry.get(scene_id)
+        return await _on(host, host.describe)
 
     @api.delete("/scenes/{scene_id}", status_code=204, tags=["scenes"])
     async def delete_scene(scene_id: str) -> Response:
@@ -446,7 +483,7 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
         raw = await request.body()
         events = parse_events(raw, request.headers.get("content-type", "application/json"),
                               config.limits.events)
-        return await _on(host, host.post_now, events)
+        return await _posted(host, events)
 
     @api.get("/scenes/{scene_id}/expectations", response_model=ExpectationsOut,
              tags=["scenes"])
@@ -466,9 +503,10 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
     async def history(scene_id: str, since: float | None = None) -> list[dict[str, Any]]:
         """The snapshots (replay lines with ``seq``) recorded at times ``t >= since``
         (every one without ``since``), in order."""
-        registry.get(scene_id)
+        host = registry.get(scene_id)
         if since is not None and not math.isfinite(since):
             raise InputError(f"must be a finite number, got {since!r}", field="since")
+        await _on(host, _nothing)  # the batches answered before are validated and recorded
         rows = await asyncio.to_thread(journal.snapshots, scene_id, 0, since)
         return [line for _, line in rows]
 

@@ -19,7 +19,10 @@ A batch of events (:meth:`SceneHost.post_now`) goes through four steps:
    :class:`~kb_expect.errors.InputError` naming its index and field
    (``events[3].pose.cup_1.position: ...``), and nothing of the batch is applied.
 2. **Journaled** (:meth:`~kb_expect.service.journal.Journal.append_events`: durable when it
-   returns), before anything is answered.
+   returns), and then **answered**: the request's answer does not wait for steps 3 and 4,
+   which the scene's thread does while the client prepares its next batch. Anything asked of
+   the scene later (the next batch, a check, the expectations) runs after them, on the same
+   thread, so every read after an answer sees the batch applied.
 3. **Applied**, in order.
 4. **Validated**: after every batch, or, for a scene made with a ``period``, when the batch
    has moved the scene's time ``period`` seconds or more past the last validation. Each
@@ -109,14 +112,15 @@ class _Overlay:
     the ids added and removed so far, and the latest time; everything else is the scene's.
 
     Only what the event checker asks of a scene is answered here (``in``, ``kind``,
-    ``time``); ``_attrs`` is empty so that its fast path for plain frames hands every event
-    to the full check, which asks those.
+    ``agent``, ``time``); ``_attrs`` is empty so that its fast path for plain frames hands
+    every event to the full check, which asks those.
     """
 
     def __init__(self, scene: Any) -> None:
         self._scene = scene
         self._attrs: dict[str, Any] = {}
         self.kinds: dict[str, str] = {}
+        self.added: dict[str, Any] = {}  # id -> the record an earlier event adds
         self.gone: set[str] = set()
         self.time = float(scene.time)
 
@@ -126,6 +130,12 @@ class _Overlay:
     def kind(self, id: str) -> str:
         return self.kinds[id] if id in self.kinds else str(self._scene.kind(id))
 
+    def agent(self, id: str) -> Any:
+        """The agent ``id`` (its type decides whether it may navigate), added earlier in
+        the batch or the scene's."""
+        node = self.added.get(id)
+        return node if node is not None else self._scene.agent(id)
+
     def apply(self, event: Event) -> None:
         """What ``event`` changes of what this overlay answers."""
         from kb_expect.scene.graph import Agent
@@ -133,9 +143,11 @@ class _Overlay:
         self.time = event.t
         for node in event.add:
             self.kinds[node.id] = "agent" if isinstance(node, Agent) else "entity"
+            self.added[node.id] = node
             self.gone.discard(node.id)
         for id in event.remove:
             self.kinds.pop(id, None)
+            self.added.pop(id, None)
             self.gone.add(id)
 
     def __getattr__(self, name: str) -> Any:  # meta, ontology, is_a, has_floor, ...
@@ -268,13 +280,28 @@ class SceneHost:
         return checked
 
     def post_now(self, events: Sequence[Any], *, journal_it: bool = True,
-                 publish: bool = True) -> dict[str, Any]:
+                 publish: bool = True,
+                 acknowledge: Callable[[dict[str, Any]], None] | None = None
+                 ) -> dict[str, Any]:
         """Check, journal, apply and (when due) validate one batch; the answer of
-        ``POST /scenes/{id}/events``: ``{"accepted": N, "t": the scene's time}``."""
+        ``POST /scenes/{id}/events``: ``{"accepted": N, "t": the scene's time}``.
+
+        ``acknowledge``, when given, is called with that answer as soon as the batch is
+        journaled, before it is applied: the service answers the request then, and the
+        scene's thread goes on applying and validating while the client sends its next
+        batch. Everything submitted to the scene afterwards (the next batch, a check, a
+        read) still runs after this batch is applied and validated, so what a client reads
+        after the answer always includes the batch.
+        """
         checked = self.check_events_now(events)
         if journal_it and self._journal is not None and checked:
             self._journal.append_events(self.id, list(events))
         session = self.session
+        # each accepted t is >= the scene's time (checked), so the last one is the new time
+        answer = {"accepted": len(checked),
+                  "t": checked[-1].t if checked else session.scene.time}
+        if acknowledge is not None:
+            acknowledge(answer)
         session.monitor.feed_many(checked)  # one handoff to the observing sources' thread
         if checked:
             self._pending = True
@@ -282,7 +309,7 @@ class SceneHost:
             if self.period is None or \
                     session.scene.time >= self._last_validated + self.period - slack:
                 self._validate_now(publish)
-        return {"accepted": len(checked), "t": session.scene.time}
+        return answer
 
     def _validate_now(self, publish: bool) -> Snapshot:
         snap = self.session.validate()

@@ -74,6 +74,8 @@ def test_a_slow_scene_does_not_delay_another(client: Any, breakfast: dict[str, A
             r = client.post("/scenes/slow/events",
                             json={"t": float(i + 1), "context": {"phase": phase}})
             assert r.status_code == 200
+        # a batch is answered once journaled; a read waits for its validation
+        assert client.get("/scenes/slow/check").status_code == 200
         slow_done.append(time.monotonic() - start)
 
     worker = threading.Thread(target=busy)
@@ -92,3 +94,59 @@ def test_a_slow_scene_does_not_delay_another(client: Any, breakfast: dict[str, A
     assert slow_done and slow_done[0] >= 2 * SLOW  # it was slow all along
     assert fast_total < SLOW, f"the fast scene took {fast_total:.2f} s for 20 requests"
     assert max(latencies) < 0.5, latencies
+
+
+class Gated(KnowledgeSource):
+    """A source whose generate, at the phase ``lunch``, waits until the test opens the
+    gate: the scene's thread is busy with that batch until then."""
+
+    name = "gated"
+    reads = Reads(context=frozenset({"phase"}))
+    entered = threading.Event()
+    gate = threading.Event()
+
+    def generate(self, scene: Any) -> Iterator[LogicalExpectation]:
+        if scene.context.get("phase") == "lunch":
+            Gated.entered.set()
+            Gated.gate.wait(20)
+        yield LogicalExpectation("gated:breakfast", "it is breakfast time",
+                                 holds=lambda view, t: view.context.get("phase") == "breakfast")
+
+
+def test_a_batch_is_answered_once_journaled_and_reads_after_it_see_it(
+        make_client: Any, breakfast: dict[str, Any]) -> None:
+    registry = SourceRegistry()
+    registry.register(Gated)
+    client = make_client(sources=registry)
+    assert client.post("/scenes", json={"world": breakfast, "sources": ["gated"],
+                                        "id": "g"}).status_code == 201
+    Gated.entered.clear()
+    Gated.gate.clear()
+    safety = threading.Timer(20, Gated.gate.set)  # never a deadlock, whatever happens
+    safety.start()
+    try:
+        r = client.post("/scenes/g/events", json={"t": 1.0, "context": {"phase": "lunch"}})
+        # answered while the batch is still being applied: its generate waits on the gate
+        assert r.status_code == 200 and r.json() == {"accepted": 1, "t": 1.0}
+        assert Gated.entered.wait(10) and not Gated.gate.is_set()
+        reads: dict[str, Any] = {}
+
+        def read() -> None:
+            reads["check"] = client.get("/scenes/g/check").json()
+            reads["scene"] = client.get("/scenes/g").json()
+            reads["history"] = client.get("/scenes/g/history").json()
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        reader.join(0.5)
+        assert reader.is_alive()  # the read waits for the batch answered before it
+        Gated.gate.set()
+        reader.join(20)
+        assert not reader.is_alive()
+    finally:
+        safety.cancel()
+        Gated.gate.set()
+    assert reads["check"]["time"] == 1.0 and reads["check"]["normality"] == 0.0
+    assert [v["id"] for v in reads["check"]["violations"]] == ["gated:breakfast"]
+    assert reads["scene"]["t"] == 1.0 and reads["scene"]["seq"] == 2
+    assert [line["t"] for line in reads["history"]] == [0.0, 1.0]
