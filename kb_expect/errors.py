@@ -19,6 +19,7 @@ __all__ = [
     "UnknownSourceError",
     "SharedDataError",
     "ServiceError",
+    "PlanningError",
 ]
 
 
@@ -145,3 +146,9 @@ class ServiceError(KbExpectError):
         self.status = status
         self.error = error or message
         super().__init__(message)
+
+
+class PlanningError(InputError):
+    """Raised by the simulation harness's planner (:mod:`kb_expect.sim.planner`) when a path
+    cannot be planned: the start or the goal lies inside an obstacle (inflated by the robot's
+    radius) or outside the grid, or no path joins them; ``field`` names which."""

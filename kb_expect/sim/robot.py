@@ -1,0 +1,216 @@
+"""The mobile robot: a dynamic body driven by a velocity controller along a planned path.
+
+:class:`MobileRobot` is a rigid body of its own shape and mass in a
+:class:`~kb_expect.sim.world.SimWorld`. It is *driven*, never teleported: before every
+physics step :meth:`MobileRobot.control` sets the base's velocity (a heading rate and a
+forward speed, like a differential drive) and Bullet's contact solver does the rest, so the
+robot is stopped by a wall it drives into and pushes a table it clips (with its own inertia
+against the table's). The base does not tip over (its roll and pitch inertia is huge, its roll and
+pitch rates are zeroed each step, and a tilt beyond about 2° is stood up again); position
+and heading come from the physics.
+
+The controller follows waypoints (:meth:`MobileRobot.follow`, typically a path from
+:func:`kb_expect.sim.planner.plan_path`): it turns toward the next waypoint, drives at up to
+``max_speed`` (0.3 m/s, the ``navigation`` source's default) while the heading error is
+small, slows down on the last ``slow_down`` metres, and passes a waypoint within
+``tolerance``. :meth:`MobileRobot.turn_to` turns in place to a heading.
+
+**Safety stop** (the paper's laser scanner): while any person is within
+``safety_distance`` (0.5 m) of the robot's footprint (its centre distance less its
+``radius``), the commanded speed is zero, turning too; the robot resumes by itself once
+nobody is that close. :attr:`MobileRobot.blocked` says whether it holds now.
+
+Navigation reports (SPEC §3) are returned by :meth:`MobileRobot.follow` (the ``navigation``
+object: goal and path) and by :meth:`MobileRobot.control` once the goal is reached (``None``):
+the harness puts them in the robot's ``agents`` entry.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from kb_expect.errors import InputError
+from kb_expect.sim.world import SimWorld, yaw_of
+
+__all__ = ["MobileRobot", "angle_difference"]
+
+_UNSET: Any = object()
+
+
+def angle_difference(a: float, b: float) -> float:
+    """``a - b`` wrapped into (-π, π].
+
+    >>> round(angle_difference(math.pi - 0.1, -math.pi + 0.1), 6)
+    -0.2
+    """
+    d = (a - b) % (2 * math.pi)
+    return d - 2 * math.pi if d > math.pi else d
+
+
+class MobileRobot:
+    """A robot base in a simulated world, driven by velocity.
+
+    Parameters
+    ----------
+    sim:
+        The world it drives in.
+    start:
+        Its ground point (x, y) at the start.
+    yaw:
+        Its heading at the start (radians about z).
+    id:
+        Its agent id (the robot's entry in SPEC ``agents``).
+    shape:
+        Its collision shape (a SPEC §2 shape or ``parts`` mapping, centred on the ground
+        point at half the shape's height); default a cylinder of ``radius`` and 1 m.
+    radius:
+        The radius the planner inflates obstacles by and the safety stop measures from.
+    mass:
+        kg (the default 40 kg is a small service robot).
+    max_speed, max_turn:
+        Forward speed (m/s) and heading rate (rad/s) limits.
+    safety_distance:
+        The safety stop's distance (m) from the footprint.
+    tolerance:
+        A waypoint counts as reached within this distance (m).
+    """
+
+    def __init__(self, sim: SimWorld, start: Sequence[float], yaw: float = 0.0, *,
+                 id: str = "robot", shape: Mapping[str, Any] | None = None,
+                 radius: float = 0.25, height: float = 1.0, mass: float = 40.0,
+                 max_speed: float = 0.3, max_turn: float = 1.0,
+                 safety_distance: float = 0.5, tolerance: float = 0.02,
+                 slow_down: float = 0.3, friction: float = 0.3) -> None:
+        for name, value, low in (("radius", radius, 0.01), ("height", height, 0.01),
+                                 ("max_speed", max_speed, 1e-3), ("max_turn", max_turn, 1e-3),
+                                 ("safety_distance", safety_distance, 0.0),
+                                 ("tolerance", tolerance, 1e-3), ("mass", mass, 1e-3)):
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:
+                raise InputError(f"must be a number >= {low:g}, got {value!r}", field=name)
+        self.sim = sim
+        self.id = id
+        self.radius = float(radius)
+        self.height = float(height)
+        self.max_speed = float(max_speed)
+        self.max_turn = float(max_turn)
+        self.safety_distance = float(safety_distance)
+        self.tolerance = float(tolerance)
+        self.slow_down = float(slow_down)
+        self.shape = dict(shape) if shape is not None else {
+            "cylinder": {"radius": self.radius, "height": self.height}}
+        z = self.height / 2 + 0.002
+        self.uid = sim.add_body(id, self.shape, mass=mass, position=[start[0], start[1], z],
+                                orientation=_yaw_q(yaw), friction=friction)
+        # a base that does not tip: huge roll and pitch inertia, the yaw's of a solid disc
+        sim.pb.changeDynamics(self.uid, -1, localInertiaDiagonal=[
+            1e4, 1e4, 0.5 * mass * self.radius ** 2], physicsClientId=sim.client)
+        self.path: list[tuple[float, float]] = []
+        self.goal: Any = None
+        self._target_yaw: float | None = None
+        self.blocked = False
+        self.moving = False
+
+    # -- where it is -------------------------------------------------------------------------
+    @property
+    def position(self) -> tuple[float, float]:
+        """Its ground point (x, y) now."""
+        pos, _ = self.sim.pose_of(self.id)
+        return float(pos[0]), float(pos[1])
+
+    @property
+    def yaw(self) -> float:
+        """Its heading now (radians)."""
+        return yaw_of(self.sim.pose_of(self.id)[1])
+
+    def agent_entry(self, digits: int = 3) -> dict[str, Any]:
+        """Its SPEC §3 ``agents`` entry: the ground point and the heading."""
+        x, y = self.position
+        half = self.yaw / 2
+        return {"position": [round(x, digits) + 0.0, round(y, digits) + 0.0, 0.0],
+                "orientation": [0.0, 0.0, round(math.sin(half), 4) + 0.0,
+                                round(math.cos(half), 4) + 0.0]}  # + 0.0: no -0.0
+
+    @property
+    def busy(self) -> bool:
+        """Whether it still has a path to follow or a turn to make."""
+        return bool(self.path) or self._target_yaw is not None
+
+    # -- commands ----------------------------------------------------------------------------
+    def follow(self, path: Iterable[Sequence[float]], goal: Any = _UNSET) -> dict[str, Any]:
+        """Start following ``path`` (waypoints, the first one where the robot is) toward
+        ``goal`` (a region id or ``[x, y]``; default the path's end); return the SPEC §3
+        ``navigation`` object."""
+        points = [(float(p[0]), float(p[1])) for p in path]
+        if not points:
+            raise InputError("must have at least one waypoint", field="path")
+        self.path = points[1:] if len(points) > 1 else points
+        self.goal = [points[-1][0], points[-1][1]] if goal is _UNSET else goal
+        self._target_yaw = None
+        return {"goal": self.goal, "path": [[round(x, 3), round(y, 3)] for x, y in points]}
+
+    def turn_to(self, yaw: float) -> None:
+        """Turn in place to heading ``yaw`` (and drop any path)."""
+        self.path = []
+        self._target_yaw = float(yaw)
+
+    def stop(self) -> None:
+        """Drop the path and the turn, and stand still."""
+        self.path = []
+        self._target_yaw = None
+
+    # -- the controller, once per physics step -----------------------------------------------
+    def control(self, people: Iterable[Sequence[float]] = ()) -> dict[str, Any] | None | Any:
+        """Set the base velocity for the next physics step.
+
+        ``people`` are the ground points of the people in the world (whether or not the
+        sensor sees them: the safety scanner sees all around). Returns ``None`` in the step
+        the goal of a path is reached (the SPEC §3 ``navigation: null`` report), otherwise
+        :data:`NOTHING`.
+        """
+        pb, c = self.sim.pb, self.sim.client
+        pos, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
+        yaw = yaw_of(orn)
+        x, y = float(pos[0]), float(pos[1])
+        self.blocked = any(math.hypot(px - x, py - y) - self.radius <= self.safety_distance
+                           for px, py, *_ in people)
+        speed, turn, report = 0.0, 0.0, NOTHING
+        if self._target_yaw is not None:
+            err = angle_difference(self._target_yaw, yaw)
+            if abs(err) < 0.02:
+                self._target_yaw = None
+            else:
+                turn = max(-self.max_turn, min(self.max_turn, 2.0 * err))
+        elif self.path:
+            tx, ty = self.path[0]
+            dist = math.hypot(tx - x, ty - y)
+            if dist <= self.tolerance:
+                self.path.pop(0)
+                if not self.path:
+                    report = None
+            else:
+                err = angle_difference(math.atan2(ty - y, tx - x), yaw)
+                turn = max(-self.max_turn, min(self.max_turn, 2.0 * err))
+                left = dist + sum(math.dist(a, b) for a, b in zip(self.path, self.path[1:]))
+                if abs(err) < math.radians(30):
+                    speed = self.max_speed * math.cos(err) * min(1.0, max(
+                        0.15, left / self.slow_down))
+        if self.blocked:
+            speed, turn = 0.0, 0.0
+        self.moving = speed > 0 or turn != 0
+        v, _ = pb.getBaseVelocity(self.uid, physicsClientId=c)
+        if abs(orn[0]) + abs(orn[1]) > 0.02:  # tilted by more than about 2°: stand it up
+            pb.resetBasePositionAndOrientation(self.uid, pos, _yaw_q(yaw), physicsClientId=c)
+        pb.resetBaseVelocity(self.uid, [speed * math.cos(yaw), speed * math.sin(yaw),
+                                        min(float(v[2]), 0.0)],
+                             [0.0, 0.0, turn], physicsClientId=c)
+        return report
+
+
+NOTHING: Any = _UNSET
+"""What :meth:`MobileRobot.control` returns in a step with nothing to report."""
+
+
+def _yaw_q(yaw: float) -> list[float]:
+    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
