@@ -25,7 +25,9 @@ bounded in time:
      arrival (in the subscriber thread) of the SSE snapshot whose ``t`` is the answer's
      ``t`` (the snapshot that batch's validation made: one a batch, as there is no
      ``period``), minus the time the POST's answer arrived in the poster thread. The scene
-     publishes the snapshot before the HTTP answer is written, so a value can be negative:
+     answers a batch once it is journaled and validates it right after, so the snapshot
+     usually follows the answer; it can still reach its subscriber thread before the
+     poster thread reads the answer, and then the value is negative:
      ``snapshot_before_answer`` counts those. ``post_ms`` is the POST's own round trip.
    - ``events_lost``: events sent that were not acknowledged, plus acknowledged ones that
      no snapshot received on the stream covers (none with ``t`` at or after theirs within
