@@ -107,8 +107,8 @@ def draw_figure(path: str | Path, curves: Sequence[Curve], moments: Mapping[str,
         ax.set_title(title, fontsize=10)
         ax.grid(True, axis="y", alpha=0.3)
         if any(c.points for c in curves):
-            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15),
-                      ncol=min(len(curves), 4), fontsize=8, frameon=False)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14),
+                      ncol=min(len(curves), 2), fontsize=8, frameon=False)
         else:
             ax.text(0.5, 0.5, "no validations", transform=ax.transAxes, ha="center",
                     va="center", color="0.4")

@@ -26,10 +26,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from importlib.metadata import EntryPoint
+from typing import TYPE_CHECKING
 
 from kb_expect.errors import InputError
 from kb_expect.plugins.entry import by_name
-from kb_expect.scenarios.base import Scenario
+
+if TYPE_CHECKING:  # listing the names imports nothing of the simulation
+    from kb_expect.scenarios.base import Scenario
 
 __all__ = ["SCENARIOS_GROUP", "scenario_names", "load_scenario"]
 

@@ -1,0 +1,303 @@
+"""The morning routine as a demo (``kb-expect demo morning``): the paper's Figure 10.
+
+The paper tracked a person's morning routine in a kitchen and plotted normality over time
+for three runs (its Figure 10): a normal morning, one interrupted (the person sits down at
+the table to eat and does not get up again), and someone cleaning the kitchen, a task the
+routine model does not hold. :class:`MorningScenario` makes the same three runs with the
+source's generator (:mod:`.generator`, as ``bench/activity.py`` makes them) on the bundled
+``kitchen_morning`` world, tracked at 15 Hz:
+
+- **interrupted** (the demo's main run: ``world.yaml``, ``events.jsonl``, its moment):
+  a routine up to the meal (seed ``[seed, 2]``, :func:`.generator.interrupted_stops`), then
+  the person sits at the table for four times the meal's true length.
+- **normal** (``runs/normal/``): a whole routine day (seed ``[seed, 0, 0]``,
+  :func:`.generator.morning_plan` and :func:`.generator.routine_stops`).
+- **cleaning** (``runs/cleaning/``): wiping every surface, rinsing at the sink (seed
+  ``[seed, 1, 0]``, :func:`.generator.cleaning_stops`).
+
+The bench's routine day 0, cleaning run 0 and interrupted routine for the same seed are
+these very runs. The figure draws the mean normality of the ``human_activity``
+expectations (the paper's curve) of all three, and the root's normality of the interrupted
+run over every source.
+
+**The moment** ``interrupted`` is a fact of the simulation, not of the monitor: the time
+the person, had the routine gone on, would have got up from the meal (the arrival at the
+table plus the meal's true length, :data:`.generator.TRUE_ACTIVITIES`). The monitor cannot
+know it at that instant: the activity source lowers the normality once the stay outlasts
+the model's expected maximum (mean + 2 sd of the meal's dwell), a little later.
+
+**Frames** (``frames/*.png``, 320 × 240, PyBullet's TinyRenderer, headless): the kitchen's
+furniture drawn as boxes against the walls behind its locations, the table, and the person
+as a capsule, at ``preparing`` (the middle of the stove stop, else of the first stop) and
+``interrupted``; the normal run's ``normal_eating`` and the cleaning run's
+``cleaning_wiping`` (the middle of each run's longest stop). The stops are found with the
+source's own stop rule (:class:`.stops.StopDetector`) on the tracked samples.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import yaml
+
+from kb_expect.base.extras import require
+from kb_expect.errors import InputError
+from kb_expect.io.bundled import bundled_file
+from kb_expect.io.world import load_world
+from kb_expect.sim.recording import Recording
+
+from .generator import (
+    TRUE_ACTIVITIES,
+    Noise,
+    Tracking,
+    cleaning_stops,
+    events,
+    interrupted_stops,
+    morning_plan,
+    routine_stops,
+    stand_points,
+    trajectory,
+)
+from .stops import Stop, StopDetector
+
+__all__ = ["MorningScenario", "render_kitchen", "FRAME_SIZE"]
+
+WORLD = "kitchen_morning.yaml"
+"""The bundled world the runs happen in."""
+FRAME_SIZE = (320, 240)
+"""Width and height of a frame, in pixels."""
+
+Samples = list[tuple[float, float, float]]
+Stops = list[tuple[str, float]]
+
+
+def _interrupted(rng: np.random.Generator) -> Stops:
+    return interrupted_stops(rng, Noise())
+
+
+def _normal(rng: np.random.Generator) -> Stops:
+    noise = Noise()
+    return routine_stops(morning_plan(rng, noise), rng, noise)
+
+
+def _cleaning(rng: np.random.Generator) -> Stops:
+    return cleaning_stops(rng)
+
+
+#: Each run: its stops' maker and the stream of its seed (bench/activity.py's: routine day 0
+#: is ``[seed, 0, 0]``, cleaning run 0 ``[seed, 1, 0]``, the interrupted routine ``[seed, 2]``).
+RUNS: Mapping[str, tuple[Callable[[np.random.Generator], Stops], tuple[int, ...]]] = {
+    "interrupted": (_interrupted, (2,)),
+    "normal": (_normal, (0, 0)),
+    "cleaning": (_cleaning, (1, 0)),
+}
+
+
+class MorningScenario:
+    """The morning routine of Figure 10: an interrupted morning, a normal one, a cleaning
+    run (see the module docstring). A :class:`kb_expect.scenarios.base.Scenario` with other
+    runs (:class:`kb_expect.scenarios.run.WithRuns`).
+
+    Examples
+    --------
+    >>> rec = MorningScenario().simulate_run("normal", seed=0, frames=False)
+    >>> rec.world["name"], len(rec.events) > 1000, rec.events[0]["agents"].keys()
+    ('kitchen_morning', True, dict_keys(['person_1']))
+    """
+
+    name = "morning"
+    title = "Morning routine: an interrupted morning, a normal one, cleaning (Figure 10)"
+    period = 2.0
+    paper: tuple[str, ...] = ("human_activity:*",)
+    moments: tuple[str, ...] = ("interrupted",)
+    main_run = "interrupted"
+    runs: tuple[str, ...] = ("normal", "cleaning")
+
+    def simulate(self, seed: int, progress: Callable[[float], None] | None = None
+                 ) -> Recording:
+        """The interrupted morning with ``seed``, its moment and frames."""
+        return self.simulate_run(self.main_run, seed, progress)
+
+    def simulate_run(self, name: str, seed: int,
+                     progress: Callable[[float], None] | None = None, *,
+                     frames: bool = True) -> Recording:
+        """One of the three runs (``interrupted``, ``normal``, ``cleaning``) with ``seed``;
+        ``frames=False`` leaves the pictures out (no PyBullet needed)."""
+        if name not in RUNS:
+            raise InputError(f"expected one of {', '.join(RUNS)}, got {name!r}", field="run")
+        make, stream = RUNS[name]
+        tell = progress or (lambda fraction: None)
+        world_path = bundled_file(WORLD)
+        world = yaml.safe_load(world_path.read_text(encoding="utf-8"))
+        points = stand_points(load_world(world_path).regions())
+        rng = np.random.default_rng([seed, *stream])
+        stops = make(rng)
+        samples = trajectory(stops, points, rng, Tracking())
+        tell(0.3)
+        rec = Recording(world)
+        for event in events(samples):
+            rec.add_event(event)
+        tell(0.6)
+        found = _stops(samples)
+        at: dict[str, float] = {}
+        if name == "interrupted":
+            dwell = stops[-1][1]
+            dt = 1.0 / Tracking().rate
+            arrival = samples[-1][0] - (round(dwell / dt) - 1) * dt
+            meal = dwell / 4.0  # interrupted_stops: four times the meal's true length
+            rec.mark("interrupted", round(arrival + meal, 4))
+            rec.facts.update({"seated_at": round(arrival, 4),
+                              "meal_true_length_s": round(meal, 4),
+                              "stay_at_table_s": round(dwell, 4)})
+            stove = [s for s in found if _nearest(s, points) == "stove"]
+            at["preparing"] = _middle(stove[0] if stove else found[0])
+            at["interrupted"] = rec.moments["interrupted"]
+        else:
+            longest = max(found, key=lambda s: (s.end or s.last) - s.start)
+            at["eating" if name == "normal" else "wiping"] = _middle(longest)
+        rec.facts.update({"stops": [[loc, round(d, 4)] for loc, d in stops],
+                          "duration_s": round(samples[-1][0], 4)})
+        if frames:
+            rec.frames.update(render_kitchen(world, {k: _position(samples, t)
+                                                     for k, t in at.items()}))
+        tell(1.0)
+        return rec
+
+
+def _stops(samples: Samples) -> list[Stop]:
+    """The stops the source's own rule finds in ``samples`` (the last one, still under way
+    at the end, included)."""
+    det = StopDetector(keep=1024)
+    for t, x, y in samples:
+        det.push(t, x, y)
+    found = list(det.finished)
+    if det.current is not None:
+        found.append(det.current)
+    if not found:
+        raise InputError("the person never stood still", field="samples")
+    return found
+
+
+def _middle(stop: Stop) -> float:
+    end = stop.end if stop.end is not None else stop.last
+    return (stop.start + end) / 2.0
+
+
+def _nearest(stop: Stop, points: Mapping[str, tuple[float, float]]) -> str:
+    return min(points, key=lambda k: (points[k][0] - stop.x) ** 2 + (points[k][1] - stop.y) ** 2)
+
+
+def _position(samples: Samples, t: float) -> tuple[float, float]:
+    """The person's tracked position at ``t``: the last sample at or before it."""
+    i = max(bisect.bisect_right([s[0] for s in samples], t) - 1, 0)
+    return samples[i][1], samples[i][2]
+
+
+# -- the pictures -------------------------------------------------------------------------
+
+#: Colour (RGBA) and height (m) of the furniture drawn behind each location.
+FURNITURE: Mapping[str, tuple[tuple[float, float, float, float], float]] = {
+    "fridge": ((0.92, 0.93, 0.95, 1.0), 1.8),
+    "cupboard": ((0.62, 0.45, 0.30, 1.0), 1.9),
+    "drawer": ((0.72, 0.55, 0.38, 1.0), 0.9),
+    "stove": ((0.25, 0.25, 0.27, 1.0), 0.9),
+    "sink": ((0.70, 0.75, 0.80, 1.0), 0.9),
+    "door": ((0.50, 0.33, 0.20, 1.0), 2.0),
+}
+FURNITURE_DEPTH = 0.6
+PERSON_COLOUR = (0.85, 0.25, 0.2, 1.0)
+
+
+def _furniture_box(center: Sequence[float], room: tuple[float, float, float, float],
+                   height: float, door: bool = False) -> tuple[list[float], list[float]]:
+    """A box of :data:`FURNITURE_DEPTH` (a door: a thin panel) against the wall nearest to a
+    location's centre: its centre and half extents."""
+    x, y = float(center[0]), float(center[1])
+    x0, y0, x1, y1 = room
+    walls = {"x0": x - x0, "x1": x1 - x, "y0": y - y0, "y1": y1 - y}
+    wall = min(walls, key=lambda w: (walls[w], w))
+    d, w = (0.04 if door else FURNITURE_DEPTH / 2), 0.38
+    if wall == "x0":
+        return [x0 + d, y, height / 2], [d, w, height / 2]
+    if wall == "x1":
+        return [x1 - d, y, height / 2], [d, w, height / 2]
+    if wall == "y0":
+        return [x, y0 + d, height / 2], [w, d, height / 2]
+    return [x, y1 - d, height / 2], [w, d, height / 2]
+
+
+def render_kitchen(world: Mapping[str, Any], people: Mapping[str, tuple[float, float]], *,
+                   size: tuple[int, int] = FRAME_SIZE) -> dict[str, np.ndarray]:
+    """Pictures of the kitchen with the person (a capsule) at each of ``people``'s
+    positions, by name: ``H×W×3`` ``uint8`` arrays from PyBullet's TinyRenderer (headless,
+    ``DIRECT``; the same inputs give the same pixels).
+
+    The world's ``kitchen`` region is the room (a floor); every other region named in
+    :data:`FURNITURE` gets its furniture against the nearest wall; the world's box entities
+    (the table top) are drawn as they are, a table's on a pedestal.
+
+    Raises
+    ------
+    MissingExtraError
+        PyBullet is not installed (the extra ``projection``).
+    """
+    p: Any = require("pybullet", "projection")
+    cid = p.connect(p.DIRECT)
+    try:
+        regions = {r["id"]: r for r in world.get("regions", ())}
+        room_box = regions.get("kitchen", {}).get("box", {"center": [2.5, 2.0, 1.25],
+                                                          "size": [5.0, 4.0, 2.5]})
+        (cx, cy, _), (sx, sy, _) = room_box["center"], room_box["size"]
+        room = (cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
+
+        def box(center: Sequence[float], half: Sequence[float],
+                rgba: Sequence[float]) -> int:
+            shape = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half), rgbaColor=list(rgba),
+                                        physicsClientId=cid)
+            return int(p.createMultiBody(0, -1, shape, basePosition=list(center),
+                                         physicsClientId=cid))
+
+        box([cx, cy, -0.01], [sx / 2, sy / 2, 0.01], [0.80, 0.78, 0.72, 1.0])  # the floor
+        box([cx, room[3] + 0.02, 1.2], [sx / 2, 0.02, 1.2], [0.93, 0.91, 0.86, 1.0])
+        box([room[2] + 0.02, cy, 1.2], [0.02, sy / 2, 1.2], [0.90, 0.88, 0.83, 1.0])
+        for rid, (rgba, height) in sorted(FURNITURE.items()):
+            if rid in regions:
+                center, half = _furniture_box(regions[rid]["box"]["center"], room, height,
+                                              door=rid == "door")
+                box(center, half, rgba)
+        for e in world.get("entities", ()):
+            shape = e.get("shape", {})
+            if "box" not in shape:
+                continue
+            half = [s / 2 for s in shape["box"]["size"]]
+            pos = e["pose"]["position"]
+            box(pos, half, [0.55, 0.40, 0.28, 1.0])
+            if e.get("type") == "Table":
+                top = pos[2] - half[2]
+                box([pos[0], pos[1], top / 2], [0.08, 0.08, top / 2], [0.45, 0.32, 0.22, 1.0])
+        person_shape = p.createVisualShape(p.GEOM_CAPSULE, radius=0.18, length=1.2,
+                                           rgbaColor=list(PERSON_COLOUR), physicsClientId=cid)
+        person = p.createMultiBody(0, -1, person_shape, basePosition=[0, 0, -5],
+                                   physicsClientId=cid)
+        width, height = size
+        view = p.computeViewMatrix(cameraEyePosition=[cx, room[1] - 2.6, 4.2],
+                                   cameraTargetPosition=[cx, cy + 0.3, 0.3],
+                                   cameraUpVector=[0, 0, 1], physicsClientId=cid)
+        proj = p.computeProjectionMatrixFOV(fov=58, aspect=width / height, nearVal=0.1,
+                                            farVal=20.0, physicsClientId=cid)
+        out: dict[str, np.ndarray] = {}
+        for name, (x, y) in people.items():
+            p.resetBasePositionAndOrientation(person, [x, y, 0.78], [0, 0, 0, 1],
+                                              physicsClientId=cid)
+            _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj,
+                                                renderer=p.ER_TINY_RENDERER,
+                                                lightDirection=[1.0, -2.0, 4.0], shadow=0,
+                                                physicsClientId=cid)
+            pixels = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+            out[name] = np.ascontiguousarray(pixels[..., :3])
+        return out
+    finally:
+        p.disconnect(physicsClientId=cid)
