@@ -221,14 +221,14 @@ class SimWorld:
                  friction: float = DEFAULT_FRICTION,
                  rgba: Iterable[float] = (0.3, 0.3, 0.35, 1.0)) -> int:
         """Add a body that is not one of the world's entities (the robot, a person): a
-        SPEC §2 ``shape`` mapping (or a parsed shape) at a pose; returns its unique id, also
+        SPEC §2 ``shape`` mapping, ``{"parts": [{"shape": ..., "pose": ...}, ...]}``, or a
+        parsed shape, at a pose; returns its unique id, also
         kept in :attr:`bodies` under ``id``."""
         if id in self.bodies:
             raise InputError(f"duplicate body id {id!r}", field="id")
         if not isinstance(mass, (int, float)) or not (mass >= 0 and math.isfinite(mass)):
             raise InputError(f"must be a finite mass >= 0, got {mass!r}", field="mass")
-        parsed = shape if isinstance(shape, Shape) else parse_shape(dict(shape), "shape",
-                                                                    base=None, allowed=())
+        parsed = shape if isinstance(shape, Shape) else _parse_body_shape(shape)
         pb, c = self.pb, self.client
         com = _com(parsed)
         collision, visual = self._shapes(parsed, com, list(rgba))
@@ -311,6 +311,21 @@ class SimWorld:
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
+
+
+def _parse_body_shape(shape: Mapping[str, Any]) -> Shape:
+    """A SPEC §2 shape mapping, or ``{parts: [{shape, pose}, ...]}`` for a compound."""
+    if isinstance(shape, Mapping) and set(shape) == {"parts"}:
+        parts = shape["parts"]
+        if not isinstance(parts, list) or not parts:
+            raise InputError(f"must be a non-empty list, got {parts!r}", field="shape.parts")
+        return Compound(tuple(
+            (parse_shape(dict(part.get("shape", {})), f"shape.parts[{i}].shape", base=None,
+                         allowed=()),
+             Pose.parse(dict(part.get("pose", {"position": [0, 0, 0]})),
+                        f"shape.parts[{i}].pose"))
+            for i, part in enumerate(parts)))
+    return parse_shape(dict(shape), "shape", base=None, allowed=())
 
 
 def _primitive(pb: Any, shape: Shape) -> tuple[int, dict[str, Any]]:
