@@ -50,7 +50,6 @@ from kb_expect.io.world import load_world
 from kb_expect.sim.recording import Recording
 
 from .generator import (
-    TRUE_ACTIVITIES,
     Noise,
     Tracking,
     cleaning_stops,

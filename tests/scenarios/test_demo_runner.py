@@ -103,7 +103,8 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ModuleType,
 @pytest.fixture(scope="module")
 def demos(tiny: tuple[ModuleType, Path], tmp_path_factory: pytest.TempPathFactory
           ) -> dict[str, Path]:
-    """The tiny demo (a cup on a table, lifted at 2.5 s) with seed 1 twice and seed 2 once, and tiny_runs once."""
+    """The tiny demo (a cup on a table, lifted at 2.5 s) with seed 1 twice and seed 2 once,
+    and tiny_runs once."""
     out = {}
     for key, name, seed in (("a", "tiny", 1), ("b", "tiny", 1), ("c", "tiny", 2),
                             ("runs", "tiny_runs", 1)):
