@@ -16,7 +16,7 @@ import pytest
 from .imports import ROOT, graph, modules
 
 FRAMEWORK = ("errors", "_version", "base", "expectations", "tree", "scene", "ontology", "io",
-             "plugins", "runtime", "sim", "scenarios", "service", "client", "cli", "testing")
+             "plugins", "runtime", "fleet", "sim", "scenarios", "service", "client", "cli", "testing")
 
 BELOW: dict[str, set[str]] = {
     "errors": set(),
@@ -31,13 +31,14 @@ BELOW: dict[str, set[str]] = {
     "runtime": {"errors", "_version", "base", "expectations", "tree", "scene", "ontology", "io",
                 "plugins"},
 }
+BELOW["fleet"] = BELOW["runtime"] | {"runtime"}
 BELOW["sim"] = {"errors", "_version", "base", "scene", "ontology", "io"}
 BELOW["scenarios"] = BELOW["runtime"] | {"runtime", "sim"}
 BELOW["service"] = BELOW["runtime"] | {"runtime"}
 BELOW["client"] = {"errors", "_version"}
-BELOW["cli"] = BELOW["service"] | {"service", "sim", "scenarios"}
+BELOW["cli"] = BELOW["service"] | {"service", "fleet", "sim", "scenarios"}
 BELOW["testing"] = BELOW["runtime"] | {"runtime"}
-BELOW["kb_expect"] = set(FRAMEWORK) - {"cli", "testing", "service", "sim", "scenarios"}  # its public names
+BELOW["kb_expect"] = set(FRAMEWORK) - {"cli", "testing", "service", "fleet", "sim", "scenarios"}  # its public names
 BELOW["__main__"] = {"cli"}
 SOURCE = set(FRAMEWORK) - {"cli", "testing", "service", "client", "scenarios"} | {"kb_expect"}
 """What a built-in source may import: the framework below the command line, never another
