@@ -9,6 +9,16 @@ against the table's). The base does not tip over (its roll and pitch inertia is 
 pitch rates are zeroed each step, and a tilt beyond about 2° is stood up again); position
 and heading come from the physics.
 
+**Force limit** (optional, ``max_force``): by default the base's velocity is *set* every
+step, which is an unbounded force: whatever the robot meets is shoved aside at the
+commanded speed however heavy it is, and a light object caught between the robot and
+furniture is squeezed out at any speed. With ``max_force`` (N) the controller instead
+pushes the base toward the commanded velocity with a horizontal force of at most
+``max_force`` (``applyExternalForce`` at the centre of mass, the force that would reach the
+wanted velocity in one step, capped), so the robot meets a table with a motor's strength
+and its own inertia, and slows down or stalls against what it cannot move. The heading
+rate is set as before.
+
 The controller follows waypoints (:meth:`MobileRobot.follow`, typically a path from
 :func:`kb_expect.sim.planner.plan_path`): it turns toward the next waypoint, drives at up to
 ``max_speed`` (0.3 m/s, the ``navigation`` source's default) while the heading error is
@@ -75,6 +85,9 @@ class MobileRobot:
         The safety stop's distance (m) from the footprint.
     tolerance:
         A waypoint counts as reached within this distance (m).
+    max_force:
+        The drive's horizontal force limit (N), or ``None`` (the default) to set the
+        velocity every step (see the module docstring).
     """
 
     def __init__(self, sim: SimWorld, start: Sequence[float], yaw: float = 0.0, *,
@@ -82,14 +95,21 @@ class MobileRobot:
                  radius: float = 0.25, height: float = 1.0, mass: float = 40.0,
                  max_speed: float = 0.3, max_turn: float = 1.0,
                  safety_distance: float = 0.5, tolerance: float = 0.02,
-                 slow_down: float = 0.3, friction: float = 0.3) -> None:
+                 slow_down: float = 0.3, friction: float = 0.3,
+                 max_force: float | None = None) -> None:
         for name, value, low in (("radius", radius, 0.01), ("height", height, 0.01),
                                  ("max_speed", max_speed, 1e-3), ("max_turn", max_turn, 1e-3),
                                  ("safety_distance", safety_distance, 0.0),
                                  ("tolerance", tolerance, 1e-3), ("mass", mass, 1e-3)):
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < low:
                 raise InputError(f"must be a number >= {low:g}, got {value!r}", field=name)
+        if max_force is not None and (isinstance(max_force, bool) or not isinstance(
+                max_force, (int, float)) or not math.isfinite(max_force) or max_force <= 0):
+            raise InputError(f"must be a force in newtons > 0 or None, got {max_force!r}",
+                             field="max_force")
         self.sim = sim
+        self.mass = float(mass)
+        self.max_force = None if max_force is None else float(max_force)
         self.id = id
         self.radius = float(radius)
         self.height = float(height)
@@ -202,9 +222,20 @@ class MobileRobot:
         v, _ = pb.getBaseVelocity(self.uid, physicsClientId=c)
         if abs(orn[0]) + abs(orn[1]) > 0.02:  # tilted by more than about 2°: stand it up
             pb.resetBasePositionAndOrientation(self.uid, pos, _yaw_q(yaw), physicsClientId=c)
-        pb.resetBaseVelocity(self.uid, [speed * math.cos(yaw), speed * math.sin(yaw),
-                                        min(float(v[2]), 0.0)],
+        want = (speed * math.cos(yaw), speed * math.sin(yaw))
+        if self.max_force is None:
+            pb.resetBaseVelocity(self.uid, [want[0], want[1], min(float(v[2]), 0.0)],
+                                 [0.0, 0.0, turn], physicsClientId=c)
+            return report
+        pb.resetBaseVelocity(self.uid, [float(v[0]), float(v[1]), min(float(v[2]), 0.0)],
                              [0.0, 0.0, turn], physicsClientId=c)
+        push = self.mass / self.sim.time_step
+        fx, fy = push * (want[0] - float(v[0])), push * (want[1] - float(v[1]))
+        norm = math.hypot(fx, fy)
+        if norm > self.max_force:
+            fx, fy = fx * self.max_force / norm, fy * self.max_force / norm
+        pb.applyExternalForce(self.uid, -1, [fx, fy, 0.0], list(pos), pb.WORLD_FRAME,
+                              physicsClientId=c)
         return report
 
 
