@@ -20,6 +20,7 @@ __all__ = [
     "SharedDataError",
     "ServiceError",
     "PlanningError",
+    "BagError",
 ]
 
 
@@ -152,3 +153,44 @@ class PlanningError(InputError):
     """Raised by the simulation harness's planner (:mod:`kb_expect.sim.planner`) when a path
     cannot be planned: the start or the goal lies inside an obstacle (inflated by the robot's
     radius) or outside the grid, or no path joins them; ``field`` names which."""
+
+
+class BagError(InputError):
+    """Raised by :mod:`kb_expect.io.bag` when a ROS bag cannot be converted: it is corrupt or
+    truncated, a message cannot be decoded, a topic of the topic map is missing from the bag
+    or has another type there, or a frame a message needs never connects to the world frame.
+
+    The message names the topic and the 0-based index of the message within that topic (in
+    the bag's order), ``/tf message 12``, when the problem is one message's; the command line
+    prints ``error: <bag>: /tf message 12: <what is wrong>``.
+
+    Parameters
+    ----------
+    message:
+        What is wrong.
+    file:
+        The bag.
+    topic:
+        The topic, if the problem is one topic's.
+    index:
+        The message's 0-based index within ``topic`` (or within the bag, without a topic).
+    field:
+        Instead of ``topic`` and ``index``: what the error is about, as it reads.
+    """
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 field: str | None = None, topic: str | None = None,
+                 index: int | None = None) -> None:
+        self.topic = topic
+        self.index = index
+        if field is None and (topic is not None or index is not None):
+            field = " ".join(part for part in (
+                topic, None if index is None else f"message {index}") if part)
+        super().__init__(message, file=file, line=line, field=field)
+
+    def located(self, file: str | None = None, line: int | None = None) -> BagError:
+        """A copy with the bag filled in (keeps what is already set, the topic and index)."""
+        copy = BagError(self.message, file=self.file if self.file is not None else file,
+                        line=self.line if self.line is not None else line, field=self.field)
+        copy.topic, copy.index = self.topic, self.index
+        return copy
