@@ -12,7 +12,18 @@ Rules (each expectation's evidence says what was measured):
     Movable objects are not expected to move while no person is near: violated when X has
     moved (beyond the scene's movement tolerances, 2 cm / 5°) away from where it was last
     put while a person was within ``near_distance`` (1.0 m, see
-    :class:`kb_expect.scene.graph.SceneTolerances`).
+    :class:`kb_expect.scene.graph.SceneTolerances`). This is the *anchored* reading of "not
+    moving": once violated it stays so until someone near puts the object somewhere.
+``not_moving(X)``
+    The paper's *transient* reading: movable bodies (mass > 0, furniture such as a movable
+    table included) are expected not to move *between two detections*: violated when X's
+    pose at its latest detection differs from its pose at its previous detection by more
+    than the scene's movement tolerances (2 cm / 5°), whoever was near; it holds again at
+    the next detection that finds X where it was. X's pose in the world file counts as its
+    first detection, and an X not seen keeps its last verdict (it goes stale as every rule
+    here does). The source keeps each body's latest detected pose itself (in
+    :meth:`GeometrySource.observe`, after every event), so one source instance serves one
+    monitor.
 ``in_region(X)``
     An object is expected in the region the context places it in (``context:
     expected_regions: {X: region_id}``), else the smallest region its world-file pose lies
@@ -41,8 +52,9 @@ from kb_expect.expectations.hooks import OnChange
 from kb_expect.expectations.observed import ObservedFact
 from kb_expect.plugins.source import KnowledgeSource, Reads, by_rule
 from kb_expect.scene.graph import FLOOR_ID
+from kb_expect.scene.transforms import Pose
 
-__all__ = ["GeometrySource", "GeometryConfig"]
+__all__ = ["GeometrySource", "GeometryConfig", "Detection"]
 
 
 @dataclass(frozen=True)
@@ -71,8 +83,51 @@ class GeometrySource(KnowledgeSource):
 
     def __init__(self, config: GeometryConfig | None = None) -> None:
         self.config = config or GeometryConfig()
+        self._detections: dict[str, Detection] = {}
+        """Each movable body's latest two detections (what ``not_moving`` compares)."""
+        self._revision = -1
+        """The scene revision :meth:`observe` last looked at."""
 
     category_of = by_rule  # <source>/<rule> in the tree
+
+    def setup(self, scene: SceneView) -> None:
+        """Take every movable body's pose now (the world file's) as its first detection."""
+        t = scene.time
+        for e in scene.entities():
+            if e.id != FLOOR_ID and not e.fixed:
+                self._detections[e.id] = Detection(e.pose, t)
+        self._revision = scene.revision
+
+    def observe(self, scene: SceneView, t: float) -> bool:
+        """Record each movable body detected by the event just applied (its ``seen:ID``
+        change: a pose in the frame, or its id in ``seen``) for ``not_moving``. Only the
+        event's own changes are read, so this costs the event's size, not the scene's."""
+        changes = scene.changes_since(self._revision)
+        self._revision = scene.revision
+        if not changes:
+            return False
+        detections = self._detections
+        if "structure" in changes:  # added bodies start where they were added; removed go
+            present = {e.id: e for e in scene.entities() if e.id != FLOOR_ID and not e.fixed}
+            for id in [i for i in detections if i not in present]:
+                del detections[id]
+            for id, e in present.items():
+                if id not in detections:
+                    detections[id] = Detection(e.pose, t)
+        for key in changes:
+            if key[:5] != "seen:":
+                continue
+            id = key[5:]
+            if id not in scene or scene.kind(id) != "entity":
+                detections.pop(id, None)
+                continue
+            e = scene.entity(id)
+            if e.fixed:
+                continue
+            last = detections.get(id)
+            detections[id] = Detection(e.pose, t) if last is None else last.then(
+                e.pose, t)
+        return False
 
     def generate(self, scene: SceneView) -> Iterator[Expectation]:
         cfg = self.config
@@ -92,6 +147,8 @@ class GeometrySource(KnowledgeSource):
             else:
                 yield fact("unmoved_unattended", f"{e.id} does not move while nobody is near",
                            _unattended(e.id), reads=[f"pose:{e.id}"])
+                yield fact("not_moving", f"{e.id} has not moved since its last detection",
+                           _not_moving(e.id, self._detections), reads=[f"pose:{e.id}"])
             region = expected_regions.get(e.id) if isinstance(expected_regions, Mapping) \
                 else None
             if region is None and e.reference is not None:
@@ -156,6 +213,49 @@ def _unattended(id: str) -> Any:
         since = f" since t = {when:g} s" if when is not None else ""
         return False, (f"moved {d:.3f} m and turned {math.degrees(a):.1f}° from where it was "
                        f"last put{since}, with no person within {tol.near_distance:g} m")
+    return holds
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """A body's latest detection and how far it had moved since the one before.
+
+    >>> import numpy as np
+    >>> first = Detection(Pose(np.array([0.0, 0.0, 0.8])), 0.0)
+    >>> later = first.then(Pose(np.array([0.1, 0.0, 0.8])), 2.0)
+    >>> later.t, later.previous_t, round(later.distance, 3)
+    (2.0, 0.0, 0.1)
+    """
+
+    pose: Pose
+    """Its pose at the latest detection."""
+    t: float
+    """When that was (s)."""
+    previous_t: float | None = None
+    """When the detection before it was, ``None`` for a first detection."""
+    distance: float = 0.0
+    """Metres between the two detected poses."""
+    angle: float = 0.0
+    """Radians between the two detected poses."""
+
+    def then(self, pose: Pose, t: float) -> Detection:
+        """The next detection: ``pose`` at ``t``, compared with this one's pose."""
+        d, a = self.pose.distance(pose)
+        return Detection(pose, t, self.t, d, a)
+
+
+def _not_moving(id: str, detections: Mapping[str, Detection]) -> Any:
+    def holds(scene: SceneView, t: float) -> tuple[bool, str]:
+        last = detections.get(id)
+        if last is None or last.previous_t is None:
+            return True, f"detected once (t = {last.t:g} s)" if last is not None else \
+                "not detected yet"
+        tol = scene.tolerances
+        between = f"between its detections at t = {last.previous_t:g} s and {last.t:g} s"
+        if last.distance <= tol.moved_distance and last.angle <= tol.moved_angle:
+            return True, f"still {between} ({last.distance:.3f} m)"
+        return False, (f"moved {last.distance:.3f} m and turned "
+                       f"{math.degrees(last.angle):.1f}° {between}")
     return holds
 
 

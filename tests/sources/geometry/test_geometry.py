@@ -190,8 +190,10 @@ def test_moved_with_nobody_near(tmp_path: Path) -> None:
     node = leaf(snap, "geometry:unmoved_unattended(cup_1)")
     assert node.normality == 0.0
     assert mentions_number(node.evidence, 0.3), node.evidence
-    # still on the table and in the kitchen: only the unattended move is wrong
-    assert violated(snap) == ["geometry:unmoved_unattended(cup_1)"]
+    # still on the table and in the kitchen: only the unattended move is wrong (and the
+    # transient not_moving, for this one detection: test_not_moving.py)
+    assert sorted(violated(snap)) == ["geometry:not_moving(cup_1)",
+                                      "geometry:unmoved_unattended(cup_1)"]
 
 
 def test_moved_with_a_person_near(tmp_path: Path) -> None:
@@ -200,7 +202,8 @@ def test_moved_with_a_person_near(tmp_path: Path) -> None:
     scene, monitor, _ = start(kitchen_world(tmp_path, agents=agents))
     snap = step(monitor, MOVE_CUP)
     assert leaf(snap, "geometry:unmoved_unattended(cup_1)").normality == 1.0
-    assert snap.normality == 1.0
+    # only the transient not_moving sees the move (a person near excuses none)
+    assert violated(snap) == ["geometry:not_moving(cup_1)"]
     # the place it was put while the person was near is its new anchor
     assert scene.entity("cup_1").anchor.position.tolist() == [1.3, 1.0, 0.8]
 
