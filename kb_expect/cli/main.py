@@ -35,6 +35,8 @@ import traceback
 from collections.abc import Sequence
 
 from kb_expect._version import __version__
+from kb_expect.cli.bags import add_convert_bag
+from kb_expect.cli.batch import add_batch
 from kb_expect.cli.commands import (
     add_check,
     add_expectations,
@@ -42,6 +44,7 @@ from kb_expect.cli.commands import (
     add_sources_command,
     add_worlds,
 )
+from kb_expect.cli.demo import add_demo
 from kb_expect.cli.parser import SHOWN, Parser, one_line
 from kb_expect.cli.replay import add_replay
 from kb_expect.cli.serve import add_serve
@@ -52,12 +55,12 @@ from kb_expect.plugins.commands import add_commands
 __all__ = ["main", "build_parser"]
 
 BUILT_IN = (add_sources_command, add_worlds, add_expectations, add_check, add_replay,
-            add_import_map, add_serve)
+            add_import_map, add_serve, add_demo, add_convert_bag, add_batch)
 """The built-in commands, in the order ``kb-expect --help`` lists them; the plug-ins'
 follow."""
 
 BUILT_IN_NAMES = frozenset({"sources", "worlds", "expectations", "check", "replay",
-                            "import-map", "serve"})
+                            "import-map", "serve", "demo", "convert-bag", "batch"})
 """The names :data:`BUILT_IN` adds (a test holds the two together)."""
 
 
