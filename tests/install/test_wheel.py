@@ -160,7 +160,8 @@ def test_the_wheel_holds_every_module_and_data_file(wheel: Path) -> None:
                 continue
             rel = path.relative_to(ROOT / folder).as_posix()
             assert f"{package.replace('.', '/')}/{rel}" in names, (package, rel)
-    for sub in ("geometry", "naive_physics", "projection", "storage", "human_activity"):
+    for sub in ("geometry", "naive_physics", "projection", "storage", "human_activity",
+                "navigation"):
         assert f"kb_expect/sources/{sub}/__init__.py" in names
     assert "kb_expect/py.typed" in names
     assert "kb_expect/ontology_files/household.ttl" in names
