@@ -73,7 +73,8 @@ def run_project(args: argparse.Namespace) -> int:
                          field=OPTIONS.get(exc.field or "", exc.field)) from None
     return run_projection(_world_args(args.worlds), config, jobs=args.jobs, budget=budget,
                           mesh_roots=args.mesh_root or (), json_lines=wants_json(args),
-                          out=sys.stdout, err=sys.stderr)
+                          out=sys.stdout, err=sys.stderr, executor=args.executor,
+                          address=args.address)
 
 
 def add_commands(commands: CommandSet) -> None:
@@ -88,11 +89,22 @@ def add_commands(commands: CommandSet) -> None:
                    help="noisy rollouts per world (default 16)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pose noise (default 0)")
     p.add_argument("--jobs", type=int, default=1,
-                   help="worker processes (default 1; at most 4 per processor are started); "
-                        "the output does not depend on it")
+                   help="worker processes, or a local Ray's processors (default 1; at most "
+                        "4 processes per processor are started); the output does not "
+                        "depend on it")
     p.add_argument("--budget", type=float, metavar="S",
                    help="wall-clock seconds one world may take before its worker is ended "
-                        "and the world reported as an error (default 120)")
+                        "and the world reported as an error (default 120; --executor "
+                        "process only)")
+    p.add_argument("--executor", choices=("process", "ray"), default="process",
+                   help="where the worlds are projected: 'process', --jobs worker "
+                        "processes here (the default), or 'ray', Ray tasks (pip install "
+                        "'kb-expect[cluster]'); the output is the same")
+    p.add_argument("--address", metavar="A",
+                   help="with --executor ray: the running Ray cluster to use ('auto' for "
+                        "one started here with 'ray start --head', HOST:PORT, or "
+                        "ray://HOST:10001); default: start a local Ray of --jobs "
+                        "processors")
     p.add_argument("--moved-distance", type=float, metavar="M",
                    help="a body moved when it went farther than this (default 0.02 m)")
     p.add_argument("--moved-angle", type=float, metavar="DEG",

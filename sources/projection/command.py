@@ -55,7 +55,16 @@ parent ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_proj
 on an exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either
 no worker and no resource tracker is left running.
 
-This module imports PyBullet only inside the functions that simulate.
+**With** ``--executor ray`` (:func:`run_projection`'s ``executor="ray"``), the same
+:func:`project_file` runs as Ray tasks instead (:class:`kb_expect.fleet.ray_executor.
+RayExecutor`: a local Ray of ``jobs`` processors, or the cluster at ``address``), and the
+lines are printed in the same input order, so the output is byte for byte that of the
+process pool. Ray runs a task whose worker was lost (a crash inside PyBullet) once more;
+lost twice, the world gets the crash line above (status 2). The budget is the process
+pool's: a Ray task is not timed (a cluster's tasks may wait for a processor).
+
+This module imports PyBullet only inside the functions that simulate, and Ray only when
+``executor="ray"`` runs.
 """
 
 from __future__ import annotations
@@ -328,6 +337,35 @@ def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[
                 next_out += 1
 
 
+def _project_item(item: tuple[str, Any, Sequence[str]]) -> dict[str, Any]:
+    """:func:`project_file` on one ``(path, config, mesh_roots)``: a Ray task's work."""
+    return project_file(*item)
+
+
+def _ray_results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
+                 done: Callable[[], None], address: str | None = None,
+                 task: Callable[[Any], dict[str, Any]] = _project_item
+                 ) -> Generator[Outcome, None, None]:
+    """The outcomes of ``paths`` in input order, from Ray tasks (see the module
+    docstring); ``done`` is called as each world finishes. ``task`` is called with
+    ``(path, config, mesh_roots)``."""
+    from kb_expect.fleet.executor import Failed, in_order
+    from kb_expect.fleet.ray_executor import RayExecutor
+
+    items = [(p, config, tuple(mesh_roots)) for p in paths]
+    with RayExecutor(jobs, address=address) as executor, \
+            contextlib.closing(executor.run(task, items)) as finished:
+        for outcome in in_order(finished, done=lambda _: done()):
+            path = paths[outcome.index]
+            if not isinstance(outcome, Failed):
+                yield Outcome(outcome.index, outcome.value, 0)
+            elif outcome.lost:
+                yield Outcome(outcome.index, _crashed(path, outcome.error), 2)
+            else:
+                yield Outcome(outcome.index, {"world": path, "error": f"{path}: internal "
+                                              f"error while projecting it: {outcome.error}"}, 1)
+
+
 def _text(line: dict[str, Any]) -> str:
     """A readable line for a terminal."""
     if "error" in line:
@@ -342,18 +380,29 @@ def _text(line: dict[str, Any]) -> str:
 def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
                    budget: float | None = None, mesh_roots: Sequence[str] = (),
                    json_lines: bool = True, out: TextIO, err: TextIO,
-                   progress: bool | None = None) -> int:
+                   progress: bool | None = None, executor: str = "process",
+                   address: str | None = None) -> int:
     """Project every world, print one line each in input order; return the exit status
     (0, or 2 if any world failed, 1 if one failed of a bug). ``budget`` is each world's
-    wall-clock budget in seconds (default :data:`BUDGET`). ``progress=None`` draws the bar
-    only when ``err`` is a terminal."""
+    wall-clock budget in seconds (default :data:`BUDGET`; the process pool's only).
+    ``progress=None`` draws the bar only when ``err`` is a terminal. ``executor``:
+    ``"process"`` (the pool of this module) or ``"ray"`` (Ray tasks, on a local Ray or the
+    cluster at ``address``; see the module docstring)."""
     budget = BUDGET if budget is None else check_number(budget, "budget", positive=True)
+    if executor not in ("process", "ray"):
+        raise InputError(f"must be one of process, ray, got {executor!r}", field="--executor")
+    if address is not None and executor != "ray":
+        raise InputError("is for --executor ray only (the process pool runs on this "
+                         "machine)", field="--address")
     errors: list[str] = []
     status = 0
     with Progress(len(paths), stream=err, enabled=progress, label="project",
                   leave=False) as bar, \
-            contextlib.closing(_results(list(paths), config, jobs, mesh_roots, bar.update,
-                                        budget=budget)) as outcomes:
+            contextlib.closing(
+                _results(list(paths), config, jobs, mesh_roots, bar.update, budget=budget)
+                if executor == "process" else
+                _ray_results(list(paths), config, jobs, mesh_roots, bar.update,
+                             address=address)) as outcomes:
         for outcome in outcomes:
             line = outcome.line
             failed = outcome.status or (2 if "error" in line else 0)
