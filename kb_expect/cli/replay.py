@@ -1,6 +1,10 @@
 """``kb-expect replay WORLD EVENTS``: the command line of
 :func:`kb_expect.runtime.replay.replay`.
 
+``EVENTS`` may be a ROS bag instead of an events file (told by its form:
+:func:`kb_expect.io.bag.is_bag`), with its topic map: ``kb-expect replay WORLD BAG --topics
+MAP.yaml``.
+
 This module turns the options into the library function's parameters (``--alert`` texts
 into :class:`~kb_expect.runtime.alerts.AlertRule` values, ``--format`` into the line's
 form) and checks the cheap ones first, so that a wrong ``--period``, a missing events file
@@ -70,16 +74,20 @@ def text_line(snap: Snapshot) -> str:
 
 def run_replay(args: argparse.Namespace) -> int:
     """Feed the events through the monitor; print one JSON line a validation."""
+    from kb_expect.io.bag import check_bag, is_bag
+    from kb_expect.io.topics import read_topic_map
     from kb_expect.runtime.replay import check_period, events_file, json_line, replay
 
     period = check_period(args.period)
-    events = events_file(args.events)
+    events = check_bag(args.events, "EVENTS") if is_bag(args.events) \
+        else events_file(args.events)
     rules = tuple(parse_alert(a) for a in args.alert or ())
+    topics = read_topic_map(args.topics) if args.topics is not None else None
     # JSON lines unless text is asked for: a replay's lines are for programs
     render = json_line if wants_json(args) or args.format is None else text_line
     with open_session(args, alerts=rules) as session:
         replay(session, events, period=period, out=args.out, db=args.db, resume=args.resume,
-               world=str(args.world), render=render)
+               world=str(args.world), render=render, topics=topics)
     return 0
 
 
@@ -88,7 +96,12 @@ def add_replay(sub: Any) -> None:
     p = sub.add_parser("replay", help=run_replay.__doc__)
     add_format(p)
     add_world(p)
-    p.add_argument("events", metavar="EVENTS", help="the event stream (JSON Lines)")
+    p.add_argument("events", metavar="EVENTS",
+                   help="the event stream (JSON Lines), or a ROS bag: a ROS 2 bag folder, "
+                        "a .db3 or .mcap file, a ROS 1 .bag file (with --topics)")
+    p.add_argument("--topics", metavar="MAP.yaml",
+                   help="for a bag: the topic map, which topic carries what "
+                        "(kb_expect.io.topics)")
     p.add_argument("--out", help="also write normality.csv, normality.png and "
                                  "tree_final.json into this folder")
     p.add_argument("--period", type=float, default=0.0,

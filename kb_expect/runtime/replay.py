@@ -61,13 +61,16 @@ import math
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, TextIO
 
 from kb_expect.base.files import check_path_text, os_problem, output_folder, show_path
 from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
+from kb_expect.io.bag import bag_events, check_bag, is_bag
 from kb_expect.io.events import Event, read_events
+from kb_expect.io.topics import TopicMap, read_topic_map
 from kb_expect.runtime.alerts import AlertTracker
 from kb_expect.runtime.history import HistoryStore, ResumePoint
 from kb_expect.runtime.monitor import Monitor, Snapshot
@@ -301,9 +304,10 @@ def json_line(snap: Snapshot) -> str:
 def replay(session: Session, events: str | os.PathLike[str], *, period: float = 0.0,
            out: str | os.PathLike[str] | None = None, db: str | os.PathLike[str] | None = None,
            resume: bool = False, world: str | None = None,
-           render: Callable[[Snapshot], str] = json_line, stream: TextIO | None = None) -> int:
-    """Replay the events file ``events`` through ``session``, as ``kb-expect replay`` does;
-    return the number of validations written.
+           render: Callable[[Snapshot], str] = json_line, stream: TextIO | None = None,
+           topics: TopicMap | str | os.PathLike[str] | None = None) -> int:
+    """Replay the events file (or bag) ``events`` through ``session``, as ``kb-expect
+    replay`` does; return the number of validations written.
 
     Parameters
     ----------
@@ -312,7 +316,9 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
         nor closes it. While the replay runs, its monitor records into the replay's history
         (its own ``history`` is put back afterwards).
     events:
-        The event stream, a JSON Lines file (SPEC §3).
+        The event stream, a JSON Lines file (SPEC §3), or a ROS bag (a ROS 2 bag folder,
+        a ``.db3``, ``.mcap`` or ROS 1 ``.bag`` file: :func:`kb_expect.io.bag.is_bag`),
+        whose events are those :func:`kb_expect.io.bag.bag_events` makes of it.
     period:
         Validate when this many seconds of stream time have passed since the last
         validation (0: after every line; see the module docstring).
@@ -332,9 +338,14 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
     stream:
         Where the lines go (default: standard output); each is written once the commit
         that stores its snapshot is done.
+    topics:
+        For a bag: the topic map (:class:`~kb_expect.io.topics.TopicMap`, or its file;
+        ``--topics``), required then and refused for an events file.
     """
     period = check_period(period)
-    events_path = events_file(events)
+    bag = is_bag(events)
+    events_path = check_bag(events, "EVENTS") if bag else events_file(events)
+    topic_map = _topic_map(topics, bag, events_path)
     monitor = session.monitor
     scene = session.scene
     label = world if world is not None else \
@@ -352,14 +363,13 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
             monitor.tracker = AlertTracker(monitor.tracker.rules,
                                            raised=_raised_alerts(store.alerts(run)))
         record, stage = store.record, printer.stage
-        total = _count_lines(events_path)
+        total = None if bag else _count_lines(events_path)
         # The world, the sources and the pool live for the whole replay: keep them out of the
         # cyclic collector's scans, and collect young objects less often (restored below).
         monitor.expectations()  # generate now, so the expectations are frozen with the world
         gc.freeze()
         gc.set_threshold(50_000, thresholds[1], thresholds[2])
-        with events_path.open("rb") as lines, \
-                Progress(total, label="replay") as progress:
+        with ExitStack() as stack, Progress(total, label="replay") as progress:
             update = progress.update
 
             def counted(events: Iterable[Event]) -> Iterator[Event]:
@@ -367,8 +377,11 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
                     update()
                     yield event
 
-            for line, snap in indexed_validations(monitor, counted(read_events(
-                    lines, scene, file=events_path)), period, resume=point):
+            stream_events = bag_events(events_path, scene, topic_map) \
+                if topic_map is not None else read_events(
+                    stack.enter_context(events_path.open("rb")), scene, file=events_path)
+            for line, snap in indexed_validations(monitor, counted(stream_events), period,
+                                                  resume=point):
                 assert deferred.args is not None
                 t, normality, violations = deferred.args
                 stage(render(snap))
@@ -388,6 +401,22 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
         gc.unfreeze()
         gc.set_threshold(*thresholds)
     return written
+
+
+def _topic_map(topics: TopicMap | str | os.PathLike[str] | None, bag: bool, events: Path
+               ) -> TopicMap | None:
+    """The topic map of a bag input, read and checked; ``None`` for an events file. A bag
+    without one, or an events file with one, is an :class:`InputError` naming
+    ``--topics``."""
+    if not bag:
+        if topics is not None:
+            raise InputError(f"a topic map is for a bag input; {_shown_file(events)} is an "
+                             "events file", field="--topics")
+        return None
+    if topics is None:
+        raise InputError(f"{_shown_file(events)} is a bag: give its topic map (which topic "
+                         "carries what)", field="--topics")
+    return topics if isinstance(topics, TopicMap) else read_topic_map(topics)
 
 
 def indexed_validations(monitor: Monitor, events: Iterable[Event], period: float, *,
