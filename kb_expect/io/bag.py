@@ -644,8 +644,7 @@ def _check_map(topics: TopicMap, scene: SceneGraph) -> None:
                                 if kind == "agent" else ""), field=field, file=topics.file)
         actual = scene.kind(id)
         if actual != kind or (kind == "entity" and id == FLOOR_ID):
-            raise InputError(f"{id!r} is a {actual}, not a"
-                             f"{'n' if kind[0] in 'ae' else ''} {kind}", field=field,
+            raise InputError(f"{id!r} is {_a(actual)}, not {_a(kind)}", field=field,
                              file=topics.file)
 
     for id in topics.new_agents:
@@ -675,6 +674,11 @@ def _check_map(topics: TopicMap, scene: SceneGraph) -> None:
                                  file=topics.file)
         elif t.role == "state":
             need(str(t.target), "entity", f"{f}.state.entity")
+
+
+def _a(word: str) -> str:
+    """``word`` with its article: ``an entity``, ``a region``."""
+    return f"{'an' if word[0] in 'aeiou' else 'a'} {word}"
 
 
 def _source_of(field: str | None, origin: Mapping[str, tuple[str, int]]) -> tuple[str, int]:
