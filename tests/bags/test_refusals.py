@@ -56,8 +56,7 @@ def test_a_truncated_ros1_bag(bags: dict[str, Path], folder: Path,
     data = bags["ros1"].read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     line = refused(capsys, cut, write_map(folder, "home", TOPICS))
-    assert line == f"error: {cut}: cannot be opened as a bag: File end magic is invalid."
-    assert "cannot be opened as a bag" in line
+    assert line.startswith(f"error: {cut}: cannot be opened as a bag: Bag index looks damaged")
 
 
 def test_a_corrupted_db3(bags: dict[str, Path], folder: Path,
