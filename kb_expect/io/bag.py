@@ -385,38 +385,33 @@ class _Reader:
         items: list[Item] = []
         append = items.append
         seq = 0
-        total = 0
-        messages = reader.messages(connections=wanted)
-        while True:
-            try:
-                got = next(messages, None)
-            except Exception as exc:
-                last = f" (after {total} messages of the map's topics)"
-                raise self.error(f"cannot be read{last}: {_problem(exc)}",
-                                 index=total) from None
-            if got is None:
-                break
-            conn, receive, raw = got
-            ti = number[conn.topic]
-            index = counts[ti]
-            counts[ti] = index + 1
-            total += 1
-            topic = specs[ti]
-            try:
-                msg = deserialize(raw, conn.msgtype)
-                extracted = _extract(topic, msg, receive, use_header)
-            except Exception as exc:
+        by_connection = {c.id: number[c.topic] for c in wanted}
+        decoding = False
+        ti = index = -1
+        try:
+            for conn, receive, raw in reader.messages(connections=wanted):
+                ti = by_connection[conn.id]
+                index = counts[ti]
+                counts[ti] = index + 1
+                topic = specs[ti]
+                decoding = True
+                extracted = _extract(topic, deserialize(raw, conn.msgtype), receive,
+                                     use_header)
+                decoding = False
+                role = topic.role
+                for time, payload in extracted:
+                    append((time, seq, ti, index, role, payload))
+                    seq += 1
+        except Exception as exc:
+            if decoding:
+                topic = specs[ti]
                 raise self.error(f"cannot be decoded as {topic.type}: {_problem(exc)}",
                                  topic=topic.name, index=index) from None
-            for time, payload in extracted:
-                append((time, seq, ti, index, topic.role, payload))
-                seq += 1
-        items.sort(key=_order)
+            total = sum(counts)
+            raise self.error(f"cannot be read (after {total} messages of the map's "
+                             f"topics): {_problem(exc)}", index=total) from None
+        items.sort()  # by time, then by sequence (unique: the payloads are never compared)
         return items
-
-
-def _order(item: Item) -> tuple[int, int]:
-    return item[0], item[1]
 
 
 def _problem(exc: BaseException) -> str:
@@ -706,7 +701,7 @@ def _checked_events(bag: Path, scene: SceneGraph, topics: TopicMap, *, apply: bo
             raise reader.error(f"gives an event that is refused: {exc.render()}",
                                topic=topic, index=index) from None
         last = checked.t
-        if apply:
+        if apply and (checked.add or checked.remove):
             apply_event(scene, checked)
         yield event, checked
     converter.finish()
@@ -726,8 +721,11 @@ def bag_events(bag: str | os.PathLike[str], scene: SceneGraph, topics: TopicMap
 def convert(bag: str | os.PathLike[str], scene: SceneGraph, topics: TopicMap
             ) -> Iterator[dict[str, Any]]:
     """The events of ``bag`` as SPEC §3 event objects (what ``kb-expect convert-bag``
-    writes, one JSON line each), each checked and then applied to ``scene`` (so give it a
-    scene of its own: the world loaded for the conversion)."""
+    writes, one JSON line each), each checked against ``scene`` as
+    :func:`bag_events` checks them. What the check of a later event depends on (which ids
+    exist) changes only with an event that adds an agent (``new_agents``): such an event
+    is applied to ``scene``, the others are not (so give it a scene of its own: the world
+    loaded for the conversion)."""
     path = check_bag(bag)
     for event, _ in _checked_events(path, scene, topics, apply=True):
         yield event
