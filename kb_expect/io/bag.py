@@ -506,7 +506,7 @@ class _Converter:
             entry = _pose_entry(tf)
             if id in self.new_agents and id not in self.added:
                 self.added.add(id)
-                spec = {"id": id, "type": self.new_agents[id]}
+                spec: dict[str, Any] = {"id": id, "type": self.new_agents[id]}
                 spec.update(entry if "orientation" not in entry else {"pose": entry})
                 origin[f"add[{len(add)}]"] = where
                 add.append(spec)

@@ -234,7 +234,7 @@ def _topic(name: str, spec: Any) -> Topic:
         raise InputError(f"unsupported message type {type_!r}; expected one of "
                          f"{', '.join(sorted(TYPES))}", field=f"{f}.type")
     allowed = TYPES[type_]
-    check_keys(spec, allowed | {"type"}, f)
+    check_keys(spec, set(allowed) | {"type"}, f)
     if type_ == TF:
         static = _bool(spec.get("static", name.rsplit("/", 1)[-1] == "tf_static"),
                        f"{f}.static")
@@ -261,10 +261,10 @@ def _topic(name: str, spec: Any) -> Topic:
         if not isinstance(agents, list) or not agents:
             raise InputError(f"must be a non-empty list of agent ids (one a pose, in order), "
                              f"got {kind_of(agents)}", field=f"{f}.agents")
-        ids = tuple(_name(a, f"{f}.agents[{i}]") for i, a in enumerate(agents))
-        if len(set(ids)) != len(ids):
+        order = tuple(_name(a, f"{f}.agents[{i}]") for i, a in enumerate(agents))
+        if len(set(order)) != len(order):
             raise InputError("lists an agent twice", field=f"{f}.agents")
-        return Topic(name, type_, "poses", agent_list=ids)
+        return Topic(name, type_, "poses", agent_list=order)
     if type_ == PATH:
         if "agent" not in spec:
             raise InputError("is missing: the robot whose plan the topic carries",
