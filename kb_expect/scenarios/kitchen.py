@@ -1,0 +1,231 @@
+"""The kitchen robot bumps the table (the paper's Figures 5 and 6), simulated.
+
+A kitchen of 5 m × 4 m (walls, a door in the east wall) with a breakfast table (a light,
+movable 5 kg table: a top and four legs, SPEC ``parts``, standing 25 cm from the north wall)
+and the paper's seven objects on it: fork, knife, jam, hazelnut spread, cereals, bowl and
+plate; the jars and the cereal box stand along the table's far (north) edge. The robot
+starts in the west and drives to the kitchen door in the east along a path planned on the
+*fixed* map: the table is movable furniture, not in the map, and the straight path passes
+so close that the side of the robot's body (a 0.3 m cylinder from 0.72 m to 1.1 m up, over
+a slim base) overlaps the table's near edge by 14 cm. Nothing is scripted after that: the
+robot's drive is force-limited (``max_force`` 250 N, :class:`~kb_expect.sim.robot.MobileRobot`),
+its side shoves the table north and tilts it by some 7–13°, and what falls falls by physics
+(with these numbers, the cereal box topples off the far edge; the rest stays on the table,
+jostled). The robot's sensor (100° wide, 4 m, one frame a second) sees the table ahead as
+it hits it and loses it as it passes; at the door it waits, turns round (the moment
+``turn``) toward the table, and sees the floor beyond it (under the table top), where the
+fallen object lies; it stays until the end (36 s).
+
+The moments (SPEC §5): ``bump``, the first contact between the robot and the table;
+``turn``, when the robot starts turning round.
+
+The paper's curve is the mean of its 15 expectations (:attr:`KitchenScenario.paper`): for
+each object ``geometry:not_moving(X)`` and ``geometry:not_on_floor(X)``, and
+``geometry:not_moving(table)``. The scenario uses ``not_moving``, the paper's *transient*
+rule (X has not moved between its previous and its latest detection), not the project's
+anchored ``unmoved_unattended`` rule: that one stays violated once an object was moved with
+nobody near, so it cannot give the paper's rise at the end, when the moved objects lie still
+and only ``not_on_floor`` is violated. Replayed with ``--period 2`` (seed 0): 1 before the
+bump; about 0.67 and then a plateau of 0.73 while the objects and the table last seen moving
+keep that verdict out of view; 0.40 after the turn (the fallen box seen on the floor, and
+every body seen where it was not at its last detection); then 0.93, once each is seen
+still again and only ``not_on_floor(cereals)`` is violated.
+
+Physics beyond SPEC §2 (so not in ``world.yaml``): the seven objects get a small rolling and
+spinning friction (0.002), so that a jar that falls does not roll for ever.
+
+The seed perturbs the robot's start (±1 cm) and every object's place on the table (±5 mm,
+±3° of yaw), deterministically (``numpy.random.default_rng(seed)``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from kb_expect.scenarios.base import ProgressCallback
+from kb_expect.sim.harness import Harness
+from kb_expect.sim.recording import Recording
+
+__all__ = ["KitchenScenario", "OBJECTS", "kitchen_world"]
+
+TABLE_TOP = 0.75
+"""Height of the table's top face (m)."""
+
+TABLE_AT = (2.4, 3.25)
+"""Centre of the table's footprint (x, y)."""
+
+TABLE_SIZE = (1.2, 0.8)
+"""The table top's length (x) and depth (y)."""
+
+OBJECTS: dict[str, dict[str, Any]] = {
+    # id: type, shape, mass (kg), place on the table relative to its centre (x, y), yaw
+    "fork": {"type": "Fork", "shape": {"box": {"size": [0.19, 0.025, 0.012]}},
+             "mass": 0.04, "at": (-0.30, -0.15), "yaw": 0.2},
+    "knife": {"type": "Knife", "shape": {"box": {"size": [0.21, 0.02, 0.012]}},
+              "mass": 0.06, "at": (0.32, -0.12), "yaw": -0.3},
+    "jam": {"type": "Jam", "shape": {"cylinder": {"radius": 0.035, "height": 0.11}},
+            "mass": 0.35, "at": (-0.15, 0.355), "yaw": 0.0},
+    "hazelnut_spread": {"type": "HazelnutSpread",
+                        "shape": {"cylinder": {"radius": 0.04, "height": 0.13}},
+                        "mass": 0.45, "at": (0.18, 0.35), "yaw": 0.0},
+    "cereals": {"type": "Cereals", "shape": {"box": {"size": [0.19, 0.07, 0.29]}},
+                "mass": 0.5, "at": (0.46, 0.355), "yaw": 0.0},
+    "bowl": {"type": "Bowl", "shape": {"cylinder": {"radius": 0.07, "height": 0.06}},
+             "mass": 0.3, "at": (-0.42, 0.18), "yaw": 0.0},
+    "plate": {"type": "Plate", "shape": {"cylinder": {"radius": 0.11, "height": 0.02}},
+              "mass": 0.45, "at": (0.0, 0.05), "yaw": 0.0},
+}
+"""The paper's seven objects, with plausible sizes and masses."""
+
+ROBOT_SHAPE = {"parts": [
+    {"shape": {"cylinder": {"radius": 0.15, "height": 0.72}},
+     "pose": {"position": [0.0, 0.0, -0.19]}},
+    {"shape": {"cylinder": {"radius": 0.3, "height": 0.38}},
+     "pose": {"position": [0.0, 0.0, 0.36]}}]}
+"""The robot: a slim base (radius 0.15 m) under a wide body (0.3 m) from 0.72 m to 1.1 m up
+(its shape is centred 0.55 m up): the body's side is what meets the table's top, above the
+legs."""
+
+ROBOT_START = (0.5, 2.68)
+"""The robot's ground point at the start: its body reaches y = 2.98, the table's edge is at
+2.85."""
+DOOR_AT = (4.95, 2.67)
+"""The kitchen door, in the east wall."""
+GOAL = (4.4, 2.68)
+"""Where the robot drives to: before the door."""
+OBJECT_FRICTION = 0.3
+"""The objects' friction (the table's legs: 2.0, so the table tilts more than it slides)."""
+TABLE_MASS = 5.0
+"""kg: a light table (a heavier one, 12 kg, tilts 5° and drops nothing)."""
+SPEED = 0.3
+"""The robot's speed (m/s), the navigation source's default."""
+LEG_INSET = 0.1
+"""The legs stand this far in from the top's edges, out of reach of the robot's body."""
+MAX_FORCE = 250.0
+"""The robot drive's force limit (N)."""
+SENSOR_RATE = 1.0
+"""Perception frames per second."""
+ROLLING_FRICTION = 0.002
+"""The objects' rolling and spinning friction (not in SPEC §2)."""
+WAIT_AT_DOOR = 4.0
+"""Seconds the robot waits at the door before it turns round."""
+BEHIND = ([0.4, 0.6, 2.2], [2.4, 3.2, 0.6])
+"""A camera (eye, target) in the kitchen's south-west corner, toward the table."""
+FROM_DOOR = ([4.7, 1.2, 1.8], [2.4, 3.3, 0.4])
+"""A camera (eye, target) by the door, toward the table and the floor beside it."""
+
+
+def kitchen_world(rng: np.random.Generator) -> dict[str, Any]:
+    """The kitchen as SPEC §2 data, the objects perturbed by ``rng``."""
+    tx, ty = TABLE_AT
+    lx, ly = TABLE_SIZE
+    leg = TABLE_TOP - 0.04
+    legs = [{"shape": {"box": {"size": [0.05, 0.05, leg]}},
+             "pose": {"position": [sx * (lx / 2 - LEG_INSET), sy * (ly / 2 - LEG_INSET),
+                                   -0.02 - leg / 2]}}
+            for sx in (-1, 1) for sy in (-1, 1)]
+    dy = DOOR_AT[1]
+    walls = [("wall_west", [0.05, 2.0], [0.1, 4.0]),
+             ("wall_south", [2.5, 0.05], [5.0, 0.1]),
+             ("wall_north", [2.5, 3.95], [5.0, 0.1]),
+             ("wall_east_south", [4.95, (dy - 0.45) / 2], [0.1, dy - 0.45]),
+             ("wall_east_north", [4.95, (dy + 0.45 + 4.0) / 2], [0.1, 4.0 - dy - 0.45])]
+    entities: list[dict[str, Any]] = [
+        {"id": id, "type": "Wall", "pose": {"position": [x, y, 1.25]},
+         "shape": {"box": {"size": [sx, sy, 2.5]}}, "mass": 0}
+        for id, (x, y), (sx, sy) in walls]
+    entities += [
+        {"id": "table", "type": "Table",
+         "pose": {"position": [tx, ty, TABLE_TOP - 0.02]},
+         "parts": [{"shape": {"box": {"size": [lx, ly, 0.04]}},
+                    "pose": {"position": [0.0, 0.0, 0.0]}}, *legs],
+         "mass": TABLE_MASS, "friction": 2.0},
+        {"id": "kitchen_door", "type": "Door", "pose": {"position": [*DOOR_AT, 1.0]},
+         "shape": {"box": {"size": [0.05, 0.9, 2.0]}}, "mass": 0,
+         "state": {"open": True}},
+    ]
+    for id, spec in OBJECTS.items():
+        kind, dims = next(iter(spec["shape"].items()))
+        height = dims["size"][2] if kind == "box" else dims["height"]
+        dx, dy = rng.uniform(-0.005, 0.005, 2)
+        yaw = spec["yaw"] + rng.uniform(-0.05, 0.05)
+        entities.append({
+            "id": id, "type": spec["type"],
+            "pose": {"position": [round(float(tx + spec["at"][0] + dx), 4),
+                                  round(float(ty + spec["at"][1] + dy), 4),
+                                  round(TABLE_TOP + height / 2 + 0.001, 4)],
+                     "orientation": [0.0, 0.0, round(math.sin(float(yaw) / 2), 6),
+                                     round(math.cos(float(yaw) / 2), 6)]},
+            "shape": spec["shape"], "mass": spec["mass"], "friction": OBJECT_FRICTION})
+    return {
+        "format": "kb-expect/world@1", "name": "kitchen_bump", "time": 0.0,
+        "types": {"Wall": ["Fixture"]},
+        "context": {"phase": "breakfast"},
+        "regions": [{"id": "kitchen", "type": "Kitchen",
+                     "box": {"center": [2.5, 2.0, 1.25], "size": [5.0, 4.0, 2.5]}}],
+        "entities": entities,
+        "agents": [{"id": "robot", "type": "Robot",
+                    "pose": {"position": [*ROBOT_START, 0.0]}}],
+    }
+
+
+class KitchenScenario:
+    """The kitchen robot bumps the table (see the module docstring)."""
+
+    name: ClassVar[str] = "kitchen"
+    title: ClassVar[str] = "Kitchen robot bumps the table"
+    period: ClassVar[float] = 2.0
+    paper: ClassVar[tuple[str, ...]] = (
+        *(f"geometry:not_moving({id})" for id in OBJECTS),
+        *(f"geometry:not_on_floor({id})" for id in OBJECTS),
+        "geometry:not_moving(table)")
+    moments: ClassVar[tuple[str, ...]] = ("bump", "turn")
+    duration: ClassVar[float] = 36.0
+    """Simulated seconds."""
+
+    def simulate(self, seed: int, progress: ProgressCallback | None = None) -> Recording:
+        """Simulate the run with ``seed`` and return what the robot perceived."""
+        rng = np.random.default_rng(seed)
+        world = kitchen_world(rng)
+        start = np.asarray(ROBOT_START) + rng.uniform(-0.01, 0.01, 2)
+        with Harness(world, navigation=True) as h:
+            robot = h.add_robot(tuple(start), yaw=0.0, radius=0.3, height=1.1, mass=60.0,
+                                max_speed=SPEED, shape=ROBOT_SHAPE, friction=0.0,
+                                max_force=MAX_FORCE)
+            h.add_sensor(fov=math.radians(100), range=4.0, rate=SENSOR_RATE)
+            table_uid = h.sim.uid("table")
+            pb, c = h.sim.pb, h.sim.client
+            for id in OBJECTS:
+                pb.changeDynamics(h.sim.uid(id), -1, rollingFriction=ROLLING_FRICTION,
+                                  spinningFriction=ROLLING_FRICTION, physicsClientId=c)
+            bounds = ((0.2, 0.2), (4.8, 3.8))
+            h.drive_to(GOAL, bounds=bounds)
+            h.frame("before", *BEHIND)
+            state = {"turned": False}
+
+            def watch(h: Harness) -> bool:
+                if "bump" not in h.recording.moments and pb.getContactPoints(
+                        robot.uid, table_uid, physicsClientId=c):
+                    h.mark("bump")
+                    h.at(h.time + 0.6, lambda h: h.frame("bump", *BEHIND))
+                if not state["turned"] and not robot.busy and h.time > 1.0:
+                    state["turned"] = True
+                    h.at(h.time + WAIT_AT_DOOR, _turn)
+                return False
+
+            def _turn(h: Harness) -> None:
+                h.mark("turn")
+                robot.turn_to(math.pi * 0.93)
+                h.at(h.time + 4.0, lambda h: h.frame("turn", *FROM_DOOR))
+
+            rec = h.run(self.duration, progress=progress, stop=watch)
+            h.frame("end", *FROM_DOOR)
+            final = {id: h.sim.pose(id) for id in [*OBJECTS, "table"]}
+        on_floor = sorted(id for id in OBJECTS if final[id]["position"][2] < 0.3)
+        rec.facts.update({"fell": on_floor, "final_poses": final})
+        if progress is not None:
+            progress(1.0)
+        return rec
