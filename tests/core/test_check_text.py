@@ -263,11 +263,12 @@ def test_bumped_breakfast_lists_violations_first_and_worst_first(
         reports: dict[str, Any]) -> None:
     report = reports["bump"]
     text = render_check_text(report)
-    assert len(report["violations"]) == 7
-    assert "7 violated" in text.splitlines()[0]
+    # 7 and geometry's transient not_moving of the three objects that moved
+    assert len(report["violations"]) == 10
+    assert "10 violated" in text.splitlines()[0]
     block = violation_block(text)
-    assert block[0] == "7 violated, worst first:"
-    assert len(block) == 1 + 7
+    assert block[0] == "10 violated, worst first:"
+    assert len(block) == 1 + 10
     for v, line in zip(report["violations"], block[1:], strict=True):  # the report's order
         assert line.startswith(f"  {UNICODE['violated']} {v['normality']:.2f}  {v['source']}")
         assert v["statement"] in line

@@ -136,8 +136,17 @@ def test_observe_is_called_per_event_and_true_regenerates() -> None:
 
 
 def test_sources_without_observe_are_not_asked() -> None:
-    monitor = Monitor(load_world(bundled_file("breakfast.yaml")), [GeometrySource()])
+    class Quiet(KnowledgeSource):  # no observe (geometry observes since not_moving)
+        name = "quiet"
+
+        def generate(self, scene):  # type: ignore[no-untyped-def]
+            yield LogicalExpectation("quiet:ok", "all is well", holds=True)
+
+    monitor = Monitor(load_world(bundled_file("breakfast.yaml")), [Quiet()])
     assert monitor._observers == []  # the per-event cost for them is one empty check
+    observing = Monitor(load_world(bundled_file("breakfast.yaml")), [Quiet(),
+                                                                    GeometrySource()])
+    assert [s.name for s in observing._observers] == ["geometry"]
 
 
 def _day(seed: int) -> tuple[list[tuple[str, float]], list[tuple[float, float, float]]]:
