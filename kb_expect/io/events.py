@@ -47,6 +47,7 @@ kb_expect.errors.InputError: t: must not decrease: 1 after 2
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from types import MappingProxyType
@@ -65,10 +66,13 @@ from kb_expect.base.checks import (
 )
 from kb_expect.base.files import os_problem
 from kb_expect.base.limits import Limits, change_hint, limits
+from kb_expect.base.records import slot_setters
+from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
 from kb_expect.io.world import parse_agent, parse_entity
 from kb_expect.scene.graph import FLOOR_ID, Agent, Entity, Navigation, SceneGraph
 from kb_expect.scene.transforms import (
+    IDENTITY_QUATERNION,
     Array,
     Pose,
     check_quaternion,
@@ -220,10 +224,18 @@ a number, a boolean or None), got object
     """
     if bounds is None:
         bounds = limits()
-    if type(event) is dict and event.keys() <= _FRAME_KEYS:
-        fast = _plain_frame(event, scene, last_t, bounds)
-        if fast is not None:
-            return fast
+        pose_bound = bounds.coordinate
+    else:  # an entity's pose is checked against the limits in force (Pose.parse)
+        pose_bound = limits().coordinate
+    if type(event) is dict:
+        keys = event.keys()
+        if keys <= _FAST_KEYS:
+            fast = _plain_frame(event, scene, last_t, bounds, pose_bound) \
+                if keys <= _FRAME_KEYS else None
+            if fast is None:  # not a frame of positions alone: the wider quick path
+                fast = _fast_event(event, scene, last_t, bounds, pose_bound)
+            if fast is not None:
+                return fast
     if not isinstance(event, Mapping):
         raise InputError(f"must be an object, got {type(event).__name__}", field="event")
     check_document(event, "event", bounds.depth)  # bounds the recursion of _plain below
@@ -236,7 +248,7 @@ _FRAME_DEPTH = 4
 
 
 def _plain_frame(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
-                 bounds: Limits) -> Event | None:
+                 bounds: Limits, pose_bound: float | None = None) -> Event | None:
     """A plain perception frame (``{t, pose, seen}`` of known movable entities, built of
     exact dicts, lists, strings and floats or ints, as a JSON reader makes them) checked
     without the walks of :func:`check_document` and :func:`_plain`, which cannot refuse
@@ -258,7 +270,198 @@ def _plain_frame(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
     if poses is not None and (type(poses) is not dict
                               or not all(type(id) is str for id in poses)):
         return None  # a key that is a str subclass, or no string: the full check
-    return _fast_pose_frame(event, t, scene, bounds.coordinate)
+    return _fast_pose_frame(event, t, scene,
+                            bounds.coordinate if pose_bound is None else pose_bound)
+
+
+_FAST_KEYS = frozenset({"t", "pose", "agents", "state", "context", "seen"})
+"""The keys of an event :func:`_fast_event` may decide: all but ``add`` and ``remove``
+(which change what the other keys may name)."""
+
+_BIG_INT = 10**300  # an int a float can hold: what check_finite_tree lets through
+_set_pose_position, _set_pose_orientation = slot_setters(Pose)
+_new_object = object.__new__
+_QUATERNION_NORM_MIN = DEFAULT_TOLERANCES.quaternion_norm_min
+
+
+def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
+                bounds: Limits, pose_bound: float) -> Event | None:
+    """An event of known ids (``pose``, ``agents`` with a position and perhaps an
+    orientation, ``state`` and ``context`` of plain values, ``seen``), built of exact
+    dicts, lists, strings and numbers as a JSON reader makes them, checked without the
+    walks of :func:`check_document` and :func:`_plain` and without numpy's small-array
+    overheads; what a bag's messages give (:mod:`kb_expect.io.bag`). ``None`` for
+    anything else or anything wrong (an unknown id, a NaN, a number beyond a limit, a
+    navigation, a nested fact, a string that is not ASCII, a type that is a subclass):
+    the full check (:func:`_checked`) then decides, naming the field.
+
+    What it returns is what the full check returns for the same event, value for value:
+    fresh read-only arrays, fresh dicts of the facts, a fresh tuple of ``seen``; an
+    orientation normalised as :func:`~kb_expect.scene.transforms.check_quaternion` does
+    it, to the last bit (the same divisions, and numpy's own dot product for the norm).
+    The nesting it accepts is at most :data:`_FRAME_DEPTH` levels, which is checked
+    against the ``depth`` limit.
+    """
+    t = event.get("t")
+    if type(t) is not float or not -bounds.time <= t <= bounds.time \
+            or bounds.depth < _FRAME_DEPTH:
+        return None
+    floor_t = scene.time if last_t is None else max(scene.time, last_t)
+    if t < floor_t:
+        return None
+    attrs = scene._attrs
+    poses: tuple[tuple[str, Pose], ...] = ()
+    agents: tuple[tuple[str, Array, Array | None], ...] = ()
+    state: tuple[tuple[str, dict[str, Any]], ...] = ()
+    context: dict[str, Any] = {}
+    seen: tuple[str, ...] = ()
+    if "pose" in event:
+        given = event["pose"]
+        if type(given) is not dict:
+            return None
+        out_poses = []
+        for id, p in given.items():
+            a = attrs.get(id)
+            if type(id) is not str or a is None or a["kind"] != "entity" or id == FLOOR_ID \
+                    or type(p) is not dict:
+                return None
+            position = _fast_position(p.get("position"), pose_bound)
+            if position is None:
+                return None
+            if len(p) == 1:
+                out_poses.append((id, Pose.at(position)))
+                continue
+            if len(p) != 2 or "orientation" not in p:
+                return None
+            q = _fast_quaternion(p["orientation"])
+            if q is None:
+                return None
+            pose = _new_object(Pose)
+            _set_pose_position(pose, position)
+            _set_pose_orientation(pose, q)
+            out_poses.append((id, pose))
+        poses = tuple(out_poses)
+    if "agents" in event:
+        given = event["agents"]
+        if type(given) is not dict:
+            return None
+        out_agents: list[tuple[str, Array, Array | None]] = []
+        for id, spec in given.items():
+            a = attrs.get(id)
+            if type(id) is not str or a is None or a["kind"] != "agent" \
+                    or type(spec) is not dict:
+                return None
+            position = _fast_position(spec.get("position"), bounds.coordinate)
+            if position is None:
+                return None
+            if len(spec) == 1:
+                out_agents.append((id, position, None))
+                continue
+            if len(spec) != 2 or "orientation" not in spec:
+                return None  # a navigation, a pose, an unknown key: the full check
+            q = _fast_quaternion(spec["orientation"])
+            if q is None:
+                return None
+            out_agents.append((id, position, q))
+        agents = tuple(out_agents)
+    if "state" in event:
+        given = event["state"]
+        if type(given) is not dict:
+            return None
+        out_state = []
+        for id, facts in given.items():
+            a = attrs.get(id)
+            if type(id) is not str or a is None or a["kind"] != "entity" or id == FLOOR_ID:
+                return None
+            copied = _fast_facts(facts)
+            if copied is None:
+                return None
+            out_state.append((id, copied))
+        state = tuple(out_state)
+    if "context" in event:
+        copied = _fast_facts(event["context"])
+        if copied is None:
+            return None
+        context = copied
+    if "seen" in event:
+        ids = event["seen"]
+        if type(ids) is not list:
+            return None
+        for id in ids:
+            if type(id) is not str or id not in attrs:
+                return None
+        seen = tuple(ids)
+    return _tuple_new(Event, (t, poses, agents, state, context, (), (), seen, ()))
+
+
+def _fast_position(value: Any, bound: float) -> Array | None:
+    """``value`` as :func:`~kb_expect.scene.transforms.check_vector` makes a position of
+    it (a read-only float array), if it is a list of three floats or ints within
+    ``bound``; else ``None``."""
+    if type(value) is not list or len(value) != 3:
+        return None
+    x, y, z = value
+    tx, ty, tz = type(x), type(y), type(z)
+    if not ((tx is float or tx is int) and (ty is float or ty is int)
+            and (tz is float or tz is int)
+            and -bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+        return None  # a bool, a string, NaN or too far: the full check names it
+    arr = np.array(value, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _fast_quaternion(value: Any) -> Array | None:
+    """``value`` as :func:`~kb_expect.scene.transforms.check_quaternion` makes it (the
+    same steps on the same floats: scaled by its largest magnitude when that is above
+    1, divided by its norm, the sign that makes ``w`` positive, the shared identity for
+    ``w == 1``), if it is a list of four finite floats of a norm it can normalise; else
+    ``None``."""
+    if type(value) is not list or len(value) != 4:
+        return None
+    x, y, z, w = value
+    if not (type(x) is float and type(y) is float and type(z) is float and type(w) is float
+            and x - x == 0.0 and y - y == 0.0 and z - z == 0.0 and w - w == 0.0):
+        return None  # ints (an int array there), NaN, infinities: the full check
+    big = max(abs(x), abs(y), abs(z), abs(w))
+    if big > 1.0:
+        x, y, z, w = x / big, y / big, z / big, w / big
+    arr = np.array((x, y, z, w))
+    norm = math.sqrt(arr.dot(arr))  # numpy.linalg.norm's own sum, to the bit
+    if norm < _QUATERNION_NORM_MIN:
+        return None
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    if w < 0:
+        x, y, z, w = -x, -y, -z, -w
+    if w == 1.0:
+        return IDENTITY_QUATERNION
+    arr = np.array((x, y, z, w))
+    arr.flags.writeable = False
+    return arr
+
+
+def _fast_facts(value: Any) -> dict[str, Any] | None:
+    """A fresh copy of ``value`` if it is a dict of plain facts (ASCII string keys; values
+    ``None``, booleans, ASCII strings, finite floats, ints a float can hold), which
+    :func:`_finite_facts` and :func:`check_document` accept as they are; else ``None``
+    (a nested value, a NaN, a subclass: the full check)."""
+    if type(value) is not dict:
+        return None
+    for key, v in value.items():
+        if type(key) is not str or not key.isascii():
+            return None
+        tv = type(v)
+        if tv is bool or v is None:
+            continue
+        if tv is str:
+            if not v.isascii():
+                return None
+        elif tv is float:
+            if v - v != 0.0:
+                return None
+        elif tv is not int or not -_BIG_INT < v < _BIG_INT:
+            return None
+    return dict(value)
 
 
 _SCALARS = frozenset({str, int, float, bool, type(None)})
