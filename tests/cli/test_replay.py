@@ -133,31 +133,35 @@ def test_bump_step_by_step_with_geometry(runs: dict[str, Any]) -> None:
 
     - fixed_in_place: table_1 only;
     - in_region: the 8 bodies, all still in the kitchen throughout;
-    - not_on_floor and unmoved_unattended: the 7 kitchen items.
+    - not_on_floor, unmoved_unattended and not_moving: the 7 kitchen items.
 
     The robot (no person) bumps the table at 2.5 s, knocks jam and spread down at 3 s and
-    the cereals at 3.5 s; nobody else is there, so each fall is also an unattended move.
+    the cereals at 3.5 s; nobody else is there, so each fall is also an unattended move, and
+    each is seen where it fell, away from where it was last seen (not_moving). None is seen
+    again, so each keeps its not_moving verdict to the end.
     """
     (res,) = runs["bump_out"]
     lines = _lines(res)
     by_t = {line["t"]: line for line in lines}
 
-    def root(table: float, on_floor_ok: int, unmoved_ok: int) -> float:
-        return (table + 1.0 + on_floor_ok / 7 + unmoved_ok / 7) / 4
+    def root(table: float, items_ok: int) -> float:
+        # not_on_floor, unmoved_unattended and not_moving hold for the same items here
+        return (table + 1.0 + 3 * items_ok / 7) / 5
 
     for t in (0.0, 1.0, 2.0):
         assert by_t[t]["normality"] == 1.0
-    assert by_t[2.5]["normality"] == pytest.approx(root(0.0, 7, 7))        # 0.75
+    assert by_t[2.5]["normality"] == pytest.approx(root(0.0, 7))        # 0.8
     assert by_t[2.5]["violations"] == ["geometry:fixed_in_place(table_1)"]
-    assert by_t[3.0]["normality"] == pytest.approx(root(0.0, 5, 5))        # 17/28
-    assert by_t[3.5]["normality"] == pytest.approx(root(0.0, 4, 4))        # 15/28
+    assert by_t[3.0]["normality"] == pytest.approx(root(0.0, 5))        # 22/35
+    assert by_t[3.5]["normality"] == pytest.approx(root(0.0, 4))        # 19/35
     for t in (4.0, 5.0, 6.0):
-        assert by_t[t]["normality"] == pytest.approx(15 / 28)
+        assert by_t[t]["normality"] == pytest.approx(19 / 35)
     expected_last = {"geometry:fixed_in_place(table_1)"} | {
-        f"geometry:{rule}({item})" for rule in ("not_on_floor", "unmoved_unattended")
+        f"geometry:{rule}({item})"
+        for rule in ("not_on_floor", "unmoved_unattended", "not_moving")
         for item in FLOOR_ITEMS}
     assert set(by_t[6.0]["violations"]) == expected_last
-    # worst first: the table's violation lowers the root by 1/4, each item's by 1/28
+    # worst first: the table's violation lowers the root by 1/5, each item's by 1/35
     assert by_t[6.0]["violations"][0] == "geometry:fixed_in_place(table_1)"
 
 
@@ -270,11 +274,11 @@ def test_alert_option_raises_once_with_hysteresis(tmp_path: Path) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "kb_expect", "replay", str(root / "worlds" / "breakfast.yaml"),
          str(root / "worlds" / "breakfast_bump.jsonl"), "--format", "json", "--source",
-         "geometry", "--alert", "situation=0.8:0.9"], capture_output=True, text=True, timeout=120)
+         "geometry", "--alert", "situation=0.85:0.9"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     lines = [json.loads(x) for x in run.stdout.splitlines()]
     alerts = [(line["t"], a["state"], a["node"]) for line in lines for a in line.get("alerts", [])]
-    # the root first drops below 0.8 at the bump (t = 2.5, 0.75) and never recovers above 0.9
+    # the root first drops below 0.85 at the bump (t = 2.5, 0.8) and never recovers above 0.9
     assert alerts == [(2.5, "raised", "situation")]
 
     bad = subprocess.run(

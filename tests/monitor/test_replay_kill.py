@@ -86,10 +86,12 @@ def test_sigkill_during_replay_keeps_every_printed_snapshot(tmp_path: Path) -> N
 
 ON_TABLE = {"jam_1": [0.9, 1.15, 0.805], "cereals_1": [1.25, 1.2, 0.9]}
 ON_FLOOR = {"jam_1": [0.55, 1.3, 0.04], "cereals_1": [1.3, 1.5, 0.035]}
-# (groups of ten lines, the items on the floor). With the geometry source alone the root is
-# 1 with nothing down, 13/14 = 0.93 with the jam down and 6/7 = 0.86 with both; the alert
-# situation=0.9:0.95 rises when both are down and clears only when nothing is: through the
-# long "jam" stretch after "both" it stays raised (the band between 0.9 and 0.95).
+# (groups of ten lines, the items on the floor). With the geometry source alone (five rule
+# categories, the items' three of 7 each) the root is 1 with nothing down, 33/35 = 0.94
+# with the jam down and 31/35 = 0.89 with both, once they lie still (the validation that
+# first sees an item moved is 1/35 lower: not_moving); the alert situation=0.9:0.95 rises
+# when both are down and clears only when nothing is: through the long "jam" stretch after
+# "both" it stays raised (the band between 0.9 and 0.95).
 SEGMENTS = [(20, ()), (20, ("jam_1",)), (20, ("jam_1", "cereals_1")), (40, ("jam_1",)),
             (60, ())]
 ALERT = ("--alert", "situation=0.9:0.95")
@@ -264,14 +266,14 @@ def test_the_streams_have_ties_and_the_runs_cross_batches(runs: dict[str, Any]) 
 
 def test_the_hysteresis_case_resumes_between_the_raise_and_the_clear(
         runs: dict[str, Any]) -> None:
-    """The kill of ``p0-in-the-hysteresis-band`` lands where the root is 0.93, in the band
+    """The kill of ``p0-in-the-hysteresis-band`` lands where the root is 0.94, in the band
     of the alert after it rose: only the restored raised state lets the resumed run print
     the ``cleared`` alert that one uninterrupted run prints."""
     k: Killed = runs["p0-in-the-hysteresis-band"]
     printed = [json.loads(line) for line in k.printed.splitlines()]
     resumed = [json.loads(line) for line in k.resumed.stdout.splitlines()]
     assert any(a["state"] == "raised" for line in printed for a in line.get("alerts", ()))
-    assert resumed[0]["normality"] == pytest.approx(13 / 14)
+    assert resumed[0]["normality"] == pytest.approx(33 / 35)
     assert [a["state"] for line in resumed for a in line.get("alerts", ())][:1] == ["cleared"]
 
 
