@@ -63,14 +63,15 @@ def test_the_numbers_the_page_explains(printed: str) -> None:
     assert [line["t"] for line in lines] == [0.0, 10.0, 20.0, 25.0, 26.0, 30.0, 34.0, 36.0,
                                              40.0]
     assert by_t[20.0] == {"t": 20.0, "normality": 1.0, "violations": []}
-    assert by_t[25.0]["normality"] == pytest.approx(0.9)
-    assert by_t[34.0]["normality"] == pytest.approx(0.85)
+    assert by_t[25.0]["normality"] == pytest.approx(11 / 12)  # geometry 5/6, valuables 1
+    assert by_t[34.0]["normality"] == pytest.approx(0.875)
     assert by_t[34.0]["violations"] == ["geometry:door_state(front_door)",
                                         "geometry:person_allowed(intruder)"]
     # the TV carried away: our source's expectation is violated, and it is the worst
-    assert by_t[36.0]["normality"] == pytest.approx(0.35)
+    assert by_t[36.0]["normality"] == pytest.approx(7 / 24)  # geometry 3.5/6, valuables 0
     assert by_t[36.0]["violations"][0] == TV
     assert by_t[40.0]["violations"] == [TV, "geometry:door_state(front_door)",
+                                        "geometry:not_moving(tv_1)",
                                         "geometry:person_allowed(intruder)"]
     assert printed.rstrip().endswith(
         f"worst: {TV} from the 'valuables' source, normality 0.0, evidence: 0.81 m from its "
@@ -82,7 +83,7 @@ def test_main_returns_the_snapshots_it_printed(tutorial: ModuleType,
     snapshots = tutorial.main()
     capsys.readouterr()
     last = snapshots[-1]
-    assert last.normality == pytest.approx(0.35)
+    assert last.normality == pytest.approx(7 / 24)
     worst = last.violations[0]
     assert worst.node.key == TV
     assert worst.node.expectation.source == "valuables"
@@ -90,7 +91,7 @@ def test_main_returns_the_snapshots_it_printed(tutorial: ModuleType,
     assert worst.path == ("situation", "valuables", "stays_put(tv_1)")
     assert worst.lowering == pytest.approx(0.5)
     assert last.tree.find("valuables").normality == 0.0
-    assert last.tree.find("geometry").normality == pytest.approx(0.7)
+    assert last.tree.find("geometry").normality == pytest.approx(3.5 / 6)
 
 
 def test_alone_the_source_sees_only_the_tv(tutorial: ModuleType) -> None:
@@ -136,9 +137,10 @@ def test_registered_directly_it_is_made_by_name(tutorial: ModuleType) -> None:
         assert [s.name for s in session.sources] == ["geometry", "valuables"]
         session.feed({"t": 1.0, "pose": {"tv_1": {"position": [5.0, 1.0, 1.0]}}})
         report = session.check()
-    # moved with nobody near: geometry sees it too, but ours lowers the root more
+    # moved with nobody near: geometry sees it too (two rules), but ours lowers the root more
     assert [(v["id"], v["source"]) for v in report["violations"]] == [
-        (TV, "valuables"), ("geometry:unmoved_unattended(tv_1)", "geometry")]
+        (TV, "valuables"), ("geometry:not_moving(tv_1)", "geometry"),
+        ("geometry:unmoved_unattended(tv_1)", "geometry")]
     source = registry.create("valuables", tolerance=0.5)
     assert isinstance(source, tutorial.ValuablesSource)
     assert source.tolerance == 0.5
