@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from kb_expect.base.extras import require
+from kb_expect.base.extras import load_pybullet
 from kb_expect.errors import InputError
 from kb_expect.io.world import parse_world
 from kb_expect.scene.graph import FLOOR_ID, Entity, SceneGraph
@@ -59,12 +59,6 @@ __all__ = ["SimWorld", "load_pybullet", "spec_pose", "yaw_of"]
 
 DEFAULT_FRICTION = 0.5
 """Lateral friction of a body whose world entry gives none."""
-
-
-def load_pybullet() -> Any:
-    """The ``pybullet`` module, or :class:`~kb_expect.errors.MissingExtraError` naming the
-    ``projection`` extra."""
-    return require("pybullet", "projection")
 
 
 def spec_pose(position: Iterable[float], orientation: Iterable[float],

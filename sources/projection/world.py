@@ -83,11 +83,8 @@ error line and the monitor reports as the source's failure):
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 import tempfile
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -97,7 +94,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kb_expect.base.checks import over_limit
-from kb_expect.base.extras import require
+from kb_expect.base.extras import load_pybullet, stdout_muted
 from kb_expect.base.limits import limits
 from kb_expect.errors import InputError
 from kb_expect.scene.graph import FLOOR_ID, Entity
@@ -120,44 +117,6 @@ Neither this nor :data:`MIN_SPACING` is a setting of
 :class:`~kb_expect.sources.projection.config.ProjectionConfig`: they say nothing about the
 physics or about when a body counts as moved, only where the copies are laid out, and
 copies do not collide with one another anyway (each has a collision bit of its own)."""
-
-
-@contextlib.contextmanager
-def _to_devnull(fd: int, stream: Any) -> Iterator[None]:
-    """File descriptor ``fd`` (``stream``'s, flushed first) pointed at the null device for
-    the block, then restored. It acts on the whole process."""
-    stream.flush()
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(devnull)
-        os.close(saved)
-
-
-def stdout_muted() -> contextlib.AbstractContextManager[None]:
-    """Point file descriptor 1 at the null device for a while: PyBullet writes its warnings
-    (``b3Warning[...]``, when a body cannot be built) to standard output from C, where
-    JSON lines go. Only for code that nothing else prints from meanwhile (it acts on the
-    whole process)."""
-    return _to_devnull(1, sys.stdout)
-
-
-def load_pybullet() -> Any:
-    """Import PyBullet (extra ``projection``) without its build banner.
-
-    PyBullet prints ``pybullet build time: ...`` on standard error from C when it is first
-    imported; standard error carries the command line's ``error:`` lines and progress bar,
-    so file descriptor 2 is pointed at the null device for the import. Call it from the
-    thread that writes the output (the projector does, before its worker needs PyBullet).
-    """
-    if "pybullet" in sys.modules:
-        return sys.modules["pybullet"]
-    with _to_devnull(2, sys.stderr):
-        return require("pybullet", "projection")
 
 
 class PhysicsLoadError(InputError):
