@@ -82,8 +82,9 @@ from typing import Any
 
 from kb_expect.base.extras import require
 from kb_expect.base.files import check_path_text, os_problem
+from kb_expect.base.limits import limits
 from kb_expect.errors import BagError, InputError
-from kb_expect.io.events import Event, apply_event, event_from_dict, read_events
+from kb_expect.io.events import Event, _from_dict, apply_event, read_events
 from kb_expect.io.topics import Topic, TopicMap, read_topic_map, ros2_type
 from kb_expect.scene.graph import FLOOR_ID, SceneGraph
 
@@ -424,6 +425,19 @@ def _problem(exc: BaseException) -> str:
 # -- from messages to events -----------------------------------------------------------
 
 
+class _Keys(dict[str, str]):
+    """The fields ``<prefix><id>`` of an event (``pose.cup_1``), each made once: where a
+    field came from is recorded for every event, and read only when one is refused."""
+
+    def __init__(self, prefix: str) -> None:
+        super().__init__()
+        self.prefix = prefix
+
+    def __missing__(self, id: str) -> str:
+        key = self[id] = self.prefix + id
+        return key
+
+
 class _Converter:
     """Turns the sorted messages into SPEC §3 event dicts (see the module docstring)."""
 
@@ -445,6 +459,9 @@ class _Converter:
                 self.tf_targets += [("agent", a, f, spec.name) for a, f in spec.agents.items()]
         self.touched: dict[str, tuple[str, int]] = {}  # TF-mapped frame -> first message
         self.edge_source: dict[str, tuple[str, int]] = {}  # child frame -> its last message
+        self.pose_key, self.agent_key = _Keys("pose."), _Keys("agents.")
+        self.seen_key, self.state_key = _Keys("seen."), _Keys("state.")
+        self.context_key = _Keys("context.")
 
     def resolve(self, frame: str, topic: str, index: int) -> Tf | None:
         tf = self.buffer.resolve(frame)
@@ -501,81 +518,76 @@ class _Converter:
         origin: dict[str, tuple[str, int]] = {}
         validate = False
         specs = self.specs
-
-        def agent_pose(id: str, tf: Tf, where: tuple[str, int]) -> None:
-            entry = _pose_entry(tf)
-            if id in self.new_agents and id not in self.added:
-                self.added.add(id)
-                spec: dict[str, Any] = {"id": id, "type": self.new_agents[id]}
-                spec.update(entry if "orientation" not in entry else {"pose": entry})
-                origin[f"add[{len(add)}]"] = where
-                add.append(spec)
-                return
-            agents.setdefault(id, {}).update(entry)
-            origin[f"agents.{id}"] = where
+        pose_key, agent_key = self.pose_key, self.agent_key
+        resolve = self.resolve
 
         if changed:  # entities and agents on TF frames whose chain changed
             sources = self.edge_source
+            chain_of = self.buffer.chain
             for kind, id, frame, _ in self.tf_targets:
-                chain = self.buffer.chain(frame)
-                moved = next((f for f in chain if f in changed), None)
-                if moved is None:
+                for moved in chain_of(frame):
+                    if moved in changed:
+                        break
+                else:
                     continue
                 where = sources[moved]
                 self.touched.setdefault(frame, where)
-                tf = self.resolve(frame, *where)
+                tf = resolve(frame, *where)
                 if tf is None:
                     continue
                 if kind == "entity":
                     pose[id] = _pose_entry(tf)
-                    origin[f"pose.{id}"] = where
+                    origin[pose_key[id]] = where
                 else:
-                    agent_pose(id, tf, where)
+                    self._agent_pose(id, tf, where, agents, add, origin)
         for _, _, ti, index, role, payload in group:
-            spec = specs[ti]
-            where = (spec.name, index)
             if role == "tf":
                 continue
+            spec = specs[ti]
+            where = (spec.name, index)
             if role == "detections":
+                seen_key = self.seen_key
                 for entity, frame, local in payload:
                     seen[entity] = None
-                    origin[f"seen.{entity}"] = where
+                    origin[seen_key[entity]] = where
                     if local is not None:
-                        base = self.resolve(frame, *where)
+                        base = resolve(frame, *where)
                         if base is not None:
                             pose[entity] = _pose_entry(_compose(base, local))
-                            origin[f"pose.{entity}"] = where
+                            origin[pose_key[entity]] = where
             elif role == "pose":
                 frame, local = payload
-                base = self.resolve(frame, *where)
+                base = resolve(frame, *where)
                 if base is not None:
                     tf = _compose(base, local)
+                    target = str(spec.target)
                     if spec.target_kind == "entity":
-                        pose[str(spec.target)] = _pose_entry(tf)
-                        origin[f"pose.{spec.target}"] = where
+                        pose[target] = _pose_entry(tf)
+                        origin[pose_key[target]] = where
                     else:
-                        agent_pose(str(spec.target), tf, where)
+                        self._agent_pose(target, tf, where, agents, add, origin)
             elif role == "poses":
                 frame, locals_ = payload
-                base = self.resolve(frame, *where)
+                base = resolve(frame, *where)
                 if base is not None:
                     for id, local in zip(spec.agent_list, locals_):
-                        agent_pose(id, _compose(base, local), where)
+                        self._agent_pose(id, _compose(base, local), where, agents, add,
+                                         origin)
             elif role == "path":
                 navigation = self._navigation(spec, payload, where)
                 if navigation is not False:
                     agents.setdefault(str(spec.target), {})["navigation"] = navigation
-                    origin[f"agents.{spec.target}"] = where
+                    origin[agent_key[str(spec.target)]] = where
             elif role == "ends_navigation":
                 if payload:
                     agents.setdefault(str(spec.target), {})["navigation"] = None
-                    origin[f"agents.{spec.target}"] = where
+                    origin[agent_key[str(spec.target)]] = where
             elif role == "state":
                 state.setdefault(str(spec.target), {})[str(spec.key)] = payload
-                origin[f"state.{spec.target}"] = where
+                origin[self.state_key[str(spec.target)]] = where
             elif role == "context":
                 context[str(spec.target)] = payload
-                origin[f"context.{spec.target}"] = where
+                origin[self.context_key[str(spec.target)]] = where
             else:  # validate
                 validate = True
         event: dict[str, Any] = {"t": t}
@@ -591,10 +603,31 @@ class _Converter:
             event["context"] = context
         if seen:
             event["seen"] = list(seen)
-        origin["t"] = (specs[group[0][2]].name, group[0][3])
+        first = group[0]
+        origin["t"] = (specs[first[2]].name, first[3])
         if len(event) == 1 and not validate:
             return None, origin
         return event, origin
+
+    def _agent_pose(self, id: str, tf: Tf, where: tuple[str, int],
+                    agents: dict[str, dict[str, Any]], add: list[dict[str, Any]],
+                    origin: dict[str, tuple[str, int]]) -> None:
+        """An agent's pose into the event being made: under ``agents``, or, the first time
+        an agent of ``new_agents`` appears, as an ``add`` of it."""
+        entry = _pose_entry(tf)
+        if id in self.new_agents and id not in self.added:
+            self.added.add(id)
+            spec: dict[str, Any] = {"id": id, "type": self.new_agents[id]}
+            spec.update(entry if "orientation" not in entry else {"pose": entry})
+            origin[f"add[{len(add)}]"] = where
+            add.append(spec)
+            return
+        entries = agents.get(id)
+        if entries is None:
+            agents[id] = entry
+        else:
+            entries.update(entry)
+        origin[self.agent_key[id]] = where
 
     def _navigation(self, spec: Topic, payload: Any, where: tuple[str, int]) -> Any:
         """A ``Path`` as a navigation: ``{goal, path}``, ``None`` for an empty path (the
@@ -693,9 +726,11 @@ def _checked_events(bag: Path, scene: SceneGraph, topics: TopicMap, *, apply: bo
     reader = _Reader(bag, topics)
     converter = _Converter(reader, scene)
     last: float | None = None
+    bounds = limits()  # asked once, as read_events does for a file's lines
+    pose_bound = bounds.coordinate
     for event, origin in converter.events(reader.items()):
         try:
-            checked = event_from_dict(event, scene, last_t=last)
+            checked = _from_dict(event, scene, last, bounds, pose_bound)  # event_from_dict
         except InputError as exc:
             topic, index = _source_of(exc.field, origin)
             raise reader.error(f"gives an event that is refused: {exc.render()}",

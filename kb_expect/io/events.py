@@ -222,20 +222,21 @@ def event_from_dict(event: Mapping[str, Any], scene: SceneGraph, *,
     kb_expect.errors.InputError: context.at: must be JSON data (a mapping, a list, a string, \
 a number, a boolean or None), got object
     """
-    if bounds is None:
-        bounds = limits()
-        pose_bound = bounds.coordinate
-    else:  # an entity's pose is checked against the limits in force (Pose.parse)
-        pose_bound = limits().coordinate
-    if type(event) is dict:
-        keys = event.keys()
-        if keys <= _FAST_KEYS:
-            fast = _plain_frame(event, scene, last_t, bounds, pose_bound) \
-                if keys <= _FRAME_KEYS else None
-            if fast is None:  # not a frame of positions alone: the wider quick path
-                fast = _fast_event(event, scene, last_t, bounds, pose_bound)
-            if fast is not None:
-                return fast
+    current = limits()
+    return _from_dict(event, scene, last_t, current if bounds is None else bounds,
+                      current.coordinate)
+
+
+def _from_dict(event: Mapping[str, Any], scene: SceneGraph, last_t: float | None,
+               bounds: Limits, pose_bound: float) -> Event:
+    """:func:`event_from_dict` with the limits given, for a loop over many events (a
+    bag's, :mod:`kb_expect.io.bag`) that asks for them once: ``bounds``, and
+    ``pose_bound`` the bound of an entity's position, the ``coordinate`` of the limits in
+    force (which :meth:`~kb_expect.scene.transforms.Pose.parse` applies)."""
+    if type(event) is dict and event.keys() <= _FAST_KEYS:
+        fast = _fast_event(event, scene, last_t, bounds, pose_bound)
+        if fast is not None:
+            return fast
     if not isinstance(event, Mapping):
         raise InputError(f"must be an object, got {type(event).__name__}", field="event")
     check_document(event, "event", bounds.depth)  # bounds the recursion of _plain below
@@ -251,27 +252,14 @@ def _plain_frame(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
                  bounds: Limits, pose_bound: float | None = None) -> Event | None:
     """A plain perception frame (``{t, pose, seen}`` of known movable entities, built of
     exact dicts, lists, strings and floats or ints, as a JSON reader makes them) checked
-    without the walks of :func:`check_document` and :func:`_plain`, which cannot refuse
-    it: it nests :data:`_FRAME_DEPTH` levels, and its only strings are its keys and ids
-    the scene holds, which were checked when they came in. ``None`` for anything else or
-    anything wrong: the full check then refuses it, naming the field, exactly as before.
-
-    What it returns is what the full check returns for the same event: the positions are
-    fresh read-only arrays and ``seen`` a fresh tuple, so nothing refers into ``event``.
+    without the walks of :func:`check_document` and :func:`_plain`: :func:`_fast_event`
+    for an event of those keys alone (``None`` for any other). ``None`` for anything
+    else or anything wrong: the full check then refuses it, naming the field.
     """
-    t = event.get("t")
-    if type(t) is not float or not -bounds.time <= t <= bounds.time \
-            or bounds.depth < _FRAME_DEPTH:
+    if not event.keys() <= _FRAME_KEYS:
         return None
-    floor_t = scene.time if last_t is None else max(scene.time, last_t)
-    if t < floor_t:
-        return None
-    poses = event.get("pose")
-    if poses is not None and (type(poses) is not dict
-                              or not all(type(id) is str for id in poses)):
-        return None  # a key that is a str subclass, or no string: the full check
-    return _fast_pose_frame(event, t, scene,
-                            bounds.coordinate if pose_bound is None else pose_bound)
+    return _fast_event(event, scene, last_t, bounds,
+                       bounds.coordinate if pose_bound is None else pose_bound)
 
 
 _FAST_KEYS = frozenset({"t", "pose", "agents", "state", "context", "seen"})
@@ -313,7 +301,9 @@ def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
     poses: tuple[tuple[str, Pose], ...] = ()
     agents: tuple[tuple[str, Array, Array | None], ...] = ()
     state: tuple[tuple[str, dict[str, Any]], ...] = ()
-    context: dict[str, Any] = {}
+    # the full check's empty context, or a frame's shared one (as _fast_pose_frame has it)
+    context: Mapping[str, Any] = {} if "agents" in event or "state" in event \
+        else _NO_CONTEXT
     seen: tuple[str, ...] = ()
     if "pose" in event:
         given = event["pose"]
