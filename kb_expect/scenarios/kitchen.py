@@ -54,7 +54,7 @@ __all__ = ["KitchenScenario", "OBJECTS", "kitchen_world"]
 TABLE_TOP = 0.75
 """Height of the table's top face (m)."""
 
-TABLE_AT = (2.4, 3.25)
+TABLE_AT = (2.4, 3.05)
 """Centre of the table's footprint (x, y)."""
 
 TABLE_SIZE = (1.2, 0.8)
@@ -67,16 +67,16 @@ OBJECTS: dict[str, dict[str, Any]] = {
     "knife": {"type": "Knife", "shape": {"box": {"size": [0.21, 0.02, 0.012]}},
               "mass": 0.06, "at": (0.32, -0.12), "yaw": -0.3},
     "jam": {"type": "Jam", "shape": {"cylinder": {"radius": 0.035, "height": 0.11}},
-            "mass": 0.35, "at": (-0.15, 0.355), "yaw": 0.0},
+            "mass": 0.35, "at": (-0.15, 0.355), "yaw": 0.0, "friction": 0.06},
     "hazelnut_spread": {"type": "HazelnutSpread",
                         "shape": {"cylinder": {"radius": 0.04, "height": 0.13}},
                         "mass": 0.45, "at": (0.18, 0.35), "yaw": 0.0},
     "cereals": {"type": "Cereals", "shape": {"box": {"size": [0.19, 0.07, 0.29]}},
                 "mass": 0.5, "at": (0.46, 0.355), "yaw": 0.0},
     "bowl": {"type": "Bowl", "shape": {"cylinder": {"radius": 0.07, "height": 0.06}},
-             "mass": 0.3, "at": (-0.42, 0.18), "yaw": 0.0},
+             "mass": 0.3, "at": (-0.42, 0.18), "yaw": 0.0, "friction": 0.06},
     "plate": {"type": "Plate", "shape": {"cylinder": {"radius": 0.11, "height": 0.02}},
-              "mass": 0.45, "at": (0.0, 0.05), "yaw": 0.0},
+              "mass": 0.45, "at": (0.0, 0.05), "yaw": 0.0, "friction": 0.06},
 }
 """The paper's seven objects, with plausible sizes and masses."""
 
@@ -89,12 +89,12 @@ ROBOT_SHAPE = {"parts": [
 (its shape is centred 0.55 m up): the body's side is what meets the table's top, above the
 legs."""
 
-ROBOT_START = (0.5, 2.68)
+ROBOT_START = (0.5, 2.48)
 """The robot's ground point at the start: its body reaches y = 2.98, the table's edge is at
 2.85."""
-DOOR_AT = (4.95, 2.67)
+DOOR_AT = (4.95, 2.47)
 """The kitchen door, in the east wall."""
-GOAL = (4.4, 2.68)
+GOAL = (4.4, 2.48)
 """Where the robot drives to: before the door."""
 OBJECT_FRICTION = 0.3
 """The objects' friction (the table's legs: 2.0, so the table tilts more than it slides)."""
@@ -159,7 +159,8 @@ def kitchen_world(rng: np.random.Generator) -> dict[str, Any]:
                                   round(TABLE_TOP + height / 2 + 0.001, 4)],
                      "orientation": [0.0, 0.0, round(math.sin(float(yaw) / 2), 6),
                                      round(math.cos(float(yaw) / 2), 6)]},
-            "shape": spec["shape"], "mass": spec["mass"], "friction": OBJECT_FRICTION})
+            "shape": spec["shape"], "mass": spec["mass"],
+            "friction": spec.get("friction", OBJECT_FRICTION)})
     return {
         "format": "kb-expect/world@1", "name": "kitchen_bump", "time": 0.0,
         "types": {"Wall": ["Fixture"]},
@@ -190,7 +191,7 @@ class KitchenScenario:
         """Simulate the run with ``seed`` and return what the robot perceived."""
         rng = np.random.default_rng(seed)
         world = kitchen_world(rng)
-        start = np.asarray(ROBOT_START) + rng.uniform(-0.01, 0.01, 2)
+        start = np.asarray(ROBOT_START) + [rng.uniform(-0.01, 0.01), 0.0]
         with Harness(world, navigation=True) as h:
             robot = h.add_robot(tuple(start), yaw=0.0, radius=0.3, height=1.1, mass=60.0,
                                 max_speed=SPEED, shape=ROBOT_SHAPE, friction=0.0,
