@@ -1,20 +1,31 @@
 """The kitchen robot bumps the table (the paper's Figures 5 and 6), simulated.
 
 A kitchen of 5 m × 4 m (walls, a door in the east wall) with a breakfast table (a light,
-movable 5 kg table: a top and four legs, SPEC ``parts``, standing 25 cm from the north wall)
+movable 5 kg table: a top and four legs, SPEC ``parts``, standing 45 cm from the north wall)
 and the paper's seven objects on it: fork, knife, jam, hazelnut spread, cereals, bowl and
 plate; the jars and the cereal box stand along the table's far (north) edge. The robot
 starts in the west and drives to the kitchen door in the east along a path planned on the
 *fixed* map: the table is movable furniture, not in the map, and the straight path passes
 so close that the side of the robot's body (a 0.3 m cylinder from 0.72 m to 1.1 m up, over
-a slim base) overlaps the table's near edge by 14 cm. Nothing is scripted after that: the
+a slim base) overlaps the table's near edge by 13 cm. Nothing is scripted after that: the
 robot's drive is force-limited (``max_force`` 250 N, :class:`~kb_expect.sim.robot.MobileRobot`),
-its side shoves the table north and tilts it by some 7–13°, and what falls falls by physics
-(with these numbers, the cereal box topples off the far edge; the rest stays on the table,
-jostled). The robot's sensor (100° wide, 4 m, one frame a second) sees the table ahead as
-it hits it and loses it as it passes; at the door it waits, turns round (the moment
-``turn``) toward the table, and sees the floor beyond it (under the table top), where the
-fallen object lies; it stays until the end (36 s).
+its side shoves the table some 13 cm north and lifts its near edge, so that the table leans
+on the robot's body, tilted by 6–10° toward the north, while the robot passes along it
+(about 4 s), and then drops back. What falls falls by physics: the cereal box (7 cm deep,
+29 cm tall) topples off the far edge, and the jam, the bowl and the plate, smooth glass and
+glazed china (``friction`` 0.06 in ``world.yaml``), slide down the tilted top and off it;
+the fork, the knife and the hazelnut spread (``friction`` 0.3) stay on the table, jostled.
+Bullet multiplies the two bodies' coefficients at a contact, and the table's is 2.0 (its
+legs grip the floor, so it tilts rather than slides): on the top, the smooth things hold at
+0.12 (about 7°, less than the tilt) and the others at 0.6 (31°). Four of the seven end on
+the floor for every seed tried (0–9).
+
+The robot's sensor (100° wide, 4 m, one frame a second) sees the table ahead as it hits it:
+the frame after the bump sees the table and five of the objects moved, and as the robot
+passes the table leaves the view, the cereal box, the fork, the spread and the plate last
+seen moving. At the door it waits, turns round (the moment ``turn``) toward the table, and
+sees the floor beyond it (under the table top), where the fallen objects lie; it stays until
+the end (36 s).
 
 The moments (SPEC §5): ``bump``, the first contact between the robot and the table;
 ``turn``, when the robot starts turning round.
@@ -26,16 +37,19 @@ rule (X has not moved between its previous and its latest detection), not the pr
 anchored ``unmoved_unattended`` rule: that one stays violated once an object was moved with
 nobody near, so it cannot give the paper's rise at the end, when the moved objects lie still
 and only ``not_on_floor`` is violated. Replayed with ``--period 2`` (seed 0): 1 before the
-bump; about 0.67 and then a plateau of 0.73 while the objects and the table last seen moving
-keep that verdict out of view; 0.40 after the turn (the fallen box seen on the floor, and
-every body seen where it was not at its last detection); then 0.93, once each is seen
-still again and only ``not_on_floor(cereals)`` is violated.
+bump; 0.60 (six moved) and then a plateau of 0.73 from 7 s to 19 s, while the four objects
+last seen moving keep that verdict out of view; 0.20 after the turn (the four on the floor,
+and all eight bodies seen where they were not at their last detection); then 0.73 to the
+end, once each is seen still again and only the four ``not_on_floor`` are violated: a rise
+from the minimum back to the plateau's level, not above it (with four on the floor the end
+can be no higher than 11/15).
 
 Physics beyond SPEC §2 (so not in ``world.yaml``): the seven objects get a small rolling and
 spinning friction (0.002), so that a jar that falls does not roll for ever.
 
-The seed perturbs the robot's start (±1 cm) and every object's place on the table (±5 mm,
-±3° of yaw), deterministically (``numpy.random.default_rng(seed)``).
+The seed perturbs the robot's start along its path (±1 cm; not across it, which would
+change the overlap that decides how far the table tilts) and every object's place on the
+table (±5 mm, ±3° of yaw), deterministically (``numpy.random.default_rng(seed)``).
 """
 
 from __future__ import annotations
@@ -61,7 +75,8 @@ TABLE_SIZE = (1.2, 0.8)
 """The table top's length (x) and depth (y)."""
 
 OBJECTS: dict[str, dict[str, Any]] = {
-    # id: type, shape, mass (kg), place on the table relative to its centre (x, y), yaw
+    # id: type, shape, mass (kg), place on the table relative to its centre (x, y), yaw and,
+    # for the smooth ones that slide off the tilted top, friction
     "fork": {"type": "Fork", "shape": {"box": {"size": [0.19, 0.025, 0.012]}},
              "mass": 0.04, "at": (-0.30, -0.15), "yaw": 0.2},
     "knife": {"type": "Knife", "shape": {"box": {"size": [0.21, 0.02, 0.012]}},
@@ -78,7 +93,8 @@ OBJECTS: dict[str, dict[str, Any]] = {
     "plate": {"type": "Plate", "shape": {"cylinder": {"radius": 0.11, "height": 0.02}},
               "mass": 0.45, "at": (0.0, 0.05), "yaw": 0.0, "friction": 0.06},
 }
-"""The paper's seven objects, with plausible sizes and masses."""
+"""The paper's seven objects, with plausible sizes and masses (and friction, where it is not
+:data:`OBJECT_FRICTION`)."""
 
 ROBOT_SHAPE = {"parts": [
     {"shape": {"cylinder": {"radius": 0.15, "height": 0.72}},
@@ -90,14 +106,15 @@ ROBOT_SHAPE = {"parts": [
 legs."""
 
 ROBOT_START = (0.5, 2.48)
-"""The robot's ground point at the start: its body reaches y = 2.98, the table's edge is at
-2.85."""
+"""The robot's ground point at the start: its body reaches y = 2.78, the table's edge is at
+2.65."""
 DOOR_AT = (4.95, 2.47)
 """The kitchen door, in the east wall."""
 GOAL = (4.4, 2.48)
 """Where the robot drives to: before the door."""
 OBJECT_FRICTION = 0.3
-"""The objects' friction (the table's legs: 2.0, so the table tilts more than it slides)."""
+"""An object's friction unless its entry in :data:`OBJECTS` gives one (the table's: 2.0, so
+the table tilts more than it slides)."""
 TABLE_MASS = 5.0
 """kg: a light table (a heavier one, 12 kg, tilts 5° and drops nothing)."""
 SPEED = 0.3

@@ -2,7 +2,12 @@
 
 One simulation (seed 0) per module; its world and events are written with the recording's
 writers and replayed as ``kb-expect replay DIR/world.yaml DIR/events.jsonl --period 2`` does,
-with geometry alone and with every available source.
+with geometry alone and with every available source. What is asserted is the issue's
+picture: three to five of the seven objects end on the floor by physics (the table stands);
+the sensor sees some of them move at the bump and not others; after the turn it sees more on
+the floor; the paper's curve is 1 before the bump, drops, holds a plateau, drops further
+after the turn and rises at the end to 1 - (objects on the floor) / 15, no higher than the
+plateau.
 """
 
 from __future__ import annotations
@@ -73,23 +78,28 @@ def test_the_paper_patterns_name_the_fifteen_expectations(files: tuple[Path, Pat
     assert len(OBJECTS) == 7
 
 
-def test_objects_really_fell_by_physics(recording: Recording) -> None:
+def test_three_to_five_objects_fell_by_physics(recording: Recording) -> None:
     world = {e["id"]: e for e in recording.world["entities"]}
-    # the last pose the robot perceived of each object, from the simulation
+    final = recording.facts["final_poses"]
+    # on the floor: the centre lower than any place on the table (top 0.75 m, tallest 0.29 m)
+    fallen = sorted(o for o in OBJECTS if final[o]["position"][2] < 0.3)
+    assert 3 <= len(fallen) <= 5, fallen
+    assert fallen == recording.facts["fell"]
+    for o in fallen:  # each started on the table top
+        assert world[o]["pose"]["position"][2] > 0.75
+    for o in set(OBJECTS) - set(fallen):  # the others are still on it
+        assert final[o]["position"][2] > 0.75
+    # the last pose the robot perceived of each fallen object is on the floor too
     last: dict[str, list[float]] = {}
     for event in recording.events:
         for id, pose in event.get("pose", {}).items():
             last[id] = pose["position"]
-    fallen = [o for o in OBJECTS if last[o][2] < 0.2]
-    assert fallen, "nothing fell"
-    assert len(fallen) < len(OBJECTS)  # the table did not go over with everything
-    assert sorted(fallen) == recording.facts["fell"]
-    for o in fallen:  # each started on the table top
-        assert world[o]["pose"]["position"][2] > 0.75
+    assert all(last[o][2] < 0.3 for o in fallen)
     # the table stands again (upright, within its 5° tolerance) where the push left it
-    table = recording.facts["final_poses"]["table"]
+    table = final["table"]
     qx, qy = table["orientation"][:2]
     assert 2 * math.degrees(math.asin(math.hypot(qx, qy))) < 5.0
+    assert table["position"][2] == pytest.approx(0.73, abs=0.005)
 
 
 def test_the_table_was_hit_at_bump(recording: Recording) -> None:
@@ -106,21 +116,43 @@ def test_the_table_was_hit_at_bump(recording: Recording) -> None:
     assert 1.0 < bump < recording.moments["turn"]
 
 
-def test_a_fallen_object_is_first_seen_on_the_floor_only_after_the_turn(
-        recording: Recording) -> None:
-    turn = recording.moments["turn"]
-    first_on_floor: dict[str, float] = {}
+def _moved_in_view(recording: Recording, since: float, until: float) -> set[str]:
+    """The objects the sensor saw at two detections more than 2 cm apart in (since, until]."""
+    last: dict[str, list[float]] = {e["id"]: e["pose"]["position"]
+                                    for e in recording.world["entities"]}
+    moved: set[str] = set()
     for event in recording.events:
         for id, pose in event.get("pose", {}).items():
-            if id in OBJECTS and pose["position"][2] < 0.2:
-                first_on_floor.setdefault(id, event["t"])
-    assert first_on_floor
-    assert any(t > turn for t in first_on_floor.values())
-    # and it was out of view in between: frames after the bump that do not see it
-    late = min(first_on_floor, key=lambda o: -first_on_floor[o])
-    unseen = [e["t"] for e in recording.events
-              if recording.moments["bump"] + 3 < e["t"] < turn and late not in e["seen"]]
-    assert unseen
+            if id in OBJECTS and since < event["t"] <= until and math.dist(
+                    pose["position"], last[id]) > 0.02:
+                moved.add(id)
+            last[id] = pose["position"]
+    return moved
+
+
+def _seen_on_floor(recording: Recording, since: float, until: float) -> set[str]:
+    """The objects the sensor saw on the floor in (since, until]."""
+    return {id for e in recording.events if since < e["t"] <= until
+            for id, pose in e.get("pose", {}).items()
+            if id in OBJECTS and pose["position"][2] < 0.3}
+
+
+def test_the_sensor_sees_some_objects_move_at_the_bump_and_more_on_the_floor_after_the_turn(
+        recording: Recording) -> None:
+    bump, turn = recording.moments["bump"], recording.moments["turn"]
+    fallen = set(recording.facts["fell"])
+    # at the bump: some objects seen moving, not all of them
+    seen_moving = _moved_in_view(recording, bump, bump + 3.0)
+    assert seen_moving and seen_moving != set(OBJECTS)
+    # then out of view until the turn: fallen objects among them
+    unseen = set(OBJECTS) - {i for e in recording.events
+                             if bump + 3.0 < e["t"] <= turn for i in e["seen"]}
+    assert fallen & unseen
+    # on the floor: every fallen object seen there after the turn, more than before it
+    before, after = _seen_on_floor(recording, -1.0, turn), _seen_on_floor(
+        recording, turn, math.inf)
+    assert after == fallen
+    assert len(after) > len(before)
 
 
 def test_the_paper_curve_has_the_papers_shape(
@@ -128,19 +160,20 @@ def test_the_paper_curve_has_the_papers_shape(
     bump, turn = recording.moments["bump"], recording.moments["turn"]
     paper = [(t, p) for t, p, _ in curve]
     assert all(p is not None for _, p in paper)
+    values = [p for _, p in paper]
     before = [p for t, p in paper if t <= bump]
     between = [p for t, p in paper if bump < t <= turn]
     after = [p for t, p in paper if t > turn]
-    assert before and all(p == 1.0 for p in before)
-    assert between[0] < 1.0  # it saw objects moving at the bump
-    plateau = between[-1]
-    assert plateau < 1.0
-    # a plateau: out of view, the verdicts stay until the turn
-    assert sum(1 for p in between if p == plateau) >= 4
+    assert before and all(p == 1.0 for p in before)  # 1 before the bump
+    assert between[0] < 1.0  # the drop: it saw objects move at the bump
+    plateau = between[-1]  # a plateau: out of view, the verdicts stay until the turn
+    assert sum(1 for p in between if abs(p - plateau) < 1e-9) >= 2
     low = min(after)
-    assert low < plateau  # the further drop when it turns round
+    assert low < plateau and low == min(values)  # the further drop, after the turn
     final = after[-1]
-    assert low < final < 1.0  # the rise at the end; not_on_floor stays violated
+    assert low < final <= plateau  # the slight rise at the end, to no more than the plateau
+    # at the end every object lies still and seen: only not_on_floor of the fallen is violated
+    assert final == pytest.approx(1 - len(recording.facts["fell"]) / 15)
     assert after.index(low) < len(after) - 1
 
 
