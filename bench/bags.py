@@ -12,7 +12,9 @@ cup's frame, two each), two ``/detections`` of the cup in the camera frame (thro
 carry 2 mm of Gaussian noise (``numpy.random.default_rng(--seed)``), so every event is a
 valid one and the world stays normal.
 
-Then two timings, each the best of ``--repeat`` runs (default 3), nothing written to disk:
+Then two timings, each the best of ``--repeat`` runs (default 3), taken in turn (read,
+convert, read, ...: on a shared machine, other work then slows both alike), nothing
+written to disk:
 
 - ``read``: ``rosbags.highlevel.AnyReader`` opens the bag and deserializes every message
   of those topics: the floor any converter built on ``rosbags`` stands on;
@@ -236,8 +238,10 @@ def main() -> None:
         t = time.perf_counter()
         path = write_bench_bag(Path(tmp) / name, messages, args.storage, args.seed)
         write_s = time.perf_counter() - t
-        reads = [time_read(path) for _ in range(args.repeat)]
-        converts = [time_convert(path) for _ in range(args.repeat)]
+        reads, converts = [], []
+        for _ in range(args.repeat):  # in turn, so that other work slows both alike
+            reads.append(time_read(path))
+            converts.append(time_convert(path))
     read_s = min(r[0] for r in reads)
     convert_s = min(c[0] for c in converts)
     count = reads[0][1]

@@ -441,6 +441,11 @@ class _Keys(dict[str, str]):
 class _Converter:
     """Turns the sorted messages into SPEC §3 event dicts (see the module docstring)."""
 
+    SINGLE_ROLES = frozenset({"detections", "pose", "poses", "state", "context"})
+    """The roles whose message, alone in its group and with no transform changed, makes
+    its event by :meth:`_single` (the same event :meth:`_event` makes, made directly);
+    ``pose`` and ``poses`` not when the map has ``new_agents``."""
+
     def __init__(self, reader: _Reader, scene: SceneGraph) -> None:
         self.reader = reader
         self.map = reader.map
@@ -462,6 +467,8 @@ class _Converter:
         self.pose_key, self.agent_key = _Keys("pose."), _Keys("agents.")
         self.seen_key, self.state_key = _Keys("seen."), _Keys("state.")
         self.context_key = _Keys("context.")
+        self.single_roles = self.SINGLE_ROLES - ({"pose", "poses"} if self.new_agents
+                                                 else set())
 
     def resolve(self, frame: str, topic: str, index: int) -> Tf | None:
         tf = self.buffer.resolve(frame)
@@ -484,19 +491,26 @@ class _Converter:
         first = items[i][0]
         window = round(self.map.group * 1e9)
         relative = self.map.time == "relative"
+        single = self.single_roles
         while i < n:
-            start = items[i][0]
-            j = i
+            item = items[i]
+            start = item[0]
+            j = i + 1
             while j < n and items[j][0] - start <= window:
                 j += 1
-            group = items[i:j]
-            i = j
-            for item in group:
-                if item[4] == "tf":
-                    changed.add(self._transform(item))
             t = (self.world_time + (start - first) / 1e9) if relative else start / 1e9
-            event, origin = self._event(t, group, changed)
-            changed = set()
+            if j == i + 1 and not changed and item[4] in single:  # most groups
+                i = j
+                event, origin = self._single(t, item)
+            else:
+                group = items[i:j]
+                i = j
+                for member in group:
+                    if member[4] == "tf":
+                        changed.add(self._transform(member))
+                event, origin = self._event(t, group, changed)
+                if changed:
+                    changed = set()
             if event is not None:
                 yield event, origin
 
@@ -608,6 +622,59 @@ class _Converter:
         if len(event) == 1 and not validate:
             return None, origin
         return event, origin
+
+    def _single(self, t: float, item: Item
+                ) -> tuple[dict[str, Any] | None, dict[str, Any]]:
+        """The event of one message of a role of :data:`SINGLE_ROLES`, alone in its group,
+        no transform changed: what :meth:`_event` makes of it, field for field and in the
+        same order, without its many containers."""
+        _, _, ti, index, role, payload = item
+        spec = self.specs[ti]
+        where = (spec.name, index)
+        origin: dict[str, Any] = {"t": where}
+        if role == "detections":
+            pose: dict[str, Any] = {}
+            seen: dict[str, None] = {}
+            seen_key, pose_key = self.seen_key, self.pose_key
+            for entity, frame, local in payload:
+                seen[entity] = None
+                origin[seen_key[entity]] = where
+                if local is not None:
+                    base = self.resolve(frame, *where)
+                    if base is not None:
+                        pose[entity] = _pose_entry(_compose(base, local))
+                        origin[pose_key[entity]] = where
+            if not seen:
+                return None, origin
+            event: dict[str, Any] = {"t": t, "pose": pose} if pose else {"t": t}
+            event["seen"] = list(seen)
+            return event, origin
+        if role == "state":
+            target = str(spec.target)
+            origin[self.state_key[target]] = where
+            return {"t": t, "state": {target: {str(spec.key): payload}}}, origin
+        if role == "context":
+            target = str(spec.target)
+            origin[self.context_key[target]] = where
+            return {"t": t, "context": {target: payload}}, origin
+        frame, local = payload  # pose, poses: no new_agents
+        base = self.resolve(frame, *where)
+        if base is None:
+            return None, origin
+        if role == "pose":
+            target = str(spec.target)
+            entry = _pose_entry(_compose(base, local))
+            if spec.target_kind == "entity":
+                origin[self.pose_key[target]] = where
+                return {"t": t, "pose": {target: entry}}, origin
+            origin[self.agent_key[target]] = where
+            return {"t": t, "agents": {target: entry}}, origin
+        agents: dict[str, Any] = {}
+        agent_key = self.agent_key
+        for id, one in zip(spec.agent_list, local):
+            agents[id] = _pose_entry(_compose(base, one))
+            origin[agent_key[id]] = where
+        return ({"t": t, "agents": agents} if agents else None), origin
 
     def _agent_pose(self, id: str, tf: Tf, where: tuple[str, int],
                     agents: dict[str, dict[str, Any]], add: list[dict[str, Any]],
