@@ -21,11 +21,11 @@ legs grip the floor, so it tilts rather than slides): on the top, the smooth thi
 the floor for every seed tried (0–9).
 
 The robot's sensor (100° wide, 4 m, one frame a second) sees the table ahead as it hits it:
-the frame after the bump sees the table and five of the objects moved, and as the robot
-passes the table leaves the view, the cereal box, the fork, the spread and the plate last
-seen moving. At the door it waits, turns round (the moment ``turn``) toward the table, and
-sees the floor beyond it (under the table top), where the fallen objects lie; it stays until
-the end (36 s).
+with seed 0, the frame after the bump sees the table and five of the objects moved, and as
+the robot passes the table leaves the view, the cereal box, the fork, the spread and the
+plate last seen moving. At the door it waits, turns round (the moment ``turn``) toward the
+table, and sees the floor beyond it (under the table top), where the fallen objects lie; it
+stays until the end (36 s).
 
 The moments (SPEC §5): ``bump``, the first contact between the robot and the table;
 ``turn``, when the robot starts turning round.
