@@ -36,15 +36,13 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, Protocol
 
-from kb_expect.errors import InputError
-
-__all__ = ["Done", "Failed", "Outcome", "Executor", "in_order", "failure_text",
-           "make_executor", "RETRIES", "EXECUTORS"]
+__all__ = ["Done", "Failed", "Outcome", "Executor", "in_order", "failure_text", "RETRIES",
+           "EXECUTORS"]
 
 RETRIES = 1
 """How many times an item whose worker was lost is run again before it is reported."""
@@ -82,7 +80,8 @@ class Executor(Protocol):
     def workers(self) -> int:
         """How many items may run at the same time."""
 
-    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]
+            ) -> Generator[Outcome, None, None]:
         """One :data:`Outcome` per item of ``items``, as each finishes. Closing the
         iterator early cancels the items not yet finished."""
 
@@ -124,33 +123,3 @@ def in_order(outcomes: Iterable[Outcome],
             next_out += 1
     for index in sorted(held):  # only if indices were skipped: never for a full run
         yield held[index]
-
-
-def make_executor(name: str, *, jobs: int = 1, address: str | None = None) -> Executor:
-    """The executor ``--executor name`` asks for, with ``--jobs`` and ``--address``.
-
-    ``jobs`` is the number of worker processes of the process pool, and the number of
-    processors of a local Ray (with an ``address``, the cluster decides: every processor
-    it has may be used). An ``address`` is refused with the process executor, which has no
-    cluster to join.
-
-    >>> make_executor("threads")
-    Traceback (most recent call last):
-    ...
-    kb_expect.errors.InputError: --executor: must be one of process, ray, got 'threads'
-    """
-    if name not in EXECUTORS:
-        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}",
-                         field="--executor")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise InputError(f"must be a whole number of at least 1, got {jobs!r}", field="--jobs")
-    if name == "process":
-        if address is not None:
-            raise InputError("is for --executor ray only (the process pool runs on this "
-                             "machine)", field="--address")
-        from kb_expect.fleet.process import ProcessExecutor
-
-        return ProcessExecutor(jobs)
-    from kb_expect.fleet.ray_executor import RayExecutor
-
-    return RayExecutor(jobs, address=address)

@@ -28,9 +28,8 @@ import contextlib
 import multiprocessing
 import os
 import signal
-import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from multiprocessing.connection import Connection, wait
 from types import TracebackType
 from typing import Any
@@ -138,7 +137,8 @@ class ProcessExecutor:
         """How many items may run at the same time."""
         return min(self._jobs, WORKERS_PER_CPU * (os.cpu_count() or 1))
 
-    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]
+            ) -> Generator[Outcome, None, None]:
         """One outcome per item, as each finishes (see :mod:`kb_expect.fleet.executor`).
         Every worker has ended when the iterator is exhausted, closed or interrupted."""
         context = multiprocessing.get_context("spawn")

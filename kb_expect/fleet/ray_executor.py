@@ -39,7 +39,7 @@ import logging
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from types import TracebackType
 from typing import Any
 
@@ -145,7 +145,8 @@ class RayExecutor:
         return self._cpus or self._jobs
 
     # -- the work ----------------------------------------------------------------------------
-    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Outcome]:
+    def run(self, fn: Callable[[Any], Any], items: Sequence[Any]
+            ) -> Generator[Outcome, None, None]:
         """One outcome per item, as each finishes (see :mod:`kb_expect.fleet.executor`).
         Closing the iterator early cancels the tasks in flight."""
         self.start()

@@ -2,7 +2,7 @@
 
 :func:`run_batch` gathers the inputs (:func:`kb_expect.fleet.inputs.gather`), hands one
 :class:`~kb_expect.fleet.batch.Job` per input to an executor (``process`` or ``ray``:
-:func:`kb_expect.fleet.executor.make_executor`), and writes each result line
+:func:`make_executor`), and writes each result line
 (:func:`kb_expect.fleet.batch.run_job`) **in input order**, each as soon as it and every
 earlier one are done, whatever finished first: the output of a batch is the same bytes for
 any executor and any number of workers.
@@ -41,16 +41,46 @@ from typing import Any, TextIO
 from kb_expect.base.files import os_problem, output_folder
 from kb_expect.errors import InputError
 from kb_expect.fleet.batch import KINDS, Job, run_job
-from kb_expect.fleet.executor import Failed, in_order, make_executor
+from kb_expect.fleet.executor import EXECUTORS, Executor, Failed, in_order
 from kb_expect.fleet.inputs import BatchInput, gather
 from kb_expect.runtime.progress import Progress
 from kb_expect.tree.display import dumps
 
-__all__ = ["run_batch", "read_results", "RESULTS", "SUMMARY", "PLOT"]
+__all__ = ["run_batch", "make_executor", "read_results", "RESULTS", "SUMMARY", "PLOT"]
 
 RESULTS = "results.jsonl"
 SUMMARY = "summary.csv"
 PLOT = "distribution.png"
+
+
+def make_executor(name: str, *, jobs: int = 1, address: str | None = None) -> Executor:
+    """The executor ``--executor name`` asks for, with ``--jobs`` and ``--address``.
+
+    ``jobs`` is the number of worker processes of the process pool, and the number of
+    processors of a local Ray (with an ``address``, the cluster decides: every processor
+    it has may be used). An ``address`` is refused with the process executor, which has no
+    cluster to join.
+
+    >>> make_executor("threads")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: --executor: must be one of process, ray, got 'threads'
+    """
+    if name not in EXECUTORS:
+        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}",
+                         field="--executor")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InputError(f"must be a whole number of at least 1, got {jobs!r}", field="--jobs")
+    if name == "process":
+        if address is not None:
+            raise InputError("is for --executor ray only (the process pool runs on this "
+                             "machine)", field="--address")
+        from kb_expect.fleet.process import ProcessExecutor
+
+        return ProcessExecutor(jobs)
+    from kb_expect.fleet.ray_executor import RayExecutor
+
+    return RayExecutor(jobs, address=address)
 
 
 def read_results(path: Path) -> list[dict[str, Any]]:
@@ -119,7 +149,7 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
     inputs:
         Folders, globs, manifests and world files (:mod:`kb_expect.fleet.inputs`).
     executor, jobs, address:
-        Where the work runs (:func:`kb_expect.fleet.executor.make_executor`).
+        Where the work runs (:func:`make_executor`).
     out:
         The folder of ``results.jsonl``, ``summary.csv`` and ``distribution.png``
         (default: the lines on standard output only).

@@ -6,9 +6,9 @@ projector's background worker, through :mod:`kb_expect.sources.projection.worker
 their work in ``spawn`` worker processes. A worker busy in a native call (a PyBullet
 step) runs no Python code, so nothing in it notices that its parent is gone: when the
 parent is killed (SIGKILL, or SIGTERM without a handler, as ``timeout`` sends it), the
-worker keeps running at 100 % CPU with parent 1, and it keeps multiprocessing's resource tracker alive too (the tracker ends
-when the last process holding its pipe ends). :func:`worker_started` is called first thing
-in every worker and closes that hole:
+worker keeps running at 100 % CPU with parent 1, and it keeps multiprocessing's resource
+tracker alive too (the tracker ends when the last process holding its pipe ends).
+:func:`worker_started` is called first thing in every worker and closes that hole:
 
 * **Linux**: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (through :mod:`ctypes`) asks the kernel
   to kill the worker the moment its parent ends, however it ends; the worker then checks

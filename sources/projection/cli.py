@@ -94,8 +94,8 @@ def add_commands(commands: CommandSet) -> None:
                         "depend on it")
     p.add_argument("--budget", type=float, metavar="S",
                    help="wall-clock seconds one world may take before its worker is ended "
-                        "and the world reported as an error (default 120; --executor "
-                        "process only)")
+                        "and the world reported as an error, with --executor process "
+                        "(default 120)")
     p.add_argument("--executor", choices=("process", "ray"), default="process",
                    help="where the worlds are projected: 'process', --jobs worker "
                         "processes here (the default), or 'ray', Ray tasks (pip install "

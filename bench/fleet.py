@@ -1,0 +1,135 @@
+"""The fleet benchmark: ``kb-expect project`` with the process pool and with Ray, and the
+throughput of ``kb-expect batch check``. One JSON line.
+
+``project``
+    ``--worlds`` (400) tabletop worlds (the table of ``bench/projection.py`` with 20
+    objects, each world's objects shifted by up to 1 cm by a generator seeded with the
+    world's number), ``--samples 8``, projected by ``kb-expect project --jobs 2`` with
+    ``--executor process`` and with ``--executor ray`` (a local Ray of 2 processors that
+    the command starts and shuts down: its start-up, about 4 to 10 s here, is in the time).
+    Each run is a fresh ``kb-expect`` process, timed from start to exit; the two outputs
+    must be the same bytes (``identical``). ``ratio`` is Ray's time over the pool's; the
+    target is at most 1.15.
+``batch check``
+    ``--batch-worlds`` (2,000) generated worlds (a table and 2 to 6 objects, one in ten
+    with an object floating 20 cm up), ``kb-expect batch check DIR --source geometry
+    --source naive_physics --jobs 2 --out OUT``: worlds per second, start-up included, and
+    how many came out unusual (final normality below 1).
+
+The machine's 1-minute load average is recorded before and after each run: the figures
+are only as good as the machine was idle.
+
+Run: ``python bench/fleet.py`` (several minutes on two cores), ``python bench/fleet.py
+--quick`` (20 worlds, 200 for batch: the smoke run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BENCH = Path(__file__).resolve().parent
+sys.path.insert(0, str(BENCH))
+
+from projection import tabletop_entities  # noqa: E402
+
+COMMAND = [sys.executable, "-m", "kb_expect"]
+
+
+def write_tabletops(folder: Path, count: int) -> list[Path]:
+    """``count`` tabletop worlds, world ``i``'s objects shifted by its own generator."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i in range(count):
+        rng = np.random.default_rng(i)
+        entities = tabletop_entities()
+        for e in entities[1:]:
+            p = e["pose"]["position"]
+            p[0] += float(rng.uniform(-0.01, 0.01))
+            p[1] += float(rng.uniform(-0.01, 0.01))
+        path = folder / f"tabletop_{i:04d}.json"
+        path.write_text(json.dumps({"format": "kb-expect/world@1", "name": path.stem,
+                                    "entities": entities}), encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+def write_small_worlds(folder: Path, count: int) -> Path:
+    """``count`` small worlds for ``batch check``: a table and 2 to 6 boxes on it; one in
+    ten has a box floating 20 cm above the table."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        rng = np.random.default_rng(10_000 + i)
+        entities: list[dict[str, Any]] = [
+            {"id": "table", "type": "Table", "pose": {"position": [0.0, 0.0, 0.725]},
+             "shape": {"box": {"size": [1.6, 1.0, 0.05]}}, "mass": 0}]
+        for k in range(int(rng.integers(2, 7))):
+            z = 0.8 + (0.2 if i % 10 == 0 and k == 0 else 0.0)
+            entities.append({"id": f"box_{k}", "type": "Box",
+                             "pose": {"position": [-0.6 + 0.25 * k, float(rng.uniform(-0.3, 0.3)),
+                                                   z]},
+                             "shape": {"box": {"size": [0.1, 0.1, 0.1]}}, "mass": 0.3})
+        (folder / f"small_{i:05d}.json").write_text(
+            json.dumps({"format": "kb-expect/world@1", "name": f"small_{i:05d}",
+                        "entities": entities}), encoding="utf-8")
+    return folder
+
+
+def timed(args: list[str]) -> tuple[float, bytes, list[float]]:
+    """Run ``kb-expect ARGS``; its wall time, standard output and the load before/after."""
+    load = [round(os.getloadavg()[0], 2)]
+    start = time.perf_counter()
+    done = subprocess.run([*COMMAND, *args], capture_output=True)
+    seconds = time.perf_counter() - start
+    load.append(round(os.getloadavg()[0], 2))
+    if done.returncode not in (0, 2):
+        raise SystemExit(f"kb-expect {' '.join(args[:3])} ...: status {done.returncode}: "
+                         f"{done.stderr.decode(errors='replace')[-500:]}")
+    return seconds, done.stdout, load
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--worlds", type=int, default=400)
+    parser.add_argument("--samples", type=int, default=8)
+    parser.add_argument("--batch-worlds", type=int, default=2000)
+    parser.add_argument("--quick", action="store_true", help="20 worlds, 200 for batch")
+    args = parser.parse_args()
+    if args.quick:
+        args.worlds, args.batch_worlds = 20, 200
+    with tempfile.TemporaryDirectory(prefix="kb_fleet_") as tmp:
+        root = Path(tmp)
+        worlds = [str(p) for p in write_tabletops(root / "tabletops", args.worlds)]
+        project = ["project", *worlds, "--samples", str(args.samples), "--jobs", "2"]
+        pool_s, pool_out, pool_load = timed([*project, "--executor", "process"])
+        ray_s, ray_out, ray_load = timed([*project, "--executor", "ray"])
+        small = write_small_worlds(root / "small", args.batch_worlds)
+        batch_s, _, batch_load = timed(["batch", "check", str(small), "--source", "geometry",
+                                        "--source", "naive_physics", "--jobs", "2",
+                                        "--out", str(root / "report")])
+        lines = [json.loads(x) for x in
+                 (root / "report" / "results.jsonl").read_text().splitlines()]
+    unusual = sum(1 for x in lines if "error" in x or (x["final_normality"] or 0) < 1.0)
+    print(json.dumps({
+        "bench": "fleet", "cpus": os.cpu_count(), "quick": args.quick,
+        "project": {"worlds": args.worlds, "samples": args.samples, "jobs": 2,
+                    "process_s": round(pool_s, 2), "ray_s": round(ray_s, 2),
+                    "ratio": round(ray_s / pool_s, 3), "target_ratio": 1.15,
+                    "identical": pool_out == ray_out, "lines": pool_out.count(b"\n"),
+                    "load_process": pool_load, "load_ray": ray_load},
+        "batch_check": {"worlds": args.batch_worlds, "seconds": round(batch_s, 2),
+                        "worlds_per_s": round(args.batch_worlds / batch_s, 1),
+                        "unusual": unusual, "lines": len(lines), "load": batch_load}}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,110 @@
+"""``--executor ray``: the same bytes as the process pool (``batch check`` and ``project``),
+a lost worker retried once then reported, a failing input's line, and no Ray process left.
+
+One local Ray (two processors, on 127.0.0.1, no dashboard) is started for the module and
+shut down at its end; the executors find it initialised and use it. One test runs the
+command line in a subprocess without it, which starts (and must stop) a Ray of its own.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from kb_expect.base.extras import require
+from kb_expect.fleet.executor import Done, Failed
+from kb_expect.fleet.ray_executor import RayExecutor
+
+from .helpers import cli, killer_module, small_fleet, write_world
+
+SOURCES = ("--source", "naive_physics")
+
+
+def ray_processes() -> list[str]:
+    """The command lines of the Ray daemons running on this machine."""
+    found = subprocess.run(["pgrep", "-fa", "raylet|gcs_server"], capture_output=True,
+                           text=True).stdout.splitlines()
+    return [line for line in found if "pgrep" not in line]
+
+
+def test_a_local_ray_of_its_own_is_started_and_shut_down(tmp_path: Path) -> None:
+    # first in the module: before the module's Ray starts
+    assert ray_processes() == []
+    good = write_world(tmp_path, "one", [])
+    done = subprocess.run([sys.executable, "-m", "kb_expect", "batch", "check", str(good),
+                           *SOURCES, "--executor", "ray", "--jobs", "1", "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == ""
+    line = (tmp_path / "out" / "results.jsonl").read_text()
+    assert line.startswith(f'{{"id": "{good}", "world": "{good}", "final_normality": null')
+    assert ray_processes() == []  # the command shut down the Ray it started
+
+
+@pytest.fixture(scope="module")
+def ray() -> Iterator[Any]:
+    ray: Any = require("ray", "cluster")  # a missing extra fails here, it does not skip
+    assert ray_processes() == [], "a Ray is running already"
+    temp = tempfile.mkdtemp(prefix="kbray_")
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20,
+             _node_ip_address="127.0.0.1", _temp_dir=temp, log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+        assert ray_processes() == []
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("fleet")
+    small_fleet(folder, n=6)
+    (folder / "broken.json").write_text('{"format": "kb-expect/world@1", "entities": 3}')
+    return folder
+
+
+def test_batch_check_gives_the_process_pool_s_bytes(ray: Any, fleet: Path) -> None:
+    pool1 = cli("batch", "check", str(fleet), *SOURCES, "--jobs", "1")
+    pool2 = cli("batch", "check", str(fleet), *SOURCES, "--jobs", "2")
+    on_ray = cli("batch", "check", str(fleet), *SOURCES, "--executor", "ray")
+    assert pool1 == pool2 == on_ray
+    status, out, err = on_ray
+    assert status == 2 and out.count("\n") == 7  # the broken world's line, and the rest
+    assert err == f"error: {fleet / 'broken.json'}: entities: must be a list, got int\n"
+    assert ray.is_initialized()  # the executor left the Ray it found running
+
+
+def test_project_gives_the_process_pool_s_bytes(ray: Any, fleet: Path) -> None:
+    worlds = [str(fleet / "w00.json"), str(fleet / "w01.json"), str(fleet / "broken.json")]
+    options = ("--samples", "2", "--horizon", "0.5", "--seed", "3")
+    pool1 = cli("project", *worlds, *options, "--jobs", "1")
+    pool2 = cli("project", *worlds, *options, "--jobs", "2")
+    on_ray = cli("project", *worlds, *options, "--executor", "ray")
+    assert pool1 == pool2 == on_ray and on_ray[0] == 2
+    assert '"p_any_moved": 1.0' in on_ray[1].splitlines()[1]  # the floating box falls
+
+
+def test_a_lost_ray_worker_is_retried_once_then_reported(
+        ray: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tasks = killer_module(tmp_path, monkeypatch)
+    ray.cloudpickle.register_pickle_by_value(tasks)  # the workers do not have it
+    items = [("a", str(tmp_path)), ("die_1", str(tmp_path)), ("b", str(tmp_path))]
+    executor = RayExecutor()
+    once = sorted(executor.run(tasks.kill_first, items), key=lambda o: o.index)
+    assert once == [Done(0, "A"), Done(1, "DIE_1"), Done(2, "B")]
+    assert (tmp_path / "die_1.seen").exists()  # the first attempt was killed indeed
+    twice = sorted(executor.run(tasks.kill_always, items), key=lambda o: o.index)
+    assert twice[0] == Done(0, "A") and twice[2] == Done(2, "B")
+    assert twice[1] == Failed(1, "its Ray worker was lost 2 times while working on it "
+                                 "(WorkerCrashedError)", lost=True)
+    assert list(executor.run(tasks.boom, [1])) == [
+        Failed(0, "MemoryError: cannot allocate 8 GiB")]
+    executor.close()
+    assert ray.is_initialized()
