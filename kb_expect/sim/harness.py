@@ -66,6 +66,9 @@ class Harness:
         Physics step (s).
     navigation:
         Whether to report the robot's navigation (SPEC §3) in its ``agents`` entry.
+    visuals:
+        What the camera sees of some entities, by id (``"table"``: the textured table
+        asset; see :class:`~kb_expect.sim.world.SimWorld`); the physics is the same.
 
     Attributes
     ----------
@@ -83,8 +86,8 @@ class Harness:
     """
 
     def __init__(self, world: Mapping[str, Any], *, time_step: float = 1.0 / 240.0,
-                 navigation: bool = False) -> None:
-        self.sim = SimWorld(world, time_step=time_step)
+                 navigation: bool = False, visuals: Mapping[str, str] | None = None) -> None:
+        self.sim = SimWorld(world, time_step=time_step, visuals=visuals)
         self.recording = Recording(world=dict(world))
         self.navigation = bool(navigation)
         self.doors: dict[str, dict[str, Any]] = {

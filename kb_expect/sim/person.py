@@ -3,7 +3,12 @@
 A :class:`Person` is a standing cylinder (0.2 m radius, 1.7 m tall) with no dynamics of its
 own: the harness moves it each step (:meth:`Person.update`) by resetting its pose, so it
 pushes light things aside but is never pushed (people are not simulated, they are
-scripted). Its script is a queue of actions, done one after another:
+scripted). That cylinder is what collides and what the sensor's rays meet; what the camera
+sees (``look="humanoid"``, the default) is ``pybullet_data``'s humanoid of the same height
+(:func:`kb_expect.sim.assets.humanoid_parts`), a visual-only body moved with it and facing
+its heading, while the cylinder is drawn transparent; ``look="shape"`` shows the cylinder.
+
+Its script is a queue of actions, done one after another:
 
 * :meth:`Person.walk` to waypoints at ``speed`` (1 m/s by default), facing the way it goes;
 * :meth:`Person.wait` some seconds;
@@ -34,6 +39,7 @@ from collections.abc import Callable, Iterable, MutableMapping, Sequence
 from typing import Any
 
 from kb_expect.errors import InputError
+from kb_expect.sim.assets import humanoid_parts
 from kb_expect.sim.world import SimWorld
 
 __all__ = ["Person"]
@@ -58,13 +64,25 @@ class Person:
     doors:
         The doors' state facts by door id, shared with the harness (what the sensor reports);
         :meth:`open_door` changes them.
+    look:
+        ``"humanoid"`` (the camera sees the humanoid asset) or ``"shape"`` (the cylinder).
+
+    Attributes
+    ----------
+    uid:
+        The cylinder's body (what collides).
+    look_uid:
+        The humanoid's visual-only body, or ``None`` with ``look="shape"``.
     """
 
     def __init__(self, sim: SimWorld, id: str, start: Sequence[float], *, speed: float = 1.0,
                  radius: float = 0.2, height: float = 1.7,
-                 doors: MutableMapping[str, dict[str, Any]] | None = None) -> None:
+                 doors: MutableMapping[str, dict[str, Any]] | None = None,
+                 look: str = "humanoid") -> None:
         if not isinstance(speed, (int, float)) or not 0 < speed <= 5:
             raise InputError(f"must be in (0, 5] m/s, got {speed!r}", field="speed")
+        if look not in ("humanoid", "shape"):
+            raise InputError(f"must be 'humanoid' or 'shape', got {look!r}", field="look")
         self.sim = sim
         self.id = id
         self.speed = float(speed)
@@ -74,7 +92,12 @@ class Person:
         self.heading = 0.0
         self.uid = sim.add_body(id, {"cylinder": {"radius": radius, "height": height}},
                                 mass=0.0, position=[self.x, self.y, height / 2],
-                                rgba=(0.2, 0.4, 0.8, 1.0))
+                                rgba=(0.2, 0.4, 0.8, 1.0),
+                                visual="hidden" if look == "humanoid" else None)
+        self.look_uid: int | None = None
+        if look == "humanoid":
+            self.look_uid = sim.add_visual(f"{id}/look", humanoid_parts(self.height),
+                                           position=[self.x, self.y, 0.0])
         self.carrying: str | None = None
         self._queue: deque[Action] = deque()
 
@@ -178,5 +201,7 @@ class Person:
         q = [0.0, 0.0, math.sin(self.heading / 2), math.cos(self.heading / 2)]
         pb.resetBasePositionAndOrientation(self.uid, [self.x, self.y, self.height / 2], q,
                                            physicsClientId=c)
+        if self.look_uid is not None:
+            self.sim.move_visual(f"{self.id}/look", [self.x, self.y, 0.0], q)
         if self.carrying is not None:
             self.sim.place(self.carrying, self.hand(), q)

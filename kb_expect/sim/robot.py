@@ -30,6 +30,11 @@ small, slows down on the last ``slow_down`` metres, and passes a waypoint within
 ``radius``), the commanded speed is zero, turning too; the robot resumes by itself once
 nobody is that close. :attr:`MobileRobot.blocked` says whether it holds now.
 
+**Look**: the camera sees the robot as a Husky (``pybullet_data``'s mobile base, scaled to a
+footprint ``2 × radius`` long) carrying the parts of its shape that stand above the Husky
+(:func:`kb_expect.sim.assets.robot_parts`); ``look="shape"`` shows the shape itself. Either
+way the body collides as its shape: only the visual differs.
+
 Navigation reports (SPEC §3) are returned by :meth:`MobileRobot.follow` (the ``navigation``
 object: goal and path) and by :meth:`MobileRobot.control` once the goal is reached (``None``):
 the harness puts them in the robot's ``agents`` entry.
@@ -42,7 +47,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from kb_expect.errors import InputError
-from kb_expect.sim.world import SimWorld, yaw_of
+from kb_expect.sim.assets import robot_parts
+from kb_expect.sim.world import SimWorld, parse_body_shape, yaw_of
 
 __all__ = ["MobileRobot", "angle_difference"]
 
@@ -88,6 +94,9 @@ class MobileRobot:
     max_force:
         The drive's horizontal force limit (N), or ``None`` (the default) to set the
         velocity every step (see the module docstring).
+    look:
+        ``"husky"`` (the default) or ``"shape"``: what the camera sees (see the module
+        docstring).
     """
 
     def __init__(self, sim: SimWorld, start: Sequence[float], yaw: float = 0.0, *,
@@ -96,7 +105,7 @@ class MobileRobot:
                  max_speed: float = 0.3, max_turn: float = 1.0,
                  safety_distance: float = 0.5, tolerance: float = 0.02,
                  slow_down: float = 0.3, friction: float = 0.3,
-                 max_force: float | None = None) -> None:
+                 max_force: float | None = None, look: str = "husky") -> None:
         for name, value, low in (("radius", radius, 0.01), ("height", height, 0.01),
                                  ("max_speed", max_speed, 1e-3), ("max_turn", max_turn, 1e-3),
                                  ("safety_distance", safety_distance, 0.0),
@@ -107,6 +116,8 @@ class MobileRobot:
                 max_force, (int, float)) or not math.isfinite(max_force) or max_force <= 0):
             raise InputError(f"must be a force in newtons > 0 or None, got {max_force!r}",
                              field="max_force")
+        if look not in ("husky", "shape"):
+            raise InputError(f"must be 'husky' or 'shape', got {look!r}", field="look")
         self.sim = sim
         self.mass = float(mass)
         self.max_force = None if max_force is None else float(max_force)
@@ -121,8 +132,11 @@ class MobileRobot:
         self.shape = dict(shape) if shape is not None else {
             "cylinder": {"radius": self.radius, "height": self.height}}
         z = self.height / 2 + 0.002
-        self.uid = sim.add_body(id, self.shape, mass=mass, position=[start[0], start[1], z],
-                                orientation=_yaw_q(yaw), friction=friction)
+        parsed = parse_body_shape(self.shape)
+        visual = robot_parts(parsed, self.radius, centre=self.height / 2) \
+            if look == "husky" else None
+        self.uid = sim.add_body(id, parsed, mass=mass, position=[start[0], start[1], z],
+                                orientation=_yaw_q(yaw), friction=friction, visual=visual)
         # a base that does not tip: huge roll and pitch inertia, the yaw's of a solid disc
         sim.pb.changeDynamics(self.uid, -1, localInertiaDiagonal=[
             1e4, 1e4, 0.5 * mass * self.radius ** 2], physicsClientId=sim.client)

@@ -33,7 +33,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from types import TracebackType
 from typing import Any
 
@@ -54,8 +54,9 @@ from kb_expect.scene.shapes import (
     volume_of,
 )
 from kb_expect.scene.transforms import Pose
+from kb_expect.sim.assets import VisualPart, apply_textures, table_parts, visual_shape
 
-__all__ = ["SimWorld", "load_pybullet", "spec_pose", "yaw_of"]
+__all__ = ["SimWorld", "load_pybullet", "parse_body_shape", "spec_pose", "yaw_of"]
 
 DEFAULT_FRICTION = 0.5
 """Lateral friction of a body whose world entry gives none."""
@@ -99,6 +100,11 @@ class SimWorld:
         Seconds per :meth:`step` (Bullet's fixed step; 1/240 s by default).
     gravity:
         Gravity along z (m/s²).
+    visuals:
+        A different look for some entities in the camera's pictures, by entity id:
+        ``"table"`` shows a table made of box parts (top and legs) as ``pybullet_data``'s
+        textured ``table.obj`` (:func:`kb_expect.sim.assets.table_parts`), ``"hidden"`` shows
+        nothing. Only what the camera sees changes: the collision shape stays the SPEC one.
 
     Attributes
     ----------
@@ -112,10 +118,13 @@ class SimWorld:
         The checked world as a scene graph (its entities' shapes and masses).
     time:
         Simulated seconds since the world was built.
+    visual_bodies:
+        Body unique id of each visual-only body (:meth:`add_visual`) by its id: bodies with
+        no collision shape, which neither rays nor contacts meet.
     """
 
     def __init__(self, world: Mapping[str, Any], *, time_step: float = 1.0 / 240.0,
-                 gravity: float = -9.81) -> None:
+                 gravity: float = -9.81, visuals: Mapping[str, str] | None = None) -> None:
         if not (isinstance(time_step, (int, float)) and 0 < time_step <= 0.1):
             raise InputError(f"must be a number of seconds in (0, 0.1], got {time_step!r}",
                              field="time_step")
@@ -125,7 +134,10 @@ class SimWorld:
         self.time_step = float(time_step)
         self.time = 0.0
         self.bodies: dict[str, int] = {}
+        self.visual_bodies: dict[str, int] = {}
         self._com: dict[str, np.ndarray] = {}
+        self._textures: dict[str, int] = {}
+        self._looks = _check_visuals(visuals, {e.id for e in self.scene.entities()})
         try:
             pb.setGravity(0, 0, gravity, physicsClientId=self.client)
             pb.setTimeStep(self.time_step, physicsClientId=self.client)
@@ -153,11 +165,18 @@ class SimWorld:
         pb, c = self.pb, self.client
         assert e.shape is not None
         com = _com(e.shape)
-        collision, visual = self._shapes(e.shape, com, _colour(e))
+        look = self._looks.get(e.id)
+        parts = table_parts(e.shape) if look == "table" else None
+        collision, visual = self._shapes(e.shape, com, _colour(e), visual=(
+            "hidden" if look == "hidden" else parts))
         pos, orn = _to_com(e.pose, com)
         uid = pb.createMultiBody(baseMass=float(e.mass), baseCollisionShapeIndex=collision,
                                  baseVisualShapeIndex=visual, basePosition=pos,
                                  baseOrientation=orn, physicsClientId=c)
+        if parts is not None:
+            apply_textures(pb, c, uid, parts, self._textures)
+        if look == "hidden":
+            _hide(pb, c, uid)
         friction = DEFAULT_FRICTION if e.friction is None else float(e.friction)
         pb.changeDynamics(uid, -1, lateralFriction=friction, physicsClientId=c)
         if not e.fixed:
@@ -166,7 +185,11 @@ class SimWorld:
         self.bodies[e.id] = uid
         self._com[e.id] = com
 
-    def _shapes(self, shape: Shape, com: np.ndarray, rgba: list[float]) -> tuple[int, int]:
+    def _shapes(self, shape: Shape, com: np.ndarray, rgba: list[float],
+                visual: Sequence[VisualPart] | str | None = None) -> tuple[int, int]:
+        """The collision shape of ``shape`` and its visual: the shape's own in ``rgba``
+        (``visual`` None or "hidden": :func:`_hide` makes it transparent once the body is
+        built), or ``parts`` (a list of :class:`VisualPart`)."""
         pb, c = self.pb, self.client
         parts = shape.parts if isinstance(shape, Compound) else ((shape, Pose(np.zeros(3))),)
         kinds, kw_c, kw_v = [], [], []
@@ -192,7 +215,9 @@ class SimWorld:
             self._mesh_collision(kw_c[0], positions[0], orientations[0])
         if any("vertices" in a for a in kw_v):
             return collision, -1
-        visual = pb.createVisualShapeArray(
+        if not isinstance(visual, str) and visual is not None:
+            return collision, visual_shape(pb, c, visual, com)
+        own = pb.createVisualShapeArray(
             shapeTypes=kinds, radii=[a.get("radius", 0.0) for a in kw_v],
             halfExtents=[a.get("halfExtents", [0.0, 0.0, 0.0]) for a in kw_v],
             lengths=[a.get("height", 0.0) for a in kw_v],
@@ -200,7 +225,7 @@ class SimWorld:
             rgbaColors=[rgba for _ in kw_v],
             visualFramePositions=positions, visualFrameOrientations=orientations,
             physicsClientId=c)
-        return collision, visual
+        return collision, own
 
     def _mesh_collision(self, args: dict[str, Any], position: list[float],
                         orientation: list[float]) -> int:
@@ -213,30 +238,74 @@ class SimWorld:
     def add_body(self, id: str, shape: Mapping[str, Any] | Shape, *, mass: float,
                  position: Iterable[float], orientation: Iterable[float] = (0, 0, 0, 1),
                  friction: float = DEFAULT_FRICTION,
-                 rgba: Iterable[float] = (0.3, 0.3, 0.35, 1.0)) -> int:
+                 rgba: Iterable[float] = (0.3, 0.3, 0.35, 1.0),
+                 visual: Sequence[VisualPart] | str | None = None) -> int:
         """Add a body that is not one of the world's entities (the robot, a person): a
         SPEC §2 ``shape`` mapping, ``{"parts": [{"shape": ..., "pose": ...}, ...]}``, or a
         parsed shape, at a pose; returns its unique id, also
-        kept in :attr:`bodies` under ``id``."""
+        kept in :attr:`bodies` under ``id``.
+
+        ``visual`` is what the camera sees of it: by default its shape in ``rgba``; a list
+        of :class:`~kb_expect.sim.assets.VisualPart` (in the shape's frame) instead; or
+        ``"hidden"`` for nothing. It collides as ``shape`` whatever it looks like."""
         if id in self.bodies:
             raise InputError(f"duplicate body id {id!r}", field="id")
         if not isinstance(mass, (int, float)) or not (mass >= 0 and math.isfinite(mass)):
             raise InputError(f"must be a finite mass >= 0, got {mass!r}", field="mass")
-        parsed = shape if isinstance(shape, Shape) else _parse_body_shape(shape)
+        parsed = shape if isinstance(shape, Shape) else parse_body_shape(shape)
         pb, c = self.pb, self.client
+        if isinstance(visual, str) and visual != "hidden":
+            raise InputError(f"must be a list of visual parts or 'hidden', got {visual!r}",
+                             field="visual")
         com = _com(parsed)
-        collision, visual = self._shapes(parsed, com, list(rgba))
+        collision, look = self._shapes(parsed, com, list(rgba), visual=visual)
         pos, orn = _to_com(Pose(np.asarray(list(position), float),
                                 np.asarray(list(orientation), float)), com)
         uid = int(pb.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=collision,
-                                     baseVisualShapeIndex=visual, basePosition=pos,
+                                     baseVisualShapeIndex=look, basePosition=pos,
                                      baseOrientation=orn, physicsClientId=c))
         pb.changeDynamics(uid, -1, lateralFriction=float(friction),
                           activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
                           physicsClientId=c)
         self.bodies[id] = uid
         self._com[id] = com
+        if not isinstance(visual, str) and visual is not None:
+            apply_textures(pb, c, uid, visual, self._textures)
+        if visual == "hidden":
+            _hide(pb, c, uid)
         return uid
+
+    def add_visual(self, id: str, parts: Sequence[VisualPart], *,
+                   position: Iterable[float] = (0.0, 0.0, 0.0),
+                   orientation: Iterable[float] = (0.0, 0.0, 0.0, 1.0)) -> int:
+        """Add a body that only the camera sees: ``parts`` (in its own frame) with no
+        collision shape, so no ray (``rayTestBatch``) and no contact ever meets it, and no
+        mass (it moves only by :meth:`move_visual`). Returns its unique id, kept in
+        :attr:`visual_bodies` under ``id`` (not in :attr:`bodies`: it is not simulated)."""
+        if id in self.visual_bodies or id in self.bodies:
+            raise InputError(f"duplicate body id {id!r}", field="id")
+        pb, c = self.pb, self.client
+        shape = visual_shape(pb, c, parts)
+        uid = int(pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
+                                     baseVisualShapeIndex=shape,
+                                     basePosition=list(map(float, position)),
+                                     baseOrientation=list(map(float, orientation)),
+                                     physicsClientId=c))
+        apply_textures(pb, c, uid, parts, self._textures)
+        self.visual_bodies[id] = uid
+        return uid
+
+    def move_visual(self, id: str, position: Iterable[float],
+                    orientation: Iterable[float] = (0.0, 0.0, 0.0, 1.0)) -> None:
+        """Put a visual-only body (:meth:`add_visual`) at a pose."""
+        try:
+            uid = self.visual_bodies[id]
+        except KeyError:
+            raise InputError(f"no visual body {id!r}; visual bodies: "
+                             f"{sorted(self.visual_bodies)}", field="id") from None
+        self.pb.resetBasePositionAndOrientation(uid, list(map(float, position)),
+                                                list(map(float, orientation)),
+                                                physicsClientId=self.client)
 
     # -- running and reading -----------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -307,8 +376,35 @@ class SimWorld:
         self.close()
 
 
-def _parse_body_shape(shape: Mapping[str, Any]) -> Shape:
-    """A SPEC §2 shape mapping, or ``{parts: [{shape, pose}, ...]}`` for a compound."""
+def _hide(pb: Any, client: int, uid: int) -> None:
+    """Make a body transparent: TinyRenderer draws nothing of alpha 0 (a body with no
+    visual shape would be drawn as its collision shape instead)."""
+    pb.changeVisualShape(uid, -1, rgbaColor=[0.0, 0.0, 0.0, 0.0], physicsClientId=client)
+
+
+def _check_visuals(visuals: Mapping[str, str] | None, ids: set[str]) -> dict[str, str]:
+    if visuals is None:
+        return {}
+    if not isinstance(visuals, Mapping):
+        raise InputError(f"must be a mapping of entity id to look, got {visuals!r}",
+                         field="visuals")
+    looks = ("table", "hidden")
+    for id, look in visuals.items():
+        if id not in ids:
+            raise InputError(f"no entity {id!r} in the world", field=f"visuals.{id}")
+        if look not in looks:
+            raise InputError(f"must be one of {list(looks)}, got {look!r}",
+                             field=f"visuals.{id}")
+    return dict(visuals)
+
+
+def parse_body_shape(shape: Mapping[str, Any]) -> Shape:
+    """A body's shape from a SPEC §2 shape mapping, or ``{parts: [{shape, pose}, ...]}``
+    for a compound (an :class:`~kb_expect.errors.InputError` naming the field if bad).
+
+    >>> parse_body_shape({"cylinder": {"radius": 0.2, "height": 1.0}}).kind
+    'cylinder'
+    """
     if isinstance(shape, Mapping) and set(shape) == {"parts"}:
         parts = shape["parts"]
         if not isinstance(parts, list) or not parts:
