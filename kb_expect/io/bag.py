@@ -76,7 +76,7 @@ Write a ROS 2 bag with one ``String`` message, and read it back as an event:
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -255,23 +255,9 @@ class _Buffer:
 _STATIC = -1  # the time of a static transform: before every other message
 
 
-def _stamp(header: Any, receive: int, use_header: bool) -> int:
-    if use_header:
-        s = header.stamp
-        ns = s.sec * 1_000_000_000 + s.nanosec
-        if ns:
-            return int(ns)
-    return receive
-
-
 def _pose_tf(p: Any) -> Tf:
     q, o = p.position, p.orientation
     return (q.x, q.y, q.z, o.x, o.y, o.z, o.w)
-
-
-def _transform_tf(t: Any) -> Tf:
-    v, r = t.translation, t.rotation
-    return (v.x, v.y, v.z, r.x, r.y, r.z, r.w)
 
 
 def _detection_key(det: Any, ids: Mapping[str, str]) -> tuple[str | None, Any]:
@@ -295,43 +281,127 @@ def _score(result: Any) -> float:
     return float(hyp.score if hyp is not None else result.score)
 
 
-Item = tuple[int, int, int, int, str, Any]
-"""A message read: (time ns, sequence, topic number, index in its topic, role, payload)."""
+Item = tuple[Any, ...]
+"""A message read, as one flat tuple of numbers and strings: (time ns, sequence, topic
+number, index in its topic, role, then the payload's fields, flat; :func:`_payload`
+gives them back as the payload). Flat, because a tuple of such plain values leaves the
+garbage collector's watch at its first pass, while a tuple of tuples is watched (and
+walked by every full collection) for several: a bag's 200,000 messages, kept for the
+sort, would otherwise cost a third as much again as reading them."""
+
+_POSE_NONE = (None,) * 7  # a detection's missing pose (``poses: false``), flat
 
 
-def _extract(topic: Topic, msg: Any, receive: int, use_header: bool
-             ) -> list[tuple[int, Any]]:
-    """What a message carries, compactly: a list of (time ns, payload)."""
-    role = topic.role
+def _payload(item: Item) -> Any:
+    """The payload of an :data:`Item`: ``tf``: (child, parent, :data:`Tf`);
+    ``detections``: ((entity, frame, :data:`Tf` or None), ...); ``pose``: (frame,
+    :data:`Tf`); ``poses``: (frame, (:data:`Tf`, ...)); ``path``: (frame, ((frame,
+    :data:`Tf`), ...)); ``validate``: None; the others: the message's value."""
+    role = item[4]
     if role == "tf":
-        out = []
-        for t in msg.transforms:
-            time = _STATIC if topic.static else _stamp(t.header, receive, use_header)
-            out.append((time, (t.child_frame_id, t.header.frame_id,
-                               _transform_tf(t.transform))))
-        return out
-    if role == "detections":
-        frame = msg.header.frame_id
-        found = []
-        for det in msg.detections:
-            entity, pose = _detection_key(det, topic.entities)
-            if entity is not None:
-                found.append((entity, det.header.frame_id or frame,
-                              _pose_tf(pose) if topic.poses else None))
-        return [(_stamp(msg.header, receive, use_header), found)]
+        return item[5], item[6], item[7:14]
     if role == "pose":
-        return [(_stamp(msg.header, receive, use_header),
-                 (msg.header.frame_id, _pose_tf(msg.pose)))]
+        return item[5], item[6:13]
+    if role == "detections":
+        return tuple([(item[k], item[k + 1],
+                       item[k + 2:k + 9] if item[k + 2] is not None else None)
+                      for k in range(5, len(item), 9)])
     if role == "poses":
-        return [(_stamp(msg.header, receive, use_header),
-                 (msg.header.frame_id, [_pose_tf(p) for p in msg.poses]))]
+        return item[5], tuple([item[k:k + 7] for k in range(6, len(item), 7)])
     if role == "path":
-        return [(_stamp(msg.header, receive, use_header),
-                 (msg.header.frame_id,
-                  [(p.header.frame_id, _pose_tf(p.pose)) for p in msg.poses]))]
+        return item[5], tuple([(item[k], item[k + 1:k + 8]) for k in range(6, len(item), 8)])
     if role == "validate":
-        return [(receive, None)]
-    return [(receive, msg.data)]  # Bool, String: a value; no header, so the receive time
+        return None
+    return item[5]
+
+
+Extractor = Callable[[Any, int, int, int, int], int]
+"""What :func:`_extractor` makes: ``(message, receive ns, topic number, index, sequence)``
+appends the message's :data:`Item` (a transform message, one a transform) to the list
+it was made for and returns the next sequence number."""
+
+
+def _extractor(topic: Topic, use_header: bool, append: Callable[[Item], None]
+               ) -> Extractor:
+    """What a message of ``topic`` carries, compactly (see :data:`Extractor`): a
+    function made once a topic, so a message costs only its own fields."""
+    role = topic.role
+
+    def stamp(header: Any, receive: int) -> int:
+        if use_header:
+            s = header.stamp
+            ns = s.sec * 1_000_000_000 + s.nanosec
+            if ns:
+                return int(ns)
+        return receive
+
+    if role == "tf":
+        static = topic.static
+
+        def tf(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            for t in msg.transforms:
+                header = t.header
+                v, r = t.transform.translation, t.transform.rotation
+                append((_STATIC if static else stamp(header, receive), seq, ti, index, role,
+                        t.child_frame_id, header.frame_id,
+                        v.x, v.y, v.z, r.x, r.y, r.z, r.w))
+                seq += 1
+            return seq
+        return tf
+    if role == "detections":
+        ids, poses = topic.entities, topic.poses
+
+        def detections(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            header = msg.header
+            frame = header.frame_id
+            flat: list[Any] = [stamp(header, receive), seq, ti, index, role]
+            for det in msg.detections:
+                entity, pose = _detection_key(det, ids)
+                if entity is not None:
+                    flat.append(entity)
+                    flat.append(det.header.frame_id or frame)
+                    flat.extend(_pose_tf(pose) if poses else _POSE_NONE)
+            append(tuple(flat))
+            return seq + 1
+        return detections
+    if role == "pose":
+        def pose(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            header = msg.header
+            q, o = msg.pose.position, msg.pose.orientation
+            append((stamp(header, receive), seq, ti, index, role,
+                    header.frame_id, q.x, q.y, q.z, o.x, o.y, o.z, o.w))
+            return seq + 1
+        return pose
+    if role == "poses":
+        def poses_(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            header = msg.header
+            flat: list[Any] = [stamp(header, receive), seq, ti, index, role, header.frame_id]
+            for p in msg.poses:
+                flat.extend(_pose_tf(p))
+            append(tuple(flat))
+            return seq + 1
+        return poses_
+    if role == "path":
+        def path(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            header = msg.header
+            flat: list[Any] = [stamp(header, receive), seq, ti, index, role, header.frame_id]
+            for p in msg.poses:
+                flat.append(p.header.frame_id)
+                flat.extend(_pose_tf(p.pose))
+            append(tuple(flat))
+            return seq + 1
+        return path
+    if role == "validate":
+        def validate(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+            append((receive, seq, ti, index, role))
+            return seq + 1
+        return validate
+
+    def value(msg: Any, receive: int, ti: int, index: int, seq: int) -> int:
+        # Bool, String: a value; no header, so the receive time
+        append((receive, seq, ti, index, role, msg.data))
+        return seq + 1
+    return value
 
 
 class _Reader:
@@ -387,6 +457,7 @@ class _Reader:
         append = items.append
         seq = 0
         by_connection = {c.id: number[c.topic] for c in wanted}
+        extract = [_extractor(spec, use_header, append) for spec in specs]
         decoding = False
         ti = index = -1
         try:
@@ -394,15 +465,9 @@ class _Reader:
                 ti = by_connection[conn.id]
                 index = counts[ti]
                 counts[ti] = index + 1
-                topic = specs[ti]
                 decoding = True
-                extracted = _extract(topic, deserialize(raw, conn.msgtype), receive,
-                                     use_header)
+                seq = extract[ti](deserialize(raw, conn.msgtype), receive, ti, index, seq)
                 decoding = False
-                role = topic.role
-                for time, payload in extracted:
-                    append((time, seq, ti, index, role, payload))
-                    seq += 1
         except Exception as exc:
             if decoding:
                 topic = specs[ti]
@@ -516,7 +581,7 @@ class _Converter:
 
     def _transform(self, item: Item) -> str:
         """Apply a transform to the buffer; its child frame."""
-        child, parent, tf = item[5]
+        child, parent, tf = item[5], item[6], item[7:14]
         self.buffer.set(child, parent, tf)
         self.edge_source[child] = (self.specs[item[2]].name, item[3])
         return str(child)
@@ -554,9 +619,11 @@ class _Converter:
                     origin[pose_key[id]] = where
                 else:
                     self._agent_pose(id, tf, where, agents, add, origin)
-        for _, _, ti, index, role, payload in group:
+        for item in group:
+            ti, index, role = item[2], item[3], item[4]
             if role == "tf":
                 continue
+            payload = _payload(item)
             spec = specs[ti]
             where = (spec.name, index)
             if role == "detections":
@@ -628,7 +695,8 @@ class _Converter:
         """The event of one message of a role of :data:`SINGLE_ROLES`, alone in its group,
         no transform changed: what :meth:`_event` makes of it, field for field and in the
         same order, without its many containers."""
-        _, _, ti, index, role, payload = item
+        ti, index, role = item[2], item[3], item[4]
+        payload = _payload(item)
         spec = self.specs[ti]
         where = (spec.name, index)
         origin: dict[str, Any] = {"t": where}
