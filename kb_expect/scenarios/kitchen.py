@@ -209,7 +209,7 @@ class KitchenScenario:
         rng = np.random.default_rng(seed)
         world = kitchen_world(rng)
         start = np.asarray(ROBOT_START) + [rng.uniform(-0.01, 0.01), 0.0]
-        with Harness(world, navigation=True) as h:
+        with Harness(world, navigation=True, visuals={"table": "table"}) as h:
             robot = h.add_robot(tuple(start), yaw=0.0, radius=0.3, height=1.1, mass=60.0,
                                 max_speed=SPEED, shape=ROBOT_SHAPE, friction=0.0,
                                 max_force=MAX_FORCE)

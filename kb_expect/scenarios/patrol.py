@@ -391,7 +391,7 @@ class PatrolScenario:
         world["agents"][1]["pose"] = {"position": [round(float(sx), 3), round(float(sy), 3),
                                                    0.0],
                                       "orientation": [round(v, 6) for v in _yaw_q(yaw0)]}
-        with Harness(world, navigation=True) as h:
+        with Harness(world, navigation=True, visuals={"tv_stand": "table"}) as h:
             robot = h.add_robot((float(sx), float(sy)), yaw=yaw0, radius=0.25, height=1.0,
                                 mass=40.0, max_speed=0.3, max_turn=1.2)
             h.add_sensor(fov=math.radians(100), range=4.0, rate=2.0)
