@@ -190,24 +190,40 @@ def _humanoid_unit() -> tuple[VisualPart, ...]:
     return tuple(parts)
 
 
-def humanoid_parts(height: float = 1.7) -> list[VisualPart]:
+def humanoid_parts(height: float = 1.7, *,
+                   shirt: Sequence[float] | None = None) -> list[VisualPart]:
     """The humanoid standing on z = 0 with its feet, ``height`` metres tall, facing +x.
 
     Parameters
     ----------
     height:
         Metres from the soles to the top of the head (0.3 to 3).
+    shirt:
+        The colour (RGBA) of the chest and upper arms instead of :data:`SHIRT`.
     """
     if isinstance(height, bool) or not isinstance(height, (int, float)) \
             or not 0.3 <= height <= 3.0:
         raise InputError(f"must be a height in metres in [0.3, 3], got {height!r}",
                          field="height")
     unit = _humanoid_unit()
+    if shirt is not None:
+        colour = _rgba(shirt, "shirt")
+        unit = tuple(replace(p, rgba=colour) if p.rgba == SHIRT else p for p in unit)
     low, high = min(p.bottom for p in unit), max(p.top for p in unit)
     s = height / (high - low)
     return [replace(p, size=tuple(v * s for v in p.size),
                     position=(p.position[0] * s, p.position[1] * s, (p.position[2] - low) * s),
                     bottom=(p.bottom - low) * s, top=(p.top - low) * s) for p in unit]
+
+
+def _rgba(value: Sequence[float], field: str) -> tuple[float, float, float, float]:
+    try:
+        rgba = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        rgba = ()
+    if len(rgba) != 4 or not all(0.0 <= v <= 1.0 for v in rgba):
+        raise InputError(f"must be four numbers in [0, 1] (RGBA), got {value!r}", field=field)
+    return rgba  # type: ignore[return-value]
 
 
 # The Husky's visuals (husky.urdf): mesh, offset of its link from base_link, colour, yaw.

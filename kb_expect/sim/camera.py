@@ -19,7 +19,8 @@ __all__ = ["snapshot"]
 
 
 def snapshot(sim: SimWorld, eye: Sequence[float], target: Sequence[float], *,
-             width: int = 480, height: int = 360, fov: float = 60.0) -> np.ndarray:
+             width: int = 480, height: int = 360, fov: float = 60.0,
+             light: Sequence[float] | None = None) -> np.ndarray:
     """The picture seen from ``eye`` looking at ``target`` (world points; z up).
 
     Parameters
@@ -28,6 +29,9 @@ def snapshot(sim: SimWorld, eye: Sequence[float], target: Sequence[float], *,
         Pixels (16 to 2048 each).
     fov:
         Vertical field of view in degrees.
+    light:
+        The direction the light comes from (a world vector), without shadows; by default
+        TinyRenderer's own light.
     """
     for name, value in (("width", width), ("height", height)):
         if not isinstance(value, int) or not 16 <= value <= 2048:
@@ -37,7 +41,11 @@ def snapshot(sim: SimWorld, eye: Sequence[float], target: Sequence[float], *,
     view = pb.computeViewMatrix(list(map(float, eye)), list(map(float, target)), [0, 0, 1],
                                 physicsClientId=c)
     proj = pb.computeProjectionMatrixFOV(fov, width / height, 0.05, 30.0, physicsClientId=c)
+    lighting: dict[str, object] = {}
+    if light is not None:
+        lighting = {"lightDirection": [float(v) for v in light], "shadow": 0}
     _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj,
-                                         renderer=pb.ER_TINY_RENDERER, physicsClientId=c)
+                                         renderer=pb.ER_TINY_RENDERER, physicsClientId=c,
+                                         **lighting)
     image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
     return np.ascontiguousarray(image[:, :, :3])

@@ -26,9 +26,9 @@ table plus the meal's true length, :data:`.generator.TRUE_ACTIVITIES`). The moni
 know it at that instant: the activity source lowers the normality once the stay outlasts
 the model's expected maximum (mean + 2 sd of the meal's dwell), a little later.
 
-**Frames** (``frames/*.png``, 320 × 240, PyBullet's TinyRenderer, headless): the kitchen's
-furniture drawn as boxes against the walls behind its locations, the table, and the person
-as a capsule, at ``preparing`` (the middle of the stove stop, else of the first stop) and
+**Frames** (``frames/*.png``, 320 × 240, the harness's camera: PyBullet's TinyRenderer,
+headless): the kitchen's furniture drawn as boxes against the walls behind its locations,
+the table as ``pybullet_data``'s textured table, and the person as its humanoid, at ``preparing`` (the middle of the stove stop, else of the first stop) and
 ``interrupted``; the normal run's ``normal_eating`` and the cleaning run's
 ``cleaning_wiping`` (the middle of each run's longest stop). The stops are found with the
 source's own stop rule (:class:`.stops.StopDetector`) on the tracked samples.
@@ -37,13 +37,13 @@ source's own stop rule (:class:`.stops.StopDetector`) on the tracked samples.
 from __future__ import annotations
 
 import bisect
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import yaml
 
-from kb_expect.base.extras import require
 from kb_expect.errors import InputError
 from kb_expect.io.bundled import bundled_file
 from kb_expect.io.world import load_world
@@ -228,38 +228,63 @@ def _furniture_box(center: Sequence[float], room: tuple[float, float, float, flo
     return [x, y1 - d, height / 2], [w, d, height / 2]
 
 
+def _heading(x: float, y: float, regions: Mapping[str, Any],
+             room: tuple[float, float, float, float]) -> float:
+    """Which way a person at (x, y) faces: toward what they use, the furniture of the
+    nearest location (the table's centre for the table)."""
+    near = [r for r in regions if r in FURNITURE or r == "table"]
+    if not near:
+        return -math.pi / 2
+    rid = min(near, key=lambda r: (math.dist((x, y), regions[r]["box"]["center"][:2]), r))
+    centre = regions[rid]["box"]["center"]
+    if rid in FURNITURE:
+        centre = _furniture_box(centre, room, FURNITURE[rid][1], door=rid == "door")[0]
+    return math.atan2(float(centre[1]) - y, float(centre[0]) - x)
+
+
 def render_kitchen(world: Mapping[str, Any], people: Mapping[str, tuple[float, float]], *,
                    size: tuple[int, int] = FRAME_SIZE) -> dict[str, np.ndarray]:
-    """Pictures of the kitchen with the person (a capsule) at each of ``people``'s
-    positions, by name: ``H×W×3`` ``uint8`` arrays from PyBullet's TinyRenderer (headless,
-    ``DIRECT``; the same inputs give the same pixels).
+    """Pictures of the kitchen with the person at each of ``people``'s positions, by name:
+    ``H×W×3`` ``uint8`` arrays from the harness's camera
+    (:func:`kb_expect.sim.camera.snapshot`, PyBullet's TinyRenderer, headless; the same
+    inputs give the same pixels).
 
-    The world's ``kitchen`` region is the room (a floor); every other region named in
-    :data:`FURNITURE` gets its furniture against the nearest wall; the world's box entities
-    (the table top) are drawn as they are, a table's on a pedestal.
+    The world is built as the harness builds it (:class:`kb_expect.sim.world.SimWorld`):
+    its table entities drawn as ``pybullet_data``'s textured table, on four legs. The
+    ``kitchen`` region is the room (a floor); every other region named in
+    :data:`FURNITURE` gets its furniture against the nearest wall; the person is
+    ``pybullet_data``'s humanoid (:func:`kb_expect.sim.assets.humanoid_parts`) in a shirt
+    of :data:`PERSON_COLOUR`, facing what they use. Nothing is simulated: the bodies
+    only make the picture.
 
     Raises
     ------
     MissingExtraError
         PyBullet is not installed (the extra ``projection``).
     """
-    p: Any = require("pybullet", "projection")
-    cid = p.connect(p.DIRECT)
-    try:
+    from kb_expect.scene.shapes import Box, Compound
+    from kb_expect.scene.transforms import Pose
+    from kb_expect.sim.assets import VisualPart, humanoid_parts, table_parts
+    from kb_expect.sim.camera import snapshot
+    from kb_expect.sim.world import SimWorld
+
+    tables = [e for e in world.get("entities", ())
+              if e.get("type") == "Table" and "box" in e.get("shape", {})]
+    with SimWorld(world, visuals={e["id"]: "table" for e in tables}) as sim:
         regions = {r["id"]: r for r in world.get("regions", ())}
         room_box = regions.get("kitchen", {}).get("box", {"center": [2.5, 2.0, 1.25],
                                                           "size": [5.0, 4.0, 2.5]})
         (cx, cy, _), (sx, sy, _) = room_box["center"], room_box["size"]
         room = (cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
+        boxes: list[VisualPart] = []
 
         def box(center: Sequence[float], half: Sequence[float],
-                rgba: Sequence[float]) -> int:
-            shape = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half), rgbaColor=list(rgba),
-                                        physicsClientId=cid)
-            return int(p.createMultiBody(0, -1, shape, basePosition=list(center),
-                                         physicsClientId=cid))
+                rgba: Sequence[float]) -> None:
+            boxes.append(VisualPart("box", tuple(2 * float(h) for h in half),
+                                    tuple(map(float, center)),  # type: ignore[arg-type]
+                                    rgba=tuple(map(float, rgba))))  # type: ignore[arg-type]
 
-        box([cx, cy, -0.01], [sx / 2, sy / 2, 0.01], [0.80, 0.78, 0.72, 1.0])  # the floor
+        box([cx, cy, -0.009], [sx / 2, sy / 2, 0.01], [0.80, 0.78, 0.72, 1.0])  # the floor
         box([cx, room[3] + 0.02, 1.2], [sx / 2, 0.02, 1.2], [0.93, 0.91, 0.86, 1.0])
         box([room[2] + 0.02, cy, 1.2], [0.02, sy / 2, 1.2], [0.90, 0.88, 0.83, 1.0])
         for rid, (rgba, height) in sorted(FURNITURE.items()):
@@ -267,36 +292,25 @@ def render_kitchen(world: Mapping[str, Any], people: Mapping[str, tuple[float, f
                 center, half = _furniture_box(regions[rid]["box"]["center"], room, height,
                                               door=rid == "door")
                 box(center, half, rgba)
-        for e in world.get("entities", ()):
-            shape = e.get("shape", {})
-            if "box" not in shape:
-                continue
-            half = [s / 2 for s in shape["box"]["size"]]
-            pos = e["pose"]["position"]
-            box(pos, half, [0.55, 0.40, 0.28, 1.0])
-            if e.get("type") == "Table":
-                top = pos[2] - half[2]
-                box([pos[0], pos[1], top / 2], [0.08, 0.08, top / 2], [0.45, 0.32, 0.22, 1.0])
-        person_shape = p.createVisualShape(p.GEOM_CAPSULE, radius=0.18, length=1.2,
-                                           rgbaColor=list(PERSON_COLOUR), physicsClientId=cid)
-        person = p.createMultiBody(0, -1, person_shape, basePosition=[0, 0, -5],
-                                   physicsClientId=cid)
+        sim.add_visual("room", boxes)
+        for e in tables:
+            lx, ly, lz = e["shape"]["box"]["size"]
+            x, y, z = e["pose"]["position"]
+            leg = z - lz / 2
+            legs = Compound(tuple(
+                (Box((0.05, 0.05, leg)),
+                 Pose(np.array([kx * (lx / 2 - 0.08), ky * (ly / 2 - 0.08), leg / 2])))
+                for kx in (-1, 1) for ky in (-1, 1)))
+            sim.add_visual(f"{e['id']}/legs", table_parts(legs), position=[x, y, 0.0])
+        sim.add_visual("person", humanoid_parts(1.7, shirt=PERSON_COLOUR),
+                       position=[0.0, 0.0, -5.0])
         width, height = size
-        view = p.computeViewMatrix(cameraEyePosition=[cx, room[1] - 2.6, 4.2],
-                                   cameraTargetPosition=[cx, cy + 0.3, 0.3],
-                                   cameraUpVector=[0, 0, 1], physicsClientId=cid)
-        proj = p.computeProjectionMatrixFOV(fov=58, aspect=width / height, nearVal=0.1,
-                                            farVal=20.0, physicsClientId=cid)
         out: dict[str, np.ndarray] = {}
         for name, (x, y) in people.items():
-            p.resetBasePositionAndOrientation(person, [x, y, 0.78], [0, 0, 0, 1],
-                                              physicsClientId=cid)
-            _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj,
-                                                renderer=p.ER_TINY_RENDERER,
-                                                lightDirection=[1.0, -2.0, 4.0], shadow=0,
-                                                physicsClientId=cid)
-            pixels = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
-            out[name] = np.ascontiguousarray(pixels[..., :3])
+            yaw = _heading(float(x), float(y), regions, room)
+            sim.move_visual("person", [x, y, 0.0], [0.0, 0.0, math.sin(yaw / 2),
+                                                     math.cos(yaw / 2)])
+            out[name] = snapshot(sim, [cx, room[1] - 2.6, 4.2], [cx, cy + 0.3, 0.3],
+                                 width=width, height=height, fov=58.0,
+                                 light=[1.0, -2.0, 4.0])
         return out
-    finally:
-        p.disconnect(physicsClientId=cid)
