@@ -28,7 +28,8 @@ the model's expected maximum (mean + 2 sd of the meal's dwell), a little later.
 
 **Frames** (``frames/*.png``, 320 × 240, the harness's camera: PyBullet's TinyRenderer,
 headless): the kitchen's furniture drawn as boxes against the walls behind its locations,
-the table as ``pybullet_data``'s textured table, and the person as its humanoid, at ``preparing`` (the middle of the stove stop, else of the first stop) and
+the table as ``pybullet_data``'s textured table, and the person as its humanoid, at
+``preparing`` (the middle of the stove stop, else of the first stop) and
 ``interrupted``; the normal run's ``normal_eating`` and the cleaning run's
 ``cleaning_wiping`` (the middle of each run's longest stop). The stops are found with the
 source's own stop rule (:class:`.stops.StopDetector`) on the tracked samples.
