@@ -6,7 +6,10 @@ sources, and
 
 * ``check``: generates and validates once (``kb-expect check``);
 * ``replay``: feeds the input's log through the monitor on ``kb-expect replay``'s schedule
-  (:func:`kb_expect.runtime.replay.indexed_validations`, ``--period``), nothing stored;
+  (:func:`kb_expect.runtime.replay.indexed_validations`, ``--period``), nothing stored.
+  The log is an events file or a ROS bag, read as ``kb-expect replay WORLD BAG --topics
+  MAP`` reads it (:func:`kb_expect.io.bag.events_of`, with the input's topic map), so a
+  bag gives the line of the events file it was recorded from;
 
 and sums the run up as one line (a dict, written as one JSON line):
 
@@ -28,8 +31,10 @@ and sums the run up as one line (a dict, written as one JSON line):
     still violated then), as :meth:`~kb_expect.runtime.history.HistoryStore.intervals`
     reads them; ``null`` for ``check``, which validates once and measures no time;
 
-or, when the input fails (its world or log cannot be read, a line of its log is refused),
-``id``, ``world`` (``events``) and ``error``: one line naming the file and what is wrong.
+or, when the input fails (its world or log cannot be read, a line or a message of its
+log is refused, a bag has no topic map or its map is bad, an events file is given one, the
+``bags`` extra that reads bags is not installed), ``id``, ``world`` (``events``) and
+``error``: one line naming the file and what is wrong.
 A failing input never stops the batch. Nothing in a line depends on the machine, the
 executor, the worker or the time it ran: the same input and settings give the same bytes.
 """
@@ -42,8 +47,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from kb_expect.errors import InputError, KbExpectError
-from kb_expect.fleet.inputs import BAG_SUFFIXES, BatchInput
+from kb_expect.errors import InputError, KbExpectError, MissingExtraError
+from kb_expect.fleet.inputs import BatchInput
 
 __all__ = ["Job", "run_job", "KINDS", "DIGITS"]
 
@@ -67,28 +72,41 @@ class Job:
 
 
 def _events(item: BatchInput, scene: Any, stack: contextlib.ExitStack) -> Iterable[Any]:
-    """The checked events of the input's log: an event stream, or a bag through
-    ``kb_expect.io.bag.events_of`` where that module exists."""
+    """The checked events of the input's log, through :func:`kb_expect.io.bag.events_of`:
+    an event stream, or a bag (:func:`kb_expect.io.bag.is_bag`) read with the input's
+    topic map. Every refusal names the log (or the map) it is about."""
+    from kb_expect.io.bag import check_bag, events_of, is_bag
     from kb_expect.runtime.replay import events_file
 
     if item.events is None:
         raise InputError("has no events to replay: give a manifest line with 'events', "
-                         f"or put {Path(item.world).stem}.jsonl next to it",
+                         f"or put {Path(item.world).stem}.jsonl (or a bag) next to it",
                          file=item.world)
-    path = events_file(item.events)
-    if path.suffix.lower() in BAG_SUFFIXES:
-        try:
-            from kb_expect.io import bag  # type: ignore[attr-defined]
-        except ImportError:
-            raise InputError("is a ROS bag, and this kb-expect cannot read bags (no "
-                             "kb_expect.io.bag): convert it to an event stream first",
-                             file=str(path)) from None
-        events_of: Any = bag.events_of
-        return events_of(path, scene, topics=list(item.topics) if item.topics else None)
-    from kb_expect.io.events import read_events
+    if is_bag(item.events):
+        path = check_bag(item.events, "events")
+        if item.topics is None:
+            raise InputError("is a bag and has no topic map (which topic carries what): "
+                             "give its manifest line a 'topics', or batch replay "
+                             "--topics MAP.yaml for every bag", file=str(path))
+    else:
+        path = events_file(item.events)
+    events = stack.enter_context(contextlib.closing(events_of(path, scene, item.topics)))
+    return _naming(events, path)
 
-    stream = stack.enter_context(path.open("rb"))
-    return read_events(stream, scene, file=path)
+
+def _naming(events: Iterator[Any], path: Path) -> Iterator[Any]:
+    """``events``, with an error that names no file located at ``path``, and a missing
+    ``bags`` extra (``rosbags``, imported when the bag is first read) as the input's
+    :class:`InputError` rather than a failure of the worker."""
+    try:
+        yield from events
+    except MissingExtraError as exc:
+        raise InputError(f"is a ROS bag, and reading it needs the bags extra: {exc}",
+                         file=str(path)) from None
+    except InputError as exc:
+        if exc.file is not None:
+            raise
+        raise exc.located(file=str(path)) from None
 
 
 def _check(session: Any) -> Iterator[Any]:

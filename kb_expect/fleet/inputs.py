@@ -12,10 +12,14 @@ Each ``INPUT`` on the command line is, in this order of precedence:
       the world file, or a bundled world's name;
   ``events``
       the log to replay with it (``batch replay``): a SPEC §3 event stream (JSON Lines),
-      or a ROS bag (``.bag``, ``.mcap``, ``.db3``, read by ``kb_expect.io.bag`` where that
-      module is installed);
+      or a ROS bag (a ROS 2 bag folder with its ``metadata.yaml``, or a ``.db3``,
+      ``.mcap`` or ROS 1 ``.bag`` file: :func:`kb_expect.io.bag.is_bag`);
   ``topics``
-      for a bag, the topics to read (a list of strings; default all the topic map has);
+      for a bag, its **topic map**: the path of the map file (a string; format
+      ``kb-expect/topics@1``, :mod:`kb_expect.io.topics`), which says which topic carries
+      what; ``batch replay --topics MAP.yaml`` gives the map of every bag input that has
+      none of its own (an events file never gets it), and a bag with no map at all is
+      that input's error line;
   ``id``
       the input's name in the results (default: ``world``, and ``world`` + ``events`` when
       both are given);
@@ -28,8 +32,10 @@ Each ``INPUT`` on the command line is, in this order of precedence:
   that input's error line, not the batch's).
 
 For ``batch replay``, a world that comes without ``events`` (from a folder, a glob or by
-itself) is replayed with the events file next to it: ``NAME.jsonl`` for ``NAME.yaml``; if
-there is none, that input's line says so.
+itself) is replayed with the log next to it: the events file ``NAME.jsonl`` for
+``NAME.yaml``, else the first bag of :data:`SIBLING_BAGS` (the ROS 2 bag folder ``NAME/``,
+then ``NAME.db3``, ``NAME.mcap``, ``NAME.bag``) that is there; if there is none, that
+input's line says so. A bag found so has the ``--topics`` map.
 
 Every input has an **id**, unique in the batch (two inputs of one id are an error): the
 results are keyed by it, and ``--resume`` skips the ids already written.
@@ -48,15 +54,19 @@ from __future__ import annotations
 import glob
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from kb_expect.base.files import os_problem
 from kb_expect.errors import InputError
+from kb_expect.io.bag import BAG_SUFFIXES, is_bag
 
-__all__ = ["BatchInput", "gather", "read_manifest", "WORLD_SUFFIXES", "MANIFEST_SUFFIX",
-           "BAG_SUFFIXES"]
+__all__ = ["BatchInput", "gather", "read_manifest", "default_topics", "WORLD_SUFFIXES",
+           "MANIFEST_SUFFIX", "BAG_SUFFIXES", "SIBLING_BAGS"]
 
 WORLD_SUFFIXES = (".yaml", ".yml", ".json")
 """The names of world files that a folder contributes."""
@@ -64,20 +74,24 @@ WORLD_SUFFIXES = (".yaml", ".yml", ".json")
 MANIFEST_SUFFIX = ".jsonl"
 """An INPUT whose name ends so is a manifest."""
 
-BAG_SUFFIXES = (".bag", ".mcap", ".db3")
-"""Logs that are ROS bags, not event streams."""
+SIBLING_BAGS = ("", ".db3", ".mcap", ".bag")
+"""The suffixes, in the order they are tried, of a bag next to a world without a log:
+``NAME`` (a ROS 2 bag folder), ``NAME.db3``, ``NAME.mcap``, ``NAME.bag``."""
+
+_DEFAULT_TOPICS: ContextVar[str | None] = ContextVar("kb_expect_batch_topics", default=None)
 
 _FIELDS = ("id", "world", "events", "topics")
 
 
 @dataclass(frozen=True, slots=True)
 class BatchInput:
-    """One input of a batch: its id, its world, and (for a replay) its log and topics."""
+    """One input of a batch: its id, its world, and (for a replay) its log and, for a bag,
+    the path of its topic map."""
 
     id: str
     world: str
     events: str | None = None
-    topics: tuple[str, ...] | None = None
+    topics: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields of the input that a result line starts with."""
@@ -145,10 +159,10 @@ def read_manifest(path: Path) -> list[BatchInput]:
         topics = None
         if entry.get("topics") is not None:
             raw = entry["topics"]
-            if not isinstance(raw, list) or not all(isinstance(t, str) and t for t in raw):
-                raise InputError(f"must be a list of topic names, got {raw!r}", file=where,
-                                 line=number, field="topics")
-            topics = tuple(raw)
+            if not isinstance(raw, str) or not raw or "\x00" in raw:
+                raise InputError(f"must be the path of a topic map file (a string), got "
+                                 f"{raw!r}", file=where, line=number, field="topics")
+            topics = raw if Path(raw).is_absolute() else str(base / raw)
         default_id = world if events is None else f"{world} {events}"
         ident = (_text_field(entry["id"], "id", where, number) if "id" in entry
                  else default_id)
@@ -156,19 +170,64 @@ def read_manifest(path: Path) -> list[BatchInput]:
     return found
 
 
-def _with_events(item: BatchInput) -> BatchInput:
-    """A world of a replay without a log: the log next to it (``NAME.jsonl``), if any."""
-    if item.events is not None:
-        return item
-    sibling = Path(item.world).with_suffix(MANIFEST_SUFFIX)
-    return BatchInput(item.id, item.world, str(sibling) if sibling.is_file() else None,
-                      item.topics)
+def _sibling_log(world: Path) -> str | None:
+    """The log next to a world: ``NAME.jsonl``, else the first bag of :data:`SIBLING_BAGS`."""
+    events = world.with_suffix(MANIFEST_SUFFIX)
+    if events.is_file():
+        return str(events)
+    for suffix in SIBLING_BAGS:
+        bag = world.with_suffix(suffix)
+        if bag != world and is_bag(bag) and bag.exists():
+            return str(bag)
+    return None
 
 
-def gather(texts: Sequence[str], *, replay: bool = False) -> list[BatchInput]:
+def _with_events(item: BatchInput, topics: str | None) -> BatchInput:
+    """A world of a replay without a log gets the log next to it, if any; a bag without a
+    topic map gets ``topics`` (``--topics``)."""
+    if item.events is None:
+        item = replace(item, events=_sibling_log(Path(item.world)))
+    if item.topics is None and topics is not None and item.events is not None \
+            and is_bag(item.events):
+        item = replace(item, topics=topics)
+    return item
+
+
+@contextmanager
+def default_topics(topics: str | None) -> Iterator[None]:
+    r"""Within the block, :func:`gather` gives ``topics`` (the path of a topic map file) to
+    every bag input that has no map of its own: ``kb-expect batch replay --topics``.
+
+    >>> import pathlib, tempfile
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (folder / "runs.jsonl").write_text(
+    ...     '{"id": "a", "world": "patrol", "events": "a.mcap"}\n'
+    ...     '{"id": "b", "world": "patrol", "events": "b.mcap", "topics": "b_map.yaml"}\n'
+    ...     '{"id": "c", "world": "patrol", "events": "c.jsonl"}\n')
+    >>> with default_topics("all_map.yaml"):
+    ...     items = gather([str(folder / "runs.jsonl")], replay=True)
+    >>> [(i.id, i.topics and pathlib.Path(i.topics).name) for i in items]
+    [('a', 'all_map.yaml'), ('b', 'b_map.yaml'), ('c', None)]
+    """
+    if topics is not None and (not isinstance(topics, str) or not topics
+                               or "\x00" in topics):
+        raise InputError(f"must be the path of a topic map file, got {topics!r}",
+                         field="--topics")
+    token = _DEFAULT_TOPICS.set(topics)
+    try:
+        yield
+    finally:
+        _DEFAULT_TOPICS.reset(token)
+
+
+def gather(texts: Sequence[str], *, replay: bool = False,
+           topics: str | None = None) -> list[BatchInput]:
     """Every input that the command line's ``INPUTS`` name (see the module docstring), in
     their order; an :class:`InputError` naming ``INPUTS`` (or the manifest's line) for none
-    at all, a pattern that matches nothing, a bad manifest, or an id given twice."""
+    at all, a pattern that matches nothing, a bad manifest, or an id given twice.
+
+    With ``replay``, each world without a log gets the one next to it, and each bag
+    without a topic map gets ``topics`` (default: that of :func:`default_topics`)."""
     if not texts:
         raise InputError("give at least one world, folder, glob or manifest", field="INPUTS")
     found: list[BatchInput] = []
@@ -198,4 +257,7 @@ def gather(texts: Sequence[str], *, replay: bool = False) -> list[BatchInput]:
             raise InputError(f"the input {item.id!r} is given twice (each id must be "
                              "unique: give a manifest's lines their own 'id')", field="INPUTS")
         seen.add(item.id)
-    return [_with_events(i) for i in found] if replay else found
+    if not replay:
+        return found
+    shared = topics if topics is not None else _DEFAULT_TOPICS.get()
+    return [_with_events(i, shared) for i in found]
