@@ -452,7 +452,10 @@ class _Reader:
         specs = [self.map.topics[n] for n in self.names]
         counts = [0] * len(self.names)
         use_header = self.map.stamp == "header"
-        deserialize = reader.deserialize
+        # what AnyReader.deserialize calls, without its two calls a message: the type
+        # store the reader filled with the bag's definitions (its errors are caught below)
+        store = reader.typestore
+        deserialize = store.deserialize_cdr if reader.is2 else store.deserialize_ros1
         items: list[Item] = []
         append = items.append
         seq = 0
@@ -556,17 +559,18 @@ class _Converter:
         first = items[i][0]
         window = round(self.map.group * 1e9)
         relative = self.map.time == "relative"
-        single = self.single_roles
+        single, make_single = self.single_roles, self._single
+        world_time = self.world_time
         while i < n:
             item = items[i]
             start = item[0]
             j = i + 1
             while j < n and items[j][0] - start <= window:
                 j += 1
-            t = (self.world_time + (start - first) / 1e9) if relative else start / 1e9
+            t = (world_time + (start - first) / 1e9) if relative else start / 1e9
             if j == i + 1 and not changed and item[4] in single:  # most groups
                 i = j
-                event, origin = self._single(t, item)
+                event, origin = make_single(t, item)
             else:
                 group = items[i:j]
                 i = j
@@ -695,22 +699,22 @@ class _Converter:
         """The event of one message of a role of :data:`SINGLE_ROLES`, alone in its group,
         no transform changed: what :meth:`_event` makes of it, field for field and in the
         same order, without its many containers."""
-        ti, index, role = item[2], item[3], item[4]
-        payload = _payload(item)
-        spec = self.specs[ti]
-        where = (spec.name, index)
+        spec = self.specs[item[2]]
+        role = item[4]
+        where = (spec.name, item[3])
         origin: dict[str, Any] = {"t": where}
-        if role == "detections":
+        if role == "detections":  # (entity, frame, 7 numbers or 7 None) each, flat
             pose: dict[str, Any] = {}
             seen: dict[str, None] = {}
             seen_key, pose_key = self.seen_key, self.pose_key
-            for entity, frame, local in payload:
+            for k in range(5, len(item), 9):
+                entity = item[k]
                 seen[entity] = None
                 origin[seen_key[entity]] = where
-                if local is not None:
-                    base = self.resolve(frame, *where)
+                if item[k + 2] is not None:
+                    base = self.resolve(item[k + 1], *where)
                     if base is not None:
-                        pose[entity] = _pose_entry(_compose(base, local))
+                        pose[entity] = _pose_entry(_compose(base, item[k + 2:k + 9]))
                         origin[pose_key[entity]] = where
             if not seen:
                 return None, origin
@@ -720,18 +724,17 @@ class _Converter:
         if role == "state":
             target = str(spec.target)
             origin[self.state_key[target]] = where
-            return {"t": t, "state": {target: {str(spec.key): payload}}}, origin
+            return {"t": t, "state": {target: {str(spec.key): item[5]}}}, origin
         if role == "context":
             target = str(spec.target)
             origin[self.context_key[target]] = where
-            return {"t": t, "context": {target: payload}}, origin
-        frame, local = payload  # pose, poses: no new_agents
-        base = self.resolve(frame, *where)
+            return {"t": t, "context": {target: item[5]}}, origin
+        base = self.resolve(item[5], *where)  # pose, poses (no new_agents): the frame
         if base is None:
             return None, origin
         if role == "pose":
             target = str(spec.target)
-            entry = _pose_entry(_compose(base, local))
+            entry = _pose_entry(_compose(base, item[6:13]))
             if spec.target_kind == "entity":
                 origin[self.pose_key[target]] = where
                 return {"t": t, "pose": {target: entry}}, origin
@@ -739,8 +742,8 @@ class _Converter:
             return {"t": t, "agents": {target: entry}}, origin
         agents: dict[str, Any] = {}
         agent_key = self.agent_key
-        for id, one in zip(spec.agent_list, local):
-            agents[id] = _pose_entry(_compose(base, one))
+        for id, k in zip(spec.agent_list, range(6, len(item), 7)):
+            agents[id] = _pose_entry(_compose(base, item[k:k + 7]))
             origin[agent_key[id]] = where
         return ({"t": t, "agents": agents} if agents else None), origin
 
