@@ -294,8 +294,7 @@ def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
     if type(t) is not float or not -bounds.time <= t <= bounds.time \
             or bounds.depth < _FRAME_DEPTH:
         return None
-    floor_t = scene.time if last_t is None else max(scene.time, last_t)
-    if t < floor_t:
+    if t < scene.time or (last_t is not None and t < last_t):  # must not decrease
         return None
     attrs = scene._attrs
     poses: tuple[tuple[str, Pose], ...] = ()
@@ -319,14 +318,14 @@ def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
             if position is None:
                 return None
             if len(p) == 1:
-                out_poses.append((id, Pose.at(position)))
-                continue
-            if len(p) != 2 or "orientation" not in p:
+                q = IDENTITY_QUATERNION
+            elif len(p) == 2 and "orientation" in p:
+                q = _fast_quaternion(p["orientation"])
+                if q is None:
+                    return None
+            else:
                 return None
-            q = _fast_quaternion(p["orientation"])
-            if q is None:
-                return None
-            pose = _new_object(Pose)
+            pose = _new_object(Pose)  # Pose(position, q), as Pose.at makes it
             _set_pose_position(pose, position)
             _set_pose_orientation(pose, q)
             out_poses.append((id, pose))
@@ -392,11 +391,16 @@ def _fast_position(value: Any, bound: float) -> Array | None:
         return None
     x, y, z = value
     tx, ty, tz = type(x), type(y), type(z)
-    if not ((tx is float or tx is int) and (ty is float or ty is int)
+    if tx is float and ty is float and tz is float:  # a message's: float64 by themselves
+        if not (-bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+            return None  # NaN or too far: the full check names it
+        arr = np.array(value)
+    elif ((tx is float or tx is int) and (ty is float or ty is int)
             and (tz is float or tz is int)
             and -bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+        arr = np.array(value, dtype=float)
+    else:
         return None  # a bool, a string, NaN or too far: the full check names it
-    arr = np.array(value, dtype=float)
     arr.setflags(write=False)
     return arr
 
