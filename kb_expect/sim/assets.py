@@ -69,7 +69,7 @@ _HUMAN_COLOURS = {"neck": SKIN, "chest": SHIRT, "root": TROUSERS, "shoulder": SH
 class VisualPart:
     """One visual shape of a body, in the body's own frame.
 
-    Attributes
+    Parameters
     ----------
     kind:
         ``"box"``, ``"sphere"``, ``"cylinder"``, ``"capsule"`` (along its z axis; ``length``
