@@ -42,7 +42,7 @@ executor, the worker or the time it ran: the same input and settings give the sa
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -90,11 +90,12 @@ def _events(item: BatchInput, scene: Any, stack: contextlib.ExitStack) -> Iterab
                              "--topics MAP.yaml for every bag", file=str(path))
     else:
         path = events_file(item.events)
-    events = stack.enter_context(contextlib.closing(events_of(path, scene, item.topics)))
-    return _naming(events, path)
+    # closed with the stack, which closes the reader inside (an events file, a bag)
+    return stack.enter_context(contextlib.closing(
+        _naming(events_of(path, scene, item.topics), path)))
 
 
-def _naming(events: Iterator[Any], path: Path) -> Iterator[Any]:
+def _naming(events: Iterator[Any], path: Path) -> Generator[Any, None, None]:
     """``events``, with an error that names no file located at ``path``, and a missing
     ``bags`` extra (``rosbags``, imported when the bag is first read) as the input's
     :class:`InputError` rather than a failure of the worker."""

@@ -1,13 +1,17 @@
 """Shared helpers of the fleet tests: small worlds and logs written as files, a task module
-that kills its own worker, and the kb-expect command line in this process."""
+that kills its own worker, the kb-expect command line in this process, and tests/bags'
+bag writer."""
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import json
 import shutil
+import sys
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from kb_expect.cli.main import main
@@ -85,3 +89,16 @@ def cli(*args: str) -> tuple[int, str, str]:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         status = main(list(args))
     return status, out.getvalue(), err.getvalue()
+
+
+def bag_tests(name: str) -> ModuleType:
+    """The module ``name`` of tests/bags (``writing``: the bag writer; ``test_patrol``: the
+    patrol stream as messages), imported as ``bags.<name>``, the name pytest gives it, so
+    that a session collecting tests/bags too shares the one module. tests/ is no package,
+    so no relative import reaches it: it is put on ``sys.path`` for the import alone."""
+    tests = str(Path(__file__).resolve().parents[1])
+    sys.path.insert(0, tests)
+    try:
+        return importlib.import_module(f"bags.{name}")
+    finally:
+        sys.path.remove(tests)

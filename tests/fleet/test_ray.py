@@ -8,6 +8,8 @@ command line in a subprocess without it, which starts (and must stop) a Ray of i
 
 from __future__ import annotations
 
+import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -16,12 +18,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from kb_expect.base.extras import require
 from kb_expect.fleet.executor import Done, Failed
 from kb_expect.fleet.ray_executor import RayExecutor
 
-from .helpers import cli, killer_module, small_fleet, write_world
+from .helpers import bag_tests, cli, killer_module, small_fleet, write_world
 
 SOURCES = ("--source", "naive_physics")
 
@@ -108,3 +111,21 @@ def test_a_lost_ray_worker_is_retried_once_then_reported(
         Failed(0, "MemoryError: cannot allocate 8 GiB")]
     executor.close()
     assert ray.is_initialized()
+
+
+def test_batch_replay_of_a_bag_gives_the_process_pool_s_bytes(ray: Any, tmp_path: Path
+                                                              ) -> None:
+    patrol = bag_tests("test_patrol")  # the patrol stream as a ROS 2 MCAP bag, as there
+    shutil.copy(patrol.WORLD, tmp_path / "patrol.yaml")
+    bag_tests("writing").write_bag(tmp_path / "patrol", patrol.patrol_records(), "mcap")
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(patrol.TOPICS), encoding="utf-8")
+    args = ("batch", "replay", str(tmp_path / "patrol.yaml"), "--topics",
+            str(tmp_path / "map.yaml"), "--source", "geometry")
+    pool = cli(*args)
+    on_ray = cli(*args, "--executor", "ray")
+    assert pool == on_ray
+    status, out, err = on_ray
+    assert (status, err) == (0, "")
+    line = json.loads(out)
+    assert line["events"] == str(tmp_path / "patrol")  # the bag folder next to the world
+    assert line["validations"] == 9 and line["final_normality"] < 1.0
