@@ -58,7 +58,7 @@ hesitations (each ±0.3 s), deterministically (``numpy.random.default_rng(seed)`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -218,31 +218,6 @@ class Burglar(Person):
         self.away_from: tuple[float, float] | None = None
 
     # Person's script methods, typed to chain on a Burglar
-    def walk(self, waypoints: Iterable[Sequence[float]]) -> Burglar:
-        """Walk to each waypoint in turn (see :meth:`Person.walk`)."""
-        super().walk(waypoints)
-        return self
-
-    def wait(self, seconds: float) -> Burglar:
-        """Stand still for ``seconds``."""
-        super().wait(seconds)
-        return self
-
-    def open_door(self, door: str) -> Burglar:
-        """Open ``door`` (see :meth:`Person.open_door`)."""
-        super().open_door(door)
-        return self
-
-    def then(self, action: Callable[[], Any]) -> Burglar:
-        """Run ``action()`` once, in the script's order."""
-        super().then(action)
-        return self
-
-    def until(self, condition: Callable[[], bool]) -> Burglar:
-        """Stand still until ``condition()`` is true (checked every step)."""
-        self._queue.append(lambda dt: bool(condition()))
-        return self
-
     def carry(self, id: str) -> Burglar:
         """Take ``id`` in both hands, across, and carry it from now on."""
         def step(dt: float) -> bool:
@@ -264,10 +239,6 @@ class Burglar(Person):
         def face() -> None:
             self.away_from = point
         return self.then(face)
-
-    def interrupt(self) -> None:
-        """Drop the rest of the script (what he does now stops at once)."""
-        self._queue.clear()
 
     def update(self, dt: float) -> None:
         """Advance the script, move the body, and the held object with it."""

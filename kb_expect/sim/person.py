@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Iterable, MutableMapping, Sequence
-from typing import Any
+from typing import Any, Self
 
 from kb_expect.errors import InputError
 from kb_expect.sim.assets import humanoid_parts
@@ -118,13 +118,13 @@ class Person:
                 self.y + 0.35 * math.sin(self.heading), 1.0]
 
     # -- the script --------------------------------------------------------------------------
-    def walk(self, waypoints: Iterable[Sequence[float]]) -> Person:
+    def walk(self, waypoints: Iterable[Sequence[float]]) -> Self:
         """Walk to each waypoint in turn."""
         for p in waypoints:
             self._queue.append(self._walker(float(p[0]), float(p[1])))
         return self
 
-    def wait(self, seconds: float) -> Person:
+    def wait(self, seconds: float) -> Self:
         """Stand still for ``seconds``."""
         left = [float(seconds)]
 
@@ -134,7 +134,7 @@ class Person:
         self._queue.append(step)
         return self
 
-    def open_door(self, door: str) -> Person:
+    def open_door(self, door: str) -> Self:
         """Open ``door`` (its state ``open: true``, ``locked: false``; no longer colliding)."""
         def step(dt: float) -> bool:
             uid = self.sim.uid(door)
@@ -145,7 +145,7 @@ class Person:
         self._queue.append(step)
         return self
 
-    def pick_up(self, id: str) -> Person:
+    def pick_up(self, id: str) -> Self:
         """Take ``id`` in the hand and carry it from now on."""
         def step(dt: float) -> bool:
             uid = self.sim.uid(id)
@@ -157,7 +157,7 @@ class Person:
         return self
 
     def put_down(self, position: Sequence[float],
-                 orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> Person:
+                 orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> Self:
         """Place the carried object at a pose and let go of it."""
         def step(dt: float) -> bool:
             if self.carrying is None:
@@ -168,13 +168,22 @@ class Person:
         self._queue.append(step)
         return self
 
-    def then(self, action: Callable[[], Any]) -> Person:
+    def then(self, action: Callable[[], Any]) -> Self:
         """Run ``action()`` once, in the script's order (to mark a moment, say)."""
         def step(dt: float) -> bool:
             action()
             return True
         self._queue.append(step)
         return self
+
+    def until(self, condition: Callable[[], bool]) -> Self:
+        """Stand still until ``condition()`` is true (asked once every step)."""
+        self._queue.append(lambda dt: bool(condition()))
+        return self
+
+    def interrupt(self) -> None:
+        """Drop the rest of the script (what the person does now stops at once)."""
+        self._queue.clear()
 
     def _walker(self, tx: float, ty: float) -> Action:
         def step(dt: float) -> bool:
