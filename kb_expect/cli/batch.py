@@ -44,17 +44,15 @@ def add_executor(parser: argparse.ArgumentParser) -> None:
 def run_batch_command(args: argparse.Namespace) -> int:
     """Check or replay many worlds at once: one JSON line each, a CSV summary and a plot."""
     from kb_expect.errors import InputError
-    from kb_expect.fleet.inputs import default_topics
     from kb_expect.fleet.run import run_batch
 
     if args.jobs < 1:
         raise InputError(f"must be at least 1, got {args.jobs}", field="--jobs")
-    with default_topics(getattr(args, "topics", None)):  # gathering the inputs reads it
-        return run_batch(args.kind, args.inputs, executor=args.executor, jobs=args.jobs,
-                         address=args.address, out=args.out, resume=args.resume,
-                         sources=args.source or None, period=getattr(args, "period", 0.0),
-                         mesh_roots=args.mesh_root or (), stdout=sys.stdout,
-                         stderr=sys.stderr)
+    return run_batch(args.kind, args.inputs, executor=args.executor, jobs=args.jobs,
+                     address=args.address, out=args.out, resume=args.resume,
+                     sources=args.source or None, period=getattr(args, "period", 0.0),
+                     mesh_roots=args.mesh_root or (), topics=getattr(args, "topics", None),
+                     stdout=sys.stdout, stderr=sys.stderr)
 
 
 def add_batch(sub: Any) -> None:

@@ -53,9 +53,7 @@ from __future__ import annotations
 
 import glob
 import json
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
-from contextvars import ContextVar
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -64,7 +62,7 @@ from kb_expect.base.files import os_problem
 from kb_expect.errors import InputError
 from kb_expect.io.bag import BAG_SUFFIXES, is_bag
 
-__all__ = ["BatchInput", "gather", "read_manifest", "default_topics", "WORLD_SUFFIXES",
+__all__ = ["BatchInput", "gather", "read_manifest", "WORLD_SUFFIXES",
            "MANIFEST_SUFFIX", "BAG_SUFFIXES", "SIBLING_BAGS"]
 
 WORLD_SUFFIXES = (".yaml", ".yml", ".json")
@@ -76,8 +74,6 @@ MANIFEST_SUFFIX = ".jsonl"
 SIBLING_BAGS = ("", ".db3", ".mcap", ".bag")
 """The suffixes, in the order they are tried, of a bag next to a world without a log:
 ``NAME`` (a ROS 2 bag folder), ``NAME.db3``, ``NAME.mcap``, ``NAME.bag``."""
-
-_DEFAULT_TOPICS: ContextVar[str | None] = ContextVar("kb_expect_batch_topics", default=None)
 
 _FIELDS = ("id", "world", "events", "topics")
 
@@ -192,10 +188,15 @@ def _with_events(item: BatchInput, topics: str | None) -> BatchInput:
     return item
 
 
-@contextmanager
-def default_topics(topics: str | None) -> Iterator[None]:
-    r"""Within the block, :func:`gather` gives ``topics`` (the path of a topic map file) to
-    every bag input that has no map of its own: ``kb-expect batch replay --topics``.
+def gather(texts: Sequence[str], *, replay: bool = False,
+           topics: str | None = None) -> list[BatchInput]:
+    r"""Every input that the command line's ``INPUTS`` name (see the module docstring), in
+    their order; an :class:`InputError` naming ``INPUTS`` (or the manifest's line) for none
+    at all, a pattern that matches nothing, a bad manifest, or an id given twice.
+
+    With ``replay``, each world without a log gets the one next to it, and each bag
+    without a topic map gets ``topics`` (the path of a topic map file: ``kb-expect batch
+    replay --topics``).
 
     >>> import pathlib, tempfile
     >>> folder = pathlib.Path(tempfile.mkdtemp())
@@ -203,8 +204,7 @@ def default_topics(topics: str | None) -> Iterator[None]:
     ...     '{"id": "a", "world": "patrol", "events": "a.mcap"}\n'
     ...     '{"id": "b", "world": "patrol", "events": "b.mcap", "topics": "b_map.yaml"}\n'
     ...     '{"id": "c", "world": "patrol", "events": "c.jsonl"}\n')
-    >>> with default_topics("all_map.yaml"):
-    ...     items = gather([str(folder / "runs.jsonl")], replay=True)
+    >>> items = gather([str(folder / "runs.jsonl")], replay=True, topics="all_map.yaml")
     >>> [(i.id, i.topics and pathlib.Path(i.topics).name) for i in items]
     [('a', 'all_map.yaml'), ('b', 'b_map.yaml'), ('c', None)]
     """
@@ -212,21 +212,6 @@ def default_topics(topics: str | None) -> Iterator[None]:
                                or "\x00" in topics):
         raise InputError(f"must be the path of a topic map file, got {topics!r}",
                          field="--topics")
-    token = _DEFAULT_TOPICS.set(topics)
-    try:
-        yield
-    finally:
-        _DEFAULT_TOPICS.reset(token)
-
-
-def gather(texts: Sequence[str], *, replay: bool = False,
-           topics: str | None = None) -> list[BatchInput]:
-    """Every input that the command line's ``INPUTS`` name (see the module docstring), in
-    their order; an :class:`InputError` naming ``INPUTS`` (or the manifest's line) for none
-    at all, a pattern that matches nothing, a bad manifest, or an id given twice.
-
-    With ``replay``, each world without a log gets the one next to it, and each bag
-    without a topic map gets ``topics`` (default: that of :func:`default_topics`)."""
     if not texts:
         raise InputError("give at least one world, folder, glob or manifest", field="INPUTS")
     found: list[BatchInput] = []
@@ -258,5 +243,4 @@ def gather(texts: Sequence[str], *, replay: bool = False,
         seen.add(item.id)
     if not replay:
         return found
-    shared = topics if topics is not None else _DEFAULT_TOPICS.get()
-    return [_with_events(i, shared) for i in found]
+    return [_with_events(i, topics) for i in found]

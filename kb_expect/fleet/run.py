@@ -138,8 +138,9 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
               out: str | os.PathLike[str] | None = None,
               resume: str | os.PathLike[str] | None = None,
               sources: Sequence[str] | None = None, period: float = 0.0,
-              mesh_roots: Sequence[str] = (), stdout: TextIO | None = None,
-              stderr: TextIO | None = None, progress: bool | None = None) -> int:
+              mesh_roots: Sequence[str] = (), topics: str | None = None,
+              stdout: TextIO | None = None, stderr: TextIO | None = None,
+              progress: bool | None = None) -> int:
     """Check or replay every input; return the exit status (0, or 2 if any input failed).
 
     Parameters
@@ -161,6 +162,8 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
         ``--period`` of the replays (:mod:`kb_expect.runtime.replay`).
     mesh_roots:
         More folders mesh files may come from.
+    topics:
+        The topic map file of every bag input without one of its own (``--topics``).
     stdout, stderr:
         Where the lines and the errors go (default: the process's).
     progress:
@@ -171,7 +174,7 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
     if kind not in KINDS:
         raise InputError(f"must be one of {', '.join(KINDS)}, got {kind!r}", field="COMMAND")
     period = check_period(period)
-    items = gather(list(inputs), replay=kind == "replay")
+    items = gather(list(inputs), replay=kind == "replay", topics=topics)
     pool = make_executor(executor, jobs=jobs, address=address)  # checks the options
     folder = _folder(out, resume)
     stdout = sys.stdout if stdout is None else stdout
