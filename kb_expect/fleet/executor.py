@@ -19,6 +19,10 @@ The contract, which the tests hold both to:
 * A worker **lost** in the middle of an item (killed, crashed in native code, its node
   gone) is replaced and the item is run once more (:data:`RETRIES`); lost again, the item
   is a :class:`Failed` with ``lost`` true.
+* An executor given a **budget** (the process pool's ``budget``: wall-clock seconds an item
+  may take) kills the worker of an item over it, replaces it, and reports the item as an
+  :class:`OverBudget` (a kind of :class:`Failed`, so a caller that does not care treats
+  it as one).
 * Every worker the executor started has ended when :meth:`Executor.close` returns, and
   work not yet finished is cancelled; use an executor in a ``with`` block.
 
@@ -37,12 +41,12 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, Protocol
 
-__all__ = ["Done", "Failed", "Outcome", "Executor", "in_order", "failure_text", "RETRIES",
-           "EXECUTORS"]
+__all__ = ["Done", "Failed", "OverBudget", "Outcome", "Executor", "in_order", "failure_text",
+           "RETRIES", "EXECUTORS"]
 
 RETRIES = 1
 """How many times an item whose worker was lost is run again before it is reported."""
@@ -62,11 +66,29 @@ class Done:
 @dataclass(frozen=True, slots=True)
 class Failed:
     """Item ``index`` failed: the function raised (``error`` names the exception), or its
-    worker was lost more than :data:`RETRIES` times (``lost``)."""
+    worker was lost more than :data:`RETRIES` times (``lost``).
+
+    ``how`` says how a lost worker ended (``"signal SIGSEGV"``) when the executor knows it
+    (the process pool does), for a caller that words its own line; ``error`` says it too,
+    so ``how`` takes no part in comparing two failures.
+    """
 
     index: int
     error: str
     lost: bool = False
+    how: str = field(default="", compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class OverBudget(Failed):
+    """Item ``index`` took longer than the executor's ``budget`` (seconds), so its worker
+    was ended; it is not run again.
+
+    >>> OverBudget(3, "it took longer than the budget of 2 s", budget=2.0).budget
+    2.0
+    """
+
+    budget: float = 0.0
 
 
 Outcome = Done | Failed

@@ -44,16 +44,20 @@ line ``error: <file>: <what>`` on standard error, and the other worlds go on:
   becomes the line ``<file>: internal error while projecting it: <Type>: <message>``,
   status 1. No traceback from a worker reaches the user.
 
-**Why the parent keeps its own pool** instead of a ``ProcessPoolExecutor``: it must know
-which world each worker is on, to kill that one worker when its budget is spent and to
-name the world a crash belongs to (an executor breaks as a whole when one worker dies, and
-cannot kill one). Each worker is a ``spawn`` process with one pipe to the parent; it says
-``ready`` once it has imported PyBullet (so the budget counts only the world's own work),
-then takes one world at a time. Workers die with the parent however it ends
-(:mod:`kb_expect.sources.projection.workers`: ``PR_SET_PDEATHSIG`` on Linux), and the
-parent ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_projection`,
-on an exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either
-no worker and no resource tracker is left running.
+**The pool** is the framework's :class:`~kb_expect.fleet.process.ProcessExecutor` (the one
+``kb-expect batch`` uses), which knows which world each worker is on, to kill that one
+worker when its budget is spent and to name the world a crash belongs to (a
+``ProcessPoolExecutor`` breaks as a whole when one worker dies, and cannot kill one). The
+projection asks it for three things more than ``batch`` does: a worker imports PyBullet
+before it says ``ready`` (its ``warm_up``: so the budget counts only the world's own work),
+the ``budget``, and no second run for a world that crashed its worker (``retries=0``: a
+world that crashed PyBullet once is reported at once). Workers die with the parent however
+it ends (:mod:`kb_expect.fleet.workers`: ``PR_SET_PDEATHSIG`` on Linux), and the parent
+ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_projection`, on an
+exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either no
+worker and no resource tracker is left running. The service's projection jobs
+(:mod:`kb_expect.sources.projection.jobs`) run the same pool, given their job's cancel
+event as its ``stop``.
 
 **With** ``--executor ray`` (:func:`run_projection`'s ``executor="ray"``), the same
 :func:`project_file` runs as Ray tasks instead (:class:`kb_expect.fleet.ray_executor.
@@ -70,36 +74,22 @@ This module imports PyBullet only inside the functions that simulate, and Ray on
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
-import os
-import signal
-import time
-from collections import deque
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
-from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, TextIO
 
 from kb_expect.base.checks import check_number
-from kb_expect.errors import InputError, KbExpectError, SourceError
+from kb_expect.errors import InputError, KbExpectError
+from kb_expect.fleet import executor as fleet
 from kb_expect.runtime.progress import Progress
 from kb_expect.tree.display import dumps
-
-from .workers import worker_started
 
 __all__ = ["project_file", "run_projection", "BUDGET", "Outcome"]
 
 BUDGET = 120.0
 """Wall-clock seconds one world may take in its worker by default (see the module
 docstring); ``kb-expect project --budget S`` sets another."""
-
-WORKERS_PER_CPU = 4
-"""More workers than this many per processor are not started, whatever ``jobs`` says (the
-output does not depend on the number of workers)."""
-
-GRACE = 2.0
-"""Seconds a worker is given to end after SIGTERM before it is killed."""
 
 
 def project_file(path: str, config: Any, mesh_roots: Sequence[str] = ()) -> dict[str, Any]:
@@ -140,11 +130,6 @@ class Outcome:
     status: int
 
 
-def _one_line(text: str, limit: int = 300) -> str:
-    text = " ".join(str(text).split())
-    return text if len(text) <= limit else f"{text[:limit - 60]} ... {text[-50:]}"
-
-
 def _warm_up() -> None:
     """Import what a world needs, so that a world's budget counts its own work only."""
     import kb_expect.io.world  # noqa: F401
@@ -153,92 +138,6 @@ def _warm_up() -> None:
     from .world import load_pybullet
 
     load_pybullet()
-
-
-def _serve(conn: Connection, parent: int, task: Task) -> None:
-    """A worker's life: die with the parent, warm up, say ``ready``, then answer each world
-    sent (``(path, config, mesh_roots)``) with ``("done", line, status)`` until ``None``
-    or the end of the pipe. Whatever the task raises becomes the world's error line."""
-    worker_started(parent)
-    with contextlib.suppress(Exception):  # the task reports what is missing, per world
-        _warm_up()
-    conn.send(("ready",))
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            return
-        if job is None:
-            return
-        path, config, mesh_roots = job
-        try:
-            reply = ("done", task(path, config, mesh_roots), 0)
-        except BaseException as exc:  # anything at all: this world's line, not a traceback
-            reply = ("done", {"world": path, "error": f"{path}: internal error while "
-                              f"projecting it: {type(exc).__name__}: {_one_line(str(exc))}"}, 1)
-        try:
-            conn.send(reply)
-        except (OSError, ValueError):  # the parent is gone, or the line cannot be sent
-            return
-
-
-class _Worker:
-    """One ``spawn`` worker process, its pipe, and the world it is on (if any)."""
-
-    def __init__(self, context: Any, task: Task) -> None:
-        self.conn, theirs = context.Pipe(duplex=True)
-        self.process = context.Process(target=_serve, args=(theirs, os.getpid(), task),
-                                       name="kb-expect:project", daemon=True)
-        self.process.start()
-        theirs.close()
-        self.ready = False
-        self.ended = False
-        self.index: int | None = None
-        self.since = 0.0
-
-    def give(self, index: int, job: tuple[Any, ...]) -> None:
-        self.conn.send(job)
-        self.index, self.since = index, time.monotonic()
-
-    def died(self) -> str:
-        """How the process ended, in a few words."""
-        self.process.join(GRACE)
-        code = self.process.exitcode
-        if code is not None and code < 0:
-            try:
-                return f"signal {signal.Signals(-code).name}"
-            except ValueError:
-                return f"signal {-code}"
-        return f"exit status {code}"
-
-
-def _end(workers: Sequence[_Worker], *, politely: bool = False) -> None:
-    """End every worker: idle ones asked to stop when ``politely``, the rest (and those that
-    do not stop) sent SIGTERM, then SIGKILL after :data:`GRACE` seconds. Ending a worker
-    twice does nothing."""
-    workers = [w for w in workers if not w.ended]
-    if politely:
-        for w in workers:
-            if w.index is None:
-                with contextlib.suppress(OSError, ValueError):
-                    w.conn.send(None)
-        deadline = time.monotonic() + GRACE
-        for w in workers:
-            if w.index is None:
-                w.process.join(max(0.0, deadline - time.monotonic()))
-    for w in workers:
-        if w.process.is_alive():
-            w.process.terminate()
-    deadline = time.monotonic() + GRACE
-    for w in workers:
-        w.process.join(max(0.0, deadline - time.monotonic()))
-        if w.process.is_alive():
-            w.process.kill()
-            w.process.join(GRACE)
-        w.conn.close()
-        with contextlib.suppress(ValueError):  # still running after SIGKILL: left to init
-            w.process.close()
-        w.ended = True
 
 
 def _crashed(path: str, how: str = "") -> dict[str, Any]:
@@ -253,117 +152,65 @@ def _over_budget(path: str, budget: float) -> dict[str, Any]:
                                     "the budget)"}
 
 
-def _finished(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
-              task: Task, budget: float,
-              stop: Any = None) -> Generator[Outcome, None, None]:
-    """An :class:`Outcome` for every world, as they finish, from at most ``jobs`` worker
-    processes (see the module docstring). Every worker has ended when this returns, or
-    when it is closed or interrupted. ``stop``, if given, is anything
-    :func:`multiprocessing.connection.wait` waits on (an object with ``fileno()``): once it
-    is readable, the workers are ended and no more outcomes come."""
-    context = multiprocessing.get_context("spawn")
-    todo = deque(range(len(paths)))
-    size = max(1, min(jobs, len(paths), WORKERS_PER_CPU * (os.cpu_count() or 1)))
-    roots = tuple(mesh_roots)
-    workers: list[_Worker] = []
-    false_starts = 0
-    try:
-        while todo or any(w.index is not None for w in workers):
-            busy = sum(w.index is not None for w in workers)
-            while len(workers) < min(size, busy + len(todo)):
-                workers.append(_Worker(context, task))
-            for w in workers:
-                if w.ready and w.index is None and todo:
-                    i = todo.popleft()
-                    w.give(i, (paths[i], config, roots))
-            now = time.monotonic()
-            left = [w.since + budget - now for w in workers if w.index is not None]
-            ready = set(wait([w.conn for w in workers] + [w.process.sentinel for w in workers]
-                             + ([stop] if stop is not None else []),
-                             max(0.0, min(left)) if left else None))
-            if stop is not None and stop in ready:
-                return  # the finally below ends every worker
-            for w in list(workers):
-                if w.conn in ready:
-                    try:
-                        message = w.conn.recv()
-                    except (EOFError, OSError):  # it died: below
-                        pass
-                    else:
-                        if message[0] == "ready":
-                            w.ready, false_starts = True, 0
-                        else:
-                            index, w.index = w.index, None
-                            assert index is not None
-                            yield Outcome(index, message[1], message[2])
-                        continue
-                elif w.process.sentinel not in ready:
-                    continue
-                workers.remove(w)  # it died
-                how = w.died()
-                _end([w])
-                if w.index is not None:
-                    yield Outcome(w.index, _crashed(paths[w.index], how), 2)
-                elif not w.ready:
-                    false_starts += 1
-                    if false_starts >= 3:
-                        raise SourceError(f"cannot start a worker process for the "
-                                          f"projection: it ended at once ({how})")
-            now = time.monotonic()
-            for w in list(workers):
-                if w.index is not None and now - w.since >= budget:
-                    workers.remove(w)
-                    _end([w])
-                    yield Outcome(w.index, _over_budget(paths[w.index], budget), 2)
-        _end(workers, politely=True)
-    finally:
-        _end(workers)
+class _Unpacked:
+    """``task`` called with one item, a ``(path, config, mesh_roots)``: the function the
+    executors run (picklable when ``task`` is)."""
+
+    __slots__ = ("task",)
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+
+    def __call__(self, item: tuple[str, Any, Sequence[str]]) -> dict[str, Any]:
+        return self.task(*item)
+
+
+def _outcome(outcome: fleet.Outcome, path: str) -> Outcome:
+    """An executor's outcome for the world at ``path`` as its line and exit status: the
+    line the task gave (0), the crash line for a lost worker or the budget's line (2), an
+    internal error's line for whatever the task raised (1)."""
+    if isinstance(outcome, fleet.OverBudget):
+        return Outcome(outcome.index, _over_budget(path, outcome.budget), 2)
+    if isinstance(outcome, fleet.Failed) and outcome.lost:
+        return Outcome(outcome.index, _crashed(path, outcome.how or outcome.error), 2)
+    if isinstance(outcome, fleet.Failed):
+        return Outcome(outcome.index, {"world": path, "error": f"{path}: internal error "
+                                       f"while projecting it: {outcome.error}"}, 1)
+    return Outcome(outcome.index, outcome.value, 0)
 
 
 def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
              done: Callable[[], None], task: Task = project_file,
              budget: float = BUDGET, stop: Any = None) -> Generator[Outcome, None, None]:
-    """The outcomes of ``paths`` in input order; ``done`` is called as each world
-    finishes. ``stop``: see :func:`_finished`."""
-    ready: dict[int, Outcome] = {}
-    next_out = 0
-    with contextlib.closing(_finished(paths, config, jobs, mesh_roots, task,
-                                      budget, stop)) as finished:
-        for outcome in finished:
-            ready[outcome.index] = outcome
-            done()
-            while next_out in ready:
-                yield ready.pop(next_out)
-                next_out += 1
+    """The outcomes of ``paths`` in input order, from at most ``jobs`` worker processes of
+    a :class:`~kb_expect.fleet.process.ProcessExecutor` (see the module docstring: a
+    crashed world is reported at once, not run again; a world over ``budget`` seconds has
+    its worker killed); ``done`` is called as each world finishes. ``stop``, if given, is
+    anything :func:`multiprocessing.connection.wait` waits on (an object with
+    ``fileno()``): once it is readable, the workers are ended and no more outcomes come.
+    Every worker has ended when this returns, or when it is closed or interrupted."""
+    from kb_expect.fleet.process import ProcessExecutor
 
-
-def _project_item(item: tuple[str, Any, Sequence[str]]) -> dict[str, Any]:
-    """:func:`project_file` on one ``(path, config, mesh_roots)``: a Ray task's work."""
-    return project_file(*item)
+    items = [(p, config, tuple(mesh_roots)) for p in paths]
+    pool = ProcessExecutor(jobs, retries=0, budget=budget, warm_up=_warm_up,
+                           name="kb-expect:project", purpose="the projection")
+    with pool, contextlib.closing(pool.run(_Unpacked(task), items, stop=stop)) as finished:
+        for outcome in fleet.in_order(finished, done=lambda _: done()):
+            yield _outcome(outcome, paths[outcome.index])
 
 
 def _ray_results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[str],
                  done: Callable[[], None], address: str | None = None,
-                 task: Callable[[Any], dict[str, Any]] = _project_item
-                 ) -> Generator[Outcome, None, None]:
+                 task: Task = project_file) -> Generator[Outcome, None, None]:
     """The outcomes of ``paths`` in input order, from Ray tasks (see the module
-    docstring); ``done`` is called as each world finishes. ``task`` is called with
-    ``(path, config, mesh_roots)``."""
-    from kb_expect.fleet.executor import Failed, in_order
+    docstring); ``done`` is called as each world finishes."""
     from kb_expect.fleet.ray_executor import RayExecutor
 
     items = [(p, config, tuple(mesh_roots)) for p in paths]
     with RayExecutor(jobs, address=address) as executor, \
-            contextlib.closing(executor.run(task, items)) as finished:
-        for outcome in in_order(finished, done=lambda _: done()):
-            path = paths[outcome.index]
-            if not isinstance(outcome, Failed):
-                yield Outcome(outcome.index, outcome.value, 0)
-            elif outcome.lost:
-                yield Outcome(outcome.index, _crashed(path, outcome.error), 2)
-            else:
-                yield Outcome(outcome.index, {"world": path, "error": f"{path}: internal "
-                                              f"error while projecting it: {outcome.error}"}, 1)
+            contextlib.closing(executor.run(_Unpacked(task), items)) as finished:
+        for outcome in fleet.in_order(finished, done=lambda _: done()):
+            yield _outcome(outcome, paths[outcome.index])
 
 
 def _text(line: dict[str, Any]) -> str:
