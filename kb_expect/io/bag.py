@@ -698,54 +698,51 @@ class _Converter:
                 ) -> tuple[dict[str, Any] | None, dict[str, Any]]:
         """The event of one message of a role of :data:`SINGLE_ROLES`, alone in its group,
         no transform changed: what :meth:`_event` makes of it, field for field and in the
-        same order, without its many containers."""
+        same order, without its many containers. Every field comes from that message, so
+        its origin is ``{"t": message}`` alone (:func:`_source_of` falls back on ``t``)."""
         spec = self.specs[item[2]]
         role = item[4]
         where = (spec.name, item[3])
-        origin: dict[str, Any] = {"t": where}
+        origin = {"t": where}
+        if role == "state":
+            return {"t": t, "state": {str(spec.target): {str(spec.key): item[5]}}}, origin
+        if role == "context":
+            return {"t": t, "context": {str(spec.target): item[5]}}, origin
+        buffer = self.buffer
         if role == "detections":  # (entity, frame, 7 numbers or 7 None) each, flat
             pose: dict[str, Any] = {}
             seen: dict[str, None] = {}
-            seen_key, pose_key = self.seen_key, self.pose_key
             for k in range(5, len(item), 9):
                 entity = item[k]
                 seen[entity] = None
-                origin[seen_key[entity]] = where
                 if item[k + 2] is not None:
-                    base = self.resolve(item[k + 1], *where)
+                    base = self._resolved(buffer.resolve(item[k + 1]), item[k + 1], where)
                     if base is not None:
                         pose[entity] = _pose_entry(_compose(base, item[k + 2:k + 9]))
-                        origin[pose_key[entity]] = where
             if not seen:
                 return None, origin
             event: dict[str, Any] = {"t": t, "pose": pose} if pose else {"t": t}
             event["seen"] = list(seen)
             return event, origin
-        if role == "state":
-            target = str(spec.target)
-            origin[self.state_key[target]] = where
-            return {"t": t, "state": {target: {str(spec.key): item[5]}}}, origin
-        if role == "context":
-            target = str(spec.target)
-            origin[self.context_key[target]] = where
-            return {"t": t, "context": {target: item[5]}}, origin
-        base = self.resolve(item[5], *where)  # pose, poses (no new_agents): the frame
+        base = self._resolved(buffer.resolve(item[5]), item[5], where)  # pose, poses
         if base is None:
             return None, origin
-        if role == "pose":
-            target = str(spec.target)
+        if role == "pose":  # (no new_agents for pose and poses here)
             entry = _pose_entry(_compose(base, item[6:13]))
-            if spec.target_kind == "entity":
-                origin[self.pose_key[target]] = where
-                return {"t": t, "pose": {target: entry}}, origin
-            origin[self.agent_key[target]] = where
-            return {"t": t, "agents": {target: entry}}, origin
-        agents: dict[str, Any] = {}
-        agent_key = self.agent_key
-        for id, k in zip(spec.agent_list, range(6, len(item), 7)):
-            agents[id] = _pose_entry(_compose(base, item[k:k + 7]))
-            origin[agent_key[id]] = where
+            return {"t": t, "pose" if spec.target_kind == "entity" else "agents":
+                    {str(spec.target): entry}}, origin
+        agents = {id: _pose_entry(_compose(base, item[k:k + 7]))
+                  for id, k in zip(spec.agent_list, range(6, len(item), 7))}
         return ({"t": t, "agents": agents} if agents else None), origin
+
+    def _resolved(self, tf: Tf | None, frame: str, where: tuple[str, int]) -> Tf | None:
+        """:meth:`resolve`'s bookkeeping of ``frame`` resolved to ``tf`` (or not, ``None``)
+        for the message ``where``; ``tf``."""
+        if tf is None:
+            self.needed.setdefault(frame, where)
+        else:
+            self.resolved.add(frame)
+        return tf
 
     def _agent_pose(self, id: str, tf: Tf, where: tuple[str, int],
                     agents: dict[str, dict[str, Any]], add: list[dict[str, Any]],

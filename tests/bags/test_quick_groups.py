@@ -1,6 +1,6 @@
 """The quick event of a message alone in its group (``_Converter._single``) is the event the
-general builder (``_Converter._event``) makes of it, to the byte of its JSON line and the
-message its fields are traced to.
+general builder (``_Converter._event``) makes of it, to the byte of its JSON line, and each
+of its fields is traced to the same message.
 
 A bag's messages are mostly alone at their stamp: a robot's pose, a door's state, one
 detection array. The converter makes their events directly; these tests convert the same
@@ -40,11 +40,24 @@ def bench_module() -> Any:
     return module
 
 
+def fields(event: dict[str, Any]) -> list[str | None]:
+    """The fields an error about ``event`` may name (``agents.robot.position``,
+    ``seen[0]``, ``t``), and none."""
+    out: list[str | None] = [None, "t"]
+    for key, value in event.items():
+        if isinstance(value, dict):
+            out += [f"{key}.{id}.position" for id in value]
+        elif isinstance(value, list):
+            out += [f"{key}[{i}]" for i in range(len(value))] + [f"{key}[0].pose"]
+    return out
+
+
 def lines_and_origins(bag: Path, scene_of: Any, topics: Any) -> list[tuple[str, Any]]:
-    """Each event's JSON line and where its fields came from."""
+    """Each event's JSON line, and the message each field of it is traced to."""
     reader = bag_module._Reader(bag, topics)
     converter = _Converter(reader, scene_of())
-    return [(json.dumps(e), o) for e, o in converter.events(reader.items())]
+    return [(json.dumps(e), [bag_module._source_of(f, o) for f in fields(e)])
+            for e, o in converter.events(reader.items())]
 
 
 def both_ways(bag: Path, scene_of: Any, topics: Any, monkeypatch: pytest.MonkeyPatch
