@@ -35,6 +35,18 @@ Examples
 >>> with ProcessExecutor(2) as pool:
 ...     sorted((o.index, o.value) for o in pool.run(math.sqrt, [4.0, 9.0]))
 [(0, 2.0), (1, 3.0)]
+
+A worker that ends in the middle of its item (here the item is the exit status it ends
+with) is lost; with ``retries=0`` it is reported at once. An item over the budget has its
+worker killed:
+
+>>> import os, time
+>>> with ProcessExecutor(1, retries=0) as pool:
+...     [(o.index, o.lost, o.error) for o in pool.run(os._exit, [3])]
+[(0, True, 'its worker process was lost once while working on it (exit status 3)')]
+>>> with ProcessExecutor(1, budget=0.5) as pool:
+...     [(type(o).__name__, o.index) for o in pool.run(time.sleep, [60.0])]
+[('OverBudget', 0)]
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Worker processes that never outlive the process that started them.
 
-The framework's process pool (:mod:`kb_expect.fleet.process`, ``kb-expect batch
---executor process``) and the projection source (``kb-expect project``'s pool, the
-projector's background worker, through :mod:`kb_expect.sources.projection.workers`) run
-their work in ``spawn`` worker processes. A worker busy in a native call (a PyBullet
+The framework's process pool (:mod:`kb_expect.fleet.process`: ``kb-expect batch
+--executor process``, ``kb-expect project`` and the service's projection jobs) and the
+projection source's background worker of the projector (through
+:mod:`kb_expect.sources.projection.workers`) run their work in ``spawn`` worker
+processes. A worker busy in a native call (a PyBullet
 step) runs no Python code, so nothing in it notices that its parent is gone: when the
 parent is killed (SIGKILL, or SIGTERM without a handler, as ``timeout`` sends it), the
 worker keeps running at 100 % CPU with parent 1, and it keeps multiprocessing's resource

@@ -1,9 +1,11 @@
-"""Worker processes that never outlive the process that started them: the projection's
-``spawn`` workers (``kb-expect project``'s pool, the projector's background worker) call
-:func:`worker_started` first thing.
+"""Worker processes that never outlive the process that started them: the projector's
+background ``spawn`` worker calls :func:`worker_started` first thing (``kb-expect
+project``'s workers are those of :class:`kb_expect.fleet.process.ProcessExecutor`, which
+calls it too).
 
 The functions live in the framework, :mod:`kb_expect.fleet.workers` (the process pool of
-``kb-expect batch`` needs the same guarantee), and are re-exported here under the names
+``kb-expect batch`` and ``kb-expect project`` needs the same guarantee), and are
+re-exported here under the names
 the projection has always used; read that module for how they work (``PR_SET_PDEATHSIG``
 on Linux, a polling thread elsewhere, SIGINT ignored).
 """
