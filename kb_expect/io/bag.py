@@ -514,6 +514,10 @@ class _Converter:
     its event by :meth:`_single` (the same event :meth:`_event` makes, made directly);
     ``pose`` and ``poses`` not when the map has ``new_agents``."""
 
+    SINGLE_TF = True
+    """Whether a transform alone in its group makes its event by :meth:`_single_tf` (not
+    when the map has ``new_agents``); the tests turn it off to compare."""
+
     def __init__(self, reader: _Reader, scene: SceneGraph) -> None:
         self.reader = reader
         self.map = reader.map
@@ -560,6 +564,7 @@ class _Converter:
         window = round(self.map.group * 1e9)
         relative = self.map.time == "relative"
         single, make_single = self.single_roles, self._single
+        single_tf = self.SINGLE_TF and not self.new_agents
         world_time = self.world_time
         while i < n:
             item = items[i]
@@ -571,6 +576,9 @@ class _Converter:
             if j == i + 1 and not changed and item[4] in single:  # most groups
                 i = j
                 event, origin = make_single(t, item)
+            elif j == i + 1 and not changed and item[4] == "tf" and single_tf:
+                i = j
+                event, origin = self._single_tf(t, item)
             else:
                 group = items[i:j]
                 i = j
@@ -734,6 +742,40 @@ class _Converter:
         agents = {id: _pose_entry(_compose(base, item[k:k + 7]))
                   for id, k in zip(spec.agent_list, range(6, len(item), 7))}
         return ({"t": t, "agents": agents} if agents else None), origin
+
+    def _single_tf(self, t: float, item: Item
+                   ) -> tuple[dict[str, Any] | None, dict[str, Any]]:
+        """The event of one transform alone in its group, after the first group (no
+        transform changed before it), and no ``new_agents``: what :meth:`_event` makes of
+        it, the entities and agents whose frame's chain holds the transform's child; all
+        its fields come from that message (origin ``{"t": message}``)."""
+        child = self._transform(item)
+        spec = self.specs[item[2]]
+        where = (spec.name, item[3])
+        origin = {"t": where}
+        pose: dict[str, Any] = {}
+        agents: dict[str, dict[str, Any]] = {}
+        buffer = self.buffer
+        for kind, id, frame, _ in self.tf_targets:
+            if child not in buffer.chain(frame):
+                continue
+            self.touched.setdefault(frame, where)
+            tf = self._resolved(buffer.resolve(frame), frame, where)
+            if tf is None:
+                continue
+            entry = _pose_entry(tf)
+            if kind == "entity":
+                pose[id] = entry
+            elif id in agents:  # an agent on two TF topics: merged, as _agent_pose does
+                agents[id].update(entry)
+            else:
+                agents[id] = entry
+        if not pose and not agents:
+            return None, origin
+        event: dict[str, Any] = {"t": t, "pose": pose} if pose else {"t": t}
+        if agents:
+            event["agents"] = agents
+        return event, origin
 
     def _resolved(self, tf: Tf | None, frame: str, where: tuple[str, int]) -> Tf | None:
         """:meth:`resolve`'s bookkeeping of ``frame`` resolved to ``tf`` (or not, ``None``)

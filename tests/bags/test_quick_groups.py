@@ -1,6 +1,7 @@
-"""The quick event of a message alone in its group (``_Converter._single``) is the event the
-general builder (``_Converter._event``) makes of it, to the byte of its JSON line, and each
-of its fields is traced to the same message.
+"""The quick event of a message alone in its group (``_Converter._single``, and
+``_single_tf`` for a transform) is the event the general builder (``_Converter._event``)
+makes of it, to the byte of its JSON line, and each of its fields is traced to the same
+message.
 
 A bag's messages are mostly alone at their stamp: a robot's pose, a door's state, one
 detection array. The converter makes their events directly; these tests convert the same
@@ -65,6 +66,7 @@ def both_ways(bag: Path, scene_of: Any, topics: Any, monkeypatch: pytest.MonkeyP
     quick = lines_and_origins(bag, scene_of, topics)
     with monkeypatch.context() as m:
         m.setattr(_Converter, "SINGLE_ROLES", frozenset())
+        m.setattr(_Converter, "SINGLE_TF", False)
         general = lines_and_origins(bag, scene_of, topics)
     return quick, general
 
@@ -119,6 +121,7 @@ def test_a_refusal_names_the_same_message_either_way(
     quick = refusal()
     with monkeypatch.context() as m:
         m.setattr(_Converter, "SINGLE_ROLES", frozenset())
+        m.setattr(_Converter, "SINGLE_TF", False)
         assert refusal() == quick
     assert "/people message 0: gives an event that is refused: agents.person_1.position" \
         in quick, quick
