@@ -24,8 +24,8 @@ line ``error: <file>: <what>`` on standard error, and the other worlds go on:
 * it cannot be loaded, or is refused (a bad value, more bodies than the limit, movable
   bodies that start inside one another: :mod:`kb_expect.sources.projection.world`), or
   PyBullet cannot build it: exit status 2;
-* it crashes its worker process (a segmentation fault inside PyBullet): the worker is
-  replaced, status 2;
+* it crashes its worker process (a segmentation fault inside PyBullet) twice: the worker
+  is replaced and the world run once more, then reported, status 2;
 * it takes longer than the **budget**, ``budget`` wall-clock seconds from the moment its
   worker started on it (:data:`BUDGET`, 120 s, by default; ``kb-expect project --budget
   S`` sets it): the parent kills the worker (a worker busy in a PyBullet step cannot
@@ -50,8 +50,8 @@ worker when its budget is spent and to name the world a crash belongs to (a
 ``ProcessPoolExecutor`` breaks as a whole when one worker dies, and cannot kill one). The
 projection asks it for three things more than ``batch`` does: a worker imports PyBullet
 before it says ``ready`` (its ``warm_up``: so the budget counts only the world's own work),
-the ``budget``, and no second run for a world that crashed its worker (``retries=0``: a
-world that crashed PyBullet once is reported at once). Workers die with the parent however
+and the ``budget``. A world whose worker was lost (a crash inside PyBullet, a killed
+process) is run once more in a fresh worker, as with Ray, and reported if it is lost again. Workers die with the parent however
 it ends (:mod:`kb_expect.fleet.workers`: ``PR_SET_PDEATHSIG`` on Linux), and the parent
 ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_projection`, on an
 exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either no
@@ -192,7 +192,7 @@ def _results(paths: Sequence[str], config: Any, jobs: int, mesh_roots: Sequence[
     from kb_expect.fleet.process import ProcessExecutor
 
     items = [(p, config, tuple(mesh_roots)) for p in paths]
-    pool = ProcessExecutor(jobs, retries=0, budget=budget, warm_up=_warm_up,
+    pool = ProcessExecutor(jobs, retries=fleet.RETRIES, budget=budget, warm_up=_warm_up,
                            name="kb-expect:project", purpose="the projection")
     with pool, contextlib.closing(pool.run(_Unpacked(task), items, stop=stop)) as finished:
         for outcome in fleet.in_order(finished, done=lambda _: done()):
