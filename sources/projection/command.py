@@ -49,15 +49,15 @@ line ``error: <file>: <what>`` on standard error, and the other worlds go on:
 worker when its budget is spent and to name the world a crash belongs to (a
 ``ProcessPoolExecutor`` breaks as a whole when one worker dies, and cannot kill one). The
 projection asks it for three things more than ``batch`` does: a worker imports PyBullet
-before it says ``ready`` (its ``warm_up``: so the budget counts only the world's own work),
-and the ``budget``. A world whose worker was lost (a crash inside PyBullet, a killed
-process) is run once more in a fresh worker, as with Ray, and reported if it is lost again. Workers die with the parent however
-it ends (:mod:`kb_expect.fleet.workers`: ``PR_SET_PDEATHSIG`` on Linux), and the parent
-ends them (SIGTERM, SIGKILL after 2 s) whenever it leaves :func:`run_projection`, on an
-exception too: ``kb-expect``'s SIGTERM and SIGINT become exceptions, so after either no
-worker and no resource tracker is left running. The service's projection jobs
-(:mod:`kb_expect.sources.projection.jobs`) run the same pool, given their job's cancel
-event as its ``stop``.
+before it says ``ready`` (its ``warm_up``: so the budget counts only the world's own
+work), and the ``budget``. A world whose worker was lost (a crash inside PyBullet, a
+killed process) is run once more in a fresh worker, as with Ray, and reported if it is
+lost again. Workers die with the parent however it ends (:mod:`kb_expect.fleet.workers`:
+``PR_SET_PDEATHSIG`` on Linux), and the parent ends them (SIGTERM, SIGKILL after 2 s)
+whenever it leaves :func:`run_projection`, on an exception too: ``kb-expect``'s SIGTERM
+and SIGINT become exceptions, so after either no worker and no resource tracker is left
+running. The service's projection jobs (:mod:`kb_expect.sources.projection.jobs`) run the
+same pool, given their job's cancel event as its ``stop``.
 
 **With** ``--executor ray`` (:func:`run_projection`'s ``executor="ray"``), the same
 :func:`project_file` runs as Ray tasks instead (:class:`kb_expect.fleet.ray_executor.
