@@ -317,13 +317,10 @@ def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
             position = _fast_position(p.get("position"), pose_bound)
             if position is None:
                 return None
-            if len(p) == 1:
-                q = IDENTITY_QUATERNION
-            elif len(p) == 2 and "orientation" in p:
-                q = _fast_quaternion(p["orientation"])
-                if q is None:
-                    return None
-            else:
+            q: Array | None = IDENTITY_QUATERNION if len(p) == 1 else \
+                _fast_quaternion(p["orientation"]) if len(p) == 2 and "orientation" in p \
+                else None
+            if q is None:
                 return None
             pose = _new_object(Pose)  # Pose(position, q), as Pose.at makes it
             _set_pose_position(pose, position)
@@ -348,10 +345,10 @@ def _fast_event(event: dict[str, Any], scene: SceneGraph, last_t: float | None,
                 continue
             if len(spec) != 2 or "orientation" not in spec:
                 return None  # a navigation, a pose, an unknown key: the full check
-            q = _fast_quaternion(spec["orientation"])
-            if q is None:
+            turn = _fast_quaternion(spec["orientation"])
+            if turn is None:
                 return None
-            out_agents.append((id, position, q))
+            out_agents.append((id, position, turn))
         agents = tuple(out_agents)
     if "state" in event:
         given = event["state"]
