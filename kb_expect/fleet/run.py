@@ -34,7 +34,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -83,10 +83,34 @@ def make_executor(name: str, *, jobs: int = 1, address: str | None = None) -> Ex
     return RayExecutor(jobs, address=address)
 
 
-def read_results(path: Path) -> list[dict[str, Any]]:
-    """The complete lines of a ``results.jsonl``; a last line without its line break is cut
-    off the file (see the module docstring). A complete line that is no JSON object with an
-    ``id`` is an :class:`InputError` naming the file and line: it is not this batch's."""
+def read_results(path: Path, *, key: str = "id", command: str = "kb-expect batch",
+                 check: Callable[[int, dict[str, Any]], None] | None = None
+                 ) -> list[dict[str, Any]]:
+    """The complete lines of a file of JSON lines that a kill may have cut short, such as
+    ``results.jsonl``; a last line without its line break (cut while being written) is cut
+    off the file, for its input to be run again (see the module docstring).
+
+    ``key`` is the field every line of ``command`` has; a complete line that is no JSON
+    object with a string ``key`` is an :class:`InputError` naming the file and line: the
+    file is not ``command``'s output. ``check(number, line)``, if given, is called on each
+    complete line (numbered from 1) and may raise an :class:`InputError` to refuse it. The
+    file is cut only once every complete line passed, so a file given by mistake is left
+    as it was. A missing file has no lines. ``kb-expect project --resume``
+    (:mod:`kb_expect.sources.projection.command`) reads its output with this too.
+
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "results.jsonl"
+    >>> _ = path.write_bytes(b'{"id": "a"}\\n{"id": "b"}\\n{"id": "c", "fin')
+    >>> read_results(path)
+    [{'id': 'a'}, {'id': 'b'}]
+    >>> path.read_bytes()  # the torn line is gone, its input is run again
+    b'{"id": "a"}\\n{"id": "b"}\\n'
+    >>> try:  # a batch's file is no output of kb-expect project
+    ...     read_results(path, key="world", command="kb-expect project")
+    ... except InputError as exc:
+    ...     print(f"line {exc.line}: {exc.message}")
+    line 1: is not a line of kb-expect project (a JSON object with the field 'world')
+    """
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -94,19 +118,25 @@ def read_results(path: Path) -> list[dict[str, Any]]:
     except OSError as exc:
         raise InputError(os_problem(exc), file=str(path)) from None
     end = data.rfind(b"\n") + 1
-    if end < len(data):  # cut short while being written: that input is run again
-        with path.open("r+b") as f:
-            f.truncate(end)
     lines: list[dict[str, Any]] = []
     for number, raw in enumerate(data[:end].splitlines(), 1):
         try:
             line = json.loads(raw)
         except (json.JSONDecodeError, UnicodeDecodeError):
             line = None
-        if not isinstance(line, dict) or not isinstance(line.get("id"), str):
-            raise InputError("is not a result line of kb-expect batch (a JSON object with "
-                             "an 'id')", file=str(path), line=number)
+        if not isinstance(line, dict) or not isinstance(line.get(key), str):
+            raise InputError(f"is not a line of {command} (a JSON object with the field {key!r})",
+                             file=str(path), line=number)
+        if check is not None:
+            check(number, line)
         lines.append(line)
+    if end < len(data):  # cut short while being written: that input is run again
+        try:
+            with path.open("r+b") as f:
+                f.truncate(end)
+        except OSError as exc:
+            raise InputError(f"cannot be cut to its complete lines: {os_problem(exc)}",
+                             file=str(path)) from None
     return lines
 
 

@@ -74,7 +74,7 @@ def run_project(args: argparse.Namespace) -> int:
     return run_projection(_world_args(args.worlds), config, jobs=args.jobs, budget=budget,
                           mesh_roots=args.mesh_root or (), json_lines=wants_json(args),
                           out=sys.stdout, err=sys.stderr, executor=args.executor,
-                          address=args.address)
+                          address=args.address, resume=args.resume)
 
 
 def add_commands(commands: CommandSet) -> None:
@@ -105,6 +105,13 @@ def add_commands(commands: CommandSet) -> None:
                         "one started here with 'ray start --head', HOST:PORT, or "
                         "ray://HOST:10001); default: start a local Ray of --jobs "
                         "processors")
+    p.add_argument("--resume", metavar="OUT",
+                   help="continue an interrupted 'kb-expect project WORLD... > OUT' of the "
+                        "same worlds: OUT's lines are kept (each checked against its "
+                        "world; a half-written last line is dropped), the other worlds "
+                        "projected and their lines appended to OUT, nothing on standard "
+                        "output; OUT then holds what an uninterrupted run prints (a "
+                        "missing OUT is started)")
     p.add_argument("--moved-distance", type=float, metavar="M",
                    help="a body moved when it went farther than this (default 0.02 m)")
     p.add_argument("--moved-angle", type=float, metavar="DEG",

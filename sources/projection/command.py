@@ -67,6 +67,21 @@ process pool. Ray runs a task whose worker was lost (a crash inside PyBullet) on
 lost twice, the world gets the crash line above (status 2). The budget is the process
 pool's: a Ray task is not timed (a cluster's tasks may wait for a processor).
 
+**Resuming** (``--resume OUT``, :func:`run_projection`'s ``resume``) continues a run
+whose output, ``kb-expect project WORLD... > OUT``, a kill or a crash cut short, with
+either executor. Since the lines are written in input order, one a world, the complete
+lines of OUT are those of the first worlds: line ``k`` must be the line of the ``k``-th
+WORLD (an error line's ``world`` is the file as given, a result line's the world's
+``name``, read from the file without building the world), else the command refuses OUT
+(exit status 2, ``OUT:k: is the line of 'a', not of b.json: not a run of these inputs``)
+and leaves it as it was. A last line without its line break (killed while writing it) is
+cut off OUT and its world projected again. The worlds after the kept lines are projected
+and their lines appended to OUT (standard output gets nothing; their errors go to
+standard error as always), so that OUT ends, byte for byte, as the output of one
+uninterrupted run; a complete OUT is left alone, and a missing one is started. The exit
+status is that of all the lines, the kept ones too. The reading is ``kb-expect batch
+--resume``'s (:func:`kb_expect.fleet.run.read_results`).
+
 This module imports PyBullet only inside the functions that simulate, and Ray only when
 ``executor="ray"`` runs.
 """
@@ -74,12 +89,14 @@ This module imports PyBullet only inside the functions that simulate, and Ray on
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Generator, Sequence
+import os
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
 from kb_expect.base.checks import check_number
+from kb_expect.base.files import os_problem
 from kb_expect.errors import InputError, KbExpectError
 from kb_expect.fleet import executor as fleet
 from kb_expect.runtime.progress import Progress
@@ -140,6 +157,24 @@ def _warm_up() -> None:
     load_pybullet()
 
 
+_INTERNAL = "internal error while projecting it"
+"""What the error line of a bug inside the worker says after its file (exit status 1)."""
+
+
+def _status(line: dict[str, Any]) -> int:
+    """The exit status a line asks for, read off the line itself (for the lines of an
+    earlier run that ``resume`` keeps): 0, 2 for an error line, 1 for an internal error's
+    (see :func:`_outcome`)."""
+    if "error" not in line:
+        return 0
+    return 1 if f": {_INTERNAL}: " in str(line["error"]) else 2
+
+
+def _worst(a: int, b: int) -> int:
+    """The exit status of two together: 1 (a bug) over 2 (a failed world) over 0."""
+    return max(a, b, key=lambda s: (s == 1, s))
+
+
 def _crashed(path: str, how: str = "") -> dict[str, Any]:
     how = f", {how}" if how else ""
     return {"world": path, "error": f"{path}: the worker process died while projecting it "
@@ -174,8 +209,8 @@ def _outcome(outcome: fleet.Outcome, path: str) -> Outcome:
     if isinstance(outcome, fleet.Failed) and outcome.lost:
         return Outcome(outcome.index, _crashed(path, outcome.how or outcome.error), 2)
     if isinstance(outcome, fleet.Failed):
-        return Outcome(outcome.index, {"world": path, "error": f"{path}: internal error "
-                                       f"while projecting it: {outcome.error}"}, 1)
+        return Outcome(outcome.index, {"world": path, "error": f"{path}: {_INTERNAL}: "
+                                                               f"{outcome.error}"}, 1)
     return Outcome(outcome.index, outcome.value, 0)
 
 
@@ -224,36 +259,105 @@ def _text(line: dict[str, Any]) -> str:
     return head + (": " + ", ".join(moving) if moving else ": nothing moves")
 
 
+def _world_name(path: str) -> str | None:
+    """The ``world`` of the result line of the world file at ``path``: the name the file
+    gives, else its stem (as :func:`kb_expect.io.world.load_world` names the scene), read
+    without building the world; ``None`` when the file cannot be read for one (its line
+    can then only be an error line)."""
+    from kb_expect.io.world import read_document
+
+    try:
+        doc = read_document(Path(path))
+    except (KbExpectError, OSError):
+        return None
+    name = doc.get("name", Path(path).stem) if isinstance(doc, Mapping) else None
+    return name if isinstance(name, str) and name else None
+
+
+def _resumed(out: Path, paths: Sequence[str]) -> list[dict[str, Any]]:
+    """The complete lines of ``out``, an interrupted run's output over ``paths``: line
+    ``k`` must be the line of ``paths[k - 1]`` (an error line's ``world`` is the path, a
+    result line's the world's name: :func:`_world_name`), else an :class:`InputError`
+    names the line and ``out`` is left as it was; a half-written last line is cut off the
+    file (:func:`kb_expect.fleet.run.read_results`)."""
+    from kb_expect.fleet.run import read_results
+
+    def check(number: int, line: dict[str, Any]) -> None:
+        if number > len(paths):
+            raise InputError(f"is a line past the last of the {len(paths)} inputs: not a "
+                             "run of these inputs", file=str(out), line=number)
+        path, world = paths[number - 1], line["world"]
+        if world != (path if "error" in line else _world_name(path)):
+            raise InputError(f"is the line of {world!r}, not of {path}: not a run of these "
+                             "inputs", file=str(out), line=number)
+
+    return read_results(out, key="world", command="kb-expect project", check=check)
+
+
 def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
                    budget: float | None = None, mesh_roots: Sequence[str] = (),
                    json_lines: bool = True, out: TextIO, err: TextIO,
                    progress: bool | None = None, executor: str = "process",
-                   address: str | None = None) -> int:
+                   address: str | None = None,
+                   resume: str | os.PathLike[str] | None = None) -> int:
     """Project every world, print one line each in input order; return the exit status
     (0, or 2 if any world failed, 1 if one failed of a bug). ``budget`` is each world's
     wall-clock budget in seconds (default :data:`BUDGET`; the process pool's only).
     ``progress=None`` draws the bar only when ``err`` is a terminal. ``executor``:
     ``"process"`` (the pool of this module) or ``"ray"`` (Ray tasks, on a local Ray or the
-    cluster at ``address``; see the module docstring)."""
+    cluster at ``address``; see the module docstring).
+
+    ``resume`` (``--resume OUT``) names the JSON lines of an earlier run over the same
+    ``paths`` that was cut short (see the module docstring): its lines are kept, the
+    worlds after them projected, and their lines appended to it instead of printed on
+    ``out`` (which gets nothing); the status is that of all the lines, old and new."""
     budget = BUDGET if budget is None else check_number(budget, "budget", positive=True)
     if executor not in ("process", "ray"):
         raise InputError(f"must be one of process, ray, got {executor!r}", field="--executor")
     if address is not None and executor != "ray":
         raise InputError("is for --executor ray only (the process pool runs on this "
                          "machine)", field="--address")
+    status = 0
+    todo = list(paths)
+    with contextlib.ExitStack() as stack:
+        if resume is not None:
+            if not json_lines:
+                raise InputError("continues a file of JSON lines: it cannot go with "
+                                 "--format text", field="--resume")
+            kept = _resumed(Path(resume), todo)
+            for line in kept:
+                status = _worst(status, _status(line))
+            todo = todo[len(kept):]
+            try:
+                out = stack.enter_context(open(resume, "a", encoding="utf-8"))
+            except OSError as exc:
+                raise InputError(f"{resume}: cannot be written: {os_problem(exc)}",
+                                 field="--resume") from None
+        if todo:
+            status = _worst(status, _project(todo, config, jobs=jobs, budget=budget,
+                                             mesh_roots=mesh_roots, json_lines=json_lines,
+                                             out=out, err=err, progress=progress,
+                                             executor=executor, address=address))
+    return status
+
+
+def _project(paths: list[str], config: Any, *, jobs: int, budget: float,
+             mesh_roots: Sequence[str], json_lines: bool, out: TextIO, err: TextIO,
+             progress: bool | None, executor: str, address: str | None) -> int:
+    """:func:`run_projection`'s work once its options are checked: every world of
+    ``paths`` projected, its line printed on ``out``; the exit status."""
     errors: list[str] = []
     status = 0
     with Progress(len(paths), stream=err, enabled=progress, label="project",
                   leave=False) as bar, \
             contextlib.closing(
-                _results(list(paths), config, jobs, mesh_roots, bar.update, budget=budget)
+                _results(paths, config, jobs, mesh_roots, bar.update, budget=budget)
                 if executor == "process" else
-                _ray_results(list(paths), config, jobs, mesh_roots, bar.update,
+                _ray_results(paths, config, jobs, mesh_roots, bar.update,
                              address=address)) as outcomes:
         for outcome in outcomes:
             line = outcome.line
-            failed = outcome.status or (2 if "error" in line else 0)
-            status = max(status, failed, key=lambda s: (s == 1, s))  # 1 over 2 over 0
+            status = _worst(status, outcome.status or (2 if "error" in line else 0))
             if "error" in line:
                 errors.append(f"error: {line['error']}")
                 if not bar.enabled:  # under a bar, the errors follow once it is erased
