@@ -302,7 +302,7 @@ def test_replay_a_bundled_world_with_its_bundled_stream(installed: Installed) ->
     assert set(lines[-1]["violations"]) == {
         "projection:stays(tv_1)", "naive_physics:not_floating(tv_1)",
         "naive_physics:supported(tv_1)", "geometry:door_state(front_door)",
-        "geometry:person_allowed(intruder)"}
+        "geometry:not_moving(tv_1)", "geometry:person_allowed(intruder)"}
     normality = [float(line["normality"]) for line in lines]
     assert normality == sorted(normality, reverse=True) and normality[-1] < 0.5
     # the CSV, the plot (matplotlib from the venv) and the final tree
