@@ -16,7 +16,7 @@ Examples
 ...     report = session.check()
 1.0
 >>> report["violations"][0]["id"], report["violations"][0]["normality"]
-('geometry:not_on_floor(fork_1)', 0.0)
+('geometry:not_moving(fork_1)', 0.0)
 
 Leaving the ``with`` block closes every source (:meth:`Session.close`): a source may hold
 worker processes or files.

@@ -160,11 +160,11 @@ def test_the_installed_project_command_comes_through_the_entry_point() -> None:
         parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     names = list(sub.choices)  # type: ignore[arg-type]
-    assert names[:9] == ["sources", "worlds", "expectations", "check", "replay", "import-map",
-                         "serve", "demo", "convert-bag"]
-    assert set(names[:9]) == BUILT_IN_NAMES
-    assert "project" in names[9:]
-    assert list(build_parser(["check", "x.yaml"])._actions[-1].choices) == names[:9]  # type: ignore[arg-type]
+    assert names[:10] == ["sources", "worlds", "expectations", "check", "replay", "import-map",
+                          "serve", "demo", "convert-bag", "batch"]
+    assert set(names[:10]) == BUILT_IN_NAMES
+    assert "project" in names[10:]
+    assert list(build_parser(["check", "x.yaml"])._actions[-1].choices) == names[:10]  # type: ignore[arg-type]
     func = sub.choices["project"].get_default("func")  # type: ignore[index]
     assert func.__module__ == "kb_expect.sources.projection.cli"
 
@@ -198,7 +198,7 @@ def test_the_command_line_runs_a_plugin_command_and_survives_the_broken_ones(
     usage = _cli(tmp_path, "half")
     assert usage.returncode == 2 and usage.stderr.splitlines()[-1].startswith(
         "error: COMMAND: invalid choice: 'half' (choose from sources, worlds, expectations, "
-        "check, replay, import-map, serve, demo, convert-bag, hello, bye, project)")
+        "check, replay, import-map, serve, demo, convert-bag, batch, hello, bye, project)")
 
 
 def test_a_built_in_command_loads_no_plugin() -> None:

@@ -50,7 +50,7 @@ USAGE = {
         "error: --format: invalid choice: 'yaml' (choose from json, text)",
     ("frobnicate",):
         "error: COMMAND: invalid choice: 'frobnicate' (choose from sources, worlds, "
-        "expectations, check, replay, import-map, serve, demo, convert-bag, project)",
+        "expectations, check, replay, import-map, serve, demo, convert-bag, batch, project)",
     ("check", "--nope", WORLD): "error: --nope: unknown option",
     ("check", WORLD, "--nope", "--nada"): "error: --nope, --nada: unknown options",
     ("sources", "extra"): "error: extra: unexpected argument",
