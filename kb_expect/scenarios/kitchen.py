@@ -20,12 +20,18 @@ legs grip the floor, so it tilts rather than slides): on the top, the smooth thi
 0.12 (about 7°, less than the tilt) and the others at 0.6 (31°). Four of the seven end on
 the floor for every seed tried (0–9).
 
-The robot's sensor (100° wide, 4 m, one frame a second) sees the table ahead as it hits it:
-with seed 0, the frame after the bump sees the table and five of the objects moved, and as
-the robot passes the table leaves the view, the cereal box, the fork, the spread and the
-plate last seen moving. At the door it waits, turns round (the moment ``turn``) toward the
-table, and sees the floor beyond it (under the table top), where the fallen objects lie; it
-stays until the end (36 s).
+The robot's sensor (100° wide, 4 m, one frame a second, 1.4 m up on its head) sees the
+table ahead as it hits it: with seed 0, the frame after the bump sees the table and five of
+the objects moved, and as the robot passes, the table leaves the view, the cereal box, the
+fork, the spread and the plate last seen moving. Past the table (at x = 3.6 m, clear of it)
+the robot stops, and a second later, when everything lies still, its head turns back toward
+the table for 5 s: it sees the table and the three objects on it where they came to rest,
+and the floor beyond the table's east half, where the cereal box and the plate lie; the
+table top hides the jam and the bowl, on the floor behind its west half. Then it drives on
+to the door, looking ahead, waits, turns round (the moment ``turn``) toward the table, and
+sees, under the table top, the floor where all four lie; it stays until the end (36 s).
+What the robot sees and when is all that its pause and its head change: the robot touches
+nothing once past the table, and every body ends where it would without them.
 
 The moments (SPEC §5): ``bump``, the first contact between the robot and the table;
 ``turn``, when the robot starts turning round.
@@ -37,12 +43,16 @@ rule (X has not moved between its previous and its latest detection), not the pr
 anchored ``unmoved_unattended`` rule: that one stays violated once an object was moved with
 nobody near, so it cannot give the paper's rise at the end, when the moved objects lie still
 and only ``not_on_floor`` is violated. Replayed with ``--period 2`` (seed 0): 1 before the
-bump; 0.60 (six moved) and then a plateau of 0.73 from 7 s to 19 s, while the four objects
-last seen moving keep that verdict out of view; 0.20 after the turn (the four on the floor,
-and all eight bodies seen where they were not at their last detection); then 0.73 to the
-end, once each is seen still again and only the four ``not_on_floor`` are violated: a rise
-from the minimum back to the plateau's level, not above it (with four on the floor the end
-can be no higher than 11/15).
+bump; 0.60 (six moved) and 0.73 to 11 s, while the four objects last seen moving keep that
+verdict out of view; 0.87 from 13 s to 25 s, once the look back has seen the table and the
+objects on it still again and the cereal box and the plate on the floor (two
+``not_on_floor``: the look's first frame, at 12 s, sees six of them away from where they
+were last seen, but the validation at 13 s comes after its second frame, which sees them
+where they were at 12 s); 0.60 after the turn (27 s), when the jam and the bowl are seen on the
+floor, away from where they were last seen, on the table (their ``not_moving`` and their
+``not_on_floor``, and the other two ``not_on_floor``); then a slight rise, to 0.73 (29 s) to
+the end, once the two are seen still again and only the four ``not_on_floor`` are violated:
+no higher than the plateau (with four on the floor the end can be no higher than 11/15).
 
 Physics beyond SPEC §2 (so not in ``world.yaml``): the seven objects get a small rolling and
 spinning friction (0.002), so that a jar that falls does not roll for ever.
@@ -129,10 +139,57 @@ ROLLING_FRICTION = 0.002
 """The objects' rolling and spinning friction (not in SPEC §2)."""
 WAIT_AT_DOOR = 4.0
 """Seconds the robot waits at the door before it turns round."""
+SENSOR_HEIGHT = 1.4
+"""The sensor's height (m): on a mast 30 cm above the robot's body, so that it looks over
+the body's rim (rays that leave through the robot's own body see through it) and the table
+top hides the floor beyond the table from beside it."""
+PAUSE_X = 3.6
+"""Where (x) the robot stops past the table, clear of it (its body leaves the table at about
+3.3), to look back at it; from there the table top hides the floor behind its west half."""
+SETTLE = 1.0
+"""Seconds it stands there before its head turns toward the table (everything lies still
+by then)."""
+LOOK_BACK = 5.0
+"""Seconds its head stays on the table before it drives on to the door, looking ahead."""
 BEHIND = ([0.4, 0.6, 2.2], [2.4, 3.2, 0.6])
 """A camera (eye, target) in the kitchen's south-west corner, toward the table."""
 FROM_DOOR = ([4.7, 1.2, 1.8], [2.4, 3.3, 0.4])
 """A camera (eye, target) by the door, toward the table and the floor beside it."""
+
+
+class _Head:
+    """The robot's sensor head: it stands on the robot and looks where the robot looks, or,
+    while :attr:`target` is set, at that point (x, y) of the floor plan, whatever the robot's
+    heading. It is the sensor's ``mount`` (:class:`~kb_expect.sim.sensor.DetectionSensor`
+    needs a ``position`` and a ``yaw``); it only turns what the sensor sees, never a body.
+
+    >>> class Robot:
+    ...     position, yaw = (1.0, 0.0), 0.0
+    >>> head = _Head(Robot())
+    >>> head.yaw
+    0.0
+    >>> head.target = (1.0, 2.0)
+    >>> round(math.degrees(head.yaw))
+    90
+    """
+
+    def __init__(self, robot: Any) -> None:
+        self.robot = robot
+        self.target: tuple[float, float] | None = None
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """The robot's ground point (x, y)."""
+        x, y = self.robot.position
+        return float(x), float(y)
+
+    @property
+    def yaw(self) -> float:
+        """Where the head looks (radians): toward :attr:`target`, else the robot's heading."""
+        if self.target is None:
+            return float(self.robot.yaw)
+        x, y = self.position
+        return math.atan2(self.target[1] - y, self.target[0] - x)
 
 
 def kitchen_world(rng: np.random.Generator) -> dict[str, Any]:
@@ -213,7 +270,10 @@ class KitchenScenario:
             robot = h.add_robot(tuple(start), yaw=0.0, radius=0.3, height=1.1, mass=60.0,
                                 max_speed=SPEED, shape=ROBOT_SHAPE, friction=0.0,
                                 max_force=MAX_FORCE)
-            h.add_sensor(fov=math.radians(100), range=4.0, rate=SENSOR_RATE)
+            sensor = h.add_sensor(fov=math.radians(100), range=4.0, rate=SENSOR_RATE,
+                                  height=SENSOR_HEIGHT)
+            head = _Head(robot)
+            sensor.mount = head
             table_uid = h.sim.uid("table")
             pb, c = h.sim.pb, h.sim.client
             for id in OBJECTS:
@@ -222,14 +282,27 @@ class KitchenScenario:
             bounds = ((0.2, 0.2), (4.8, 3.8))
             h.drive_to(GOAL, bounds=bounds)
             h.frame("before", *BEHIND)
-            state = {"turned": False}
+            state = {"turned": False, "paused": False, "resumed": False}
+
+            def _look(h: Harness) -> None:
+                head.target = TABLE_AT
+                h.at(h.time + LOOK_BACK, _resume)
+
+            def _resume(h: Harness) -> None:
+                head.target = None
+                state["resumed"] = True
+                h.drive_to(GOAL, bounds=bounds)
 
             def watch(h: Harness) -> bool:
                 if "bump" not in h.recording.moments and pb.getContactPoints(
                         robot.uid, table_uid, physicsClientId=c):
                     h.mark("bump")
                     h.at(h.time + 0.6, lambda h: h.frame("bump", *BEHIND))
-                if not state["turned"] and not robot.busy and h.time > 1.0:
+                if not state["paused"] and robot.position[0] >= PAUSE_X:
+                    state["paused"] = True
+                    robot.stop()
+                    h.at(h.time + SETTLE, _look)
+                if state["resumed"] and not state["turned"] and not robot.busy:
                     state["turned"] = True
                     h.at(h.time + WAIT_AT_DOOR, _turn)
                 return False

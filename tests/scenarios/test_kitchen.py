@@ -4,10 +4,11 @@ One simulation (seed 0) per module; its world and events are written with the re
 writers and replayed as ``kb-expect replay DIR/world.yaml DIR/events.jsonl --period 2`` does,
 with geometry alone and with every available source. What is asserted is the issue's
 picture: three to five of the seven objects end on the floor by physics (the table stands);
-the sensor sees some of them move at the bump and not others; after the turn it sees more on
-the floor; the paper's curve is 1 before the bump, drops, holds a plateau, drops further
-after the turn and rises at the end to 1 - (objects on the floor) / 15, no higher than the
-plateau.
+the sensor sees some of them move at the bump and not others; looking back at the table
+before the turn it sees the table and what stayed on it lying still; after the turn it sees
+more on the floor; the paper's curve is 1 before the bump, drops, holds a plateau, drops
+further after the turn and rises slightly (by 0.2 at most) at the end to
+1 - (objects on the floor) / 15, no higher than the plateau.
 """
 
 from __future__ import annotations
@@ -155,6 +156,23 @@ def test_the_sensor_sees_some_objects_move_at_the_bump_and_more_on_the_floor_aft
     assert len(after) > len(before)
 
 
+def test_the_robot_sees_the_table_still_again_before_the_turn(recording: Recording) -> None:
+    # the look back: the table and the objects that stayed on it, each seen at two detections
+    # less than 1 mm apart, at their final places, after the bump and before the turn
+    bump, turn = recording.moments["bump"], recording.moments["turn"]
+    final = recording.facts["final_poses"]
+    stayed = {"table", *(o for o in OBJECTS if o not in recording.facts["fell"])}
+    seen: dict[str, list[list[float]]] = {id: [] for id in stayed}
+    for event in recording.events:
+        if bump + 3.0 < event["t"] <= turn:
+            for id in stayed & set(event.get("pose", {})):
+                seen[id].append(event["pose"][id]["position"])
+    for id, positions in seen.items():
+        assert len(positions) >= 2, id
+        assert math.dist(positions[-1], positions[-2]) < 0.001, id
+        assert math.dist(positions[-1], final[id]["position"]) < 0.001, id
+
+
 def test_the_paper_curve_has_the_papers_shape(
         recording: Recording, curve: list[tuple[float, float | None, float | None]]) -> None:
     bump, turn = recording.moments["bump"], recording.moments["turn"]
@@ -172,6 +190,7 @@ def test_the_paper_curve_has_the_papers_shape(
     assert low < plateau and low == min(values)  # the further drop, after the turn
     final = after[-1]
     assert low < final <= plateau  # the slight rise at the end, to no more than the plateau
+    assert final - low <= 0.2 + 1e-9  # slight: three expectations of the fifteen at most
     # at the end every object lies still and seen: only not_on_floor of the fallen is violated
     assert final == pytest.approx(1 - len(recording.facts["fell"]) / 15)
     assert after.index(low) < len(after) - 1
