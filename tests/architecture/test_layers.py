@@ -16,7 +16,8 @@ import pytest
 from .imports import ROOT, graph, modules
 
 FRAMEWORK = ("errors", "_version", "base", "expectations", "tree", "scene", "ontology", "io",
-             "plugins", "runtime", "fleet", "sim", "scenarios", "service", "client", "cli", "testing")
+             "plugins", "runtime", "fleet", "sim", "scenarios", "service", "client", "cli",
+             "testing")
 
 BELOW: dict[str, set[str]] = {
     "errors": set(),
@@ -38,7 +39,8 @@ BELOW["service"] = BELOW["runtime"] | {"runtime"}
 BELOW["client"] = {"errors", "_version"}
 BELOW["cli"] = BELOW["service"] | {"service", "fleet", "sim", "scenarios"}
 BELOW["testing"] = BELOW["runtime"] | {"runtime"}
-BELOW["kb_expect"] = set(FRAMEWORK) - {"cli", "testing", "service", "fleet", "sim", "scenarios"}  # its public names
+# its public names: the layers below the command line, but for the service, fleet and demos
+BELOW["kb_expect"] = set(FRAMEWORK) - {"cli", "testing", "service", "fleet", "sim", "scenarios"}
 BELOW["__main__"] = {"cli"}
 SOURCE = set(FRAMEWORK) - {"cli", "testing", "service", "client", "scenarios"} | {"kb_expect"}
 """What a built-in source may import: the framework below the command line, never another
