@@ -6,10 +6,13 @@ throughput of ``kb-expect batch check``. One JSON line.
     objects, each world's objects shifted by up to 1 cm by a generator seeded with the
     world's number), ``--samples 8``, projected by ``kb-expect project --jobs 2`` with
     ``--executor process`` and with ``--executor ray`` (a local Ray of 2 processors that
-    the command starts and shuts down: its start-up, about 4 to 10 s here, is in the time).
-    Each run is a fresh ``kb-expect`` process, timed from start to exit; the two outputs
-    must be the same bytes (``identical``). ``ratio`` is Ray's time over the pool's; the
-    target is at most 1.15.
+    the command starts and shuts down: its start-up, about 4 to 10 s here, is in the time),
+    and with ``--executor ray --address`` of a Ray already running (``ray start --head
+    --num-cpus 2`` on 127.0.0.1 before the timing, ``ray stop`` after it: how a fleet runs,
+    its Ray up before the day's checks). Each run is a fresh ``kb-expect`` process, timed from
+    start to exit; the outputs must be the same bytes (``identical``). ``ratio`` is Ray's time
+    with its own start over the pool's, ``ratio_attached`` the running Ray's over the pool's;
+    the target is at most 1.15.
 ``batch check``
     ``--batch-worlds`` (2,000) generated worlds (a table and 2 to 6 objects, one in ten
     with an object floating 20 cm up), ``kb-expect batch check DIR --source geometry
@@ -84,17 +87,36 @@ def write_small_worlds(folder: Path, count: int) -> Path:
     return folder
 
 
-def timed(args: list[str]) -> tuple[float, bytes, list[float]]:
+def timed(args: list[str], env: dict[str, str] | None = None
+          ) -> tuple[float, bytes, list[float]]:
     """Run ``kb-expect ARGS``; its wall time, standard output and the load before/after."""
     load = [round(os.getloadavg()[0], 2)]
     start = time.perf_counter()
-    done = subprocess.run([*COMMAND, *args], capture_output=True)
+    done = subprocess.run([*COMMAND, *args], capture_output=True, env=env)
     seconds = time.perf_counter() - start
     load.append(round(os.getloadavg()[0], 2))
     if done.returncode not in (0, 2):
         raise SystemExit(f"kb-expect {' '.join(args[:3])} ...: status {done.returncode}: "
                          f"{done.stderr.decode(errors='replace')[-500:]}")
     return seconds, done.stdout, load
+
+
+def running_ray() -> tuple[str, dict[str, str]]:
+    """Start a local Ray head of 2 processors on 127.0.0.1 (``ray start``): its address and
+    the environment that keeps a client on the loopback (see tests/fleet/test_cluster.py)."""
+    env = os.environ | {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+    port = 6390
+    ray = str(Path(sys.executable).with_name("ray"))
+    subprocess.run([ray, "start", "--head", f"--port={port}", "--num-cpus=2",
+                    "--node-ip-address=127.0.0.1", "--include-dashboard=false",
+                    "--disable-usage-stats"], env=env, check=True, capture_output=True)
+    return f"127.0.0.1:{port}", env
+
+
+def stop_ray(env: dict[str, str]) -> None:
+    """``ray stop`` (every Ray process of this machine's head started by :func:`running_ray`)."""
+    subprocess.run([str(Path(sys.executable).with_name("ray")), "stop", "--force"], env=env,
+                   capture_output=True)
 
 
 def main() -> None:
@@ -112,6 +134,12 @@ def main() -> None:
         project = ["project", *worlds, "--samples", str(args.samples), "--jobs", "2"]
         pool_s, pool_out, pool_load = timed([*project, "--executor", "process"])
         ray_s, ray_out, ray_load = timed([*project, "--executor", "ray"])
+        address, env = running_ray()
+        try:
+            att_s, att_out, att_load = timed([*project, "--executor", "ray", "--address",
+                                              address], env=env)
+        finally:
+            stop_ray(env)
         small = write_small_worlds(root / "small", args.batch_worlds)
         batch_s, _, batch_load = timed(["batch", "check", str(small), "--source", "geometry",
                                         "--source", "naive_physics", "--jobs", "2",
@@ -123,9 +151,12 @@ def main() -> None:
         "bench": "fleet", "cpus": os.cpu_count(), "quick": args.quick,
         "project": {"worlds": args.worlds, "samples": args.samples, "jobs": 2,
                     "process_s": round(pool_s, 2), "ray_s": round(ray_s, 2),
-                    "ratio": round(ray_s / pool_s, 3), "target_ratio": 1.15,
-                    "identical": pool_out == ray_out, "lines": pool_out.count(b"\n"),
-                    "load_process": pool_load, "load_ray": ray_load},
+                    "ray_attached_s": round(att_s, 2),
+                    "ratio": round(ray_s / pool_s, 3),
+                    "ratio_attached": round(att_s / pool_s, 3), "target_ratio": 1.15,
+                    "identical": pool_out == ray_out == att_out,
+                    "lines": pool_out.count(b"\n"), "load_process": pool_load,
+                    "load_ray": ray_load, "load_ray_attached": att_load},
         "batch_check": {"worlds": args.batch_worlds, "seconds": round(batch_s, 2),
                         "worlds_per_s": round(args.batch_worlds / batch_s, 1),
                         "unusual": unusual, "lines": len(lines), "load": batch_load}}))
