@@ -91,9 +91,9 @@ def _tune_garbage_collector() -> None:
     """Tune Python's cyclic garbage collector for a long-running service.
 
     What was loaded at start-up (the modules, the application) is frozen out of the
-    collections (:func:`gc.freeze`). A collection of the youngest generation then comes every
-    20,000 allocations instead of 700, and an older one ten times more rarely than the
-    default.
+    collections (:func:`gc.freeze`). The youngest generation is then collected every 20,000
+    allocations instead of 700, the middle one after 20 of those instead of 10, and the
+    oldest after 50 of the middle one's instead of 10.
 
     A service that validates thousands of events a second allocates many short-lived
     objects, and with the defaults every collection of the older generations walks every
