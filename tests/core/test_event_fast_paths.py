@@ -89,6 +89,7 @@ def same(a: Event | InputError, b: Event | InputError) -> None:
         assert bits(p.orientation) == bits(q.orientation)
         assert (p.orientation is IDENTITY_QUATERNION) == (q.orientation is IDENTITY_QUATERNION)
         assert not p.position.flags.writeable and not p.orientation.flags.writeable
+        assert not q.position.flags.writeable
     assert [id for id, _, _ in a.agents] == [id for id, _, _ in b.agents]
     for (_, pa, oa), (_, pb, ob) in zip(a.agents, b.agents, strict=True):
         assert bits(pa) == bits(pb) and bits(oa) == bits(ob)
@@ -259,3 +260,64 @@ def test_an_orientation_is_normalised_to_the_bit_as_check_quaternion_does(q: lis
     assert bits(got) == bits(expected) and (got is IDENTITY_QUATERNION) == (
         expected is IDENTITY_QUATERNION)
     assert not got.flags.writeable and math.isclose(float(np.linalg.norm(got)), 1.0)
+
+
+# -- plain perception frames on the breakfast table (the first quick path, _plain_frame) -------
+BREAKFAST = load_world(resolve_world("breakfast"))
+BREAKFAST_IDS = sorted(e.id for e in BREAKFAST.entities() if e.id != "floor")
+
+
+@st.composite
+def frames(draw: st.DrawFn, broken: bool) -> dict[str, Any]:
+    """``{t, pose, seen}`` frames of positions alone, valid or broken."""
+    ids = draw(st.lists(st.sampled_from(BREAKFAST_IDS), max_size=4, unique=True))
+    number = st.one_of(NUMBERS, BROKEN_NUMBERS) if broken else NUMBERS
+    pose = {id: {"position": [draw(number), draw(number), draw(number)]} for id in ids}
+    event: dict[str, Any] = {"t": draw(st.floats(0.0, 100.0) if not broken
+                                       else st.one_of(st.floats(-5.0, 100.0), st.integers(),
+                                                      st.text(max_size=2)))}
+    if pose or draw(st.booleans()):
+        event["pose"] = pose
+    if draw(st.booleans()):
+        event["seen"] = draw(st.lists(st.sampled_from([*BREAKFAST_IDS, "ghost_1", "floor"])
+                                      if broken else st.sampled_from(BREAKFAST_IDS), max_size=3))
+    if broken and draw(st.booleans()) and ids:
+        event["pose"][ids[0]] = draw(st.sampled_from([{"position": [1, 2]}, [1, 2, 3],
+                                                      {"position": [0, 0, 0], "x": 1}]))
+    return event
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames(broken=False))
+def test_a_valid_frame_gives_what_the_full_check_gives(event: dict[str, Any]) -> None:
+    same(quick(event, BREAKFAST), full(event, BREAKFAST))
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames(broken=True))
+def test_a_broken_frame_gets_the_full_checks_error(event: dict[str, Any]) -> None:
+    same(quick(event, BREAKFAST), full(event, BREAKFAST))
+
+
+@pytest.mark.parametrize("event", [
+    {"t": 1.0, "pose": {"floor": {"position": [0.0, 0.0, 0.0]}}},
+    {"t": 1.0, "pose": {"ghost_1": {"position": [0.0, 0.0, 0.0]}}},
+    {"t": 1.0, "pose": {"fork_1": {"position": [0.0, 0.0, float("nan")]}}},
+    {"t": 1.0, "pose": {"fork_1": {"position": (0.0, 0.0, 0.0)}}},
+    {"t": True, "pose": {}},
+])
+def test_what_a_frame_s_quick_path_must_not_decide_is_decided_by_the_full_check(
+        event: dict[str, Any]) -> None:
+    same(quick(event, BREAKFAST), full(event, BREAKFAST))
+
+
+def test_the_quick_path_is_taken_for_a_plain_frame() -> None:
+    from kb_expect.io.events import _plain_frame
+
+    frame = {"t": 2.0, "pose": {"fork_1": {"position": [0.5, 0.3, 0.76]}}, "seen": ["fork_1"]}
+    taken = _plain_frame(frame, BREAKFAST, None, limits())
+    assert taken is not None  # the tests above compare something real
+    same(taken, full(frame, BREAKFAST))
+    assert _plain_frame({"t": 2.0, "pose": {"ghost_1": {"position": [0, 0, 0]}}}, BREAKFAST,
+                        None, limits()) is None
+
