@@ -229,20 +229,24 @@ class _Watch:
             if self._stopping:
                 return
             events, sources, apply = self._events, self._sources, self._apply
-            failed = self.failed
+            failed, stirred_names = self.failed, self.stirred
+            last = len(sources) - 1
+            # ask() started the clock of the first call, (start, 0); each call's end starts
+            # the next one's under the same hold of the guard, so the watcher never sees a
+            # finished call as the one running
             try:
                 for j in range(self._start, len(events)):
                     event = events[j]
                     if j != self._start or not self._applied:
                         apply(event)
                     t = event.t
-                    for i in range(len(sources)):
+                    for i in range(last + 1):
                         source = sources[i]
-                        if source.name in failed:
-                            continue  # it raised earlier in the batch: not asked again
-                        with guard:
-                            self._at = (j, i)
-                            self._began = time.perf_counter()
+                        following = (j, i + 1) if i < last else (j + 1, 0)
+                        if source.name in failed:  # it raised earlier in the batch: skipped
+                            with guard:
+                                self._at, self._began = following, time.perf_counter()
+                            continue
                         stirred, reason = False, None
                         try:
                             stirred = bool(source.observe(view, t))
@@ -254,7 +258,8 @@ class _Watch:
                             if reason is not None:
                                 failed[source.name] = reason
                             elif stirred:
-                                self.stirred.add(source.name)
+                                stirred_names.add(source.name)
+                            self._at, self._began = following, time.perf_counter()
             except Exception as exc:  # applying an event failed: the caller raises it
                 self.error = exc
             with guard:

@@ -202,6 +202,15 @@ class Entity:
         _set_offset(e, offset)
         return e
 
+    def seen_at(self, t: float) -> Entity:
+        """A copy seen at time ``t`` where it was (``replace(self, last_seen=t)``, made as
+        :meth:`observed` makes its copies); the pose is the same, so what was derived from
+        it (bounds, regions, offset) carries over."""
+        e = self.observed(self.pose, t, self.anchor, self.moved_unattended_at, self._offset)
+        _set_aabb(e, self._aabb)
+        _set_regions(e, self._regions)
+        return e
+
 
 _new = object.__new__
 (_set_id, _set_type, _set_pose, _set_shape, _set_mass, _set_friction, _set_state,
@@ -488,9 +497,14 @@ class SceneGraph:
     def see(self, id: str, t: float) -> None:
         """Note that an entity or agent was in view at ``t``."""
         data = self.node(id)
-        if isinstance(data, (Entity, Agent)):
-            self._attrs[id]["data"] = replace(data, last_seen=t)  # type: ignore[arg-type]
-            self._touch(f"seen:{id}")
+        if isinstance(data, Entity):
+            self._attrs[id]["data"] = data.seen_at(t)
+        elif isinstance(data, Agent):
+            self._attrs[id]["data"] = replace(data, last_seen=t)
+        else:
+            return
+        keys = self._observation_keys.get(id)
+        self._touch(keys[1] if keys is not None else f"seen:{id}")
 
     def set_state(self, id: str, facts: Mapping[str, Any]) -> None:
         """Merge facts into an entity's state."""

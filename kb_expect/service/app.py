@@ -285,6 +285,23 @@ def parse_events(raw: bytes, content_type: str, limit: int) -> list[Any]:
     return events
 
 
+def batch_text(raw: bytes, content_type: str) -> str:
+    """The JSON text of the list of events that :func:`parse_events` read from ``raw``
+    (call it after that succeeded): the journal stores the request's own text instead of
+    encoding the events again, and reading it back gives the same events, value for value.
+
+    >>> batch_text(b'{"t": 1}\\n\\n{"t": 2}\\n', "application/x-ndjson")
+    '[{"t": 1},{"t": 2}]'
+    >>> batch_text(b'{"t": 1}', "application/json"), batch_text(b'[{"t": 1}]', "")
+    ('[{"t": 1}]', '[{"t": 1}]')
+    """
+    if content_type.split(";")[0].strip().lower() in NDJSON:
+        return "[" + ",".join(line.decode("utf-8") for line in raw.split(b"\n")
+                              if line.strip()) + "]"
+    text = raw.decode("utf-8").strip()
+    return text if text.startswith("[") else f"[{text}]"
+
+
 def _too_many(limit: int) -> LimitExceeded:
     return LimitExceeded(f"more than {limit} events in one request, the limit "
                          f"(--max-events); send them in batches", field="events", status=413)
@@ -323,7 +340,7 @@ async def _on(host: SceneHost, fn: Callable[..., T], *args: Any) -> T:
     return await asyncio.wrap_future(host.submit(fn, *args))
 
 
-async def _posted(host: SceneHost, events: list[Any]) -> dict[str, Any]:
+async def _posted(host: SceneHost, events: list[Any], text: str) -> dict[str, Any]:
     """Post a batch on the scene's thread and return its answer as soon as it is journaled
     (:meth:`SceneHost.post_now`'s ``acknowledge``), not once it is applied and validated; a
     refused batch raises here as before. A failure after the answer (a bug: checked events
@@ -338,7 +355,8 @@ async def _posted(host: SceneHost, events: list[Any]) -> dict[str, Any]:
     def acknowledge(answer: dict[str, Any]) -> None:
         loop.call_soon_threadsafe(settle, answer)
 
-    work = asyncio.wrap_future(host.submit(host.post_now, events, acknowledge=acknowledge))
+    work = asyncio.wrap_future(host.submit(host.post_now, events, text=text,
+                                           acknowledge=acknowledge))
     await asyncio.wait((acked, work), return_when=asyncio.FIRST_COMPLETED)
     if acked.done():
         work.add_done_callback(_log_late_failure)
@@ -481,9 +499,9 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
         by the scene's period). The answer comes once they are stored."""
         host = registry.get(scene_id)
         raw = await request.body()
-        events = parse_events(raw, request.headers.get("content-type", "application/json"),
-                              config.limits.events)
-        return await _posted(host, events)
+        kind = request.headers.get("content-type", "application/json")
+        events = parse_events(raw, kind, config.limits.events)
+        return await _posted(host, events, batch_text(raw, kind))
 
     @api.get("/scenes/{scene_id}/expectations", response_model=ExpectationsOut,
              tags=["scenes"])

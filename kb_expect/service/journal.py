@@ -78,8 +78,8 @@ Version 1, in ``PRAGMA user_version``; ``PRAGMA application_id`` is :data:`APPLI
     was appended.
 ``batches``
     ``(scene_no, batch INTEGER, count INTEGER, events TEXT)``: one row an accepted batch,
-    numbered from 1 within its scene; ``events`` is a JSON list of canonical JSON event
-    objects.
+    numbered from 1 within its scene; ``events`` is a JSON list of event objects: their
+    canonical JSON, or the request's own text that the service parsed them from.
 ``snapshots``
     ``(scene_no, seq INTEGER, t REAL, line TEXT)``: one row a validation; ``line`` is the
     canonical JSON of the snapshot's line (SPEC §4's replay line, with whatever the service
@@ -525,8 +525,8 @@ class Journal:
 
     # -- events ----------------------------------------------------------------------------
 
-    def append_events(self, scene_id: str,
-                      events: Sequence[Mapping[str, Any]]) -> tuple[int, int]:
+    def append_events(self, scene_id: str, events: Sequence[Mapping[str, Any]], *,
+                      text: str | None = None) -> tuple[int, int]:
         """Append one accepted batch of events to a scene, durably, in one transaction.
 
         Call it after the events were checked and before the answer: when it returns, the
@@ -539,6 +539,12 @@ class Journal:
             The scene.
         events:
             The batch, in order: §3 event objects (mappings that JSON can hold).
+        text:
+            ``events`` as JSON text already: a list of exactly those objects, which
+            :func:`json.loads` reads back as they are (the service's request body, which
+            it parsed into ``events`` with its strict reader, so no ``NaN`` and no key
+            twice). It is stored as it is, and ``events`` is not encoded again (some 3 µs
+            an event).
 
         Returns
         -------
@@ -559,16 +565,9 @@ class Journal:
         if isinstance(events, str | bytes | Mapping) or not isinstance(events, Sequence):
             raise InputError(f"expected a list of event objects, got "
                              f"{type(events).__name__}", field="events")
-        batch_list = [event if type(event) is dict else _event_dict(event, i)
-                      for i, event in enumerate(events)]
-        try:
-            text = _encode(batch_list)  # one call of the C encoder: some 1 µs an event
-        except (ValueError, TypeError, RecursionError):
-            for i, event in enumerate(batch_list):  # which one? (raises, naming it)
-                canonical_json(event, f"events[{i}]")
-            raise InputError("expected a list of JSON event objects", field="events") \
-                from None
-        mine = _Append(scene_id, len(batch_list), text)
+        if text is None:
+            text = self._encoded(events)
+        mine = _Append(scene_id, len(events), text)
         with self._queue_lock:
             self._queue.append(mine)
         with self._lock:
@@ -577,6 +576,20 @@ class Journal:
         if mine.error is not None:
             raise mine.error
         return mine.answer
+
+    @staticmethod
+    def _encoded(events: Sequence[Mapping[str, Any]]) -> str:
+        """A batch as the canonical JSON of a list, or an :class:`InputError` naming the
+        event that JSON cannot hold."""
+        batch_list = [event if type(event) is dict else _event_dict(event, i)
+                      for i, event in enumerate(events)]
+        try:
+            return _encode(batch_list)  # one call of the C encoder: some 3 µs an event
+        except (ValueError, TypeError, RecursionError):
+            for i, event in enumerate(batch_list):  # which one? (raises, naming it)
+                canonical_json(event, f"events[{i}]")
+            raise InputError("expected a list of JSON event objects", field="events") \
+                from None
 
     def _commit_queued(self) -> None:
         """Group commit: store every queued batch in one transaction and one ``fsync``,

@@ -98,8 +98,8 @@ class JournalLike(Protocol):
     def create_scene(self, scene_id: str, world: Mapping[str, Any], sources: list[str],
                      period: float | None) -> None: ...
     def delete_scene(self, scene_id: str) -> None: ...
-    def append_events(self, scene_id: str, events: Sequence[Mapping[str, Any]]
-                      ) -> tuple[int, int]: ...
+    def append_events(self, scene_id: str, events: Sequence[Mapping[str, Any]], *,
+                      text: str | None = None) -> tuple[int, int]: ...
     def record_snapshot(self, scene_id: str, seq: int, line: Mapping[str, Any]) -> None: ...
     def snapshots(self, scene_id: str, since_seq: int = 0, since_t: float | None = None
                   ) -> list[tuple[int, dict[str, Any]]]: ...
@@ -280,7 +280,7 @@ class SceneHost:
         return checked
 
     def post_now(self, events: Sequence[Any], *, journal_it: bool = True,
-                 publish: bool = True,
+                 publish: bool = True, text: str | None = None,
                  acknowledge: Callable[[dict[str, Any]], None] | None = None
                  ) -> dict[str, Any]:
         """Check, journal, apply and (when due) validate one batch; the answer of
@@ -292,10 +292,13 @@ class SceneHost:
         batch. Everything submitted to the scene afterwards (the next batch, a check, a
         read) still runs after this batch is applied and validated, so what a client reads
         after the answer always includes the batch.
+
+        ``text``, when given, is ``events`` as the JSON text of a list (the request's own,
+        :func:`kb_expect.service.app.batch_text`): the journal stores it as it is.
         """
         checked = self.check_events_now(events)
         if journal_it and self._journal is not None and checked:
-            self._journal.append_events(self.id, list(events))
+            self._journal.append_events(self.id, list(events), text=text)
         session = self.session
         # each accepted t is >= the scene's time (checked), so the last one is the new time
         answer = {"accepted": len(checked),

@@ -21,10 +21,21 @@ from typing import Any
 from kb_expect.service.auth import check_binding, load_token
 from kb_expect.service.config import ServiceConfig
 
-__all__ = ["serve", "GRACE"]
+__all__ = ["serve", "GRACE", "SWITCH_INTERVAL"]
 
 GRACE = 3.0
 """Seconds the open connections (event streams) get to end after a stop is asked."""
+
+SWITCH_INTERVAL = 0.001
+"""Seconds a thread may hold the interpreter lock while another waits for it
+(:func:`sys.setswitchinterval`; Python's default is 0.005).
+
+A request crosses three threads (the event loop, the scene's thread, its sources' watch),
+and each handoff lands on a thread that may have to wait for the lock while another one
+computes: with the default, up to 5 ms for every crossing. ``bench/service.py --phase
+sustained`` (one scene, batches of 100, four runs each, alternated): 11,098-11,818
+events/s and a POST p50 of 7.4-8.1 ms with 1 ms, against 9,375-11,098 and 8.2-9.8 ms with
+the default."""
 
 
 def _server_class(ready: str) -> Any:
@@ -81,6 +92,7 @@ def serve(config: ServiceConfig, token_file: Path | None = None) -> int:
                         access_log=False, server_header=False)
     server = _server_class(ready)(uv)
     _tune_garbage_collector()
+    sys.setswitchinterval(SWITCH_INTERVAL)
     server.run()
     if not server.started:  # the port was taken, the lifespan failed: uvicorn said why
         return 1

@@ -44,6 +44,21 @@ def test_observed_equals_the_dataclass() -> None:
           Entity("cup", "Cup", new, e.shape, 0.2, 0.5, e.state, 2.0, pose, anchor, 1.5))
 
 
+def test_seen_at_equals_replace_and_keeps_what_the_pose_gave() -> None:
+    from dataclasses import replace
+
+    pose, anchor = Pose(np.array([1.0, 0.0, 0.5])), Pose(np.ones(3))
+    e = Entity("cup", "Cup", pose, Box((0.1, 0.1, 0.1)), 0.2, 0.5, {"full": True}, 1.0,
+               pose, anchor, 0.5)
+    box, offset = e.bounds(), e.offset_from_anchor()
+    seen, slow = e.seen_at(3.0), replace(e, last_seen=3.0)
+    for f in [f for f in fields(Entity) if f.init]:  # the derived ones are kept
+        assert getattr(seen, f.name) is getattr(slow, f.name) or f.name == "last_seen", f.name
+    assert seen.last_seen == 3.0 and type(seen) is Entity
+    assert seen.bounds() is box and seen.offset_from_anchor() is offset  # not made again
+    assert e.last_seen == 1.0  # the record seen is not changed
+
+
 def test_node_and_leaf_node_equal_the_dataclass() -> None:
     e = LogicalExpectation("p:x", "x holds", holds=False, critical=0.5)
     v = e.validate(None, 0.0)

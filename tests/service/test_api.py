@@ -65,6 +65,33 @@ def test_events_as_list_and_ndjson(app_client: Any, breakfast: dict[str, Any]) -
     assert app_client.get("/scenes/s").json()["seq"] == 3  # one validation a batch
 
 
+def test_the_journal_keeps_each_body_form_as_the_events_it_was_parsed_into(
+        tmp_path: Any, auth: dict[str, str], breakfast: dict[str, Any]) -> None:
+    from fastapi.testclient import TestClient
+
+    from kb_expect.service.app import create_app
+    from kb_expect.service.config import ServiceConfig
+    from kb_expect.service.journal import Journal
+
+    config = ServiceConfig(state=tmp_path / "state", token=auth["Authorization"][7:],
+                           token_explicit=True)
+    bodies = [(b'  [{"t": 0.5}, {"t": 0.75, "context": {"phase": "day"}}]\n',
+               "application/json"),
+              (b'{"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 1e-300]}}}',
+               "application/json; charset=utf-8"),
+              (b'{"t": 1.5}\r\n\n{"t": 2.0, "seen": ["fork_1"]}\n', "application/x-ndjson")]
+    with TestClient(create_app(config), headers=auth) as client:
+        client.post("/scenes", json={"world": breakfast, "sources": ["geometry"], "id": "s"})
+        for body, kind in bodies:
+            r = client.post("/scenes/s/events", content=body, headers={"Content-Type": kind})
+            assert r.status_code == 200, r.text
+    with Journal(tmp_path / "state" / "journal.sqlite") as journal:
+        stored = [events for _, events in journal.batches("s")]
+    assert stored == [[{"t": 0.5}, {"t": 0.75, "context": {"phase": "day"}}],
+                      [{"t": 1.0, "pose": {"fork_1": {"position": [0.5, 0.3, 1e-300]}}}],
+                      [{"t": 1.5}, {"t": 2.0, "seen": ["fork_1"]}]]
+
+
 def test_a_bad_event_names_its_index_and_applies_nothing(app_client: Any,
                                                          breakfast: dict[str, Any]) -> None:
     app_client.post("/scenes", json={"world": breakfast, "sources": ["geometry"], "id": "s"})

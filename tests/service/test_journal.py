@@ -84,6 +84,20 @@ def test_events_are_stored_as_canonical_json_and_read_back_exactly(path: Path) -
     assert back == e and back["t"] == 0.1 + 0.2  # bit for bit
 
 
+def test_a_batch_given_as_text_is_stored_as_that_text(path: Path) -> None:
+    text = '[{"t": 0.30000000000000004, "pose": {"cup_1": {"position": [1e-300, 0, 0.75]}}}]'
+    with Journal(path) as journal:
+        journal.create_scene("s", WORLD, [], None)
+        assert journal.append_events("s", json.loads(text), text=text) == (1, 1)
+        assert journal.append_events("s", [event(1.0)]) == (2, 2)  # encoded: canonical
+    db = sqlite3.connect(path)
+    stored = [row[0] for row in db.execute("SELECT events FROM batches ORDER BY batch")]
+    db.close()
+    assert stored == [text, canonical_json([event(1.0)], "events")]
+    with Journal(path) as journal:
+        assert list(journal.batches("s")) == [(1, json.loads(text)), (2, [event(1.0)])]
+
+
 def test_the_file_is_wal_full_with_foreign_keys_and_its_version(path: Path) -> None:
     journal = Journal(path)
     db = journal._db
