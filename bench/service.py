@@ -69,19 +69,21 @@ Where the figures do not hold:
 - The journal makes each batch durable (an fsync) before it is answered: the disk under
   the temporary folder (``TMPDIR``) is part of every figure.
 
-Measured here (2 cores shared with other work, 2026-12; two full runs, load 1.3 and 3.4 at
-the start): 800.9 and 801.0 events/s accepted of 800 offered, latency p50 0.2 / 0.8 ms, p99
-6.6 / 22.9 ms, 0 events lost, 0 snapshots missed, server RSS 342.0 → 346.1 MiB (+1.2 %);
-one scene: 1,275 / 885 events/s in batches of 10, 6,412 / 4,650 in batches of 100, 8,118 /
-8,810 in batches of 1000. The target of 10,000 events/s in batches of 100 is missed. Where a
-batch of 100 goes (in-process, the scene's own steps on its thread, no HTTP; 14,600
-events/s on an idle machine): checking the events 2.4 ms (``event_from_dict``: its
-``check_document`` and ``_plain`` walks), the journal's durable append 1.2 ms, feeding 2.0
-ms, validating 1.1 ms; over HTTP the POST takes 11.5 ms (p50), the rest being the client's
-JSON (0.9 ms to encode), the server's parse (about 1.2 ms to decode, with its duplicate-key
-hook) and the handoffs between the event loop, the scene's thread and the client process. A
-cProfile of the server's main thread under that load finds the event loop waiting
-(``epoll``) 70 % of the time: the scene's thread, one batch at a time, is the limit.
+Measured here (2 cores shared, 2026-12-17, load 1.2-1.7; the same work in process, no
+HTTP, took 4.7-5.6 ms a batch of 100): a full run accepted 801.8 events/s of 800 offered,
+latency p50 7.5 ms and p99 21.6 ms, 0 events lost, server RSS 342.3 → 348.4 MiB (+1.8 %);
+one scene: 2,690 events/s in batches of 10, 13,571 in batches of 100 and 26,127 in batches
+of 1000. Five sustained-only runs in batches of 100 (10 s each): 13,312-14,963 events/s,
+POST p50 5.8-6.6 ms, p99 11.0-12.3 ms. Where a batch of 100 goes, in process: parsing 0.3
+ms, checking 0.5-0.6 ms, the journal's durable append about 0.9 ms (the ``fsync``; the
+request's own text is stored, not encoded again), applying and observing 1.8-2.5 ms (every
+observing source is asked after every event), validating 1.1-1.3 ms. The answer comes once
+the batch is journaled; applying and validating it overlap the client's next request. A
+slower host (the same in-process work taking 1.5-1.9 times as long was seen here) scales
+every figure down alike. In a scene where every event moves an object 5 cm (geometry, naive
+physics and the projection react): 11,094 events/s in batches of 100, POST p99 13.5 ms and
+max 548 ms (a validation joins the projection that the one before it started, waiting
+for its worker process if it has not finished: the projector's deterministic rule).
 
 Run: ``python bench/service.py [--scenes 8] [--rate 100] [--batch 10] [--seconds 30]
 [--sustain-batches 10,100,1000] [--sustain-seconds 10] [--phase all|live|sustained]``
