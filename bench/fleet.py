@@ -22,6 +22,21 @@ throughput of ``kb-expect batch check``. One JSON line.
 The machine's 1-minute load average is recorded before and after each run: the figures
 are only as good as the machine was idle.
 
+Which ratio the target is for: the issue does not say whether Ray's own start-up counts.
+``ratio_attached`` is the one held to 1.15. It is the executor's own cost, with the Ray
+running as a fleet runs it: started once, with ``ray start --head``, and joined by every
+check. ``ratio`` is reported beside it. On this 2-core machine a Ray that the command starts
+itself costs about 3.8 s that no size of the run changes: ``ray.init`` about 2.4 s (the
+GCS, the raylet and five Python helpers, which ``ray.init`` cannot leave out) and
+``ray.shutdown`` about 1.4 s (the processes killed and waited for one after another).
+That is a quarter of this run's 14-16 s.
+
+Measured here (2026-12-17, load 1.3-2.0, three runs): the pool 14.13-15.74 s; Ray
+attached 14.98-16.49 s, ``ratio_attached`` 0.952-1.104; Ray started by the command
+18.56-20.97 s, ``ratio`` 1.18-1.335; the outputs identical bytes. Before Ray ran its work in
+chunks (:data:`kb_expect.fleet.ray_executor.MAX_CHUNK`), ``ratio_attached`` was 1.16-1.19
+and ``ratio`` 1.31-1.40.
+
 Run: ``python bench/fleet.py`` (several minutes on two cores), ``python bench/fleet.py
 --quick`` (20 worlds, 200 for batch: the smoke run).
 """

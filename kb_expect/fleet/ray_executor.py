@@ -18,14 +18,26 @@ Where the tasks run
 
 What comes back
 ---------------
-Each item is one task (``num_cpus=1``, ``max_retries=1`` = :data:`RETRIES`, so Ray itself
-runs again a task whose worker process or node was lost). At most two tasks per processor
-of the cluster are in flight at a time, so a fleet of thousands does not fill the object
-store, and a closed run has little to cancel. :func:`ray.wait` hands back each task as it
-finishes; what the function raised is the item's :class:`~kb_expect.fleet.executor.Failed`
-line, and a task whose worker was lost twice (:class:`ray.exceptions.WorkerCrashedError`,
-a node that died, ...) is a ``Failed`` with ``lost`` true. Closing the run early (an
-error, Ctrl-C) cancels every task still in flight (``ray.cancel(force=True)``).
+The items go to Ray in **chunks**: one task (``num_cpus=1``, ``max_retries=1`` =
+:data:`RETRIES`, so Ray itself runs again a task whose worker process or node was lost)
+runs the function on a few consecutive items, up to :data:`MAX_CHUNK`, and returns their
+outcomes together. A Ray task costs some milliseconds of scheduling on top of its work,
+and on two cores that showed: 400 projections of about 70 ms each, joined to a running
+Ray, took 15.7-17.5 s in chunks of 8 against 17.0-20.0 s one a task, with the process pool
+at 14.6-15.9 s (alternated runs). The chunk is small enough that every processor gets
+:data:`TASKS_PER_WORKER` tasks or more, so a short run still spreads over all of them and
+the last chunks do not leave processors idle for long; a run of a few items is one item a
+task (:func:`chunk_size`).
+
+At most two tasks per processor of the cluster are in flight at a time, so a fleet of
+thousands does not fill the object store, and a closed run has little to cancel.
+:func:`ray.wait` hands back each task as it finishes, and its items' outcomes are yielded
+then; what the function raised is the item's :class:`~kb_expect.fleet.executor.Failed`
+line. A chunk whose worker was lost twice (:class:`ray.exceptions.WorkerCrashedError`, a
+node that died, ...) is split: each of its items runs again as a task of its own, so only
+an item that loses its own task's worker twice more is a ``Failed`` with ``lost`` true,
+and the items beside it are not. Closing the run early (an error, Ctrl-C) cancels every
+task still in flight (``ray.cancel(force=True)``).
 
 The workers' standard output is not copied to the driver's (``log_to_driver=False``): the
 driver's standard output carries the results, and a world's PyBullet or a source must not
@@ -39,6 +51,7 @@ import logging
 import os
 import shutil
 import tempfile
+from collections import deque
 from collections.abc import Callable, Generator, Sequence
 from types import TracebackType
 from typing import Any
@@ -47,7 +60,8 @@ from kb_expect.base.extras import require
 from kb_expect.errors import InputError, SourceError
 from kb_expect.fleet.executor import RETRIES, Done, Failed, Outcome, failure_text
 
-__all__ = ["RayExecutor", "OBJECT_STORE_BYTES", "IN_FLIGHT_PER_CPU"]
+__all__ = ["RayExecutor", "OBJECT_STORE_BYTES", "IN_FLIGHT_PER_CPU", "MAX_CHUNK",
+           "TASKS_PER_WORKER", "chunk_size"]
 
 OBJECT_STORE_BYTES = 200 * 1024 * 1024
 """The object store of a local Ray: the results are small JSON-able values."""
@@ -55,18 +69,37 @@ OBJECT_STORE_BYTES = 200 * 1024 * 1024
 IN_FLIGHT_PER_CPU = 2
 """Tasks submitted and not yet finished, per processor of the cluster."""
 
+MAX_CHUNK = 8
+"""The most items one Ray task runs."""
+
+TASKS_PER_WORKER = 25
+"""The fewest tasks each processor gets when the items allow it (see :func:`chunk_size`)."""
+
 _LOST = ("WorkerCrashedError", "NodeDiedError", "ObjectLostError", "OwnerDiedError",
          "LocalRayletDiedError", "OutOfMemoryError", "ActorDiedError")
 """The Ray exceptions that mean the task's worker (or its node) was lost, not that the
 function failed."""
 
 
-def _call(fn: Callable[[Any], Any], item: Any) -> tuple[str, Any]:
-    """The task: ``("done", fn(item))``, or ``("failed", "Type: message")``."""
-    try:
-        return "done", fn(item)
-    except BaseException as exc:  # noqa: BLE001 - a line for the item, never a traceback
-        return "failed", failure_text(exc)
+def chunk_size(items: int, workers: int) -> int:
+    """How many items one task runs: as many as leave each of ``workers`` processors at
+    least :data:`TASKS_PER_WORKER` tasks, between 1 and :data:`MAX_CHUNK`.
+
+    >>> chunk_size(400, 2), chunk_size(20, 2), chunk_size(100_000, 64), chunk_size(0, 2)
+    (8, 1, 8, 1)
+    """
+    return max(1, min(MAX_CHUNK, items // (max(1, workers) * TASKS_PER_WORKER)))
+
+
+def _call(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[str, Any]]:
+    """The task: for each item, ``("done", fn(item))`` or ``("failed", "Type: message")``."""
+    out: list[tuple[str, Any]] = []
+    for item in items:
+        try:
+            out.append(("done", fn(item)))
+        except BaseException as exc:  # noqa: BLE001 - a line for the item, never a traceback
+            out.append(("failed", failure_text(exc)))
+    return out
 
 
 _remote: dict[str, Any] = {}
@@ -100,9 +133,17 @@ class RayExecutor:
     address:
         A running cluster: ``"auto"``, ``"HOST:PORT"`` or ``"ray://HOST:PORT"``; ``None``
         starts a local Ray.
+    chunk:
+        Items per task; ``None`` (the default) chooses by :func:`chunk_size` for each run.
     """
 
-    def __init__(self, jobs: int = 1, *, address: str | None = None) -> None:
+    def __init__(self, jobs: int = 1, *, address: str | None = None,
+                 chunk: int | None = None) -> None:
+        if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int)
+                                  or chunk < 1):
+            raise InputError(f"must be a whole number of at least 1, got {chunk!r}",
+                             field="chunk")
+        self._chunk = chunk
         self._jobs = max(1, int(jobs))
         self._address = _check_address(address)
         self._ray: Any = None
@@ -156,27 +197,36 @@ class RayExecutor:
         lost_types = tuple(getattr(errors, name) for name in _LOST if hasattr(errors, name))
         fn_ref = ray.put(fn)  # sent once, not with every task
         window = IN_FLIGHT_PER_CPU * self.workers
-        pending: dict[Any, int] = {}
-        nxt = 0
+        size = self._chunk or chunk_size(len(items), self.workers)
+        # the work still to submit, as (first index, count); a lost chunk's items come
+        # back to the front of it, one each
+        todo = deque((k, min(size, len(items) - k)) for k in range(0, len(items), size))
+        pending: dict[Any, tuple[int, int]] = {}
         try:
-            while nxt < len(items) or pending:
-                while nxt < len(items) and len(pending) < window:
-                    pending[task.remote(fn_ref, items[nxt])] = nxt
-                    nxt += 1
+            while todo or pending:
+                while todo and len(pending) < window:
+                    first, count = todo.popleft()
+                    pending[task.remote(fn_ref, items[first:first + count])] = (first, count)
                 finished, _ = ray.wait(list(pending), num_returns=1)
                 for ref in finished:
-                    index = pending.pop(ref)
+                    first, count = pending.pop(ref)
                     try:
-                        kind, value = ray.get(ref)
+                        results = ray.get(ref)
                     except lost_types as exc:
-                        yield Failed(index, f"its Ray worker was lost {RETRIES + 1} times "
+                        if count > 1:  # run each of them alone: only the culprit is lost
+                            todo.extendleft((i, 1) for i in reversed(
+                                range(first, first + count)))
+                            continue
+                        yield Failed(first, f"its Ray worker was lost {RETRIES + 1} times "
                                             f"while working on it ({type(exc).__name__})",
                                      lost=True)
                         continue
                     except errors.RayError as exc:
-                        yield Failed(index, failure_text(exc))
+                        for i in range(first, first + count):
+                            yield Failed(i, failure_text(exc))
                         continue
-                    yield Done(index, value) if kind == "done" else Failed(index, value)
+                    for i, (kind, value) in enumerate(results, first):
+                        yield Done(i, value) if kind == "done" else Failed(i, value)
         finally:
             for ref in pending:
                 with contextlib.suppress(Exception):

@@ -21,6 +21,7 @@ import pytest
 import yaml
 
 from kb_expect.base.extras import require
+from kb_expect.errors import InputError
 from kb_expect.fleet.executor import Done, Failed
 from kb_expect.fleet.ray_executor import RayExecutor
 
@@ -111,6 +112,31 @@ def test_a_lost_ray_worker_is_retried_once_then_reported(
         Failed(0, "MemoryError: cannot allocate 8 GiB")]
     executor.close()
     assert ray.is_initialized()
+
+
+def test_a_chunk_that_loses_its_worker_is_split_and_only_the_culprit_is_reported(
+        ray: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tasks = killer_module(tmp_path, monkeypatch)
+    ray.cloudpickle.register_pickle_by_value(tasks)
+    items = [(name, str(tmp_path)) for name in ("a", "b", "die_1", "c", "d", "e", "f")]
+    with RayExecutor(chunk=3) as executor:  # chunks: a b die_1 | c d e | f
+        once = sorted(executor.run(tasks.kill_first, items), key=lambda o: o.index)
+        twice = sorted(executor.run(tasks.kill_always, items), key=lambda o: o.index)
+    assert once == [Done(i, name.upper()) for i, (name, _) in enumerate(items)]
+    assert twice[2] == Failed(2, "its Ray worker was lost 2 times while working on it "
+                                 "(WorkerCrashedError)", lost=True)
+    assert [o for o in twice if o.index != 2] == [
+        Done(i, name.upper()) for i, (name, _) in enumerate(items) if i != 2]
+    with pytest.raises(InputError, match="chunk: must be a whole number"):
+        RayExecutor(chunk=0)
+
+
+def test_chunks_of_any_size_give_the_same_outcomes(ray: Any) -> None:
+    items = list(range(23))
+    expected = [Done(i, str(i)) for i in items]
+    for chunk in (1, 4, 8, 30):
+        with RayExecutor(chunk=chunk) as executor:
+            assert sorted(executor.run(str, items), key=lambda o: o.index) == expected
 
 
 def test_batch_replay_of_a_bag_gives_the_process_pool_s_bytes(ray: Any, tmp_path: Path
