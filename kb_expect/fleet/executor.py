@@ -18,7 +18,9 @@ The contract, which the tests hold both to:
   one line naming the exception, never a traceback: the other items go on.
 * A worker **lost** in the middle of an item (killed, crashed in native code, its node
   gone) is replaced and the item is run once more (:data:`RETRIES`); lost again, the item
-  is a :class:`Failed` with ``lost`` true.
+  is a :class:`Failed` with ``lost`` true. (Ray runs a few items a task: a task lost twice
+  has each of its items run alone, with the same retry, so an item is reported lost only
+  when its own task was, and its neighbours are not.)
 * An executor given a **budget** (the process pool's ``budget``: wall-clock seconds an item
   may take) kills the worker of an item over it, replaces it, and reports the item as an
   :class:`OverBudget` (a kind of :class:`Failed`, so a caller that does not care treats
