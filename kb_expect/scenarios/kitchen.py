@@ -43,8 +43,9 @@ rule (X has not moved between its previous and its latest detection), not the pr
 anchored ``unmoved_unattended`` rule: that one stays violated once an object was moved with
 nobody near, so it cannot give the paper's rise at the end, when the moved objects lie still
 and only ``not_on_floor`` is violated. Replayed with ``--period 2`` (seed 0): 1 before the
-bump; 0.60 (six moved) and 0.73 to 11 s, while the four objects last seen moving keep that
-verdict out of view; 0.87 from 13 s to 25 s, once the look back has seen the table and the
+bump; 0.60 (six moved) and 0.67 to 11 s, while the four objects and the table last seen
+moving keep that verdict out of view (the robot's own body hides the table from its head as
+it drives past); 0.87 from 13 s to 25 s, once the look back has seen the table and the
 objects on it still again and the cereal box and the plate on the floor (two
 ``not_on_floor``: the look's first frame, at 12 s, sees six of them away from where they
 were last seen, but the validation at 13 s comes after its second frame, which sees them

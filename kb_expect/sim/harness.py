@@ -122,13 +122,12 @@ class Harness:
     def add_sensor(self, **options: Any) -> DetectionSensor:
         """Mount the detection sensor on the robot (see
         :class:`~kb_expect.sim.sensor.DetectionSensor` for ``options``); it sees the world's
-        entities, reports the doors' states from :attr:`doors`, and looks past the robot's
-        own body."""
+        entities and reports the doors' states from :attr:`doors`; the robot's own body
+        hides what is behind it from the sensor, as any other body does."""
         if self.robot is None:
             raise InputError("add the robot before its sensor", field="sensor")
         doors = {d: (lambda d=d: self.doors[d]) for d in self.doors}
-        self.sensor = DetectionSensor(self.sim, self.robot, doors=doors,
-                                      ignore={self.robot.uid}, **options)
+        self.sensor = DetectionSensor(self.sim, self.robot, doors=doors, **options)
         return self.sensor
 
     def add_person(self, id: str, start: Sequence[float], **options: Any) -> Person:

@@ -10,6 +10,11 @@ little from the bounds) is
 * in line of sight: a ray from the sensor to the point (one ``rayTestBatch`` for all the
   probes of a frame) hits that entity's own body first, or nothing at all before it.
 
+The robot's own body is a body like any other: a ray that enters it (a point on the floor
+just beside the robot, seen from a head above it) is blocked. A ray that starts inside it
+(a sensor mounted within the body's shape) is not, since Bullet reports no hit on a convex
+shape that a ray leaves.
+
 A frame (:meth:`DetectionSensor.detect`) is one SPEC §3 event's perception part: the
 ``pose`` of every detected entity (its true simulated pose, rounded to 0.1 mm), ``seen``
 (the detected ids, sorted), the ``state`` of the detected doors, and the ``agents`` entries
@@ -58,8 +63,7 @@ class DetectionSensor:
 
     def __init__(self, sim: SimWorld, mount: Any, *, targets: Iterable[str] | None = None,
                  fov: float = math.radians(100), range: float = 4.0, height: float = 1.1,
-                 rate: float = 2.0, doors: Mapping[str, Any] | None = None,
-                 ignore: Iterable[int] = ()) -> None:
+                 rate: float = 2.0, doors: Mapping[str, Any] | None = None) -> None:
         for name, value, low, high in (("fov", fov, 1e-3, 2 * math.pi),
                                        ("range", range, 0.05, 100.0),
                                        ("rate", rate, 0.01, 100.0),
@@ -80,7 +84,6 @@ class DetectionSensor:
         self.height = float(height)
         self.period = 1.0 / float(rate)
         self.doors = dict(doors or {})
-        self.ignore = set(ignore)
         self._next = 0.0
 
     def due(self, t: float) -> bool:
@@ -134,7 +137,7 @@ class DetectionSensor:
         seen: set[str] = set()
         for (id, _), hit in zip(rays, hits):
             uid = hit[0]
-            if uid == self.sim.bodies[id] or uid == -1 or uid in self.ignore:
+            if uid == self.sim.bodies[id] or uid == -1:
                 seen.add(id)
         return seen
 

@@ -39,6 +39,17 @@ def test_nothing_behind_a_wall_outside_the_angle_or_beyond_range() -> None:
     assert set(frame["pose"]) == {"ahead", "wall"}
 
 
+def test_the_robots_own_body_hides_what_lies_beside_it_from_its_head() -> None:
+    # a flat box on the floor just ahead of the robot (radius 0.2, 0.5 tall): every ray
+    # from the head (1.1 m) to it passes through the robot's body
+    low = box("low", "Box", [0.3, 0.0, 0.01], [0.1, 0.1, 0.02])
+    assert _frame(low, _cube("ahead", 2.0, 0.3))["seen"] == ["ahead"]
+    # further out, the rays pass above the body
+    assert _frame(box("low", "Box", [0.9, 0.0, 0.01], [0.1, 0.1, 0.02]))["seen"] == ["low"]
+    # a sensor mounted inside the body's shape still sees out of it
+    assert _frame(_cube("ahead", 2.0, 0.3), height=0.3)["seen"] == ["ahead"]
+
+
 def test_a_wider_view_and_longer_range_see_more() -> None:
     frame = _frame(_cube("aside", 0.3, 2.0), _cube("far", 6.0, 0.0),
                    fov=math.radians(170), range=7.0)
