@@ -9,7 +9,7 @@ A :class:`Harness` owns one :class:`~kb_expect.sim.world.SimWorld` and the
 ...      "shape": {"cylinder": {"radius": 0.04, "height": 0.1}}, "mass": 0.2}],
 ...     "agents": [{"id": "robot", "type": "Robot", "position": [0, 0, 0]}]}
 >>> with Harness(world) as h:
-...     robot = h.add_robot((0.0, 0.0), radius=0.2)
+...     robot = h.add_robot((0.0, 0.0), radius=0.2, height=0.5)
 ...     sensor = h.add_sensor(range=3.0)
 ...     path = h.drive_to((1.0, 0.0), bounds=((-1, -1), (3, 1)))
 ...     h.at(2.0, lambda h: h.mark("halfway"))

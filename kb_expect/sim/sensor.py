@@ -13,7 +13,11 @@ little from the bounds) is
 The robot's own body is a body like any other: a ray that enters it (a point on the floor
 just beside the robot, seen from a head above it) is blocked. A ray that starts inside it
 (a sensor mounted within the body's shape) is not, since Bullet reports no hit on a convex
-shape that a ray leaves.
+shape that a ray leaves. So a head at height ``H`` on the axis of a body of radius ``r``
+and height ``h < H`` does not see the floor within ``r * H / (H - h)`` of the robot: 2.75 m
+for :class:`~kb_expect.sim.robot.MobileRobot`'s defaults (0.25 m, 1 m) and this sensor's
+1.1 m (the patrol's robot), 1.4 m for the kitchen's (0.3 m, 1.1 m, its head at 1.4 m).
+Raise the head, or make the body lower, to see the floor nearer.
 
 A frame (:meth:`DetectionSensor.detect`) is one SPEC §3 event's perception part: the
 ``pose`` of every detected entity (its true simulated pose, rounded to 0.1 mm), ``seen``
