@@ -27,7 +27,8 @@ Each ``INPUT`` on the command line is, in this order of precedence:
   relative paths are taken from the manifest's folder, and any other field is an error
   naming the manifest's line and the field;
 * a **glob pattern** (``runs/*/world.yaml``, ``**`` for any depth) that is no existing
-  file: the files it matches, sorted; a pattern that matches nothing is an error;
+  file: the files it matches, sorted, but for the ``metadata.yaml`` of ROS 2 bag folders
+  (``runs/**/*.yaml`` finds those too); a pattern that matches nothing is an error;
 * otherwise a **world file** or a bundled world's name, as it is (a missing file becomes
   that input's error line, not the batch's).
 
@@ -98,6 +99,31 @@ class BatchInput:
 
 def _is_pattern(text: str) -> bool:
     return any(c in text for c in "*?[")
+
+
+BAG_METADATA_KEY = "rosbag2_bagfile_information"
+"""The top key of a ROS 2 bag folder's ``metadata.yaml``."""
+
+
+def _bag_metadata(path: str) -> bool:
+    """Whether ``path`` is a ROS 2 bag folder's ``metadata.yaml`` (a glob such as
+    ``logs/**/*.yaml`` finds those beside the worlds): named so, and its first lines hold
+    :data:`BAG_METADATA_KEY`. A world of that name is kept.
+
+    >>> import pathlib, tempfile
+    >>> bag = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\\n  version: 5\\n")
+    >>> _bag_metadata(str(bag / "metadata.yaml")), _bag_metadata(str(bag / "world.yaml"))
+    (True, False)
+    """
+    if Path(path).name != "metadata.yaml":
+        return False
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False  # then it is that input's own error line
+    return BAG_METADATA_KEY.encode() in head
 
 
 def _folder_worlds(folder: Path) -> list[str]:
@@ -229,7 +255,7 @@ def gather(texts: Sequence[str], *, replay: bool = False,
             found += read_manifest(path)
         elif _is_pattern(text) and not path.exists():
             matches = sorted(m for m in glob.glob(text, recursive=True)
-                             if Path(m).is_file())
+                             if Path(m).is_file() and not _bag_metadata(m))
             if not matches:
                 raise InputError(f"{text}: the pattern matches no file", field="INPUTS")
             found += [BatchInput(m, m) for m in matches]

@@ -138,6 +138,20 @@ def test_topics_on_the_command_line_for_a_glob_of_worlds_with_bags_next_to_them(
     assert [numbers(x) for x in lines] == [from_file, from_file]
 
 
+def test_a_glob_of_any_depth_takes_the_worlds_not_the_bags_metadata(site: Path) -> None:
+    # site holds patrol.yaml, patrol_topics.yaml and bags/patrol_*/metadata.yaml
+    found = [i.world for i in gather([str(site / "**" / "*.yaml")])]
+    assert found == [str(site / "patrol.yaml"), str(site / "patrol_topics.yaml")]
+    assert (site / "bags" / "patrol_mcap" / "metadata.yaml").is_file()
+    named = site / "more" / "metadata.yaml"  # a world of that name is kept
+    named.parent.mkdir(exist_ok=True)
+    named.write_text(WORLD.read_text(encoding="utf-8"), encoding="utf-8")
+    try:
+        assert [i.world for i in gather([str(site / "more" / "*.yaml")])] == [str(named)]
+    finally:
+        shutil.rmtree(named.parent)
+
+
 def test_a_bag_without_a_map_and_an_events_file_with_one_are_their_own_error_lines(
         site: Path, tmp_path: Path, from_file: dict[str, Any]) -> None:
     bag = site / "bags" / "patrol_sqlite3"
