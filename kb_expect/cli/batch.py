@@ -25,20 +25,9 @@ import sys
 from typing import Any
 
 from kb_expect.cli.options import add_sources
+from kb_expect.plugins.commands import add_executor
 
-__all__ = ["add_batch", "run_batch_command", "add_executor"]
-
-
-def add_executor(parser: argparse.ArgumentParser) -> None:
-    """``--executor process|ray`` and ``--address A`` (``kb-expect project`` has them too)."""
-    parser.add_argument("--executor", choices=("process", "ray"), default="process",
-                        help="where the work runs: 'process', worker processes on this "
-                             "machine (the default, --jobs of them), or 'ray', Ray tasks "
-                             "(pip install 'kb-expect[cluster]'); the output is the same")
-    parser.add_argument("--address", metavar="A",
-                        help="with --executor ray: the running Ray cluster to use ('auto' "
-                             "for one started here with 'ray start --head', HOST:PORT, or "
-                             "ray://HOST:10001); default: start a local Ray")
+__all__ = ["add_batch", "run_batch_command"]
 
 
 def run_batch_command(args: argparse.Namespace) -> int:

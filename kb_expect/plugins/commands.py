@@ -54,6 +54,7 @@ from typing import Any
 from kb_expect.plugins.entry import by_name
 
 __all__ = ["COMMANDS_GROUP", "Command", "CommandSet", "add_commands", "add_format",
+           "add_executor",
            "wants_json"]
 
 COMMANDS_GROUP = "kb_expect.commands"
@@ -67,6 +68,20 @@ def add_format(parser: argparse.ArgumentParser) -> None:
     """Give ``parser`` the ``--format json|text`` option that every command has."""
     parser.add_argument("--format", choices=("json", "text"), default=None,
                         help="output format (default: text on a terminal, json when piped)")
+
+
+def add_executor(parser: argparse.ArgumentParser) -> None:
+    """Give ``parser`` ``--executor process|ray`` and ``--address A``, the options of every
+    command that runs its work on an executor (``batch``, ``project``)."""
+    parser.add_argument("--executor", choices=("process", "ray"), default="process",
+                        help="where the work runs: 'process', --jobs worker processes on "
+                             "this machine (the default), or 'ray', Ray tasks (pip install "
+                             "'kb-expect[cluster]'); the output is the same")
+    parser.add_argument("--address", metavar="A",
+                        help="with --executor ray: the running Ray cluster to use ('auto' "
+                             "for one started here with 'ray start --head', HOST:PORT, or "
+                             "ray://HOST:10001); default: start a local Ray of --jobs "
+                             "processors")
 
 
 def wants_json(args: argparse.Namespace) -> bool:

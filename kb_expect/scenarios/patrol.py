@@ -64,6 +64,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from kb_expect.scenarios.base import ProgressCallback
+from kb_expect.scene.transforms import yaw_quaternion
 from kb_expect.sim.harness import Harness
 from kb_expect.sim.person import Person
 from kb_expect.sim.planner import path_length
@@ -199,10 +200,6 @@ def apartment_world() -> dict[str, Any]:
     }
 
 
-def _yaw_q(yaw: float) -> list[float]:
-    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
-
-
 class Burglar(Person):
     """A scripted person who carries a wide object across, in front of him, and whose
     script can wait for a condition or be cut short.
@@ -248,7 +245,7 @@ class Burglar(Person):
             if self.away_from is not None:
                 h = math.atan2(self.y - self.away_from[1], self.x - self.away_from[0])
             self.sim.place(self.held, [self.x + HAND * math.cos(h), self.y + HAND * math.sin(h),
-                                       1.0], _yaw_q(h + math.pi / 2))
+                                       1.0], yaw_quaternion(h + math.pi / 2).tolist())
 
 
 class Patrol:
@@ -361,7 +358,8 @@ class PatrolScenario:
         world["agents"][0]["position"] = [round(float(bx), 3), round(float(by), 3), 0.0]
         world["agents"][1]["pose"] = {"position": [round(float(sx), 3), round(float(sy), 3),
                                                    0.0],
-                                      "orientation": [round(v, 6) for v in _yaw_q(yaw0)]}
+                                      "orientation": [round(v, 6) for v in
+                                                      yaw_quaternion(yaw0).tolist()]}
         with Harness(world, navigation=True, visuals={"tv_stand": "table"}) as h:
             robot = h.add_robot((float(sx), float(sy)), yaw=yaw0, radius=0.25, height=1.0,
                                 mass=40.0, max_speed=0.3, max_turn=1.2)

@@ -228,10 +228,18 @@ def read_json(raw: bytes, field: str = "body") -> Any:
     ...
     kb_expect.service.app.BadBody: body: invalid JSON: NaN is not a number JSON allows
     """
+    return _read_text(_utf8(raw, field), field)
+
+
+def _utf8(raw: bytes, field: str) -> str:
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError:
         raise BadBody("not UTF-8 text", field=field) from None
+
+
+def _read_text(text: str, field: str) -> Any:
+    """:func:`read_json` of text already decoded."""
     try:
         return _DECODER.decode(text)
     except json.JSONDecodeError as exc:
@@ -258,48 +266,43 @@ def check_json_type(content_type: str, wanted: str = "application/json") -> None
         raise BadBody(f"must be {wanted}, got {kind!r}", field="content-type")
 
 
-def parse_events(raw: bytes, content_type: str, limit: int) -> list[Any]:
-    """The events of a ``POST /scenes/{id}/events`` body: one JSON object, a JSON list of
-    them, or JSON Lines (``application/x-ndjson``: one object a line, blank lines skipped).
-    More than ``limit`` events is a 413; what is no JSON is a 400 naming the line.
+def parse_events(raw: bytes, content_type: str, limit: int) -> tuple[list[Any], str]:
+    """The events of a ``POST /scenes/{id}/events`` body, and their JSON text as a list.
+
+    The body is one JSON object, a JSON list of them, or JSON Lines
+    (``application/x-ndjson``: one object a line, blank lines skipped). More than ``limit``
+    events is a 413; what is no JSON is a 400 naming the line. The text is the request's
+    own (a single object wrapped, the lines joined), decoded once: the journal stores it
+    instead of encoding the events again, and reading it back gives the same events.
 
     >>> parse_events(b'{"t": 1}\\n\\n{"t": 2}\\n', "application/x-ndjson", 10)
-    [{'t': 1}, {'t': 2}]
+    ([{'t': 1}, {'t': 2}], '[{"t": 1},{"t": 2}]')
     >>> parse_events(b'{"t": 1}', "application/json", 10)
-    [{'t': 1}]
+    ([{'t': 1}], '[{"t": 1}]')
     """
     kind = content_type.split(";")[0].strip().lower()
     if kind in NDJSON:
         events: list[Any] = []
+        lines: list[str] = []
         for i, line in enumerate(raw.split(b"\n")):
             if line.strip():
                 if len(events) >= limit:
                     raise _too_many(limit)
-                events.append(read_json(line, f"events[{len(events)}] (line {i + 1})"))
-        return events
+                field = f"events[{len(events)}] (line {i + 1})"
+                text = _utf8(line, field)
+                events.append(_read_text(text, field))
+                lines.append(text)
+        return events, "[" + ",".join(lines) + "]"
     check_json_type(kind, "application/json or application/x-ndjson")
-    data = read_json(raw)
-    events = data if isinstance(data, list) else [data]
+    text = _utf8(raw, "body")
+    data = _read_text(text, "body")
+    if isinstance(data, list):
+        events, text = data, text.strip()
+    else:
+        events, text = [data], f"[{text.strip()}]"
     if len(events) > limit:
         raise _too_many(limit)
-    return events
-
-
-def batch_text(raw: bytes, content_type: str) -> str:
-    """The JSON text of the list of events that :func:`parse_events` read from ``raw``
-    (call it after that succeeded): the journal stores the request's own text instead of
-    encoding the events again, and reading it back gives the same events, value for value.
-
-    >>> batch_text(b'{"t": 1}\\n\\n{"t": 2}\\n', "application/x-ndjson")
-    '[{"t": 1},{"t": 2}]'
-    >>> batch_text(b'{"t": 1}', "application/json"), batch_text(b'[{"t": 1}]', "")
-    ('[{"t": 1}]', '[{"t": 1}]')
-    """
-    if content_type.split(";")[0].strip().lower() in NDJSON:
-        return "[" + ",".join(line.decode("utf-8") for line in raw.split(b"\n")
-                              if line.strip()) + "]"
-    text = raw.decode("utf-8").strip()
-    return text if text.startswith("[") else f"[{text}]"
+    return events, text
 
 
 def _too_many(limit: int) -> LimitExceeded:
@@ -500,8 +503,8 @@ def create_app(config: ServiceConfig, *, journal: Any = None, restore: bool = Tr
         host = registry.get(scene_id)
         raw = await request.body()
         kind = request.headers.get("content-type", "application/json")
-        events = parse_events(raw, kind, config.limits.events)
-        return await _posted(host, events, batch_text(raw, kind))
+        events, text = parse_events(raw, kind, config.limits.events)
+        return await _posted(host, events, text)
 
     @api.get("/scenes/{scene_id}/expectations", response_model=ExpectationsOut,
              tags=["scenes"])

@@ -294,7 +294,7 @@ class SceneHost:
         after the answer always includes the batch.
 
         ``text``, when given, is ``events`` as the JSON text of a list (the request's own,
-        :func:`kb_expect.service.app.batch_text`): the journal stores it as it is.
+        :func:`kb_expect.service.app.parse_events`): the journal stores it as it is.
         """
         checked = self.check_events_now(events)
         if journal_it and self._journal is not None and checked:

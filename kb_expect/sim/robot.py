@@ -47,6 +47,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from kb_expect.errors import InputError
+from kb_expect.scene.transforms import yaw_quaternion
 from kb_expect.sim.assets import robot_parts
 from kb_expect.sim.world import SimWorld, parse_body_shape, yaw_of
 
@@ -136,7 +137,8 @@ class MobileRobot:
         visual = robot_parts(parsed, self.radius, centre=self.height / 2) \
             if look == "husky" else None
         self.uid = sim.add_body(id, parsed, mass=mass, position=[start[0], start[1], z],
-                                orientation=_yaw_q(yaw), friction=friction, visual=visual)
+                                orientation=yaw_quaternion(yaw).tolist(), friction=friction,
+                                visual=visual)
         # a base that does not tip: huge roll and pitch inertia, the yaw's of a solid disc
         sim.pb.changeDynamics(self.uid, -1, localInertiaDiagonal=[
             1e4, 1e4, 0.5 * mass * self.radius ** 2], physicsClientId=sim.client)
@@ -235,7 +237,8 @@ class MobileRobot:
         self.moving = speed > 0 or turn != 0
         v, _ = pb.getBaseVelocity(self.uid, physicsClientId=c)
         if abs(orn[0]) + abs(orn[1]) > 0.02:  # tilted by more than about 2°: stand it up
-            pb.resetBasePositionAndOrientation(self.uid, pos, _yaw_q(yaw), physicsClientId=c)
+            pb.resetBasePositionAndOrientation(self.uid, pos, yaw_quaternion(yaw).tolist(),
+                                               physicsClientId=c)
         want = (speed * math.cos(yaw), speed * math.sin(yaw))
         if self.max_force is None:
             pb.resetBaseVelocity(self.uid, [want[0], want[1], min(float(v[2]), 0.0)],
@@ -256,6 +259,3 @@ class MobileRobot:
 NOTHING: Any = _UNSET
 """What :meth:`MobileRobot.control` returns in a step with nothing to report."""
 
-
-def _yaw_q(yaw: float) -> list[float]:
-    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]

@@ -19,7 +19,7 @@ import sys
 from typing import Any
 
 from kb_expect.errors import InputError
-from kb_expect.plugins.commands import CommandSet, add_format, wants_json
+from kb_expect.plugins.commands import CommandSet, add_executor, add_format, wants_json
 
 __all__ = ["add_commands", "run_project", "OPTIONS"]
 
@@ -96,15 +96,7 @@ def add_commands(commands: CommandSet) -> None:
                    help="wall-clock seconds one world may take before its worker is ended "
                         "and the world reported as an error, with --executor process "
                         "(default 120)")
-    p.add_argument("--executor", choices=("process", "ray"), default="process",
-                   help="where the worlds are projected: 'process', --jobs worker "
-                        "processes here (the default), or 'ray', Ray tasks (pip install "
-                        "'kb-expect[cluster]'); the output is the same")
-    p.add_argument("--address", metavar="A",
-                   help="with --executor ray: the running Ray cluster to use ('auto' for "
-                        "one started here with 'ray start --head', HOST:PORT, or "
-                        "ray://HOST:10001); default: start a local Ray of --jobs "
-                        "processors")
+    add_executor(p)
     p.add_argument("--resume", metavar="OUT",
                    help="continue an interrupted 'kb-expect project WORLD... > OUT' of the "
                         "same worlds: OUT's lines are kept (each checked against its "

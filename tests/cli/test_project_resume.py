@@ -8,14 +8,13 @@ Every run is a real ``kb-expect project`` subprocess (real PyBullet, the process
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+
+from tests.fleet.helpers import kill_after_lines
 
 pytest.importorskip("pybullet")
 
@@ -63,16 +62,8 @@ def test_a_killed_run_resumed_ends_as_the_bytes_of_an_uninterrupted_run(
         worlds: list[str], whole: bytes, tmp_path: Path) -> None:
     out = tmp_path / "out.jsonl"
     with out.open("wb") as sink:
-        proc = subprocess.Popen([sys.executable, "-m", "kb_expect", "project", *worlds,
-                                 *ARGS], stdout=sink, stderr=subprocess.DEVNULL,
-                                start_new_session=True)
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if out.read_bytes().count(b"\n") >= 2:
-                break
-            time.sleep(0.005)
-        os.killpg(proc.pid, signal.SIGKILL)  # the command and its workers
-        proc.wait()
+        kill_after_lines([sys.executable, "-m", "kb_expect", "project", *worlds, *ARGS], out,
+                         stdout=sink, stderr=subprocess.DEVNULL)
     kept = out.read_bytes()
     assert 2 <= kept.count(b"\n") < 6, "the kill came too late to test a resume"
     assert whole.startswith(kept)

@@ -8,8 +8,12 @@ import contextlib
 import importlib
 import io
 import json
+import os
 import shutil
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -102,3 +106,18 @@ def bag_tests(name: str) -> ModuleType:
         return importlib.import_module(f"bags.{name}")
     finally:
         sys.path.remove(tests)
+
+
+def kill_after_lines(cmd: list[str], watched: Path, lines: int = 2, **popen: Any) -> None:
+    """Run ``cmd`` in a session of its own until ``watched`` holds ``lines`` complete lines
+    (or the command ends, or 120 s pass), then SIGKILL its whole process group: the command
+    and its workers, as a crash or the OOM killer would end them. ``popen`` goes to
+    :class:`subprocess.Popen` (``stdout=...``)."""
+    proc = subprocess.Popen(cmd, start_new_session=True, **popen)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if watched.exists() and watched.read_bytes().count(b"\n") >= lines:
+            break
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()

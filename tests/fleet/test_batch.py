@@ -6,11 +6,8 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -18,7 +15,15 @@ import pytest
 from kb_expect.fleet.executor import Done, Failed
 from kb_expect.fleet.process import ProcessExecutor
 
-from .helpers import box, cli, killer_module, replay_pair, small_fleet, write_world
+from .helpers import (
+    box,
+    cli,
+    kill_after_lines,
+    killer_module,
+    replay_pair,
+    small_fleet,
+    write_world,
+)
 
 SOURCES = ("--source", "naive_physics")
 
@@ -176,16 +181,9 @@ def test_resume_after_a_kill_gives_the_lines_of_an_uninterrupted_run(tmp_path: P
     whole = (tmp_path / "whole" / "results.jsonl").read_bytes()
     assert whole.count(b"\n") == 12
     cut = tmp_path / "cut"
-    proc = subprocess.Popen([*args, str(cut)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
     results = cut / "results.jsonl"
-    while time.monotonic() < deadline and proc.poll() is None:
-        if results.exists() and results.read_bytes().count(b"\n") >= 2:
-            break
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGKILL)  # the command and its workers
-    proc.wait()
+    kill_after_lines([*args, str(cut)], results, stdout=subprocess.DEVNULL,
+                     stderr=subprocess.DEVNULL)
     kept = results.read_bytes()
     assert 2 <= kept.count(b"\n") < 12, "the kill came too late to test a resume"
     assert whole.startswith(kept)
