@@ -47,14 +47,34 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, Protocol
 
+from kb_expect.errors import InputError
+
 __all__ = ["Done", "Failed", "OverBudget", "Outcome", "Executor", "in_order", "failure_text",
-           "RETRIES", "EXECUTORS"]
+           "RETRIES", "EXECUTORS", "check_executor"]
 
 RETRIES = 1
 """How many times an item whose worker was lost is run again before it is reported."""
 
 EXECUTORS = ("process", "ray")
 """The names ``--executor`` takes."""
+
+
+def check_executor(name: str, address: str | None) -> None:
+    """Refuse an ``--executor`` that is not one of :data:`EXECUTORS`, and an ``--address``
+    with any executor but Ray, naming the option.
+
+    >>> check_executor("process", "auto")
+    Traceback (most recent call last):
+    ...
+    kb_expect.errors.InputError: --address: is for --executor ray only (the process pool \
+runs on this machine)
+    """
+    if name not in EXECUTORS:
+        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}",
+                         field="--executor")
+    if address is not None and name != "ray":
+        raise InputError("is for --executor ray only (the process pool runs on this "
+                         "machine)", field="--address")
 
 
 @dataclass(frozen=True, slots=True)

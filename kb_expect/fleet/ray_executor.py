@@ -56,6 +56,7 @@ from collections.abc import Callable, Generator, Sequence
 from types import TracebackType
 from typing import Any
 
+from kb_expect.base.checks import check_int
 from kb_expect.base.extras import require
 from kb_expect.errors import InputError, SourceError
 from kb_expect.fleet.executor import RETRIES, Done, Failed, Outcome, failure_text
@@ -139,11 +140,7 @@ class RayExecutor:
 
     def __init__(self, jobs: int = 1, *, address: str | None = None,
                  chunk: int | None = None) -> None:
-        if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int)
-                                  or chunk < 1):
-            raise InputError(f"must be a whole number of at least 1, got {chunk!r}",
-                             field="chunk")
-        self._chunk = chunk
+        self._chunk = None if chunk is None else check_int(chunk, "chunk", minimum=1)
         self._jobs = max(1, int(jobs))
         self._address = _check_address(address)
         self._ray: Any = None

@@ -38,10 +38,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from kb_expect.base.checks import check_int
 from kb_expect.base.files import os_problem, output_folder
 from kb_expect.errors import InputError
 from kb_expect.fleet.batch import KINDS, Job, run_job
-from kb_expect.fleet.executor import EXECUTORS, Executor, Failed, in_order
+from kb_expect.fleet.executor import Executor, Failed, check_executor, in_order
 from kb_expect.fleet.inputs import BatchInput, gather
 from kb_expect.runtime.progress import Progress
 from kb_expect.tree.display import dumps
@@ -66,15 +67,9 @@ def make_executor(name: str, *, jobs: int = 1, address: str | None = None) -> Ex
     ...
     kb_expect.errors.InputError: --executor: must be one of process, ray, got 'threads'
     """
-    if name not in EXECUTORS:
-        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}",
-                         field="--executor")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise InputError(f"must be a whole number of at least 1, got {jobs!r}", field="--jobs")
+    check_executor(name, address)
+    check_int(jobs, "--jobs", minimum=1)
     if name == "process":
-        if address is not None:
-            raise InputError("is for --executor ray only (the process pool runs on this "
-                             "machine)", field="--address")
         from kb_expect.fleet.process import ProcessExecutor
 
         return ProcessExecutor(jobs)

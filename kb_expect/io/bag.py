@@ -84,7 +84,7 @@ from kb_expect.base.extras import require
 from kb_expect.base.files import check_path_text, os_problem
 from kb_expect.base.limits import limits
 from kb_expect.errors import BagError, InputError
-from kb_expect.io.events import Event, _from_dict, apply_event, read_events
+from kb_expect.io.events import Event, apply_event, event_from_dict, read_events
 from kb_expect.io.topics import Topic, TopicMap, read_topic_map, ros2_type
 from kb_expect.scene.graph import FLOOR_ID, SceneGraph
 
@@ -543,12 +543,7 @@ class _Converter:
                                                  else set())
 
     def resolve(self, frame: str, topic: str, index: int) -> Tf | None:
-        tf = self.buffer.resolve(frame)
-        if tf is None:
-            self.needed.setdefault(frame, (topic, index))
-        else:
-            self.resolved.add(frame)
-        return tf
+        return self._resolved(self.buffer.resolve(frame), frame, (topic, index))
 
     def events(self, items: list[Item]) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
         """(event dict, where each field came from) for each group of messages."""
@@ -904,10 +899,9 @@ def _checked_events(bag: Path, scene: SceneGraph, topics: TopicMap, *, apply: bo
     converter = _Converter(reader, scene)
     last: float | None = None
     bounds = limits()  # asked once, as read_events does for a file's lines
-    pose_bound = bounds.coordinate
     for event, origin in converter.events(reader.items()):
         try:
-            checked = _from_dict(event, scene, last, bounds, pose_bound)  # event_from_dict
+            checked = event_from_dict(event, scene, last_t=last, bounds=bounds)
         except InputError as exc:
             topic, index = _source_of(exc.field, origin)
             raise reader.error(f"gives an event that is refused: {exc.render()}",

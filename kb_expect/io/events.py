@@ -222,9 +222,9 @@ def event_from_dict(event: Mapping[str, Any], scene: SceneGraph, *,
     kb_expect.errors.InputError: context.at: must be JSON data (a mapping, a list, a string, \
 a number, a boolean or None), got object
     """
-    current = limits()
-    return _from_dict(event, scene, last_t, current if bounds is None else bounds,
-                      current.coordinate)
+    if bounds is None:
+        bounds = limits()
+    return _from_dict(event, scene, last_t, bounds, bounds.coordinate)
 
 
 def _from_dict(event: Mapping[str, Any], scene: SceneGraph, last_t: float | None,

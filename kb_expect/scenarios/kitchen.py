@@ -71,6 +71,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from kb_expect.scenarios.base import ProgressCallback
+from kb_expect.scene.transforms import yaw_quaternion
 from kb_expect.sim.harness import Harness
 from kb_expect.sim.recording import Recording
 
@@ -232,8 +233,8 @@ def kitchen_world(rng: np.random.Generator) -> dict[str, Any]:
             "pose": {"position": [round(float(tx + spec["at"][0] + dx), 4),
                                   round(float(ty + spec["at"][1] + dy), 4),
                                   round(TABLE_TOP + height / 2 + 0.001, 4)],
-                     "orientation": [0.0, 0.0, round(math.sin(float(yaw) / 2), 6),
-                                     round(math.cos(float(yaw) / 2), 6)]},
+                     "orientation": [round(v, 6) for v in
+                                     yaw_quaternion(float(yaw)).tolist()]},
             "shape": spec["shape"], "mass": spec["mass"],
             "friction": spec.get("friction", OBJECT_FRICTION)})
     return {

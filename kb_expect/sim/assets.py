@@ -48,12 +48,11 @@ import numpy as np
 from kb_expect.base.extras import require
 from kb_expect.errors import InputError
 from kb_expect.scene.shapes import Box, Compound, Cylinder, Shape, Sphere
-from kb_expect.scene.transforms import Pose, quaternion_to_matrix
+from kb_expect.scene.transforms import Pose, quaternion_to_matrix, yaw_quaternion
 
 __all__ = ["VisualPart", "data_path", "humanoid_parts", "husky_parts", "robot_parts",
-           "table_parts", "visual_shape", "apply_textures", "LOOKS"]
+           "table_parts", "visual_shape", "apply_textures"]
 
-LOOKS = ("asset", "shape", "hidden")
 """How a body can look: its real asset, its SPEC shape, or not at all."""
 
 SKIN = (0.87, 0.68, 0.55, 1.0)
@@ -257,7 +256,7 @@ def husky_parts(length: float, *, ground: float = 0.0) -> list[VisualPart]:
     for name, (x, y, z), rgba, yaw in _HUSKY_MESHES:
         parts.append(VisualPart(
             "mesh", (), (x * s, y * s, ground + (z + _HUSKY_CHASSIS_UP) * s),
-            (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
+            tuple(yaw_quaternion(yaw).tolist()),
             rgba, file=_asset(f"husky/meshes/{name}"),  # type: ignore[arg-type]
             scale=(s, s, s), bottom=ground, top=ground + _HUSKY_TOP * s))
     return parts

@@ -39,6 +39,7 @@ from collections.abc import Callable, Iterable, MutableMapping, Sequence
 from typing import Any, Self
 
 from kb_expect.errors import InputError
+from kb_expect.scene.transforms import yaw_quaternion
 from kb_expect.sim.assets import humanoid_parts
 from kb_expect.sim.world import SimWorld
 
@@ -207,7 +208,7 @@ class Person:
                 break
             self._queue.popleft()  # done: the next action starts in the same step
         pb, c = self.sim.pb, self.sim.client
-        q = [0.0, 0.0, math.sin(self.heading / 2), math.cos(self.heading / 2)]
+        q = yaw_quaternion(self.heading).tolist()
         pb.resetBasePositionAndOrientation(self.uid, [self.x, self.y, self.height / 2], q,
                                            physicsClientId=c)
         if self.look_uid is not None:

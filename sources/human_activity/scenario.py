@@ -48,6 +48,7 @@ import yaml
 from kb_expect.errors import InputError
 from kb_expect.io.bundled import bundled_file
 from kb_expect.io.world import load_world
+from kb_expect.scene.transforms import yaw_quaternion
 from kb_expect.sim.recording import Recording
 
 from .generator import (
@@ -309,8 +310,7 @@ def render_kitchen(world: Mapping[str, Any], people: Mapping[str, tuple[float, f
         out: dict[str, np.ndarray] = {}
         for name, (x, y) in people.items():
             yaw = _heading(float(x), float(y), regions, room)
-            sim.move_visual("person", [x, y, 0.0], [0.0, 0.0, math.sin(yaw / 2),
-                                                     math.cos(yaw / 2)])
+            sim.move_visual("person", [x, y, 0.0], yaw_quaternion(yaw).tolist())
             out[name] = snapshot(sim, [cx, room[1] - 2.6, 4.2], [cx, cy + 0.3, 0.3],
                                  width=width, height=height, fov=58.0,
                                  light=[1.0, -2.0, 4.0])

@@ -312,11 +312,7 @@ def run_projection(paths: Sequence[str], config: Any, *, jobs: int = 1,
     worlds after them projected, and their lines appended to it instead of printed on
     ``out`` (which gets nothing); the status is that of all the lines, old and new."""
     budget = BUDGET if budget is None else check_number(budget, "budget", positive=True)
-    if executor not in ("process", "ray"):
-        raise InputError(f"must be one of process, ray, got {executor!r}", field="--executor")
-    if address is not None and executor != "ray":
-        raise InputError("is for --executor ray only (the process pool runs on this "
-                         "machine)", field="--address")
+    fleet.check_executor(executor, address)
     status = 0
     todo = list(paths)
     with contextlib.ExitStack() as stack:
