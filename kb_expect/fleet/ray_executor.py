@@ -123,6 +123,26 @@ def _check_address(address: str | None) -> str | None:
     return text
 
 
+def _stop_autoscaler(ray: Any) -> None:
+    """Kill the autoscaler monitor of the local Ray this process started, before
+    :func:`ray.shutdown`. ``ray.shutdown`` stops its processes one after another, each
+    with ``SIGTERM`` and up to a second's wait before ``SIGKILL``; the monitor (a
+    single-node Ray's autoscaler, with nothing to save) does not end on ``SIGTERM`` within
+    that second, so the wait cost every run a second (measured: 1.01 s of the 1.40 s
+    shutdown). Ray keeps its processes in a private table; if that table is not there (another
+    Ray version), nothing is done and the shutdown is Ray's own."""
+    node = getattr(getattr(getattr(ray, "_private", None), "worker", None), "_global_node", None)
+    processes = getattr(node, "all_processes", None)
+    if not isinstance(processes, dict):
+        return
+    for info in processes.get("monitor", ()):
+        process = getattr(info, "process", None)
+        with contextlib.suppress(Exception):
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait(timeout=5)
+
+
 class RayExecutor:
     """Runs a function on many items as Ray tasks (see the module docstring).
 
@@ -236,6 +256,8 @@ class RayExecutor:
         ray, self._ray = self._ray, None
         if ray is not None and self._owned:
             self._owned = False
+            if self._address is None:
+                _stop_autoscaler(ray)
             with contextlib.suppress(Exception):
                 ray.shutdown()
         self._remove_temp()

@@ -31,8 +31,11 @@ SOURCES = ("--source", "naive_physics")
 
 
 def ray_processes() -> list[str]:
-    """The command lines of the Ray daemons running on this machine."""
-    found = subprocess.run(["pgrep", "-fa", "raylet|gcs_server"], capture_output=True,
+    """The command lines of the Ray daemons running on this machine: the raylet, the GCS
+    and Ray's Python helpers (the autoscaler monitor, which the executor kills itself,
+    the dashboard, the log monitor and the agents)."""
+    found = subprocess.run(["pgrep", "-fa", "raylet|gcs_server|ray/autoscaler/|ray/dashboard/"
+                            "|log_monitor.py|runtime_env/agent"], capture_output=True,
                            text=True).stdout.splitlines()
     return [line for line in found if "pgrep" not in line]
 
@@ -50,6 +53,22 @@ def test_a_local_ray_of_its_own_is_started_and_shut_down(tmp_path: Path) -> None
     line = (tmp_path / "out" / "results.jsonl").read_text()
     assert line.startswith(f'{{"id": "{good}", "world": "{good}", "final_normality": null')
     assert ray_processes() == []  # the command shut down the Ray it started
+
+
+def test_the_executor_s_own_ray_leaves_no_process_of_it_behind() -> None:
+    # before the module's Ray starts; in this process, so its helpers can be seen
+    assert ray_processes() == []
+    executor = RayExecutor(1)
+    try:
+        executor.start()
+        running = ray_processes()
+        assert any("monitor.py" in line and "log_monitor" not in line for line in running)
+        assert any("raylet" in line for line in running)
+        assert sorted(o.value for o in executor.run(abs, [-1, -2]) if isinstance(o, Done)) \
+            == [1, 2]
+    finally:
+        executor.close()
+    assert ray_processes() == []  # the monitor too, which close() kills before shutdown
 
 
 @pytest.fixture(scope="module")
