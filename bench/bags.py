@@ -17,12 +17,20 @@ convert, read, ...: on a shared machine, other work then slows both alike), noth
 written to disk:
 
 - ``read``: ``rosbags.highlevel.AnyReader`` opens the bag and deserializes every message
-  of those topics: the floor any converter built on ``rosbags`` stands on;
+  of those topics: the floor of a converter that deserializes with ``rosbags``;
 - ``convert``: :func:`kb_expect.io.bag.convert`, what ``convert-bag`` runs, consumed to the
-  end: reading, deserializing, sorting by header stamp, the TF buffer, building the events
+  end: reading, decoding, sorting by header stamp, the TF buffer, building the events
   and checking each against the world's scene (:func:`kb_expect.io.events.event_from_dict`)
   and applying it, as an events file's lines are. The JSON lines are not written (that is
-  ``json.dumps`` and the disk, not the conversion).
+  ``json.dumps`` and the disk, not the conversion). The decoding is
+  :mod:`kb_expect.io.wire`'s: the bench's types are the standard ones, read from their
+  bytes into the reader's tuples at about 2.0-2.3 µs a message, against 7.0-7.5 µs for
+  ``rosbags``' deserialization and the taking apart of its objects (the bench's 50,000
+  messages, held in memory and decoded both ways, best of five). That
+  saving pays for the sorting, the TF buffer and the checks, which is why ``convert`` comes
+  close to ``read``; a bag whose definitions differ from the standard ones (an older
+  ``vision_msgs``) is deserialized by ``rosbags``, and its ratio is the 1.6-2.0 of
+  ``rosbags``' decoding (measured before the fast path, 2026-12-17).
 
 ``ratio`` is ``convert`` time over ``read`` time (target: at most 2). Run:
 ``python bench/bags.py [--messages N | --quick] [--storage S] [--seed K]``; prints one JSON

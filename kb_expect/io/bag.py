@@ -4,7 +4,10 @@ A robot running ROS records what it perceived as a bag; :func:`bag_events` turns
 the event stream that ``kb-expect replay`` feeds the monitor, as if it had been written as an
 events file. A :mod:`topic map <kb_expect.io.topics>` says which topic carries what. The
 ``rosbags`` library (pure Python; the extra ``bags``: ``pip install 'kb-expect[bags]'``)
-reads the bag, with the message definitions the bag holds.
+reads the bag, with the message definitions the bag holds. The map's types are decoded
+from their bytes by :mod:`kb_expect.io.wire` where the bag defines them in the standard
+way (the same values as ``rosbags``' objects, without building them); anything else is
+deserialized by ``rosbags``.
 
 What a bag is: a ROS 2 bag folder (with its ``metadata.yaml``), a lone ``.db3`` or ``.mcap``
 file, or a ROS 1 ``.bag`` file (:func:`is_bag`).
@@ -84,8 +87,10 @@ from kb_expect.base.extras import require
 from kb_expect.base.files import check_path_text, os_problem
 from kb_expect.base.limits import limits
 from kb_expect.errors import BagError, InputError
+from kb_expect.io import wire
 from kb_expect.io.events import Event, apply_event, event_from_dict, read_events
 from kb_expect.io.topics import Topic, TopicMap, read_topic_map, ros2_type
+from kb_expect.io.wire import RawExtractor
 from kb_expect.scene.graph import FLOOR_ID, SceneGraph
 
 __all__ = ["BAG_SUFFIXES", "is_bag", "check_bag", "bag_typestore", "bag_events",
@@ -452,15 +457,11 @@ class _Reader:
         specs = [self.map.topics[n] for n in self.names]
         counts = [0] * len(self.names)
         use_header = self.map.stamp == "header"
-        # what AnyReader.deserialize calls, without its two calls a message: the type
-        # store the reader filled with the bag's definitions (its errors are caught below)
-        store = reader.typestore
-        deserialize = store.deserialize_cdr if reader.is2 else store.deserialize_ros1
         items: list[Item] = []
-        append = items.append
         seq = 0
         by_connection = {c.id: number[c.topic] for c in wanted}
-        extract = [_extractor(spec, use_header, append) for spec in specs]
+        read = {c.id: self._message_reader(reader, c, specs[number[c.topic]], use_header,
+                                           items.append) for c in wanted}
         decoding = False
         ti = index = -1
         try:
@@ -469,7 +470,7 @@ class _Reader:
                 index = counts[ti]
                 counts[ti] = index + 1
                 decoding = True
-                seq = extract[ti](deserialize(raw, conn.msgtype), receive, ti, index, seq)
+                seq = read[conn.id](raw, receive, ti, index, seq)
                 decoding = False
         except Exception as exc:
             if decoding:
@@ -481,6 +482,43 @@ class _Reader:
                              f"topics): {_problem(exc)}", index=total) from None
         items.sort()  # by time, then by sequence (unique: the payloads are never compared)
         return items
+
+
+    @staticmethod
+    def _message_reader(reader: Any, connection: Any, topic: Topic, use_header: bool,
+                        append: Callable[[Item], None]) -> RawExtractor:
+        """What reads a message of ``connection`` from its bytes: the topic's
+        :data:`Extractor` on what ``rosbags`` deserialized (with the type store the reader
+        filled with the bag's definitions, as ``AnyReader.deserialize`` does, less its two
+        calls a message), or, for a type of :data:`kb_expect.io.wire.FAST_TYPES` that the
+        bag defines in the standard way, :func:`kb_expect.io.wire.raw_extractor` (the same
+        items, without the message objects)."""
+        store = reader.typestore
+        deserialize = store.deserialize_cdr if reader.is2 else store.deserialize_ros1
+        extract = _extractor(topic, use_header, append)
+        msgtype = connection.msgtype
+
+        def through_rosbags(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
+            return extract(deserialize(raw, msgtype), receive, ti, index, seq)
+
+        ros1 = not reader.is2
+        if (topic.role in wire.FAST_TYPES.get(topic.type, ())
+                and wire.standard_definition(store, _reference_store(ros1), msgtype,
+                                            ros1=ros1)):
+            return wire.raw_extractor(topic, use_header, append, fallback=through_rosbags,
+                                     static_time=_STATIC, ros1=ros1)
+        return through_rosbags
+
+
+_REFERENCE: dict[bool, Any] = {}
+
+
+def _reference_store(ros1: bool) -> Any:
+    """The type store of :func:`bag_typestore` (ROS 1's with ``ros1``), made once: the
+    standard definitions a bag's own are compared with."""
+    if ros1 not in _REFERENCE:
+        _REFERENCE[ros1] = bag_typestore(ros1)
+    return _REFERENCE[ros1]
 
 
 def _problem(exc: BaseException) -> str:
