@@ -36,6 +36,13 @@ written to disk:
 ``python bench/bags.py [--messages N | --quick] [--storage S] [--seed K]``; prints one JSON
 line.
 
+Measured here (2026-12-17, ``kb_expect.io.wire`` in place, load 1.4-1.6): 200,000 messages,
+``ratio`` 1.23 in sqlite3 (100,329 messages/s converted against 123,415 read), 1.22 in
+MCAP and 1.16 in ROS 1; ``--quick`` (20,000) 1.02-1.07 in all three. The bigger bag's ratio
+is higher; why was not measured (the messages kept for the sort grow with the bag, and
+their sort is not linear). Before the fast path: 1.62-2.0 (sqlite3), 1.32 (MCAP, quick),
+1.59-1.78 (ROS 1, quick).
+
 Where the figure does not hold: the messages are small (a detection of one object, two
 people); big detection arrays or long paths cost more in both timings, the conversion more
 so, as it checks every pose of an event. The bag is in a temporary folder (the page cache:

@@ -6,7 +6,7 @@ throughput of ``kb-expect batch check``. One JSON line.
     objects, each world's objects shifted by up to 1 cm by a generator seeded with the
     world's number), ``--samples 8``, projected by ``kb-expect project --jobs 2`` with
     ``--executor process`` and with ``--executor ray`` (a local Ray of 2 processors that
-    the command starts and shuts down: its start-up, about 4 to 10 s here, is in the time),
+    the command starts and shuts down: its start and stop, about 3 s here, are in the time),
     and with ``--executor ray --address`` of a Ray already running (``ray start --head
     --num-cpus 2`` on 127.0.0.1 before the timing, ``ray stop`` after it: how a fleet runs,
     its Ray up before the day's checks). Each run is a fresh ``kb-expect`` process, timed from
@@ -26,19 +26,29 @@ Which ratio the target is for: the issue does not say whether Ray's own start-up
 ``ratio_attached`` is the one held to 1.15. It is the executor's own cost, with the Ray
 running as a fleet runs it: started once, with ``ray start --head``, and joined by every
 check. ``ratio`` is reported beside it. On this 2-core machine a Ray that the command starts
-itself costs about 3.8 s that no size of the run changes: ``ray.init`` about 2.4 s (the
-GCS, the raylet and five Python helpers, which ``ray.init`` cannot leave out) and
-``ray.shutdown`` about 1.4 s (the processes killed and waited for one after another).
-That is a quarter of this run's 14-16 s.
+itself costs about 3.2 s that no size of the run changes: ``import ray`` about 0.4 s,
+``ray.init`` 2.4-3.5 s (the GCS, the dashboard's API server, which ``ray.init`` waits for
+before it starts the raylet, the raylet and its agents: nothing ``ray.init`` lets one leave
+out) and ``ray.shutdown`` 0.15-0.4 s. The shutdown took 1.4 s before the executor killed
+Ray's autoscaler monitor itself (:func:`kb_expect.fleet.ray_executor._stop_autoscaler`),
+instead of letting ``ray.shutdown`` wait a second for it to end.
 
-Measured here (2026-12-17, load 1.3-2.0, three runs): the pool 14.13-15.74 s; Ray
-attached 14.98-16.49 s, ``ratio_attached`` 0.952-1.104; Ray started by the command
-18.56-20.97 s, ``ratio`` 1.18-1.335; the outputs identical bytes. Before Ray ran its work in
-chunks (:data:`kb_expect.fleet.ray_executor.MAX_CHUNK`), ``ratio_attached`` was 1.16-1.19
-and ``ratio`` 1.31-1.40.
+How the runs are timed: ``--rounds`` (3) rounds, each a run of the pool, of Ray started by the
+command and of Ray attached, in turn; the best of each kind is compared (``all_s`` gives
+every run). The host's speed changes from minute to minute: the same pool run took 14.6 s
+and 19.9 s one after the other, so one run of each is not a comparison.
 
-Run: ``python bench/fleet.py`` (several minutes on two cores), ``python bench/fleet.py
---quick`` (20 worlds, 200 for batch: the smoke run).
+Measured here (2026-12-17, load 1.4-2.1): three rounds, best of each: the pool 14.34 s,
+Ray attached 15.26 s, ``ratio_attached`` **1.064**; Ray started by the command 17.76 s,
+``ratio`` 1.238; outputs identical bytes. Single runs earlier that hour, after the
+autoscaler change: ``ratio_attached`` 1.052 and 0.956, ``ratio`` 1.228, 1.117 and 1.533.
+Before that change ``ratio`` was 1.18-1.335 (three runs); before Ray ran its work in chunks
+(:data:`kb_expect.fleet.ray_executor.MAX_CHUNK`), ``ratio_attached`` was 1.16-1.19 and
+``ratio`` 1.31-1.40. ``batch check``: 190.6-201.5 worlds/s (four runs), 200 of 2,000
+unusual (the floating ones).
+
+Run: ``python bench/fleet.py [--rounds N]`` (about 4 minutes on two cores), ``python
+bench/fleet.py --quick`` (20 worlds, 200 for batch, one round: the smoke run).
 """
 
 from __future__ import annotations
@@ -139,22 +149,30 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=400)
     parser.add_argument("--samples", type=int, default=8)
     parser.add_argument("--batch-worlds", type=int, default=2000)
-    parser.add_argument("--quick", action="store_true", help="20 worlds, 200 for batch")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="runs of each executor, in turn; the best of each is compared")
+    parser.add_argument("--quick", action="store_true",
+                        help="20 worlds, 200 for batch, one round")
     args = parser.parse_args()
     if args.quick:
-        args.worlds, args.batch_worlds = 20, 200
+        args.worlds, args.batch_worlds, args.rounds = 20, 200, 1
     with tempfile.TemporaryDirectory(prefix="kb_fleet_") as tmp:
         root = Path(tmp)
         worlds = [str(p) for p in write_tabletops(root / "tabletops", args.worlds)]
         project = ["project", *worlds, "--samples", str(args.samples), "--jobs", "2"]
-        pool_s, pool_out, pool_load = timed([*project, "--executor", "process"])
-        ray_s, ray_out, ray_load = timed([*project, "--executor", "ray"])
-        address, env = running_ray()
-        try:
-            att_s, att_out, att_load = timed([*project, "--executor", "ray", "--address",
-                                              address], env=env)
-        finally:
-            stop_ray(env)
+        runs: dict[str, list[tuple[float, bytes, list[float]]]] = {
+            "process": [], "ray": [], "attached": []}
+        for _ in range(args.rounds):  # in turn, so that a slow spell of the host hits all
+            runs["process"].append(timed([*project, "--executor", "process"]))
+            runs["ray"].append(timed([*project, "--executor", "ray"]))
+            address, env = running_ray()
+            try:
+                runs["attached"].append(timed([*project, "--executor", "ray", "--address",
+                                               address], env=env))
+            finally:
+                stop_ray(env)
+        best = {kind: min(r[0] for r in done) for kind, done in runs.items()}
+        outputs = {r[1] for done in runs.values() for r in done}
         small = write_small_worlds(root / "small", args.batch_worlds)
         batch_s, _, batch_load = timed(["batch", "check", str(small), "--source", "geometry",
                                         "--source", "naive_physics", "--jobs", "2",
@@ -165,13 +183,16 @@ def main() -> None:
     print(json.dumps({
         "bench": "fleet", "cpus": os.cpu_count(), "quick": args.quick,
         "project": {"worlds": args.worlds, "samples": args.samples, "jobs": 2,
-                    "process_s": round(pool_s, 2), "ray_s": round(ray_s, 2),
-                    "ray_attached_s": round(att_s, 2),
-                    "ratio": round(ray_s / pool_s, 3),
-                    "ratio_attached": round(att_s / pool_s, 3), "target_ratio": 1.15,
-                    "identical": pool_out == ray_out == att_out,
-                    "lines": pool_out.count(b"\n"), "load_process": pool_load,
-                    "load_ray": ray_load, "load_ray_attached": att_load},
+                    "rounds": args.rounds, "process_s": round(best["process"], 2),
+                    "ray_s": round(best["ray"], 2),
+                    "ray_attached_s": round(best["attached"], 2),
+                    "ratio": round(best["ray"] / best["process"], 3),
+                    "ratio_attached": round(best["attached"] / best["process"], 3),
+                    "target_ratio": 1.15, "identical": len(outputs) == 1,
+                    "lines": runs["process"][0][1].count(b"\n"),
+                    "all_s": {kind: [round(r[0], 2) for r in done]
+                              for kind, done in runs.items()},
+                    "load": {kind: [r[2] for r in done] for kind, done in runs.items()}},
         "batch_check": {"worlds": args.batch_worlds, "seconds": round(batch_s, 2),
                         "worlds_per_s": round(args.batch_worlds / batch_s, 1),
                         "unusual": unusual, "lines": len(lines), "load": batch_load}}))

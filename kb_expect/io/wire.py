@@ -194,6 +194,11 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
         first, to4, to8, header, string, end = 4, _to4, _to8, _header, _string, _end
     cdr = not ros1
 
+    def sequence(raw: bytes, pos: int) -> tuple[int, int]:
+        """A sequence's count at ``pos`` (aligned), and where its elements start."""
+        pos = to4(pos)
+        return _U32(raw, pos)[0], pos + 4
+
     def other(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
         if fallback is None:
             raise WireError("not little-endian CDR")
@@ -213,8 +218,7 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
         def tf(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
             if cdr and raw[:2] != _LITTLE:
                 return other(raw, receive, ti, index, seq)
-            count = _U32(raw, first)[0]
-            pos = first + 4
+            count, pos = sequence(raw, first)
             for _ in range(count):
                 sec, nanosec, frame, pos = header(raw, to4(pos))
                 child, pos = string(raw, to4(pos))
@@ -234,14 +238,10 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
                 return other(raw, receive, ti, index, seq)
             sec, nanosec, frame, pos = header(raw, first)
             flat: list[Any] = [stamp(sec, nanosec, receive), seq, ti, index, role]
-            pos = to4(pos)
-            count = _U32(raw, pos)[0]
-            pos += 4
+            count, pos = sequence(raw, pos)
             for _ in range(count):
                 _, _, det_frame, pos = header(raw, to4(pos))
-                pos = to4(pos)
-                results = _U32(raw, pos)[0]
-                pos += 4
+                results, pos = sequence(raw, pos)
                 best_class: str | None = None
                 best_score = 0.0
                 best_pose: tuple[float, ...] = ()
@@ -292,9 +292,7 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
             if cdr and raw[:2] != _LITTLE:
                 return other(raw, receive, ti, index, seq)
             sec, nanosec, frame, pos = header(raw, first)
-            pos = to4(pos)
-            count = _U32(raw, pos)[0]
-            pos += 4
+            count, pos = sequence(raw, pos)
             flat: list[Any] = [stamp(sec, nanosec, receive), seq, ti, index, role, frame]
             for _ in range(count):
                 pos = to8(pos)
@@ -309,9 +307,7 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
             if cdr and raw[:2] != _LITTLE:
                 return other(raw, receive, ti, index, seq)
             sec, nanosec, frame, pos = header(raw, first)
-            pos = to4(pos)
-            count = _U32(raw, pos)[0]
-            pos += 4
+            count, pos = sequence(raw, pos)
             flat: list[Any] = [stamp(sec, nanosec, receive), seq, ti, index, role, frame]
             for _ in range(count):
                 _, _, pose_frame, pos = header(raw, to4(pos))

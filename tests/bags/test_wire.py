@@ -45,9 +45,6 @@ pytest.importorskip("rosbags", reason="the bag input needs the bags extra (rosba
 
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
-from rosbags.rosbag2 import StoragePlugin  # noqa: E402
-from rosbags.rosbag2 import Writer as Writer2  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 
 from kb_expect.errors import BagError  # noqa: E402
@@ -65,7 +62,7 @@ from kb_expect.io.wire import FAST_TYPES, WireError, raw_extractor, standard_def
 from kb_expect.io.world import load_world  # noqa: E402
 
 from .scenario import TOPICS, records  # noqa: E402
-from .writing import SEC, T0, Messages, Record, bag_path, write_bag  # noqa: E402
+from .writing import SEC, T0, Messages, Record, bag_path, write_bag, write_raw_bag  # noqa: E402
 
 WORLD = Path(__file__).parent / "home.yaml"
 TF, DET = "tf2_msgs/msg/TFMessage", "vision_msgs/msg/Detection3DArray"
@@ -621,30 +618,6 @@ def to_ros1_hypothesis(msg: Any, store: Any) -> Any:
         results=[S[HYPOTHESIS](id=r.hypothesis.class_id, score=r.hypothesis.score, pose=r.pose)
                  for r in d.results]) for d in msg.detections]
     return S[DET](header=msg.header, detections=dets)
-
-
-def write_raw_bag(path: Path, storage: str, rows: list[tuple[Record, Any, bytes | None]]
-                  ) -> Path:
-    """A bag of ``rows`` (ROS 2, or ROS 1 for ``ros1``: give ``path`` a ``.bag`` suffix):
-    each record's connection defined by its store, its data the given bytes (``None``: the
-    record's message serialized in the bag's format)."""
-    ros1 = storage == "ros1"
-    if ros1:
-        writer: Any = Writer1(path)
-    else:
-        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        writer = Writer2(path, version=9, storage_plugin=plugin)
-    with writer:
-        conns: dict[str, Any] = {}
-        for record, store, data in rows:
-            if record.topic not in conns:
-                conns[record.topic] = writer.add_connection(record.topic, record.type,
-                                                            typestore=store)
-            if data is None:
-                data = bytes(store.serialize_ros1(record.msg, record.type) if ros1 else
-                             store.serialize_cdr(record.msg, record.type))
-            writer.write(conns[record.topic], record.receive, data)
-    return path
 
 
 @pytest.mark.parametrize("storage", STORAGES)

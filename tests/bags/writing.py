@@ -120,21 +120,31 @@ class Messages:
 def write_bag(path: Path, records: Sequence[Record], storage: str) -> Path:
     """Write ``records`` (in their order) as a bag at ``path``: a ROS 2 folder (``sqlite3``
     or ``mcap``) or a ROS 1 file (``ros1``: give ``path`` a ``.bag`` suffix)."""
-    msgs = Messages(ros1=storage == "ros1")
-    store = msgs.store
-    if storage == "ros1":
+    store = Messages(ros1=storage == "ros1").store
+    return write_raw_bag(path, storage, [(r, store, None) for r in records])
+
+
+def write_raw_bag(path: Path, storage: str,
+                  rows: Sequence[tuple[Record, Any, bytes | None]]) -> Path:
+    """A bag of ``rows`` (as :func:`write_bag`), each ``(record, store, data)``: the
+    record's connection defined by ``store``, its data the given bytes (``None``: the
+    record's message serialized in the bag's format)."""
+    ros1 = storage == "ros1"
+    if ros1:
         writer: Any = Writer1(path)
     else:
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         writer = Writer2(path, version=9, storage_plugin=plugin)
     with writer:
         conns: dict[str, Any] = {}
-        for r in records:
-            if r.topic not in conns:
-                conns[r.topic] = writer.add_connection(r.topic, r.type, typestore=store)
-            data = store.serialize_ros1(r.msg, r.type) if storage == "ros1" \
-                else store.serialize_cdr(r.msg, r.type)
-            writer.write(conns[r.topic], r.receive, data)
+        for record, store, data in rows:
+            if record.topic not in conns:
+                conns[record.topic] = writer.add_connection(record.topic, record.type,
+                                                            typestore=store)
+            if data is None:
+                data = bytes(store.serialize_ros1(record.msg, record.type) if ros1 else
+                             store.serialize_cdr(record.msg, record.type))
+            writer.write(conns[record.topic], record.receive, data)
     return path
 
 
