@@ -25,14 +25,16 @@ written to disk:
   ``json.dumps`` and the disk, not the conversion). The decoding is
   :mod:`kb_expect.io.wire`'s: the bench's types are the standard ones, read from their
   bytes into the reader's tuples at about 2.0-2.3 µs a message, against 7.0-7.5 µs for
-  ``rosbags``' deserialization and the taking apart of its objects (the bench's 50,000
-  messages, held in memory and decoded both ways, best of five). That
+  ``rosbags``' deserialization and the taking apart of its objects
+  (``decode_us_per_message``). That
   saving pays for the sorting, the TF buffer and the checks, which is why ``convert`` comes
   close to ``read``; a bag whose definitions differ from the standard ones (an older
   ``vision_msgs``) is deserialized by ``rosbags``, and its ratio is the 1.6-2.0 of
   ``rosbags``' decoding (measured before the fast path, 2026-12-17).
 
-``ratio`` is ``convert`` time over ``read`` time (target: at most 2). Run:
+``ratio`` is ``convert`` time over ``read`` time (target: at most 2).
+``decode_us_per_message`` gives the decoding alone, the bag's messages held in memory
+(:func:`time_decode`): ``rosbags`` with the reader's taking apart, and ``kb_expect.io.wire``. Run:
 ``python bench/bags.py [--messages N | --quick] [--storage S] [--seed K]``; prints one JSON
 line.
 
@@ -239,6 +241,43 @@ def time_convert(path: Path) -> tuple[float, int]:
     return time.perf_counter() - start, events
 
 
+def time_decode(path: Path, repeat: int) -> dict[str, float]:
+    """Microseconds a message, best of ``repeat``, to decode the bag's messages (read into
+    memory first) into the reader's items: ``rosbags`` deserializing and
+    :func:`kb_expect.io.bag._extractor` taking the objects apart, against
+    :func:`kb_expect.io.wire.raw_extractor` reading the bytes."""
+    from kb_expect.io.bag import _STATIC, _extractor
+    from kb_expect.io.wire import raw_extractor
+
+    highlevel = require("rosbags.highlevel", "bags")
+    ros1 = path.suffix == ".bag"
+    with highlevel.AnyReader([path], default_typestore=bag_typestore(ros1)) as reader:  # type: ignore[attr-defined]
+        conns = [c for c in reader.connections if c.topic in TOPICS["topics"]]
+        messages = [(c.topic, c.msgtype, raw) for c, _, raw in reader.messages(connections=conns)]
+        store = reader.typestore
+    deserialize = store.deserialize_ros1 if ros1 else store.deserialize_cdr
+    topics = parse_topic_map(TOPICS).topics
+    best: dict[str, float] = {}
+    for _ in range(repeat):
+        for way in ("rosbags", "wire"):
+            items: list[Any] = []
+            if way == "rosbags":
+                extract = {n: _extractor(t, True, items.append) for n, t in topics.items()}
+                start = time.perf_counter()
+                for topic, msgtype, raw in messages:
+                    extract[topic](deserialize(raw, msgtype), 0, 0, 0, 0)
+            else:
+                read = {n: raw_extractor(t, True, items.append, fallback=None,
+                                         static_time=_STATIC, ros1=ros1)
+                        for n, t in topics.items()}
+                start = time.perf_counter()
+                for topic, _, raw in messages:
+                    read[topic](raw, 0, 0, 0, 0)
+            seconds = time.perf_counter() - start
+            best[way] = min(best.get(way, seconds), seconds)
+    return {way: round(s / len(messages) * 1e6, 2) for way, s in best.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--messages", type=int, default=200_000)
@@ -257,6 +296,7 @@ def main() -> None:
         for _ in range(args.repeat):  # in turn, so that other work slows both alike
             reads.append(time_read(path))
             converts.append(time_convert(path))
+        decode = time_decode(path, args.repeat)
     read_s = min(r[0] for r in reads)
     convert_s = min(c[0] for c in converts)
     count = reads[0][1]
@@ -266,6 +306,7 @@ def main() -> None:
         "read_s": round(read_s, 3), "read_messages_per_s": round(count / read_s),
         "convert_s": round(convert_s, 3), "convert_messages_per_s": round(count / convert_s),
         "ratio": round(convert_s / read_s, 3), "target_ratio": 2.0,
+        "decode_us_per_message": decode,
         "cpus": os.cpu_count(), "load_avg_1m": round(os.getloadavg()[0], 2),
     }))
 
