@@ -290,38 +290,26 @@ def raw_extractor(topic: Topic, use_header: bool, append: Callable[[tuple[Any, .
             append((stamp(sec, nanosec, receive), seq, ti, index, role, frame, *values))
             return seq + 1
         return pose
-    if kind == "geometry_msgs/msg/PoseArray":
-        def poses_(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
+    if kind in ("geometry_msgs/msg/PoseArray", "nav_msgs/msg/Path"):
+        stamped = kind == "nav_msgs/msg/Path"  # a Path's poses are PoseStamped
+
+        def pose_list(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
             if cdr and raw[:2] != _LITTLE:
                 return other(raw, receive, ti, index, seq)
             sec, nanosec, frame, pos = header(raw, first)
             count, pos = sequence(raw, pos)
             flat: list[Any] = [stamp(sec, nanosec, receive), seq, ti, index, role, frame]
             for _ in range(count):
+                if stamped:
+                    _, _, pose_frame, pos = header(raw, to4(pos))
+                    flat.append(pose_frame)
                 pos = to8(pos)
                 flat.extend(_POSE(raw, pos))
                 pos += _POSE_SIZE
             end(raw, pos)
             append(tuple(flat))
             return seq + 1
-        return poses_
-    if kind == "nav_msgs/msg/Path":
-        def path(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
-            if cdr and raw[:2] != _LITTLE:
-                return other(raw, receive, ti, index, seq)
-            sec, nanosec, frame, pos = header(raw, first)
-            count, pos = sequence(raw, pos)
-            flat: list[Any] = [stamp(sec, nanosec, receive), seq, ti, index, role, frame]
-            for _ in range(count):
-                _, _, pose_frame, pos = header(raw, to4(pos))
-                pos = to8(pos)
-                flat.append(pose_frame)
-                flat.extend(_POSE(raw, pos))
-                pos += _POSE_SIZE
-            end(raw, pos)
-            append(tuple(flat))
-            return seq + 1
-        return path
+        return pose_list
     if kind == "std_msgs/msg/Bool":
         def boolean(raw: bytes, receive: int, ti: int, index: int, seq: int) -> int:
             if cdr and raw[:2] != _LITTLE:
