@@ -24,7 +24,7 @@ written to disk:
   and applying it, as an events file's lines are. The JSON lines are not written (that is
   ``json.dumps`` and the disk, not the conversion). The decoding is
   :mod:`kb_expect.io.wire`'s: the bench's types are the standard ones, read from their
-  bytes into the reader's tuples at about 2.0-2.3 µs a message, against 7.0-7.5 µs for
+  bytes into the reader's tuples at about 2.0-2.3 µs a message, against 6.8-7.5 µs for
   ``rosbags``' deserialization and the taking apart of its objects
   (``decode_us_per_message``). That
   saving pays for the sorting, the TF buffer and the checks, which is why ``convert`` comes
@@ -40,7 +40,7 @@ line.
 
 Measured here (2026-12-17, ``kb_expect.io.wire`` in place, load 1.4-1.6): 200,000 messages,
 ``ratio`` 1.23 in sqlite3 (100,329 messages/s converted against 123,415 read), 1.22 in
-MCAP and 1.16 in ROS 1; ``--quick`` (20,000) 1.02-1.07 in all three. The bigger bag's ratio
+MCAP and 1.16 in ROS 1; ``--quick`` (20,000) 1.02-1.09 in all three. The bigger bag's ratio
 is higher; why was not measured (the messages kept for the sort grow with the bag, and
 their sort is not linear). Before the fast path: 1.62-2.0 (sqlite3), 1.32 (MCAP, quick),
 1.59-1.78 (ROS 1, quick).

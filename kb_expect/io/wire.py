@@ -6,9 +6,9 @@ ROS 1's own format. ``rosbags`` deserializes a message into nested message objec
 tuple, its :data:`~kb_expect.io.bag.Item`. For the types a topic map reads
 (:data:`FAST_TYPES`), this module goes from the bytes to that same tuple directly: a few
 :class:`struct.Struct` reads a message and no objects in between, about 2.0-2.3 µs a
-message against 7.0-7.5 µs for ``rosbags``' deserialization and the taking apart of its
+message against 6.8-7.5 µs for ``rosbags``' deserialization and the taking apart of its
 objects (``bench/bags.py``'s 50,000 messages held in memory). With it, the whole
-conversion of ``bench/bags.py``'s bag takes 1.02-1.07 times as long as ``rosbags`` reading
+conversion of ``bench/bags.py``'s bag takes 1.02-1.09 times as long as ``rosbags`` reading
 and deserializing the bag alone (20,000 messages) and 1.16-1.23 times (200,000), where it
 took 1.3-2.0 times as long before.
 
