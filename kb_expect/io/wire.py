@@ -71,9 +71,9 @@ from kb_expect.io.topics import Topic
 __all__ = ["WireError", "RawExtractor", "raw_extractor", "standard_definition", "FAST_TYPES"]
 
 RawExtractor = Callable[[bytes, int, int, int, int], int]
-"""``(raw CDR bytes, receive ns, topic number, index, sequence)``: appends the message's
-item(s) and returns the next sequence number, as :data:`kb_expect.io.bag.Extractor` does
-for a deserialized message."""
+"""``(the message's bytes, CDR or ROS 1, receive ns, topic number, index, sequence)``:
+appends the message's item(s) and returns the next sequence number, as
+:data:`kb_expect.io.bag.Extractor` does for a deserialized message."""
 
 FAST_TYPES: Mapping[str, frozenset[str]] = {
     "tf2_msgs/msg/TFMessage": frozenset({"tf"}),
