@@ -210,7 +210,6 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
     names = tuple(sources) if sources else None
     work = [Job(kind, i, names, period, tuple(mesh_roots)) for i in todo]
     lines = list(done_lines)
-    errors: list[str] = []
     fd: int | None = None
     if folder is not None:
         flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if resume is not None else os.O_TRUNC)
@@ -231,10 +230,8 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
                 else:
                     line = outcome.value
                 lines.append(line)
-                if "error" in line:
-                    errors.append(f"error: {line['error']}")
-                    if not bar.enabled:
-                        print(errors[-1], file=stderr, flush=True)
+                if "error" in line:  # under a bar, once the bar is erased
+                    bar.message(f"error: {line['error']}")
                 text = dumps(line) + "\n"
                 if fd is not None:
                     _write(fd, text)
@@ -244,9 +241,6 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
     finally:
         if fd is not None:
             os.close(fd)
-    if bar.enabled:
-        for message in errors:
-            print(message, file=stderr, flush=True)
     if folder is not None:
         _outputs(folder, lines, kind)
     return 2 if any("error" in line for line in lines) else 0

@@ -43,7 +43,8 @@ class Progress:
         Where to draw; standard error (at construction time) by default.
     enabled:
         Whether to draw at all. ``None`` (the default) means "if ``stream`` is a terminal".
-        When not enabled, nothing whatsoever is written, not even by :meth:`close`.
+        When not enabled, nothing of the bar is written, not even by :meth:`close` (only
+        the lines given to :meth:`message`).
     label:
         Text in front of the bar.
     interval:
@@ -82,6 +83,7 @@ class Progress:
         self._full_drawn = False
         self._width_drawn = 0
         self._closed = False
+        self._messages: list[str] = []
 
     def __enter__(self) -> Progress:
         return self
@@ -123,6 +125,16 @@ class Progress:
             self._draw(now)
             self._next_time = now + self.interval
 
+    def message(self, text: str) -> None:
+        """Write ``text`` as a line of its own on the bar's stream (an input's error, say):
+        at once when no bar is drawn (not enabled, or closed); while one is, after
+        :meth:`close` has ended or erased it, so that a message never lands on the bar's
+        line and the bar is not drawn again below it."""
+        if self.enabled and not self._closed:
+            self._messages.append(text)
+        else:
+            print(text, file=self.stream, flush=True)
+
     def _text(self, now: float) -> str:
         elapsed = now - self._start
         # A rate over the first instants says nothing; show it after one interval.
@@ -143,8 +155,9 @@ class Progress:
         self._width_drawn = len(text)
 
     def close(self) -> None:
-        """Draw the final state and end the line (or erase it, with ``leave=False``).
-        Closing twice, or closing a bar that is not enabled, writes nothing."""
+        """Draw the final state and end the line (or erase it, with ``leave=False``), then
+        write the lines kept by :meth:`message`. Closing twice, or closing a bar that is not
+        enabled, writes nothing."""
         if self._closed:
             return
         self._closed = True
@@ -155,6 +168,9 @@ class Progress:
             self.stream.write("\n")
         elif self._width_drawn:
             self.stream.write("\r" + " " * self._width_drawn + "\r")
+        for text in self._messages:
+            self.stream.write(text + "\n")
+        self._messages.clear()
         self.stream.flush()
 
 

@@ -342,7 +342,6 @@ def _project(paths: list[str], config: Any, *, jobs: int, budget: float,
              progress: bool | None, executor: str, address: str | None) -> int:
     """:func:`run_projection`'s work once its options are checked: every world of
     ``paths`` projected, its line printed on ``out``; the exit status."""
-    errors: list[str] = []
     status = 0
     with Progress(len(paths), stream=err, enabled=progress, label="project",
                   leave=False) as bar, \
@@ -354,12 +353,7 @@ def _project(paths: list[str], config: Any, *, jobs: int, budget: float,
         for outcome in outcomes:
             line = outcome.line
             status = _worst(status, outcome.status or (2 if "error" in line else 0))
-            if "error" in line:
-                errors.append(f"error: {line['error']}")
-                if not bar.enabled:  # under a bar, the errors follow once it is erased
-                    print(errors[-1], file=err, flush=True)
+            if "error" in line:  # under a bar, once the bar is erased
+                bar.message(f"error: {line['error']}")
             print(dumps(line) if json_lines else _text(line), file=out, flush=True)
-    if bar.enabled:
-        for message in errors:
-            print(message, file=err, flush=True)
     return status

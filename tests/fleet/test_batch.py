@@ -5,6 +5,7 @@ a kill. (Ray gives the same bytes: test_ray.py.)"""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import pytest
 
 from kb_expect.fleet.executor import Done, Failed
 from kb_expect.fleet.process import ProcessExecutor
+from kb_expect.fleet.run import run_batch
 
 from .helpers import (
     box,
@@ -124,6 +126,18 @@ def test_a_world_that_cannot_be_loaded_is_its_error_line_and_the_rest_go_on(
     assert lines[1]["final_normality"] == 1.0
     assert lines[2]["error"] == f"{tmp_path / 'no.yaml'}: no such file"
     assert err.count("error: ") == 2
+
+
+def test_under_a_progress_bar_the_errors_follow_the_erased_bar(tmp_path: Path) -> None:
+    good = write_world(tmp_path, "good", [box("box_1", 0.05)])
+    missing = tmp_path / "no.yaml"
+    stdout, stderr = io.StringIO(), io.StringIO()
+    status = run_batch("check", [str(missing), str(good)], sources=["naive_physics"],
+                       stdout=stdout, stderr=stderr, progress=True)
+    assert status == 2 and len(stdout.getvalue().splitlines()) == 2
+    bar, after = stderr.getvalue().rsplit("\r", 1)
+    assert "batch check [" in bar and "error" not in bar  # the error never split the bar
+    assert after == f"error: {missing}: no such file\n"
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -78,3 +78,26 @@ def test_slow_updates_are_drawn() -> None:
     assert stream.getvalue().count("\r") == 2        # each update came after the interval
     bar.update()
     assert "3/3" in stream.getvalue()
+
+
+def test_a_message_waits_for_the_bar_to_be_erased() -> None:
+    stream = FakeTerminal()
+    with Progress(3, stream=stream, leave=False) as bar:
+        bar.update()
+        bar.message("error: a.yaml: no such file")
+        assert "error" not in stream.getvalue()  # not on the bar's line
+        bar.update(2)
+    out = stream.getvalue()
+    erased, message = out.rsplit("\r", 1)
+    assert "[" in erased and message == "error: a.yaml: no such file\n"
+    bar.message("after")  # a closed bar: at once
+    assert stream.getvalue().endswith("no such file\nafter\n")
+
+
+def test_without_a_bar_a_message_is_written_at_once() -> None:
+    for stream, enabled in ((io.StringIO(), None), (FakeTerminal(), False)):
+        with Progress(3, stream=stream, enabled=enabled) as bar:
+            bar.message("error: one")
+            assert stream.getvalue() == "error: one\n"
+            bar.update(3)
+        assert stream.getvalue() == "error: one\n"  # and nothing of the bar
