@@ -26,7 +26,7 @@ from kb_expect.base.limits import change_hint
 from kb_expect.errors import InputError
 
 __all__ = ["os_problem", "show_path", "check_path_text", "read_bytes", "check_folder",
-           "output_folder", "output_file", "remove_new_database"]
+           "output_folder", "output_file", "remove_new_database", "write_all"]
 
 _SHOWN = 120
 """At most this many characters of a path are repeated in a message."""
@@ -179,3 +179,18 @@ def remove_new_database(path: str | os.PathLike[str]) -> None:
     except OSError:
         pass
 
+
+def write_all(fd: int, data: bytes) -> None:
+    """Write all of ``data`` to the file descriptor ``fd``: :func:`os.write` may write less
+    than it is given (a pipe, a signal), so it is called until nothing is left.
+
+    >>> import tempfile
+    >>> with tempfile.TemporaryFile() as f:
+    ...     write_all(f.fileno(), b"one line\\n")
+    ...     _ = f.seek(0)
+    ...     f.read()
+    b'one line\\n'
+    """
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from kb_expect.base.checks import check_int
-from kb_expect.base.files import os_problem, output_folder
+from kb_expect.base.files import os_problem, output_folder, write_all
 from kb_expect.errors import InputError
 from kb_expect.fleet.batch import KINDS, Job, run_job
 from kb_expect.fleet.executor import Executor, Failed, check_executor, in_order
@@ -152,12 +152,6 @@ def _folder(out: str | os.PathLike[str] | None,
     return folder
 
 
-def _write(fd: int, text: str) -> None:
-    data = memoryview(text.encode("utf-8"))
-    while data:
-        data = data[os.write(fd, data):]
-
-
 def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
               jobs: int = 1, address: str | None = None,
               out: str | os.PathLike[str] | None = None,
@@ -234,7 +228,7 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
                     bar.message(f"error: {line['error']}")
                 text = dumps(line) + "\n"
                 if fd is not None:
-                    _write(fd, text)
+                    write_all(fd, text.encode("utf-8"))
                 else:
                     stdout.write(text)
                     stdout.flush()

@@ -65,7 +65,13 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, TextIO
 
-from kb_expect.base.files import check_path_text, os_problem, output_folder, show_path
+from kb_expect.base.files import (
+    check_path_text,
+    os_problem,
+    output_folder,
+    show_path,
+    write_all,
+)
 from kb_expect.base.tolerances import DEFAULT_TOLERANCES
 from kb_expect.errors import InputError
 from kb_expect.io.bag import bag_events, check_bag, is_bag
@@ -265,11 +271,10 @@ class _Printer:
             out.write(text)
             out.flush()
             return
-        data = memoryview(text.encode(self._encoding, self._errors))
+        data = text.encode(self._encoding, self._errors)
         try:
             out.flush()  # whatever was written to the stream before goes first
-            while data:
-                data = data[os.write(self._fd, data):]
+            write_all(self._fd, data)
         except BrokenPipeError:
             raise  # the reader has gone: the command line ends quietly
         except OSError as exc:  # a full disk, say
