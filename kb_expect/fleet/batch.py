@@ -50,7 +50,7 @@ from typing import Any
 from kb_expect.errors import InputError, KbExpectError, MissingExtraError
 from kb_expect.fleet.inputs import BatchInput
 
-__all__ = ["Job", "run_job", "KINDS", "DIGITS"]
+__all__ = ["Job", "run_job", "check_kind", "KINDS", "DIGITS"]
 
 KINDS = ("check", "replay")
 """What ``kb-expect batch`` does with each input."""
@@ -176,6 +176,18 @@ def _error_text(exc: BaseException, item: BatchInput, kind: str) -> str:
     return f"{item.world}: internal error while {doing} it: {failure_text(exc)}"
 
 
+def check_kind(kind: str, field: str) -> str:
+    """``kind``, one of :data:`KINDS`; anything else is an :class:`InputError` naming
+    ``field``.
+
+    >>> check_kind("replay", "COMMAND")
+    'replay'
+    """
+    if kind not in KINDS:
+        raise InputError(f"must be one of {', '.join(KINDS)}, got {kind!r}", field=field)
+    return kind
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """The result line of one input (see the module docstring); never raises for a bad
     input: its line has ``error``."""
@@ -183,9 +195,7 @@ def run_job(job: Job) -> dict[str, Any]:
 
     line = job.input.to_dict()
     try:
-        if job.kind not in KINDS:
-            raise InputError(f"must be one of {', '.join(KINDS)}, got {job.kind!r}",
-                             field="kind")
+        check_kind(job.kind, "kind")
         with contextlib.ExitStack() as stack:
             session = stack.enter_context(
                 Session(job.input.world, job.sources, mesh_roots=job.mesh_roots))

@@ -41,7 +41,7 @@ from typing import Any, TextIO
 from kb_expect.base.checks import check_int
 from kb_expect.base.files import os_problem, output_folder, write_all
 from kb_expect.errors import InputError
-from kb_expect.fleet.batch import KINDS, Job, run_job
+from kb_expect.fleet.batch import Job, check_kind, run_job
 from kb_expect.fleet.executor import Executor, Failed, check_executor, in_order
 from kb_expect.fleet.inputs import BatchInput, gather
 from kb_expect.runtime.progress import Progress
@@ -190,8 +190,7 @@ def run_batch(kind: str, inputs: Sequence[str], *, executor: str = "process",
     """
     from kb_expect.runtime.replay import check_period
 
-    if kind not in KINDS:
-        raise InputError(f"must be one of {', '.join(KINDS)}, got {kind!r}", field="COMMAND")
+    check_kind(kind, "COMMAND")
     period = check_period(period)
     items = gather(list(inputs), replay=kind == "replay", topics=topics)
     pool = make_executor(executor, jobs=jobs, address=address)  # checks the options
