@@ -74,13 +74,11 @@ def text_line(snap: Snapshot) -> str:
 
 def run_replay(args: argparse.Namespace) -> int:
     """Feed the events through the monitor; print one JSON line a validation."""
-    from kb_expect.io.bag import check_bag, is_bag
     from kb_expect.io.topics import read_topic_map
-    from kb_expect.runtime.replay import check_period, events_file, json_line, replay
+    from kb_expect.runtime.replay import check_period, json_line, replay, replay_input
 
     period = check_period(args.period)
-    events = check_bag(args.events, "EVENTS") if is_bag(args.events) \
-        else events_file(args.events)
+    events = replay_input(args.events)
     rules = tuple(parse_alert(a) for a in args.alert or ())
     topics = read_topic_map(args.topics) if args.topics is not None else None
     # JSON lines unless text is asked for: a replay's lines are for programs

@@ -75,21 +75,18 @@ def _events(item: BatchInput, scene: Any, stack: contextlib.ExitStack) -> Iterab
     """The checked events of the input's log, through :func:`kb_expect.io.bag.events_of`:
     an event stream, or a bag (:func:`kb_expect.io.bag.is_bag`) read with the input's
     topic map. Every refusal names the log (or the map) it is about."""
-    from kb_expect.io.bag import check_bag, events_of, is_bag
-    from kb_expect.runtime.replay import events_file
+    from kb_expect.io.bag import events_of, is_bag
+    from kb_expect.runtime.replay import replay_input
 
     if item.events is None:
         raise InputError("has no events to replay: give a manifest line with 'events', "
                          f"or put {Path(item.world).stem}.jsonl (or a bag) next to it",
                          file=item.world)
-    if is_bag(item.events):
-        path = check_bag(item.events, "events")
-        if item.topics is None:
-            raise InputError("is a bag and has no topic map (which topic carries what): "
-                             "give its manifest line a 'topics', or batch replay "
-                             "--topics MAP.yaml for every bag", file=str(path))
-    else:
-        path = events_file(item.events)
+    path = replay_input(item.events, "events")
+    if is_bag(path) and item.topics is None:
+        raise InputError("is a bag and has no topic map (which topic carries what): "
+                         "give its manifest line a 'topics', or batch replay "
+                         "--topics MAP.yaml for every bag", file=str(path))
     # closed with the stack, which closes the reader inside (an events file, a bag)
     return stack.enter_context(contextlib.closing(
         _naming(events_of(path, scene, item.topics), path)))

@@ -85,7 +85,7 @@ from kb_expect.runtime.session import Session
 from kb_expect.tree.display import dumps
 
 __all__ = ["replay", "validations", "indexed_validations", "check_period", "events_file",
-           "json_line"]
+           "replay_input", "json_line"]
 
 
 def _count_lines(path: Path) -> int | None:
@@ -117,10 +117,17 @@ def _shown_file(path: Path) -> str:
     return text if len(text) <= 120 else show_path(text)
 
 
-def events_file(text: str | os.PathLike[str]) -> Path:
+def replay_input(text: str | os.PathLike[str], field: str = "EVENTS") -> Path:
+    """What a replay reads, checked: a bag (told by its form,
+    :func:`kb_expect.io.bag.is_bag`; :func:`kb_expect.io.bag.check_bag`), else an events
+    file (:func:`events_file`). ``field`` names the option or key that gave it."""
+    return check_bag(text, field) if is_bag(text) else events_file(text, field)
+
+
+def events_file(text: str | os.PathLike[str], field: str = "EVENTS") -> Path:
     """The events file, checked: a regular file that can be opened for reading. Missing,
     a folder, a device or unreadable is one :class:`InputError` naming the file."""
-    path = check_path_text(text, "EVENTS")
+    path = check_path_text(text, field)
     try:
         if path.is_dir():
             raise InputError("is a folder, not a file", file=_shown_file(path))
@@ -348,8 +355,8 @@ def replay(session: Session, events: str | os.PathLike[str], *, period: float = 
         ``--topics``), required then and refused for an events file.
     """
     period = check_period(period)
-    bag = is_bag(events)
-    events_path = check_bag(events, "EVENTS") if bag else events_file(events)
+    events_path = replay_input(events)
+    bag = is_bag(events_path)
     topic_map = _topic_map(topics, bag, events_path)
     monitor = session.monitor
     scene = session.scene
