@@ -78,7 +78,7 @@ def run_replay(args: argparse.Namespace) -> int:
     from kb_expect.runtime.replay import check_period, json_line, replay, replay_input
 
     period = check_period(args.period)
-    events = replay_input(args.events)
+    events = replay_input(args.events)  # before the world is loaded: a wrong path fails fast
     rules = tuple(parse_alert(a) for a in args.alert or ())
     topics = read_topic_map(args.topics) if args.topics is not None else None
     # JSON lines unless text is asked for: a replay's lines are for programs

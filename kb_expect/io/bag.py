@@ -78,6 +78,7 @@ Write a ROS 2 bag with one ``String`` message, and read it back as an event:
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -483,7 +484,6 @@ class _Reader:
         items.sort()  # by time, then by sequence (unique: the payloads are never compared)
         return items
 
-
     @staticmethod
     def _message_reader(reader: Any, connection: Any, topic: Topic, use_header: bool,
                         append: Callable[[Item], None]) -> RawExtractor:
@@ -510,15 +510,11 @@ class _Reader:
         return through_rosbags
 
 
-_REFERENCE: dict[bool, Any] = {}
-
-
+@functools.cache
 def _reference_store(ros1: bool) -> Any:
     """The type store of :func:`bag_typestore` (ROS 1's with ``ros1``), made once: the
     standard definitions a bag's own are compared with."""
-    if ros1 not in _REFERENCE:
-        _REFERENCE[ros1] = bag_typestore(ros1)
-    return _REFERENCE[ros1]
+    return bag_typestore(ros1)
 
 
 def _problem(exc: BaseException) -> str:

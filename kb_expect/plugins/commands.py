@@ -54,8 +54,7 @@ from typing import Any
 from kb_expect.plugins.entry import by_name
 
 __all__ = ["COMMANDS_GROUP", "Command", "CommandSet", "add_commands", "add_format",
-           "add_executor",
-           "wants_json"]
+           "add_executor", "wants_json"]
 
 COMMANDS_GROUP = "kb_expect.commands"
 """The entry-point group of the sub-commands that plug-ins contribute."""

@@ -53,8 +53,6 @@ from kb_expect.scene.transforms import Pose, quaternion_to_matrix, yaw_quaternio
 __all__ = ["VisualPart", "data_path", "humanoid_parts", "husky_parts", "robot_parts",
            "table_parts", "visual_shape", "apply_textures"]
 
-"""How a body can look: its real asset, its SPEC shape, or not at all."""
-
 SKIN = (0.87, 0.68, 0.55, 1.0)
 SHIRT = (0.2, 0.4, 0.75, 1.0)
 TROUSERS = (0.22, 0.22, 0.28, 1.0)
